@@ -1,0 +1,1 @@
+"""Controllers for wheeled mobile manipulators: torques from time and state."""

@@ -1,0 +1,143 @@
+"""An independent closed-form model of the paper's robot, derived with sympy.
+
+Written from the paper (eq. 4) and MODEL.md alone, in the paper's coordinates
+qp = [x_C, y_C, phi, theta1, theta2, theta3]; nothing here calls Pinocchio or wmm's
+kinematics. The Lagrangian of the free system gives M(qp) and the velocity-plus-gravity
+term h(qp, qpdot); the no-slip null space of MODEL.md gives the reduced model
+
+    Hbar = S^T M S,    Cbar nu + Gbar = S^T (M Sdot nu + h(qp, S nu)).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import NamedTuple
+
+import numpy as np
+import sympy as sp
+
+from wmm.params import PaperParameters
+
+
+class ClosedForm(NamedTuple):
+    mass: object  # M(qp) -> (6, 6)
+    bias: object  # h(qp, qpdot) -> (6,)
+    task: object  # x(qp) -> (5,)
+    task_jac: object  # dx/dqp (qp) -> (5, 6)
+    task_curv: object  # (d/dqp (dx/dqp qpdot)) qpdot -> (5,)
+    params: PaperParameters
+
+
+@functools.lru_cache(maxsize=4)
+def derive(params: PaperParameters | None = None) -> ClosedForm:
+    p = params if params is not None else PaperParameters()
+    q = sp.symbols("x y phi th1 th2 th3", real=True)
+    qd = sp.symbols("xd yd phid th1d th2d th3d", real=True)
+    x, y, phi, th1, th2, th3 = q
+    psi = phi + th1
+    ez = sp.Matrix([0, 0, 1])
+
+    def time_derivative(expr):
+        return sp.Matrix(expr).jacobian(q) * sp.Matrix(qd)
+
+    def rod(length_to_com, pitch):
+        direction = sp.Matrix([sp.cos(pitch) * sp.cos(psi), sp.cos(pitch) * sp.sin(psi),
+                               sp.sin(pitch)])
+        return direction, length_to_com * direction
+
+    base = sp.Matrix([x, y, 0])
+    # Joint axes of links 2 and 3 (about -y of the yawed frame) in the world.
+    pitch_axis = sp.Matrix([sp.sin(psi), -sp.cos(psi), 0])
+    psid = qd[2] + qd[3]
+
+    kinetic = sp.Rational(1, 2) * (p.m0 + p.m1) * (qd[0] ** 2 + qd[1] ** 2)
+    kinetic += sp.Rational(1, 2) * p.j0 * qd[2] ** 2 + sp.Rational(1, 2) * p.j1 * psid ** 2
+    potential = p.gravity * p.m1 * p.r1
+
+    shoulder = base + p.l1 * ez
+    u2, c2 = rod(p.r2, th2)
+    u2_full = p.l2 * u2
+    u3, c3 = rod(p.r3, th2 + th3)
+    bodies = (
+        (p.m2, p.j2, shoulder + c2, u2, psid * ez + qd[4] * pitch_axis),
+        (p.m3, p.j3, shoulder + u2_full + c3, u3, psid * ez + (qd[4] + qd[5]) * pitch_axis),
+    )
+    for mass, inertia, com, axis, omega in bodies:
+        velocity = time_derivative(com)
+        kinetic += sp.Rational(1, 2) * mass * (velocity.T * velocity)[0]
+        along = (omega.T * axis)[0]
+        kinetic += sp.Rational(1, 2) * inertia * ((omega.T * omega)[0] - along ** 2)
+        potential += p.gravity * mass * com[2]
+
+    M = sp.hessian(kinetic, qd)
+    Mqd = M * sp.Matrix(qd)
+    h = Mqd.jacobian(q) * sp.Matrix(qd) - sp.Matrix([kinetic]).jacobian(q).T
+    h += sp.Matrix([potential]).jacobian(q).T
+
+    effector = shoulder + u2_full + p.l3 * u3
+    task = sp.Matrix([effector[0], effector[1], effector[2], x, y])
+    task_jac = task.jacobian(q)
+    task_curv = (task_jac * sp.Matrix(qd)).jacobian(q) * sp.Matrix(qd)
+
+    def fn(expr, args):
+        return sp.lambdify(args, expr, modules="numpy", cse=True)
+
+    return ClosedForm(
+        mass=fn(M, [q]),
+        bias=fn(h, [q, qd]),
+        task=fn(task, [q]),
+        task_jac=fn(task_jac, [q]),
+        task_curv=fn(task_curv, [q, qd]),
+        params=p,
+    )
+
+
+def S_paper(params: PaperParameters, qp: np.ndarray) -> np.ndarray:
+    """MODEL.md's null space in paper coordinates: qpdot = S nu."""
+    r, b, d = params.r, params.b, params.d
+    k = r / (2 * b)
+    c, s = np.cos(qp[2]), np.sin(qp[2])
+    S = np.zeros((6, 5))
+    S[0, :2] = (r / 2) * c - d * k * s, (r / 2) * c + d * k * s
+    S[1, :2] = (r / 2) * s + d * k * c, (r / 2) * s - d * k * c
+    S[2, :2] = k, -k
+    S[3:, 2:] = np.eye(3)
+    return S
+
+
+def S_paper_dot(params: PaperParameters, qp: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """Time derivative of S_paper along qpdot = S nu (only phi enters S)."""
+    r, b, d = params.r, params.b, params.d
+    k = r / (2 * b)
+    phid = k * (nu[0] - nu[1])
+    c, s = np.cos(qp[2]), np.sin(qp[2])
+    dS = np.zeros((6, 5))
+    dS[0, :2] = -(r / 2) * s - d * k * c, -(r / 2) * s + d * k * c
+    dS[1, :2] = (r / 2) * c - d * k * s, (r / 2) * c + d * k * s
+    return dS * phid
+
+
+class Reference(NamedTuple):
+    Hbar: np.ndarray
+    h: np.ndarray  # Cbar nu + Gbar
+    x: np.ndarray
+    J: np.ndarray
+    Jdot_nu: np.ndarray
+
+
+def reference(model: ClosedForm, qp: np.ndarray, nu: np.ndarray) -> Reference:
+    """The reduced terms of the closed-form model at (qp, nu)."""
+    S = S_paper(model.params, qp)
+    dS = S_paper_dot(model.params, qp, nu)
+    qpd = S @ nu
+    M = np.asarray(model.mass(qp), dtype=float)
+    h = np.asarray(model.bias(qp, qpd), dtype=float).ravel()
+    Jx = np.asarray(model.task_jac(qp), dtype=float)
+    curv = np.asarray(model.task_curv(qp, qpd), dtype=float).ravel()
+    return Reference(
+        Hbar=S.T @ M @ S,
+        h=S.T @ (M @ dS @ nu + h),
+        x=np.asarray(model.task(qp), dtype=float).ravel(),
+        J=Jx @ S,
+        Jdot_nu=curv + Jx @ dS @ nu,
+    )

@@ -1,0 +1,73 @@
+"""The no-slip kinematics: S derived from the rolling constraints against MODEL.md."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+from closed_form import S_paper as model_md_S_paper
+from conftest import random_paper_state
+
+import wmm
+
+
+def test_native_S_is_model_md(robot):
+    p = wmm.PaperParameters()
+    k = p.r / (2 * p.b)
+    nu = np.array([1.3, -0.4, 0.2, -0.7, 0.5])
+    v = robot.S() @ nu
+    model = robot.model
+    expected = np.zeros(robot.nv)
+    expected[:3] = (p.r / 2) * (nu[0] + nu[1]), 0.0, k * (nu[0] - nu[1])
+    expected[model.joints[model.getJointId("wheel_right_joint")].idx_v] = nu[0]
+    expected[model.joints[model.getJointId("wheel_left_joint")].idx_v] = nu[1]
+    for i, name in enumerate(("joint1", "joint2", "joint3")):
+        expected[model.joints[model.getJointId(name)].idx_v] = nu[2 + i]
+    np.testing.assert_allclose(v, expected, atol=1e-15)
+
+
+def test_A_S_is_zero_at_random_states(robot, rng):
+    for _ in range(20):
+        q = pin.randomConfiguration(robot.model, -5 * np.ones(robot.nq), 5 * np.ones(robot.nq))
+        A = robot.A(q)
+        assert A.shape == (3, robot.nv)
+        assert np.linalg.matrix_rank(A) == 3
+        np.testing.assert_allclose(A @ robot.S(q), 0.0, atol=1e-14)
+
+
+def test_contact_points_do_not_slip(robot, rng):
+    """Independent of A: the wheel material points at the ground have zero velocity."""
+    model, data = robot.model, robot.data
+    for _ in range(10):
+        qp, nu = random_paper_state(rng)
+        q = robot.q_from_paper(qp, wheel_angles=rng.uniform(-3, 3, 2))
+        v = robot.S() @ nu
+        pin.forwardKinematics(model, data, q, v)
+        for name in ("wheel_left_joint", "wheel_right_joint"):
+            j = model.getJointId(name)
+            rotation = data.oMi[j].rotation  # wheel frame -> world
+            linear, angular = rotation @ data.v[j].linear, rotation @ data.v[j].angular
+            point_velocity = linear + np.cross(angular, [0.0, 0.0, -0.1])
+            np.testing.assert_allclose(point_velocity[:2], 0.0, atol=1e-13)
+
+
+def test_S_paper_and_A_paper_are_model_md(robot, rng):
+    p = wmm.PaperParameters()
+    for _ in range(20):
+        qp, _ = random_paper_state(rng)
+        np.testing.assert_allclose(robot.S_paper(qp), model_md_S_paper(p, qp), atol=1e-15)
+        expected_A = np.array([[np.sin(qp[2]), -np.cos(qp[2]), p.d, 0, 0, 0]])
+        np.testing.assert_allclose(robot.A_paper(qp), expected_A, atol=1e-15)
+        np.testing.assert_allclose(robot.A_paper(qp) @ robot.S_paper(qp), 0.0, atol=1e-15)
+
+
+def test_S_paper_maps_nu_to_the_derivative_of_the_paper_coordinates(robot, rng):
+    """Finite differences on the manifold: qp(q + eps S nu) - qp(q - eps S nu)."""
+    eps = 1e-6
+    for _ in range(10):
+        qp, nu = random_paper_state(rng)
+        q = robot.q_from_paper(qp)
+        v = robot.S() @ nu
+        forward = robot.paper_from_q(pin.integrate(robot.model, q, eps * v))
+        backward = robot.paper_from_q(pin.integrate(robot.model, q, -eps * v))
+        np.testing.assert_allclose((forward - backward) / (2 * eps), robot.S_paper(qp) @ nu,
+                                   atol=1e-8)

@@ -1,0 +1,232 @@
+r"""Terms of the nonholonomic dynamics, from Pinocchio's algorithms.
+
+This module turns a model and a state into terms. It holds no time, no trajectory and no
+gains. The full model (Pinocchio's native coordinates, ``v = S nu``) is
+
+.. math::
+
+    H(q) \dot v + C(q, v) v + G(q) = E \tau + A^T(q) \lambda ,
+
+and projecting through the constant null space S (``S^T A^T = 0``, ``\dot S = 0`` in the
+platform frame, ``S^T E = I``) gives the reduced model of eq. (8)
+
+.. math::
+
+    \bar H \dot\nu + \bar C \nu + \bar G = \tau, \quad
+    \bar H = S^T H S, \; \bar C = S^T C S, \; \bar G = S^T G .
+
+The task ``x = [x_E, y_E, z_E, x_C, y_C]`` has ``\dot x = J \nu`` with ``J = J_q S`` and
+``\ddot x = J \dot\nu + \dot J \nu``. The operational-space model of eq. (9), with the
+correction of MODEL.md (``J^{-1} \dot J``, not ``\dot J^{-1} J``), is
+
+.. math::
+
+    \tilde H = J^{-T} \bar H J^{-1}, \;
+    \tilde C = J^{-T} (\bar C - \bar H J^{-1} \dot J) J^{-1}, \;
+    \tilde G = J^{-T} \bar G .
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
+
+from wmm.exceptions import SingularJacobianError
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class FullDynamics(NamedTuple):
+    """Terms of the unconstrained model in Pinocchio's coordinates.
+
+    Attributes:
+        H: Joint-space inertia matrix ``(nv, nv)`` [kg, kg m, kg m^2].
+        C: Coriolis matrix ``(nv, nv)``, with ``C v`` the velocity term.
+        G: Generalized gravity ``(nv,)`` [N, N m].
+    """
+
+    H: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+
+
+class ReducedDynamics(NamedTuple):
+    """Terms of the reduced model of eq. (8), in the independent velocities ``nu``.
+
+    Attributes:
+        H: ``Hbar = S^T H S`` ``(nu_size, nu_size)``.
+        C: ``Cbar = S^T C S`` ``(nu_size, nu_size)``; ``Cbar @ nu`` is the velocity term.
+        G: ``Gbar = S^T G`` ``(nu_size,)`` [N m].
+    """
+
+    H: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+
+
+class Task(NamedTuple):
+    """Task coordinates and their first-order kinematics.
+
+    Attributes:
+        x: Task vector ``[x_E, y_E, z_E, x_C, y_C]`` in the world frame [m].
+        J: Task Jacobian ``J = J_q S`` ``(task_dim, nu_size)``: ``xdot = J nu``.
+        Jdot_nu: Drift ``Jdot nu`` ``(task_dim,)`` [m/s^2]: ``xddot = J nudot + Jdot nu``.
+    """
+
+    x: np.ndarray
+    J: np.ndarray
+    Jdot_nu: np.ndarray
+
+
+class OperationalSpace(NamedTuple):
+    """Terms of the operational-space model of eq. (9).
+
+    Attributes:
+        H: ``H~ = J^-T Hbar J^-1`` ``(task_dim, task_dim)`` [kg].
+        C: ``C~ = J^-T (Cbar - Hbar J^-1 Jdot) J^-1``; ``C~ @ xdot`` is the velocity term.
+        G: ``G~ = J^-T Gbar`` ``(task_dim,)`` [N].
+    """
+
+    H: np.ndarray
+    C: np.ndarray
+    G: np.ndarray
+
+
+def full_dynamics(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray) -> FullDynamics:
+    """Return H (CRBA), C (computeCoriolisMatrix) and G (computeGeneralizedGravity).
+
+    Args:
+        model: Pinocchio model.
+        data: Its data (overwritten).
+        q: Configuration ``(nq,)``.
+        v: Velocity ``(nv,)``.
+
+    Returns:
+        The full-model terms, as copies.
+    """
+    H = pin.crba(model, data, q).copy()
+    H = np.triu(H) + np.triu(H, 1).T
+    C = pin.computeCoriolisMatrix(model, data, q, v).copy()
+    G = pin.computeGeneralizedGravity(model, data, q).copy()
+    return FullDynamics(H, C, G)
+
+
+def reduced_dynamics(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray,
+                     nu: np.ndarray) -> ReducedDynamics:
+    """Return Hbar, Cbar and Gbar of eq. (8) at ``(q, nu)``."""
+    full = full_dynamics(model, data, q, S @ nu)
+    return ReducedDynamics(S.T @ full.H @ S, S.T @ full.C @ S, S.T @ full.G)
+
+
+def task_position(model: pin.Model, data: pin.Data, frame_ids: tuple[int, int]) -> np.ndarray:
+    """Return ``x = [p_E, p_C[:2]]`` from the joint placements already in ``data``."""
+    ee, c = (data.oMi[model.frames[f].parentJoint] * model.frames[f].placement
+             for f in frame_ids)
+    return np.concatenate((ee.translation, c.translation[:2]))
+
+
+def task_jacobian_q(model: pin.Model, data: pin.Data, q: np.ndarray,
+                    frame_ids: tuple[int, int]) -> np.ndarray:
+    """Return the full-model task Jacobian ``J_q`` ``(5, nv)``, world-aligned.
+
+    Calls ``computeJointJacobians`` (which also updates the placements in ``data``).
+    """
+    pin.computeJointJacobians(model, data, q)
+    ee, c = frame_ids
+    return np.vstack((pin.getFrameJacobian(model, data, ee, LWA)[:3],
+                      pin.getFrameJacobian(model, data, c, LWA)[:2]))
+
+
+def task_drift(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray,
+               frame_ids: tuple[int, int]) -> np.ndarray:
+    """Return the drift ``Jdot nu`` [m/s^2].
+
+    It equals ``Jdot_q v`` since ``Sdot = 0``: the classical acceleration of E and C with zero
+    joint acceleration, world-aligned.
+    """
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    ee, c = frame_ids
+    return np.concatenate((pin.getFrameClassicalAcceleration(model, data, ee, LWA).linear,
+                           pin.getFrameClassicalAcceleration(model, data, c, LWA).linear[:2]))
+
+
+def task(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray, nu: np.ndarray,
+         frame_ids: tuple[int, int]) -> Task:
+    """Return the task vector, its Jacobian ``J = J_q S`` and the drift ``Jdot nu``."""
+    J = task_jacobian_q(model, data, q, frame_ids) @ S
+    x = task_position(model, data, frame_ids)
+    drift = task_drift(model, data, q, S @ nu, frame_ids)
+    return Task(x, J, drift)
+
+
+def task_jacobian_derivative(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray,
+                             nu: np.ndarray, frame_ids: tuple[int, int]) -> np.ndarray:
+    """Return ``Jdot = Jdot_q S`` ``(5, nu_size)`` (computeJointJacobiansTimeVariation)."""
+    pin.computeJointJacobiansTimeVariation(model, data, q, S @ nu)
+    pin.updateFramePlacements(model, data)
+    ee, c = frame_ids
+    dJ = np.vstack((pin.getFrameJacobianTimeVariation(model, data, ee, LWA)[:3],
+                    pin.getFrameJacobianTimeVariation(model, data, c, LWA)[:2]))
+    return dJ @ S
+
+
+class TaskJacobianLU(NamedTuple):
+    """LU factors of a square task Jacobian, checked for conditioning.
+
+    Attributes:
+        lu: Packed LU factors (LAPACK ``getrf``).
+        piv: Pivot indices.
+        condition_number: Estimated 1-norm condition number.
+    """
+
+    lu: np.ndarray
+    piv: np.ndarray
+    condition_number: float
+
+    def solve(self, rhs: np.ndarray, trans: int = 0) -> np.ndarray:
+        """Solve ``J y = rhs`` (``trans=0``) or ``J^T y = rhs`` (``trans=1``)."""
+        y, _ = lapack.dgetrs(self.lu, self.piv, rhs, trans=trans)
+        return y
+
+
+def factor_task_jacobian(J: np.ndarray, max_condition: float) -> TaskJacobianLU:
+    """LU-factor a square task Jacobian, refusing a singular or ill-conditioned one.
+
+    Args:
+        J: Square matrix ``(n, n)``.
+        max_condition: Largest accepted (estimated, 1-norm) condition number.
+
+    Returns:
+        The factors, for :meth:`TaskJacobianLU.solve`.
+
+    Raises:
+        SingularJacobianError: If J is singular or its condition number exceeds
+            ``max_condition``.
+    """
+    lu, piv, info = lapack.dgetrf(J)
+    if info > 0:
+        raise SingularJacobianError(np.inf, max_condition)
+    anorm = np.abs(J).sum(axis=0).max()
+    rcond, _ = lapack.dgecon(lu, anorm, norm="1")
+    condition = np.inf if rcond == 0.0 else 1.0 / rcond
+    if condition > max_condition:
+        raise SingularJacobianError(condition, max_condition)
+    return TaskJacobianLU(lu, piv, condition)
+
+
+def operational_space(reduced: ReducedDynamics, J: np.ndarray, Jdot: np.ndarray,
+                      max_condition: float) -> OperationalSpace:
+    """Return H~, C~ and G~ of eq. (9) from the reduced terms and J, Jdot.
+
+    Raises:
+        SingularJacobianError: If J cannot be inverted (see :func:`factor_task_jacobian`).
+    """
+    factors = factor_task_jacobian(J, max_condition)
+    J_inv = factors.solve(np.eye(J.shape[0]))
+    H_tilde = J_inv.T @ reduced.H @ J_inv
+    C_tilde = J_inv.T @ (reduced.C - reduced.H @ J_inv @ Jdot) @ J_inv
+    G_tilde = J_inv.T @ reduced.G
+    return OperationalSpace(0.5 * (H_tilde + H_tilde.T), C_tilde, G_tilde)

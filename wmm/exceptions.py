@@ -1,0 +1,58 @@
+"""Exceptions raised by wmm, all under :class:`WmmError`."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class WmmError(Exception):
+    """Base class for every exception raised by wmm."""
+
+
+class InvalidArgumentError(WmmError, ValueError):
+    """An argument has the wrong shape, type or value.
+
+    The message names the argument and what was expected.
+    """
+
+
+class RobotDescriptionError(WmmError, ValueError):
+    """A URDF or drive description does not describe a usable mobile manipulator.
+
+    Raised for unknown frame or joint names, missing drive wheels, or joint types the
+    model does not support.
+    """
+
+
+class SingularJacobianError(WmmError, ArithmeticError):
+    """The task Jacobian is singular (or too ill-conditioned to invert).
+
+    Attributes:
+        condition_number: Estimated condition number of the matrix (``inf`` when exactly
+            singular).
+        limit: The largest condition number that was accepted.
+    """
+
+    def __init__(self, condition_number: float, limit: float, what: str = "task Jacobian J"):
+        self.condition_number = float(condition_number)
+        self.limit = float(limit)
+        super().__init__(
+            f"{what} is singular: condition number {self.condition_number:.3g} exceeds the "
+            f"limit {self.limit:.3g}"
+        )
+
+
+class SimulationError(WmmError, RuntimeError):
+    """A simulation stopped before its end.
+
+    Attributes:
+        time: Simulation time at which the run stopped [s].
+        cause: The exception that stopped it.
+        result: The partial result recorded up to ``time`` (a ``wmm.simulation.Result``).
+    """
+
+    def __init__(self, time: float, cause: BaseException, result: Any):
+        self.time = float(time)
+        self.cause = cause
+        self.result = result
+        super().__init__(f"simulation stopped at t = {self.time:.6g} s: {cause}")

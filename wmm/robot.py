@@ -1,0 +1,483 @@
+"""A differential-drive mobile manipulator on Pinocchio: model, frames and coordinates."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from wmm import drive as drive_mod
+from wmm import dynamics
+from wmm._validation import as_vector, check_positive
+from wmm.exceptions import InvalidArgumentError, RobotDescriptionError
+from wmm.params import PaperParameters
+
+#: Name of the frame added at C, a distance d ahead of the axle midpoint P.
+C_FRAME = "C"
+#: Task dimension: end-effector position (3) and the platform point C in the plane (2).
+TASK_DIM = 5
+_UNIT_TOLERANCE = 1e-9
+
+
+def _frame_id(model: pin.Model, name: str, argument: str) -> int:
+    if not model.existFrame(name):
+        known = [f.name for f in model.frames][:40]
+        raise RobotDescriptionError(f"{argument}: no frame named {name!r} in the model; "
+                                    f"frames include {known}")
+    return model.getFrameId(name)
+
+
+def _joint_id(model: pin.Model, name: str, argument: str) -> int:
+    if not model.existJointName(name):
+        raise RobotDescriptionError(f"{argument}: no joint named {name!r} in the model; "
+                                    f"joints are {list(model.names)[1:]}")
+    return model.getJointId(name)
+
+
+class MobileManipulator:
+    """A wheeled mobile manipulator: a planar root at P, two drive wheels and an arm.
+
+    Coordinates. Pinocchio's configuration ``q`` starts with the planar root joint
+    ``[x_P, y_P, cos(phi), sin(phi)]`` whose velocity ``[v_x, v_y, omega]`` is expressed in the
+    platform frame; the wheel joints and the arm joints follow in URDF order. The paper's
+    coordinates are ``qp = [x_C, y_C, phi, joint positions]`` (the wheel angles left out), and
+    the independent velocities are ``nu = [omega_R, omega_L, joint rates]`` [rad/s, m/s].
+
+    Attributes:
+        model: The Pinocchio model the terms come from (with the frame ``C`` added).
+        data: Its data, used by every method (not thread-safe).
+        visual_model: Visual geometry, or None.
+        collision_model: Collision geometry, or None.
+        d: Distance from P forward to C [m].
+        wheel_radius: Rolling radius of the (left, right) wheels [m].
+        half_track: Half the distance between the wheels [m].
+        ee_frame: Name of the end-effector frame.
+        max_condition: Largest condition number of J accepted when inverting it.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        ee_frame: str,
+        wheels: tuple[str, str],
+        d: float,
+        wheel_radius: float | tuple[float, float] | None = None,
+        half_track: float | None = None,
+        visual_model: pin.GeometryModel | None = None,
+        collision_model: pin.GeometryModel | None = None,
+        max_condition: float = 1e8,
+        name: str = "",
+    ) -> None:
+        """Build the robot from a Pinocchio model whose first joint is planar.
+
+        Args:
+            model: Model whose joint 1 is a ``JointModelPlanar`` at the axle midpoint P.
+            ee_frame: End-effector frame name.
+            wheels: ``(left, right)`` drive-wheel joint names.
+            d: Distance from P forward to the task point C [m].
+            wheel_radius: Wheel radius [m], one value or ``(left, right)``; read from the
+                wheels' collision cylinders or spheres when None.
+            half_track: Half-track b [m]; checked against the wheel placements when given.
+            visual_model: Visual geometry of ``model``.
+            collision_model: Collision geometry of ``model``.
+            max_condition: Largest condition number of J accepted when inverting it.
+            name: A name for messages.
+
+        Raises:
+            RobotDescriptionError: Unknown frame or joint names, no planar root, joint types
+                the model does not support, or wheels that do not form a differential drive.
+            InvalidArgumentError: Non-positive wheel radius or half-track, negative d.
+        """
+        if model.njoints < 2 or model.joints[1].shortname() != "JointModelPlanar":
+            raise RobotDescriptionError("model: joint 1 must be a JointModelPlanar at the axle "
+                                        "midpoint P (load the URDF with pin.JointModelPlanar())")
+        self.name = name
+        self.d = float(d)
+        if not np.isfinite(self.d) or self.d < 0.0:
+            raise InvalidArgumentError(f"d: expected a finite distance >= 0 [m], got {d!r}")
+        self.max_condition = check_positive("max_condition", max_condition)
+        if len(wheels) != 2:
+            raise RobotDescriptionError(
+                f"wheels: expected (left, right) joint names, got {wheels!r}")
+        wheel_ids = tuple(_joint_id(model, w, "wheels") for w in wheels)
+        for wheel_name, joint_id in zip(wheels, wheel_ids, strict=True):
+            if model.joints[joint_id].nv != 1:
+                raise RobotDescriptionError(f"wheels: joint {wheel_name!r} is not a revolute "
+                                            "wheel joint (nv = 1)")
+        self.wheel_radius = self._wheel_radii(wheel_radius, wheel_ids, collision_model)
+
+        self.model = model.copy()
+        if self.model.existFrame(C_FRAME):
+            raise RobotDescriptionError(f"model: already has a frame named {C_FRAME!r}")
+        root_frame = self.model.getFrameId(self.model.names[1])
+        self.model.addFrame(pin.Frame(C_FRAME, 1, root_frame,
+                                      pin.SE3(np.eye(3), np.array([self.d, 0.0, 0.0])),
+                                      pin.FrameType.OP_FRAME))
+        self.data = self.model.createData()
+        self.visual_model = visual_model
+        self.collision_model = collision_model
+        self.ee_frame = ee_frame
+        self._frame_ids = (_frame_id(self.model, ee_frame, "ee_frame"),
+                           self.model.getFrameId(C_FRAME))
+
+        self._wheels = tuple(drive_mod.Wheel(j, r)
+                             for j, r in zip(wheel_ids, self.wheel_radius, strict=True))
+        q0 = pin.neutral(self.model)
+        self.half_track = self._check_half_track(half_track, q0)
+        self._drive = drive_mod.derive_drive(self.model, self.data, q0, self._wheels)
+        self._S = self._drive.S
+        self._S.flags.writeable = False
+
+        # Joints other than the root and the wheels: the paper's theta_i.
+        self._arm_joints = [j for j in range(2, self.model.njoints) if j not in wheel_ids]
+        for j in self._arm_joints:
+            joint = self.model.joints[j]
+            if joint.nv != 1 or joint.nq not in (1, 2):
+                raise RobotDescriptionError(
+                    f"model: joint {self.model.names[j]!r} ({joint.shortname()}) is not "
+                    "supported; use revolute, continuous or prismatic joints")
+        self._arm_idx_v = np.array([self.model.joints[j].idx_v for j in self._arm_joints], int)
+
+    # ------------------------------------------------------------------ construction
+    @staticmethod
+    def _wheel_radii(wheel_radius: float | tuple[float, float] | None,
+                     wheel_ids: tuple[int, ...],
+                     collision_model: pin.GeometryModel | None) -> tuple[float, float]:
+        if wheel_radius is None:
+            return tuple(_radius_from_geometry(collision_model, j) for j in wheel_ids)
+        radii = np.broadcast_to(np.asarray(wheel_radius, dtype=float), (2,))
+        return tuple(check_positive("wheel_radius", r) for r in radii)
+
+    def _check_half_track(self, half_track: float | None, q0: np.ndarray) -> float:
+        pin.forwardKinematics(self.model, self.data, q0)
+        base_inverse = self.data.oMi[1].inverse()
+        y = [(base_inverse * self.data.oMi[w.joint_id]).translation[1] for w in self._wheels]
+        measured = 0.5 * (y[0] - y[1])
+        if measured <= 0.0:
+            raise RobotDescriptionError(
+                f"wheels: the left wheel must be at +y of the platform and the right at -y, got "
+                f"y = {y[0]:.4g} and {y[1]:.4g} [m]")
+        if half_track is not None:
+            given = check_positive("half_track", half_track)
+            if abs(given - measured) > 1e-9:
+                raise RobotDescriptionError(
+                    f"half_track: given {given:.6g} m, but the wheels in the model are "
+                    f"{measured:.6g} m from the platform's centre line")
+        return measured
+
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf_path: str | Path,
+        ee_frame: str,
+        wheels: tuple[str, str],
+        locked_joints: Mapping[str, float] | None = None,
+        d: float = 0.0,
+        wheel_radius: float | tuple[float, float] | None = None,
+        half_track: float | None = None,
+        package_dirs: Sequence[str | Path] | None = None,
+        max_condition: float = 1e8,
+    ) -> MobileManipulator:
+        """Load a mobile manipulator from a URDF whose root link is the platform at P.
+
+        Args:
+            urdf_path: Path of the URDF file.
+            ee_frame: End-effector frame name.
+            wheels: ``(left, right)`` drive-wheel joint names.
+            locked_joints: Joints to lock, with their positions [rad or m], removed with
+                ``pin.buildReducedModel``.
+            d: Distance from P forward to the task point C [m].
+            wheel_radius: Wheel radius [m]; read from the collision geometry when None.
+            half_track: Half-track [m]; checked against the URDF when given.
+            package_dirs: Directories for ``package://`` mesh paths.
+            max_condition: Largest condition number of J accepted when inverting it.
+
+        Returns:
+            The robot.
+
+        Raises:
+            RobotDescriptionError: If the file is missing or does not describe a usable
+                differential-drive mobile manipulator.
+        """
+        path = Path(urdf_path)
+        if not path.is_file():
+            raise RobotDescriptionError(f"urdf_path: no such file {str(path)!r}")
+        dirs = [str(p) for p in (package_dirs or [])]
+        model, collision, visual = pin.buildModelsFromUrdf(
+            str(path), package_dirs=dirs, root_joint=pin.JointModelPlanar(),
+            root_joint_name="root_joint")
+        if locked_joints:
+            q_ref = pin.neutral(model)
+            ids = []
+            for name, value in locked_joints.items():
+                joint_id = _joint_id(model, name, "locked_joints")
+                joint = model.joints[joint_id]
+                if joint.nq == 1:
+                    q_ref[joint.idx_q] = float(value)
+                else:
+                    q_ref[joint.idx_q:joint.idx_q + 2] = np.cos(value), np.sin(value)
+                ids.append(joint_id)
+            model, (collision, visual) = pin.buildReducedModel(model, [collision, visual],
+                                                               ids, q_ref)
+        return cls(model, ee_frame=ee_frame, wheels=wheels, d=d, wheel_radius=wheel_radius,
+                   half_track=half_track, visual_model=visual, collision_model=collision,
+                   max_condition=max_condition, name=path.stem)
+
+    # ------------------------------------------------------------------ sizes, S, A
+    @property
+    def nq(self) -> int:
+        """Size of Pinocchio's configuration vector."""
+        return self.model.nq
+
+    @property
+    def nv(self) -> int:
+        """Size of Pinocchio's velocity vector."""
+        return self.model.nv
+
+    @property
+    def nu_size(self) -> int:
+        """Number of independent velocities ``nu`` (2 wheels + arm joints)."""
+        return self._S.shape[1]
+
+    @property
+    def task_dim(self) -> int:
+        """Number of task coordinates (5)."""
+        return TASK_DIM
+
+    @property
+    def paper_size(self) -> int:
+        """Size of the paper's coordinates ``qp`` (3 + arm joints)."""
+        return 3 + len(self._arm_joints)
+
+    @property
+    def frame_ids(self) -> tuple[int, int]:
+        """Frame indices of the end effector E and of the point C."""
+        return self._frame_ids
+
+    def S(self, q: np.ndarray | None = None) -> np.ndarray:
+        """Return the null space ``S`` ``(nv, nu_size)`` of the rolling constraints: ``v = S nu``.
+
+        In Pinocchio's coordinates (platform-frame base velocity) S is constant; ``q`` is
+        checked when given.
+        """
+        if q is not None:
+            self._check_q(q)
+        return self._S
+
+    def A(self, q: np.ndarray) -> np.ndarray:
+        """Return the independent rolling constraints ``A(q)`` ``(3, nv)``: ``A v = 0``.
+
+        Evaluated from the wheels' contact-point Jacobians at ``q``, in the platform frame.
+        """
+        stacked = drive_mod.contact_jacobians(self.model, self.data, self._check_q(q),
+                                              self._wheels)
+        return stacked[self._drive.rows]
+
+    def velocity_from_paper(self, qp: np.ndarray) -> np.ndarray:
+        """Return the matrix ``V(qp)`` with ``v_nowheel = V qpdot``.
+
+        ``v_nowheel`` is Pinocchio's velocity without the wheel rates; with
+        ``C = P + d (cos phi, sin phi)``: ``[v_x, v_y] = R(phi)^T (Cdot - d phidot (-sin, cos))``.
+        """
+        qp = as_vector("qp", qp, self.paper_size)
+        c, s = np.cos(qp[2]), np.sin(qp[2])
+        V = np.eye(self.paper_size)
+        V[:2, :2] = [[c, s], [-s, c]]
+        V[1, 2] = -self.d
+        return V
+
+    def _nowheel_v(self) -> np.ndarray:
+        return np.concatenate((np.arange(3), self._arm_idx_v))
+
+    def S_paper(self, qp: np.ndarray) -> np.ndarray:
+        """Return S in the paper's coordinates ``(paper_size, nu_size)``: ``qpdot = S_paper nu``."""
+        V = self.velocity_from_paper(qp)
+        return np.linalg.solve(V, self._S[self._nowheel_v()])
+
+    def A_paper(self, qp: np.ndarray) -> np.ndarray:
+        """Return the paper's constraint ``A(qp)`` ``(1, paper_size)``: ``A qpdot = 0``.
+
+        It is minus the platform's lateral velocity at P written in the paper's coordinates:
+        the native no-sideslip row mapped through ``V(qp)``. For the differential drive this
+        is ``[sin phi, -cos phi, d, 0, ...]``.
+        """
+        V = self.velocity_from_paper(qp)
+        lateral = self._drive.A[self._drive.lateral_rows][:, self._nowheel_v()]
+        return -lateral @ V
+
+    # ------------------------------------------------------------------ coordinates
+    def _check_q(self, q: object) -> np.ndarray:
+        q = as_vector("q", q, self.nq)
+        for joint in self.model.joints[1:]:
+            if joint.nq - joint.nv == 1:  # planar (4/3) and continuous (2/1): a cos/sin pair
+                start = joint.idx_q + joint.nq - 2
+                norm = np.hypot(q[start], q[start + 1])
+                if abs(norm - 1.0) > _UNIT_TOLERANCE:
+                    raise InvalidArgumentError(
+                        f"q: the cos/sin pair q[{start}:{start + 2}] of joint "
+                        f"{self.model.names[joint.id]!r} must have unit length, got {norm!r}")
+        return q
+
+    def check_state(self, q: object, nu: object) -> tuple[np.ndarray, np.ndarray]:
+        """Validate a state ``(q, nu)`` and return it as float arrays.
+
+        Raises:
+            InvalidArgumentError: On a wrong shape, a non-finite value, or a cos/sin pair
+                that is not unit length.
+        """
+        return self._check_q(q), as_vector("nu", nu, self.nu_size)
+
+    def q_from_paper(self, qp: np.ndarray, wheel_angles: tuple[float, float] = (0.0, 0.0)
+                     ) -> np.ndarray:
+        """Return Pinocchio's configuration for the paper's coordinates.
+
+        Args:
+            qp: ``[x_C, y_C, phi, joint positions]`` [m, rad].
+            wheel_angles: ``(left, right)`` wheel angles [rad], which the paper leaves out.
+
+        Returns:
+            ``q`` ``(nq,)``.
+        """
+        qp = as_vector("qp", qp, self.paper_size)
+        wheel_angles = as_vector("wheel_angles", wheel_angles, 2)
+        q = pin.neutral(self.model)
+        c, s = np.cos(qp[2]), np.sin(qp[2])
+        q[:4] = qp[0] - self.d * c, qp[1] - self.d * s, c, s
+        for wheel, angle in zip(self._wheels, wheel_angles, strict=True):
+            self._set_joint(q, wheel.joint_id, angle)
+        for joint_id, value in zip(self._arm_joints, qp[3:], strict=True):
+            self._set_joint(q, joint_id, value)
+        return q
+
+    def _set_joint(self, q: np.ndarray, joint_id: int, value: float) -> None:
+        joint = self.model.joints[joint_id]
+        if joint.nq == 1:
+            q[joint.idx_q] = value
+        else:
+            q[joint.idx_q:joint.idx_q + 2] = np.cos(value), np.sin(value)
+
+    def _get_joint(self, q: np.ndarray, joint_id: int) -> float:
+        joint = self.model.joints[joint_id]
+        if joint.nq == 1:
+            return float(q[joint.idx_q])
+        return float(np.arctan2(q[joint.idx_q + 1], q[joint.idx_q]))
+
+    def paper_from_q(self, q: np.ndarray) -> np.ndarray:
+        """Return the paper's coordinates ``[x_C, y_C, phi, joint positions]`` of ``q``."""
+        q = self._check_q(q)
+        phi = np.arctan2(q[3], q[2])
+        qp = np.empty(self.paper_size)
+        qp[0] = q[0] + self.d * np.cos(phi)
+        qp[1] = q[1] + self.d * np.sin(phi)
+        qp[2] = phi
+        qp[3:] = [self._get_joint(q, j) for j in self._arm_joints]
+        return qp
+
+    def wheel_angles(self, q: np.ndarray) -> np.ndarray:
+        """Return the ``(left, right)`` wheel angles [rad] of ``q``."""
+        q = self._check_q(q)
+        return np.array([self._get_joint(q, w.joint_id) for w in self._wheels])
+
+    def q_neutral(self) -> np.ndarray:
+        """Return Pinocchio's neutral configuration (a valid ``q``)."""
+        return pin.neutral(self.model)
+
+    def velocity(self, nu: np.ndarray) -> np.ndarray:
+        """Return Pinocchio's velocity ``v = S nu``."""
+        return self._S @ as_vector("nu", nu, self.nu_size)
+
+    # ------------------------------------------------------------------ terms
+    def full_dynamics(self, q: np.ndarray, v: np.ndarray) -> dynamics.FullDynamics:
+        """Return H, C, G of the full model in Pinocchio's coordinates (see ``wmm.dynamics``)."""
+        q = self._check_q(q)
+        return dynamics.full_dynamics(self.model, self.data, q, as_vector("v", v, self.nv))
+
+    def task_jacobian_q(self, q: np.ndarray) -> np.ndarray:
+        """Return the full-model task Jacobian ``J_q`` ``(5, nv)``: ``xdot = J_q v``."""
+        return dynamics.task_jacobian_q(self.model, self.data, self._check_q(q), self._frame_ids)
+
+    def reduced_dynamics(self, q: np.ndarray, nu: np.ndarray) -> dynamics.ReducedDynamics:
+        """Return ``Hbar, Cbar, Gbar`` of eq. (8) at ``(q, nu)``."""
+        q, nu = self.check_state(q, nu)
+        return dynamics.reduced_dynamics(self.model, self.data, self._S, q, nu)
+
+    def task(self, q: np.ndarray, nu: np.ndarray) -> dynamics.Task:
+        """Return ``x``, ``J = J_q S`` and ``Jdot nu`` at ``(q, nu)``."""
+        q, nu = self.check_state(q, nu)
+        return dynamics.task(self.model, self.data, self._S, q, nu, self._frame_ids)
+
+    def task_jacobian_derivative(self, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        """Return ``Jdot`` ``(5, nu_size)``, the time derivative of ``J`` along ``nu``."""
+        q, nu = self.check_state(q, nu)
+        return dynamics.task_jacobian_derivative(self.model, self.data, self._S, q, nu,
+                                                 self._frame_ids)
+
+    def operational_space(self, q: np.ndarray, nu: np.ndarray) -> dynamics.OperationalSpace:
+        """Return ``H~, C~, G~`` of eq. (9).
+
+        Raises:
+            SingularJacobianError: If J is singular or too ill-conditioned.
+        """
+        reduced = self.reduced_dynamics(q, nu)
+        task = self.task(q, nu)
+        Jdot = self.task_jacobian_derivative(q, nu)
+        return dynamics.operational_space(reduced, task.J, Jdot, self.max_condition)
+
+    def forward_dynamics(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Return ``nudot = Hbar^-1 (tau - Cbar nu - Gbar)`` [rad/s^2]."""
+        reduced = self.reduced_dynamics(q, nu)
+        tau = as_vector("tau", tau, self.nu_size)
+        return np.linalg.solve(reduced.H, tau - reduced.C @ nu - reduced.G)
+
+
+def _radius_from_geometry(collision_model: pin.GeometryModel | None, joint_id: int) -> float:
+    """Return the wheel radius from the collision cylinder or sphere on ``joint_id``."""
+    if collision_model is not None:
+        for geometry in collision_model.geometryObjects:
+            if geometry.parentJoint != joint_id:
+                continue
+            shape = geometry.geometry
+            if hasattr(shape, "radius"):
+                return check_positive("wheel_radius", float(shape.radius))
+    raise RobotDescriptionError(
+        "wheel_radius: not given, and the wheel has no collision cylinder or sphere to read "
+        "it from; pass wheel_radius=")
+
+
+def paper_robot(params: PaperParameters | None = None) -> MobileManipulator:
+    """Return the paper's robot, loaded from ``urdf/wmm.urdf``.
+
+    Args:
+        params: Parameters; when given and different from the paper's, the URDF is generated
+            from them instead of read from the checked-in file.
+
+    Returns:
+        The robot, with ``d``, ``r`` and ``b`` from the parameters and gravity ``params.gravity``.
+    """
+    from wmm.urdf_gen import EE_FRAME, WHEEL_JOINTS, paper_urdf
+
+    p = params if params is not None else PaperParameters()
+    path = paper_urdf_path()
+    if p == PaperParameters() and path is not None:
+        model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar(), "root_joint")
+        text = path.read_text()
+    else:
+        text = paper_urdf(p)
+        model = pin.buildModelFromXML(text, pin.JointModelPlanar(), "root_joint")
+    visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL)
+    model.gravity = pin.Motion(np.array([0.0, 0.0, -p.gravity]), np.zeros(3))
+    return MobileManipulator(model, ee_frame=EE_FRAME, wheels=WHEEL_JOINTS, d=p.d,
+                             wheel_radius=p.r, half_track=p.b, visual_model=visual,
+                             name="wmm_paper")
+
+
+def paper_urdf_path() -> Path | None:
+    """Return the path of ``wmm.urdf``: inside the installed package, or the source tree's."""
+    for candidate in (Path(__file__).resolve().parent / "urdf" / "wmm.urdf",
+                      Path(__file__).resolve().parent.parent / "urdf" / "wmm.urdf"):
+        if candidate.is_file():
+            return candidate
+    return None
