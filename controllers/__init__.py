@@ -1,1 +1,22 @@
-"""Controllers for wheeled mobile manipulators: torques from time and state."""
+"""Controllers for wheeled mobile manipulators, on one interface: ``tau = ctrl(t, q, nu)``."""
+
+from controllers.base import Controller, TaskSpaceController
+from controllers.computed_torque import TaskSpaceComputedTorque
+from controllers.kinematic import ResolvedRate
+from controllers.pd_gravity import TaskSpacePDGravity
+from controllers.replay import TorqueReplay
+
+#: Task-space controllers by their command-line name.
+CONTROLLERS: dict[str, type[TaskSpaceController]] = {
+    cls.name: cls for cls in (TaskSpaceComputedTorque, TaskSpacePDGravity, ResolvedRate)
+}
+
+__all__ = [
+    "CONTROLLERS",
+    "Controller",
+    "ResolvedRate",
+    "TaskSpaceComputedTorque",
+    "TaskSpaceController",
+    "TaskSpacePDGravity",
+    "TorqueReplay",
+]

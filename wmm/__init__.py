@@ -1,5 +1,6 @@
 """wmm: computed-torque control of wheeled mobile manipulators, on Pinocchio."""
 
+from wmm import trajectories
 from wmm.dynamics import FullDynamics, OperationalSpace, ReducedDynamics, Task
 from wmm.exceptions import (
     InvalidArgumentError,
@@ -10,6 +11,7 @@ from wmm.exceptions import (
 )
 from wmm.params import PaperParameters
 from wmm.robot import MobileManipulator, paper_robot
+from wmm.simulation import Result, simulate
 
 __all__ = [
     "FullDynamics",
@@ -18,11 +20,14 @@ __all__ = [
     "OperationalSpace",
     "PaperParameters",
     "ReducedDynamics",
+    "Result",
     "RobotDescriptionError",
     "SimulationError",
     "SingularJacobianError",
     "Task",
     "WmmError",
     "paper_robot",
+    "simulate",
+    "trajectories",
 ]
 __version__ = "0.1.0"

@@ -1,10 +1,14 @@
-"""Command-line interface: ``wmm info | simulate | ...``."""
+"""Command-line interface: ``wmm simulate | info``."""
 
 from __future__ import annotations
+
+import time
+from pathlib import Path
 
 import click
 import numpy as np
 
+#: The paper's initial state (section 4): C at (0, -1), phi = pi/2, arm (pi/4, pi/4, pi/3).
 PAPER_Q0 = (0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3)
 
 
@@ -29,3 +33,113 @@ def info() -> None:
         click.echo(f"S (native) =\n{robot.S()}")
         click.echo(f"Hbar =\n{dyn.H}\nGbar = {dyn.G}")
         click.echo(f"x = {task.x}\nJ =\n{task.J}\ndet J = {np.linalg.det(task.J):.6g}")
+
+
+def _gains(values: str | None) -> float | np.ndarray | None:
+    if values is None:
+        return None
+    numbers = [float(v) for v in values.replace(",", " ").split()]
+    return numbers[0] if len(numbers) == 1 else np.array(numbers)
+
+
+def _summary_table(result, transient: float) -> str:
+    lines = [f"{'coordinate':<11}{'max [m]':>11}{'RMS [m]':>11}{'final [m]':>11}"
+             f"{f'max t>={transient:g}s':>14}{'paper bound':>13}  within"]
+    for row in result.summary(transient):
+        within = "yes" if row.max_after_transient < row.bound else "NO"
+        lines.append(f"{row.label:<11}{row.max:>11.3e}{row.rms:>11.3e}{row.final:>11.3e}"
+                     f"{row.max_after_transient:>14.3e}{row.bound:>13.1e}  {within}")
+    return "\n".join(lines)
+
+
+def _comparison_table(results: dict, transient: float) -> str:
+    lines = [f"{'controller':<17}{'E max t>=' + format(transient, 'g') + 's':>15}"
+             f"{'C max t>=' + format(transient, 'g') + 's':>15}{'E final':>11}{'C final':>11}"
+             f"{'RMS all':>11}  status"]
+    for name, result in results.items():
+        rows = result.summary(transient)
+        ee = max(r.max_after_transient for r in rows[:3])
+        c = max(r.max_after_transient for r in rows[3:])
+        ee_final = max(r.final for r in rows[:3])
+        c_final = max(r.final for r in rows[3:])
+        rms = float(np.sqrt(np.nanmean(result.error ** 2)))
+        lines.append(f"{name:<17}{ee:>15.3e}{c:>15.3e}{ee_final:>11.3e}{c_final:>11.3e}"
+                     f"{rms:>11.3e}  {result.meta.get('status', '')}")
+    return "\n".join(lines)
+
+
+@main.command()
+@click.option("--duration", default=40.0, show_default=True, help="Length of the run [s].")
+@click.option("--dt", default=1e-3, show_default=True,
+              help="Control and integration period [s]; must divide the duration.")
+@click.option("--kp", default=None, help="Proportional gain(s), e.g. 4 or '4,4,4,4,4' "
+              "(default: the controller's; computed-torque 4 [1/s^2]).")
+@click.option("--kd", default=None, help="Derivative gain(s) (default: the controller's; "
+              "computed-torque 4 [1/s]).")
+@click.option("--trajectory", "trajectory_name", default="line", show_default=True,
+              type=click.Choice(["line", "circle", "figure-eight"]))
+@click.option("--controller", "controller_names", multiple=True,
+              type=click.Choice(["computed-torque", "pd-gravity", "kinematic", "all"]),
+              help="Controller(s); repeat or give 'all' for a comparison table "
+              "[default: computed-torque].")
+@click.option("--mode", default="zoh", show_default=True,
+              type=click.Choice(["zoh", "continuous", "solve_ivp"]),
+              help="Zero-order hold (digital control), continuous-time control in RK4, "
+              "or solve_ivp.")
+@click.option("--out", "out_dir", default="runs/paper", show_default=True,
+              type=click.Path(file_okay=False, path_type=Path),
+              help="Output directory (one sub-directory per controller when comparing).")
+@click.option("--no-plots", is_flag=True, help="Do not write the PNG figures.")
+@click.option("--transient", default=10.0, show_default=True,
+              help="Start of the after-transient window of the summary [s].")
+@click.option("--progress/--no-progress", default=True, show_default=True)
+def simulate(duration: float, dt: float, kp: str | None, kd: str | None, trajectory_name: str,
+             controller_names: tuple[str, ...], mode: str, out_dir: Path, no_plots: bool,
+             transient: float, progress: bool) -> None:
+    """Run the paper's scenario (section 4) in closed loop and write results and figures."""
+    import wmm
+    from controllers import CONTROLLERS
+    from wmm.simulation import simulate as run
+    from wmm.trajectories import TRAJECTORIES
+
+    names = list(controller_names) or ["computed-torque"]
+    if "all" in names:
+        names = list(CONTROLLERS)
+    robot = wmm.paper_robot()
+    trajectory = TRAJECTORIES[trajectory_name]()
+    q0 = robot.q_from_paper(PAPER_Q0)
+    nu0 = np.zeros(robot.nu_size)
+    gains = {k: v for k, v in (("kp", _gains(kp)), ("kd", _gains(kd))) if v is not None}
+    results = {}
+    failed = False
+    for name in names:
+        out = out_dir / name if len(names) > 1 else out_dir
+        try:
+            controller = CONTROLLERS[name](robot, trajectory, **gains)
+        except wmm.WmmError as exc:
+            raise click.BadParameter(str(exc)) from exc
+        click.echo(f"{name}: {robot.name}, trajectory {trajectory_name}, mode {mode}, "
+                   f"dt = {dt:g} s, {duration:g} s")
+        start = time.perf_counter()
+        try:
+            result = run(robot, controller, q0, nu0, duration=duration, dt=dt, mode=mode,
+                         progress=progress)
+        except wmm.SimulationError as exc:
+            result, failed = exc.result, True
+            click.echo(f"error: {exc}", err=True)
+        except wmm.InvalidArgumentError as exc:
+            raise click.UsageError(str(exc)) from exc
+        elapsed = time.perf_counter() - start
+        result.save(out, plots=not no_plots, transient=transient)
+        click.echo(_summary_table(result, transient))
+        click.echo(f"lateral velocity of P over a step (a check): max "
+                   f"{result.meta['max_lateral_velocity']:.2e} m/s; run time {elapsed:.2f} s")
+        click.echo(f"wrote {out}/results.npz, summary.json"
+                   + ("" if no_plots else " and the figures (paths.png, errors_*.png, "
+                      "torques.png)"))
+        results[name] = result
+    if len(results) > 1:
+        click.echo("\ncomparison")
+        click.echo(_comparison_table(results, transient))
+    if failed:
+        raise SystemExit(1)

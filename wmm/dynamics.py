@@ -230,3 +230,59 @@ def operational_space(reduced: ReducedDynamics, J: np.ndarray, Jdot: np.ndarray,
     C_tilde = J_inv.T @ (reduced.C - reduced.H @ J_inv @ Jdot) @ J_inv
     G_tilde = J_inv.T @ reduced.G
     return OperationalSpace(0.5 * (H_tilde + H_tilde.T), C_tilde, G_tilde)
+
+
+class ControlTerms(NamedTuple):
+    """What a task-space control law needs at one state, from one kinematics pass.
+
+    Attributes:
+        H: ``Hbar`` ``(nu_size, nu_size)``.
+        h: ``Cbar nu + Gbar`` ``(nu_size,)`` [N m].
+        x: Task vector ``(5,)`` [m].
+        J: Task Jacobian ``(5, nu_size)``.
+        Jdot_nu: Drift ``Jdot nu`` ``(5,)`` [m/s^2].
+    """
+
+    H: np.ndarray
+    h: np.ndarray
+    x: np.ndarray
+    J: np.ndarray
+    Jdot_nu: np.ndarray
+
+
+def control_terms(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray,
+                  nu: np.ndarray, frame_ids: tuple[int, int]) -> ControlTerms:
+    """Return ``Hbar``, ``Cbar nu + Gbar``, ``x``, ``J`` and ``Jdot nu`` at ``(q, nu)``.
+
+    ``Cbar nu + Gbar = S^T nle(q, S nu)`` (RNEA with zero acceleration); the placements,
+    Jacobians and drift come from a single ``forwardKinematics(q, v, 0)`` pass.
+    """
+    v = S @ nu
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    ee, c = frame_ids
+    drift = np.concatenate((pin.getFrameClassicalAcceleration(model, data, ee, LWA).linear,
+                            pin.getFrameClassicalAcceleration(model, data, c, LWA).linear[:2]))
+    x = task_position(model, data, frame_ids)
+    pin.computeJointJacobians(model, data)
+    J = np.vstack((pin.getFrameJacobian(model, data, ee, LWA)[:3],
+                   pin.getFrameJacobian(model, data, c, LWA)[:2])) @ S
+    H = S.T @ pin.crba(model, data, q) @ S
+    h = S.T @ pin.nonLinearEffects(model, data, q, v)
+    return ControlTerms(H, h, x, J, drift)
+
+
+def reduced_gravity(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray
+                    ) -> np.ndarray:
+    """Return ``Gbar = S^T G(q)`` [N m]."""
+    return S.T @ pin.computeGeneralizedGravity(model, data, q)
+
+
+def reduced_forward_dynamics(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray,
+                             nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """Return ``nudot = Hbar^-1 (tau - Cbar nu - Gbar)`` (Cholesky, LAPACK ``posv``)."""
+    H = S.T @ pin.crba(model, data, q) @ S
+    rhs = tau - S.T @ pin.nonLinearEffects(model, data, q, S @ nu)
+    _, nudot, info = lapack.dposv(H, rhs)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"Hbar is not positive definite (LAPACK posv info {info})")
+    return nudot

@@ -140,6 +140,10 @@ class MobileManipulator:
                     f"model: joint {self.model.names[j]!r} ({joint.shortname()}) is not "
                     "supported; use revolute, continuous or prismatic joints")
         self._arm_idx_v = np.array([self.model.joints[j].idx_v for j in self._arm_joints], int)
+        # Joints whose configuration holds a cos/sin pair: planar (nq 4, nv 3), continuous.
+        self._unit_joints = [j.id for j in self.model.joints[1:] if j.nq - j.nv == 1]
+        self._unit_pairs = np.array([self.model.joints[j].idx_q + self.model.joints[j].nq - 2
+                                     for j in self._unit_joints], dtype=int)
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -311,14 +315,15 @@ class MobileManipulator:
     # ------------------------------------------------------------------ coordinates
     def _check_q(self, q: object) -> np.ndarray:
         q = as_vector("q", q, self.nq)
-        for joint in self.model.joints[1:]:
-            if joint.nq - joint.nv == 1:  # planar (4/3) and continuous (2/1): a cos/sin pair
-                start = joint.idx_q + joint.nq - 2
-                norm = np.hypot(q[start], q[start + 1])
-                if abs(norm - 1.0) > _UNIT_TOLERANCE:
-                    raise InvalidArgumentError(
-                        f"q: the cos/sin pair q[{start}:{start + 2}] of joint "
-                        f"{self.model.names[joint.id]!r} must have unit length, got {norm!r}")
+        pairs = self._unit_pairs
+        norms = np.hypot(q[pairs], q[pairs + 1])
+        if np.any(np.abs(norms - 1.0) > _UNIT_TOLERANCE):
+            bad = int(np.flatnonzero(np.abs(norms - 1.0) > _UNIT_TOLERANCE)[0])
+            start = int(pairs[bad])
+            raise InvalidArgumentError(
+                f"q: the cos/sin pair q[{start}:{start + 2}] of joint "
+                f"{self.model.names[self._unit_joints[bad]]!r} must have unit length, "
+                f"got {norms[bad]!r}")
         return q
 
     def check_state(self, q: object, nu: object) -> tuple[np.ndarray, np.ndarray]:
@@ -367,19 +372,67 @@ class MobileManipulator:
 
     def paper_from_q(self, q: np.ndarray) -> np.ndarray:
         """Return the paper's coordinates ``[x_C, y_C, phi, joint positions]`` of ``q``."""
-        q = self._check_q(q)
-        phi = np.arctan2(q[3], q[2])
-        qp = np.empty(self.paper_size)
-        qp[0] = q[0] + self.d * np.cos(phi)
-        qp[1] = q[1] + self.d * np.sin(phi)
-        qp[2] = phi
-        qp[3:] = [self._get_joint(q, j) for j in self._arm_joints]
-        return qp
+        return self.paper_from_configurations(self._check_q(q)[None])[0]
+
+    def paper_from_configurations(self, Q: np.ndarray) -> np.ndarray:
+        """Return the paper's coordinates of each row of ``Q`` ``(N, nq)``: ``(N, paper_size)``.
+
+        The rows are not validated (see :meth:`paper_from_q` for one checked configuration).
+        """
+        Q = np.asarray(Q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != self.nq:
+            raise InvalidArgumentError(f"Q: expected shape (N, {self.nq}), got {Q.shape}")
+        phi = np.arctan2(Q[:, 3], Q[:, 2])
+        out = np.empty((Q.shape[0], self.paper_size))
+        out[:, 0] = Q[:, 0] + self.d * np.cos(phi)
+        out[:, 1] = Q[:, 1] + self.d * np.sin(phi)
+        out[:, 2] = phi
+        for i, j in enumerate(self._arm_joints):
+            joint = self.model.joints[j]
+            column = Q[:, joint.idx_q]
+            if joint.nq == 2:
+                column = np.arctan2(Q[:, joint.idx_q + 1], column)
+            out[:, 3 + i] = column
+        return out
 
     def wheel_angles(self, q: np.ndarray) -> np.ndarray:
         """Return the ``(left, right)`` wheel angles [rad] of ``q``."""
         q = self._check_q(q)
         return np.array([self._get_joint(q, w.joint_id) for w in self._wheels])
+
+    def chart_from_q(self, q: np.ndarray) -> np.ndarray:
+        """Return minimal coordinates ``z`` ``(nv,)``: ``[x_P, y_P, phi, joint positions]``.
+
+        Every joint after the root has one degree of freedom, so ``z[idx_v]`` is its angle
+        (or position); the wheel angles are included. Used by the ``solve_ivp`` reference.
+        """
+        q = self._check_q(q)
+        z = np.empty(self.nv)
+        z[:3] = q[0], q[1], np.arctan2(q[3], q[2])
+        for j in range(2, self.model.njoints):
+            z[self.model.joints[j].idx_v] = self._get_joint(q, j)
+        return z
+
+    def q_from_chart(self, z: np.ndarray) -> np.ndarray:
+        """Return Pinocchio's configuration for minimal coordinates ``z`` (see chart_from_q)."""
+        q = np.empty(self.nq)
+        q[:4] = z[0], z[1], np.cos(z[2]), np.sin(z[2])
+        for j in range(2, self.model.njoints):
+            self._set_joint(q, j, z[self.model.joints[j].idx_v])
+        return q
+
+    def chart_rate(self, z: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Return ``zdot`` for Pinocchio's velocity ``v``: the platform velocity in the world."""
+        zdot = v.copy()
+        c, s = np.cos(z[2]), np.sin(z[2])
+        zdot[0] = c * v[0] - s * v[1]
+        zdot[1] = s * v[0] + c * v[1]
+        return zdot
+
+    def task_position(self, q: np.ndarray) -> np.ndarray:
+        """Return the task vector ``x = [x_E, y_E, z_E, x_C, y_C]`` [m] at ``q``."""
+        pin.forwardKinematics(self.model, self.data, self._check_q(q))
+        return dynamics.task_position(self.model, self.data, self._frame_ids)
 
     def q_neutral(self) -> np.ndarray:
         """Return Pinocchio's neutral configuration (a valid ``q``)."""
@@ -428,9 +481,18 @@ class MobileManipulator:
 
     def forward_dynamics(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Return ``nudot = Hbar^-1 (tau - Cbar nu - Gbar)`` [rad/s^2]."""
-        reduced = self.reduced_dynamics(q, nu)
+        q, nu = self.check_state(q, nu)
         tau = as_vector("tau", tau, self.nu_size)
-        return np.linalg.solve(reduced.H, tau - reduced.C @ nu - reduced.G)
+        return dynamics.reduced_forward_dynamics(self.model, self.data, self._S, q, nu, tau)
+
+    def control_terms(self, q: np.ndarray, nu: np.ndarray) -> dynamics.ControlTerms:
+        """Return ``Hbar``, ``Cbar nu + Gbar``, ``x``, ``J``, ``Jdot nu`` in one pass."""
+        q, nu = self.check_state(q, nu)
+        return dynamics.control_terms(self.model, self.data, self._S, q, nu, self._frame_ids)
+
+    def reduced_gravity(self, q: np.ndarray) -> np.ndarray:
+        """Return ``Gbar = S^T G(q)`` [N m]."""
+        return dynamics.reduced_gravity(self.model, self.data, self._S, self._check_q(q))
 
 
 def _radius_from_geometry(collision_model: pin.GeometryModel | None, joint_id: int) -> float:
@@ -447,12 +509,14 @@ def _radius_from_geometry(collision_model: pin.GeometryModel | None, joint_id: i
         "it from; pass wheel_radius=")
 
 
-def paper_robot(params: PaperParameters | None = None) -> MobileManipulator:
+def paper_robot(params: PaperParameters | None = None, max_condition: float = 1e8
+                ) -> MobileManipulator:
     """Return the paper's robot, loaded from ``urdf/wmm.urdf``.
 
     Args:
         params: Parameters; when given and different from the paper's, the URDF is generated
             from them instead of read from the checked-in file.
+        max_condition: Largest condition number of J accepted when inverting it.
 
     Returns:
         The robot, with ``d``, ``r`` and ``b`` from the parameters and gravity ``params.gravity``.
@@ -471,7 +535,7 @@ def paper_robot(params: PaperParameters | None = None) -> MobileManipulator:
     model.gravity = pin.Motion(np.array([0.0, 0.0, -p.gravity]), np.zeros(3))
     return MobileManipulator(model, ee_frame=EE_FRAME, wheels=WHEEL_JOINTS, d=p.d,
                              wheel_radius=p.r, half_track=p.b, visual_model=visual,
-                             name="wmm_paper")
+                             max_condition=max_condition, name="wmm_paper")
 
 
 def paper_urdf_path() -> Path | None:

@@ -1,0 +1,45 @@
+from __future__ import annotations
+
+import numpy as np
+from click.testing import CliRunner
+
+from wmm.cli import main
+
+
+def test_simulate_compares_every_controller(tmp_path):
+    result = CliRunner().invoke(main, ["simulate", "--duration", "2", "--no-plots",
+                                       "--no-progress", "--controller", "all",
+                                       "--out", str(tmp_path), "--transient", "1"])
+    assert result.exit_code == 0, result.output
+    table = result.output[result.output.index("comparison"):]
+    for name in ("computed-torque", "pd-gravity", "kinematic"):
+        assert name in table
+        with np.load(tmp_path / name / "results.npz") as data:
+            assert data["t"].shape == (2001,)
+    assert "completed" in table
+
+
+def test_simulate_writes_results_and_figures_with_given_gains(tmp_path):
+    result = CliRunner().invoke(main, ["simulate", "--duration", "1", "--dt", "0.002",
+                                       "--kp", "9", "--kd", "6,6,6,6,6", "--no-progress",
+                                       "--trajectory", "circle", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "x_E" in result.output and "paper bound" in result.output
+    for name in ("results.npz", "summary.json", "paths.png", "torques.png",
+                 "errors_end_effector.png", "errors_platform.png"):
+        assert (tmp_path / name).is_file()
+
+
+def test_simulate_reports_bad_arguments(tmp_path):
+    runner = CliRunner()
+    result = runner.invoke(main, ["simulate", "--duration", "1", "--dt", "0.0007",
+                                  "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "does not divide" in result.output
+    result = runner.invoke(main, ["simulate", "--kp", "-3", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "kp: expected positive" in result.output
+    assert not (tmp_path / "results.npz").exists()
+
+
+def test_info_prints_the_terms():
+    result = CliRunner().invoke(main, ["info"])
+    assert result.exit_code == 0 and "Hbar" in result.output and "det J" in result.output

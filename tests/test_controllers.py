@@ -1,0 +1,115 @@
+"""The control laws at single states: their formulas and the closed-loop acceleration."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import random_paper_state
+
+import wmm
+from controllers import (
+    CONTROLLERS,
+    ResolvedRate,
+    TaskSpaceComputedTorque,
+    TaskSpacePDGravity,
+    TorqueReplay,
+)
+from wmm import trajectories
+
+TRAJ = trajectories.circle()
+
+
+def test_computed_torque_imposes_the_linear_error_acceleration(robot, rng):
+    """With the torque of the law, the plant's task acceleration is xdd_d - Kd edot - Kp e."""
+    kp, kd = np.array([4.0, 9.0, 1.0, 16.0, 2.5]), np.array([4.0, 6.0, 2.0, 8.0, 3.0])
+    ctrl = TaskSpaceComputedTorque(robot, TRAJ, kp=kp, kd=kd)
+    for _ in range(20):
+        qp, nu = random_paper_state(rng)
+        q = robot.q_from_paper(qp)
+        t = rng.uniform(0, 40)
+        tau = ctrl(t, q, nu)
+        task = robot.task(q, nu)
+        xddot = task.J @ robot.forward_dynamics(q, nu, tau) + task.Jdot_nu
+        xd, xd_dot, xd_ddot = TRAJ(t)
+        e, e_dot = task.x - xd, task.J @ nu - xd_dot
+        np.testing.assert_allclose(xddot - xd_ddot, -kd * e_dot - kp * e, atol=1e-9)
+
+
+def test_computed_torque_is_eq_10_in_operational_space(robot, rng):
+    """tau = J^T (H~ (xdd_d - Kd edot - Kp e) + C~ xdot + G~), from the eq.-(9) terms."""
+    ctrl = TaskSpaceComputedTorque(robot, TRAJ)
+    for _ in range(10):
+        qp, nu = random_paper_state(rng)
+        q = robot.q_from_paper(qp)
+        t = rng.uniform(0, 40)
+        ops = robot.operational_space(q, nu)
+        task = robot.task(q, nu)
+        xd, xd_dot, xd_ddot = TRAJ(t)
+        xdot = task.J @ nu
+        command = xd_ddot - 4.0 * (xdot - xd_dot) - 4.0 * (task.x - xd)
+        expected = task.J.T @ (ops.H @ command + ops.C @ xdot + ops.G)
+        np.testing.assert_allclose(ctrl(t, q, nu), expected, rtol=1e-9, atol=1e-9)
+
+
+def test_pd_gravity_and_resolved_rate_formulas(robot, rng):
+    pd = TaskSpacePDGravity(robot, TRAJ, kp=300.0, kd=50.0)
+    rr = ResolvedRate(robot, TRAJ, kp=3.0, kd=15.0)
+    for _ in range(10):
+        qp, nu = random_paper_state(rng)
+        q = robot.q_from_paper(qp)
+        t = rng.uniform(0, 40)
+        task = robot.task(q, nu)
+        G = robot.reduced_dynamics(q, np.zeros(5)).G
+        xd, xd_dot, _ = TRAJ(t)
+        e, e_dot = task.x - xd, task.J @ nu - xd_dot
+        np.testing.assert_allclose(pd(t, q, nu), task.J.T @ (-300 * e - 50 * e_dot) + G,
+                                   atol=1e-10)
+        nu_ref = np.linalg.solve(task.J, xd_dot - 3.0 * e)
+        np.testing.assert_allclose(rr(t, q, nu), 15.0 * (nu_ref - nu) + G, rtol=1e-9,
+                                   atol=1e-9)
+
+
+def test_gravity_compensation_holds_the_arm_still(robot):
+    """At rest on target, PD + gravity gives exactly Gbar: the arm does not accelerate."""
+    q = robot.q_from_paper([0.0, 0.5, 0.0, 1.2, 0.3, 0.8])
+    x = robot.task(q, np.zeros(5)).x
+    hold = TaskSpacePDGravity(robot, lambda t: (x, np.zeros(5), np.zeros(5)))
+    np.testing.assert_allclose(robot.forward_dynamics(q, np.zeros(5), hold(0.0, q, np.zeros(5))),
+                               0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("cls", list(CONTROLLERS.values()))
+@pytest.mark.parametrize("gains, message", [
+    (dict(kp=-1.0), "kp: expected positive"),
+    (dict(kd=0.0), "kd: expected positive"),
+    (dict(kp=np.nan), "kp: expected positive"),
+    (dict(kp=[1.0, 2.0]), r"kp: expected a scalar or shape \(5,\)"),
+    (dict(kd="fast"), "kd: expected a positive number"),
+])
+def test_invalid_gains(robot, cls, gains, message):
+    with pytest.raises(wmm.InvalidArgumentError, match=message):
+        cls(robot, TRAJ, **gains)
+
+
+def test_a_malformed_trajectory_is_refused_at_construction(robot):
+    with pytest.raises(wmm.InvalidArgumentError, match=r"xd has shape \(3,\)"):
+        TaskSpaceComputedTorque(robot, lambda t: (np.zeros(3), np.zeros(5), np.zeros(5)))
+
+
+def test_singular_jacobian_raises_with_the_condition_number(robot):
+    ctrl = TaskSpaceComputedTorque(robot, TRAJ)
+    q = robot.q_from_paper([0.0, 0.0, 0.0, 0.3, 0.2, 0.0])  # arm stretched
+    with pytest.raises(wmm.SingularJacobianError) as info:
+        ctrl(0.0, q, np.zeros(5))
+    assert info.value.condition_number > robot.max_condition
+
+
+def test_torque_replay_holds_each_sample():
+    t = np.array([0.0, 0.1, 0.2])
+    tau = np.arange(15.0).reshape(3, 5)
+    replay = TorqueReplay(t, tau)
+    np.testing.assert_array_equal(replay(0.05, None, None), tau[0])
+    np.testing.assert_array_equal(replay(0.1, None, None), tau[1])
+    np.testing.assert_array_equal(replay(0.3, None, None), tau[2])
+    with pytest.raises(wmm.InvalidArgumentError, match="tau: expected shape"):
+        TorqueReplay(t, tau[:2])

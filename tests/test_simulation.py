@@ -1,0 +1,284 @@
+"""Closed-loop runs: the error ODE, the integrator, the record, and failures."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import random_paper_state
+from scipy.linalg import expm
+
+import wmm
+from controllers import CONTROLLERS, TaskSpaceComputedTorque, TorqueReplay
+from wmm import trajectories
+from wmm.simulation import ARRAYS, planar_dexp_inv
+
+Q0 = np.array([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3])
+
+
+def analytic_error(t: np.ndarray, e0: np.ndarray, edot0: np.ndarray, kp: float, kd: float):
+    """Solution of eddot + kd edot + kp e = 0 by its exact transition matrix per sample."""
+    dt = t[1] - t[0]
+    step = expm(np.array([[0.0, 1.0], [-kp, -kd]]) * dt)
+    state = np.vstack((e0, edot0))  # (2, 5)
+    out = np.empty((t.size, e0.size))
+    for k in range(t.size):
+        out[k] = state[0]
+        state = step @ state
+    return out
+
+
+def departure(robot, result, traj, kp=4.0, kd=4.0):
+    e0 = result.error[0]
+    edot0 = robot.task(result.q_pin[0], result.nu[0]).J @ result.nu[0] - traj(0.0)[1]
+    return np.abs(result.error - analytic_error(result.t, e0, edot0, kp, kd)).max(axis=1)
+
+
+@pytest.fixture(scope="module")
+def paper(robot):
+    traj = trajectories.paper_line()
+    ctrl = TaskSpaceComputedTorque(robot, traj, kp=4.0, kd=4.0)
+    q0 = robot.q_from_paper(Q0)
+    runs = {
+        "continuous": wmm.simulate(robot, ctrl, q0, np.zeros(5), 40.0, 1e-3, mode="continuous"),
+        "zoh": wmm.simulate(robot, ctrl, q0, np.zeros(5), 40.0, 1e-3),
+        "zoh_half": wmm.simulate(robot, ctrl, q0, np.zeros(5), 10.0, 5e-4),
+    }
+    return traj, runs
+
+
+def test_continuous_control_error_follows_the_linear_ode(robot, paper):
+    traj, runs = paper
+    assert departure(robot, runs["continuous"], traj).max() < 1e-8
+
+
+def test_zero_order_hold_departs_to_first_order_in_the_period(robot, paper):
+    traj, runs = paper
+    full = departure(robot, runs["zoh"], traj)[runs["zoh"].t <= 10.0].max()
+    half = departure(robot, runs["zoh_half"], traj).max()
+    assert 3e-4 < full < 3e-3
+    assert full / half == pytest.approx(2.0, rel=0.1)
+
+
+@pytest.mark.parametrize("mode", ["zoh", "continuous"])
+def test_the_paper_bounds_hold_after_the_transient(paper, mode):
+    _, runs = paper
+    result = runs[mode]
+    late = result.t >= 10.0
+    error = np.abs(result.error)
+    assert error[late, 3:].max() < 1e-3  # platform: 1 mm
+    assert error[late, :3].max() < 2e-2  # end effector: 2 cm
+    assert np.linalg.norm(result.error[-1, :3]) < 1e-6
+    assert np.linalg.norm(result.error[-1, 3:]) < 1e-6
+    assert result.t[-1] == 40.0
+
+
+def test_recorded_task_is_forward_kinematics_of_the_recorded_q(paper):
+    """x against eq. (4) evaluated on the recorded paper coordinates (C at d ahead of P)."""
+    _, runs = paper
+    result = runs["zoh"]
+    p = wmm.PaperParameters()
+    x, y, phi, t1, t2, t3 = result.q.T
+    reach = p.l2 * np.cos(t2) + p.l3 * np.cos(t2 + t3)
+    expected = np.column_stack((x + reach * np.cos(phi + t1), y + reach * np.sin(phi + t1),
+                                p.l1 + p.l2 * np.sin(t2) + p.l3 * np.sin(t2 + t3), x, y))
+    np.testing.assert_allclose(result.x, expected, atol=1e-12)
+    np.testing.assert_allclose(result.q[:, :2] - result.q_pin[:, :2],
+                               p.d * np.column_stack((np.cos(phi), np.sin(phi))), atol=1e-12)
+
+
+def test_replaying_the_torques_reproduces_the_run(robot, paper):
+    _, runs = paper
+    result = runs["zoh_half"]
+    replay = TorqueReplay(result.t, result.tau)
+    again = wmm.simulate(robot, replay, result.q_pin[0], result.nu[0], 10.0, 5e-4,
+                         trajectory=trajectories.paper_line())
+    np.testing.assert_allclose(again.q_pin, result.q_pin, atol=1e-12)
+    np.testing.assert_allclose(again.nu, result.nu, atol=1e-12)
+    np.testing.assert_allclose(again.x, result.x, atol=1e-12)
+
+
+def test_lateral_velocity_of_P_stays_at_zero(paper):
+    _, runs = paper
+    for result in runs.values():
+        assert result.meta["max_lateral_velocity"] < 1e-6
+
+
+def test_rk4_agrees_with_solve_ivp(robot):
+    traj = trajectories.circle()
+    ctrl = TaskSpaceComputedTorque(robot, traj)
+    q0 = robot.q_from_paper(Q0)
+    rk4 = wmm.simulate(robot, ctrl, q0, np.zeros(5), 5.0, 1e-3, mode="continuous")
+    ivp = wmm.simulate(robot, ctrl, q0, np.zeros(5), 5.0, 1e-3, mode="solve_ivp")
+    assert ivp.t.size == rk4.t.size
+    np.testing.assert_allclose(pin.difference(robot.model, rk4.q_pin[-1], ivp.q_pin[-1]), 0.0,
+                               atol=1e-9)
+    np.testing.assert_allclose(rk4.nu[-1], ivp.nu[-1], atol=1e-8)
+    np.testing.assert_allclose(rk4.x, ivp.x, atol=1e-9)
+
+
+def test_rk4_on_the_manifold_is_fourth_order(robot, rng):
+    """Uncontrolled motion (gravity on, zero torque): halving dt divides the error by 16."""
+    qp, nu0 = random_paper_state(rng)
+    q0 = robot.q_from_paper(qp)
+    zero = lambda t, q, nu: np.zeros(5)  # noqa: E731
+    reference = wmm.simulate(robot, zero, q0, nu0, 1.0, 1e-3, mode="solve_ivp", rtol=1e-12,
+                             atol=1e-13)
+    errors = []
+    for dt in (0.01, 0.005, 0.0025):
+        run = wmm.simulate(robot, zero, q0, nu0, 1.0, dt)
+        errors.append(np.abs(pin.difference(robot.model, run.q_pin[-1],
+                                            reference.q_pin[-1])).max())
+    assert errors[0] / errors[1] == pytest.approx(16, rel=0.15)
+    assert errors[1] / errors[2] == pytest.approx(16, rel=0.15)
+
+
+def test_planar_chart_velocity_inverts_pinocchio_dintegrate(rng):
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelPlanar(), pin.SE3.Identity(), "planar")
+    for theta in (1e-7, 1e-3, 0.3, -2.0, 3.1):
+        u = np.array([*rng.normal(size=2), theta])
+        w = rng.normal(size=3)
+        q = pin.randomConfiguration(model, -np.ones(4), np.ones(4))
+        Jr = pin.dIntegrate(model, q, u, pin.ArgumentPosition.ARG1)
+        np.testing.assert_allclose(planar_dexp_inv(u, w), np.linalg.solve(Jr, w), atol=1e-13)
+
+
+def test_kinetic_energy_is_conserved_without_gravity_and_torque(rng):
+    robot = wmm.paper_robot(wmm.PaperParameters(gravity=0.0))
+    qp, nu0 = random_paper_state(rng)
+    run = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), robot.q_from_paper(qp), nu0, 5.0,
+                       1e-3)
+    energy = np.array([0.5 * nu @ robot.reduced_dynamics(q, nu).H @ nu
+                       for q, nu in zip(run.q_pin[::50], run.nu[::50], strict=True)])
+    assert energy[0] > 0.1
+    assert np.abs(energy / energy[0] - 1).max() < 1e-9
+    assert np.abs(run.nu[-1] - nu0).max() > 0.1  # the motion is not trivial
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+@pytest.mark.parametrize("traj_name", ["line", "circle"])
+def test_every_controller_tracks_without_diverging(robot, name, traj_name):
+    traj = trajectories.TRAJECTORIES[traj_name]()
+    ctrl = CONTROLLERS[name](robot, traj)
+    result = wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 40.0, 1e-3)
+    assert result.completed
+    assert np.abs(result.error[result.t >= 20.0]).max() < 5e-2
+    deviation = departure(robot, result, traj).max()
+    if name == "computed-torque":
+        assert deviation < 3e-3  # only the sampling departure
+    else:
+        assert deviation > 1e-2  # not the linear error dynamics
+
+
+def test_results_npz_holds_exactly_the_arrays(tmp_path, paper):
+    _, runs = paper
+    result = runs["zoh_half"]
+    result.save(tmp_path, plots=True)
+    with np.load(tmp_path / "results.npz") as data:
+        assert sorted(data.files) == sorted(ARRAYS)
+        n = result.t.size
+        shapes = {name: data[name].shape for name in data.files}
+    assert shapes == {"t": (n,), "q": (n, 6), "nu": (n, 5), "tau": (n, 5), "x": (n, 5),
+                      "xd": (n, 5), "q_pin": (n, 11)}
+    for name in ("paths.png", "errors_end_effector.png", "errors_platform.png", "torques.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["status"] == "completed" and len(summary["errors"]) == 5
+    loaded = wmm.Result.load(tmp_path)
+    for name in ARRAYS:
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(result, name))
+
+
+def test_tau_is_the_torque_held_over_each_period(robot, paper):
+    """tau[k] is the controller's output at (t_k, q_k, nu_k), the last row included."""
+    traj, runs = paper
+    result = runs["zoh_half"]
+    ctrl = TaskSpaceComputedTorque(robot, traj)
+    for k in (0, 1234, result.t.size - 1):
+        np.testing.assert_allclose(result.tau[k], ctrl(result.t[k], result.q_pin[k],
+                                                        result.nu[k]), atol=1e-12)
+
+
+def test_saving_never_leaves_a_half_written_file(tmp_path, paper, monkeypatch):
+    _, runs = paper
+    runs["zoh_half"].save(tmp_path, plots=False)
+    before = (tmp_path / "results.npz").read_bytes()
+
+    def broken(file, **arrays):
+        file.write(b"partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(np, "savez", broken)
+    with pytest.raises(OSError, match="disk full"):
+        runs["zoh"].save(tmp_path, plots=False)
+    assert (tmp_path / "results.npz").read_bytes() == before
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_dt_must_divide_the_duration(robot):
+    ctrl = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    with pytest.raises(wmm.InvalidArgumentError, match=r"dt: 0\.0007 s does not divide"):
+        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 1.0, 7e-4)
+    with pytest.raises(wmm.InvalidArgumentError, match="mode"):
+        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 1.0, 1e-3, mode="euler")
+    with pytest.raises(wmm.InvalidArgumentError, match="duration"):
+        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), -1.0, 1e-3)
+
+
+def _out_of_reach(t):
+    """The paper's line with E commanded 2 m high, out of the arm's reach."""
+    xd, xd_dot, xd_ddot = trajectories.paper_line()(t)
+    xd = xd.copy()
+    xd[2] = 2.0
+    return xd, xd_dot, xd_ddot
+
+
+def test_a_run_into_a_singularity_stops_with_its_time_and_keeps_the_samples(tmp_path):
+    """The arm stretches towards E until J is too ill-conditioned to invert."""
+    robot = wmm.paper_robot(max_condition=1e4)
+    ctrl = TaskSpaceComputedTorque(robot, _out_of_reach)
+    with pytest.raises(wmm.SimulationError, match=r"stopped at t = [0-9.]+ s: .*singular") as info:
+        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 10.0, 1e-3)
+    error = info.value
+    assert isinstance(error.cause, wmm.SingularJacobianError)
+    assert error.cause.condition_number > 1e4
+    assert 0.0 < error.time < 10.0
+    partial = error.result
+    assert partial.t[-1] == pytest.approx(error.time)
+    assert not partial.completed and "failed at t" in partial.meta["status"]
+    assert np.all(np.isfinite(partial.tau[:-1])) and np.all(np.isnan(partial.tau[-1]))
+    assert abs(partial.q[-1, 5]) < 0.2  # theta3 near 0: stretched
+    partial.save(tmp_path, plots=True)
+    assert wmm.Result.load(tmp_path).t.size == partial.t.size
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_state_that_blows_up_stops_the_run(robot):
+    ctrl = TaskSpaceComputedTorque(robot, _out_of_reach)
+    with pytest.raises(wmm.SimulationError, match=r"t = [0-9.]+ s: .*no longer finite") as info:
+        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 10.0, 1e-3)
+    assert np.all(np.isfinite(info.value.result.q_pin))
+
+
+def test_a_trajectory_that_goes_bad_mid_run(robot):
+    def bad_later(t):
+        xd, xd_dot, xd_ddot = trajectories.paper_line()(t)
+        return (xd, xd_dot, xd_ddot[:4]) if t > 0.5 else (xd, xd_dot, xd_ddot)
+
+    ctrl = TaskSpaceComputedTorque(robot, bad_later)
+    message = r"stopped at t = 0\.501 s: .*xd_ddot has shape"
+    with pytest.raises(wmm.SimulationError, match=message) as info:
+        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 2.0, 1e-3)
+    assert info.value.result.t.size == 502
+
+
+def test_non_finite_torques_stop_the_run(robot):
+    def nan_after(t, q, nu):
+        return np.full(5, np.nan) if t >= 0.01 else np.zeros(5)
+
+    with pytest.raises(wmm.SimulationError, match="non-finite torques") as info:
+        wmm.simulate(robot, nan_after, robot.q_from_paper(Q0), np.zeros(5), 1.0, 1e-3)
+    assert info.value.time == pytest.approx(0.01)
