@@ -22,8 +22,23 @@ class Controller(abc.ABC):
     name: str = "controller"
 
     @abc.abstractmethod
+    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        """Return the torques at time ``t`` [s] and a state the caller has validated.
+
+        The simulator calls this directly in its loop; use :meth:`__call__` otherwise.
+        """
+
     def __call__(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Return the torques at time ``t`` [s] and state ``(q, nu)``."""
+        """Return the torques at time ``t`` [s] and state ``(q, nu)``, checked first.
+
+        Raises:
+            InvalidArgumentError: If ``q`` or ``nu`` has a wrong shape, a non-finite value,
+                or a cos/sin pair that is not unit length.
+        """
+        robot = getattr(self, "robot", None)
+        if robot is not None:
+            q, nu = robot.check_state(q, nu)
+        return self.compute(float(t), q, nu)
 
 
 class TaskSpaceController(Controller):

@@ -36,7 +36,7 @@ class ResolvedRate(TaskSpaceController):
         self.kp = as_positive_gains("kp", kp, robot.task_dim)
         self.kd = as_positive_gains("kd", kd, robot.nu_size)
 
-    def __call__(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Return ``tau`` [N m] at time ``t`` and state ``(q, nu)``.
 
         Raises:
@@ -46,4 +46,4 @@ class ResolvedRate(TaskSpaceController):
         xd, xd_dot, _ = self.reference(t)
         factors = factor_task_jacobian(task.J, self.robot.max_condition)
         nu_ref = factors.solve(xd_dot - self.kp * (task.x - xd))
-        return self.kd * (nu_ref - nu) + self.robot.reduced_gravity(q)
+        return self.kd * (nu_ref - nu) + self.robot.workspace.gravity(q)

@@ -35,9 +35,9 @@ class TaskSpacePDGravity(TaskSpaceController):
         self.kp = as_positive_gains("kp", kp, robot.task_dim)
         self.kd = as_positive_gains("kd", kd, robot.task_dim)
 
-    def __call__(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Return ``tau`` [N m] at time ``t`` and state ``(q, nu)``."""
         task = self.robot.task(q, nu)
         xd, xd_dot, _ = self.reference(t)
         force = -self.kp * (task.x - xd) - self.kd * (task.J @ nu - xd_dot)
-        return task.J.T @ force + self.robot.reduced_gravity(q)
+        return task.J.T @ force + self.robot.workspace.gravity(q)

@@ -31,7 +31,7 @@ class TorqueReplay(Controller):
             raise InvalidArgumentError("t: expected increasing sample times")
         self._tolerance = 1e-9 * max(1.0, float(np.abs(self.t).max()))
 
-    def __call__(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Return the recorded torque held at time ``t``."""
         k = int(np.searchsorted(self.t, t + self._tolerance, side="right")) - 1
         if k < 0:

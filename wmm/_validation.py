@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
 
 import numpy as np
 
@@ -18,11 +18,14 @@ def as_vector(name: str, value: object, size: int) -> np.ndarray:
         size: Expected length.
 
     Returns:
-        A contiguous float64 array of shape ``(size,)``.
+        A float64 array of shape ``(size,)``: ``value`` itself when it already is one.
 
     Raises:
         InvalidArgumentError: If the shape is wrong or an entry is NaN or infinite.
     """
+    if (value.__class__ is np.ndarray and value.dtype == np.float64  # the common case, cheaply
+            and value.shape == (size,) and math.isfinite(value.sum())):
+        return value
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -81,14 +84,3 @@ def check_positive(name: str, value: float) -> float:
     if not np.isfinite(number) or number <= 0.0:
         raise InvalidArgumentError(f"{name}: expected a positive finite number, got {value!r}")
     return number
-
-
-def check_names(name: str, given: Sequence[str], known: Sequence[str]) -> None:
-    """Check that every entry of ``given`` is one of ``known``.
-
-    Raises:
-        InvalidArgumentError: Naming the first unknown entry and the known ones.
-    """
-    for entry in given:
-        if entry not in known:
-            raise InvalidArgumentError(f"{name}: unknown name {entry!r}; known: {list(known)}")

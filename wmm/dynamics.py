@@ -37,6 +37,8 @@ from scipy.linalg import lapack
 from wmm.exceptions import SingularJacobianError
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Rows of the task: end-effector position (3) and the planar position of C (2).
+TASK_ROWS = 5
 
 
 class FullDynamics(NamedTuple):
@@ -209,8 +211,7 @@ def factor_task_jacobian(J: np.ndarray, max_condition: float) -> TaskJacobianLU:
     lu, piv, info = lapack.dgetrf(J)
     if info > 0:
         raise SingularJacobianError(np.inf, max_condition)
-    anorm = np.abs(J).sum(axis=0).max()
-    rcond, _ = lapack.dgecon(lu, anorm, norm="1")
+    rcond, _ = lapack.dgecon(lu, lapack.dlange("1", J))
     condition = np.inf if rcond == 0.0 else 1.0 / rcond
     if condition > max_condition:
         raise SingularJacobianError(condition, max_condition)
@@ -250,39 +251,79 @@ class ControlTerms(NamedTuple):
     Jdot_nu: np.ndarray
 
 
-def control_terms(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray,
-                  nu: np.ndarray, frame_ids: tuple[int, int]) -> ControlTerms:
-    """Return ``Hbar``, ``Cbar nu + Gbar``, ``x``, ``J`` and ``Jdot nu`` at ``(q, nu)``.
+class Workspace:
+    r"""Evaluates the terms of one robot in its hot loops, with few Python operations.
 
-    ``Cbar nu + Gbar = S^T nle(q, S nu)`` (RNEA with zero acceleration); the placements,
-    Jacobians and drift come from a single ``forwardKinematics(q, v, 0)`` pass.
+    One ``forwardKinematics(q, S nu, 0)`` pass serves the placements, the Jacobians and the
+    drift; ``Hbar`` is one matrix-vector product, :math:`\mathrm{vec}(\bar H) = (S^T \otimes
+    S^T)\, \mathrm{vec}(H)`, with the constant S of Pinocchio's local frame; solves go
+    straight to LAPACK. Inputs are not validated here (the robot's public methods do that).
+
+    The arrays returned by :meth:`control_terms` are buffers of the workspace: they hold until
+    its next call.
+
+    Args:
+        model: Pinocchio model.
+        data: Its data (overwritten by every call).
+        S: Constant null space ``(nv, nu_size)``.
+        frame_ids: Frames of the end effector E and of the point C.
     """
-    v = S @ nu
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    ee, c = frame_ids
-    drift = np.concatenate((pin.getFrameClassicalAcceleration(model, data, ee, LWA).linear,
-                            pin.getFrameClassicalAcceleration(model, data, c, LWA).linear[:2]))
-    x = task_position(model, data, frame_ids)
-    pin.computeJointJacobians(model, data)
-    J = np.vstack((pin.getFrameJacobian(model, data, ee, LWA)[:3],
-                   pin.getFrameJacobian(model, data, c, LWA)[:2])) @ S
-    H = S.T @ pin.crba(model, data, q) @ S
-    h = S.T @ pin.nonLinearEffects(model, data, q, v)
-    return ControlTerms(H, h, x, J, drift)
 
+    def __init__(self, model: pin.Model, data: pin.Data, S: np.ndarray,
+                 frame_ids: tuple[int, int]) -> None:
+        self.model, self.data = model, data
+        self.S = np.ascontiguousarray(S)
+        self.ST = np.ascontiguousarray(S.T)
+        self.kron = np.kron(self.ST, self.ST)
+        self.n = S.shape[1]
+        self.ee, self.c = frame_ids
+        self.zero_v = np.zeros(model.nv)
+        self.Jq = np.zeros((TASK_ROWS, model.nv))
+        self.x = np.zeros(TASK_ROWS)
+        self.drift = np.zeros(TASK_ROWS)
 
-def reduced_gravity(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray
-                    ) -> np.ndarray:
-    """Return ``Gbar = S^T G(q)`` [N m]."""
-    return S.T @ pin.computeGeneralizedGravity(model, data, q)
+    def control_terms(self, q: np.ndarray, nu: np.ndarray) -> ControlTerms:
+        """Return ``Hbar``, ``Cbar nu + Gbar``, ``x``, ``J`` and ``Jdot nu`` at ``(q, nu)``.
 
+        ``Cbar nu + Gbar = S^T nle(q, S nu)`` (RNEA with zero acceleration).
+        """
+        model, data, ee, c = self.model, self.data, self.ee, self.c
+        v = self.S.dot(nu)
+        pin.forwardKinematics(model, data, q, v, self.zero_v)
+        drift, x, Jq = self.drift, self.x, self.Jq
+        drift[:3] = pin.getFrameClassicalAcceleration(model, data, ee, LWA).linear
+        drift[3:] = pin.getFrameClassicalAcceleration(model, data, c, LWA).linear[:2]
+        x[:3] = pin.updateFramePlacement(model, data, ee).translation
+        x[3:] = pin.updateFramePlacement(model, data, c).translation[:2]
+        pin.computeJointJacobians(model, data)
+        Jq[:3] = pin.getFrameJacobian(model, data, ee, LWA)[:3]
+        Jq[3:] = pin.getFrameJacobian(model, data, c, LWA)[:2]
+        H = self.kron.dot(pin.crba(model, data, q).ravel()).reshape(self.n, self.n)
+        h = self.ST.dot(pin.nonLinearEffects(model, data, q, v))
+        return ControlTerms(H, h, x, Jq.dot(self.S), drift)
 
-def reduced_forward_dynamics(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndarray,
-                             nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """Return ``nudot = Hbar^-1 (tau - Cbar nu - Gbar)`` (Cholesky, LAPACK ``posv``)."""
-    H = S.T @ pin.crba(model, data, q) @ S
-    rhs = tau - S.T @ pin.nonLinearEffects(model, data, q, S @ nu)
-    _, nudot, info = lapack.dposv(H, rhs)
-    if info != 0:
-        raise np.linalg.LinAlgError(f"Hbar is not positive definite (LAPACK posv info {info})")
-    return nudot
+    def forward_dynamics(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Return ``nudot = Hbar^-1 (tau - Cbar nu - Gbar)`` (Cholesky, LAPACK ``posv``).
+
+        Raises:
+            numpy.linalg.LinAlgError: If Hbar is not positive definite.
+        """
+        model, data = self.model, self.data
+        H = self.kron.dot(pin.crba(model, data, q).ravel()).reshape(self.n, self.n)
+        rhs = tau - self.ST.dot(pin.nonLinearEffects(model, data, q, self.S.dot(nu)))
+        _, nudot, info = lapack.dposv(H, rhs)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"Hbar is not positive definite (LAPACK posv info {info})")
+        return nudot
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Return ``Gbar = S^T G(q)`` [N m]."""
+        return self.ST.dot(pin.computeGeneralizedGravity(self.model, self.data, q))
+
+    def task_position(self, q: np.ndarray) -> np.ndarray:
+        """Return the task vector ``x`` at ``q`` (a new array) [m]."""
+        pin.forwardKinematics(self.model, self.data, q)
+        x = np.empty(TASK_ROWS)
+        x[:3] = pin.updateFramePlacement(self.model, self.data, self.ee).translation
+        x[3:] = pin.updateFramePlacement(self.model, self.data, self.c).translation[:2]
+        return x

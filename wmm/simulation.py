@@ -34,7 +34,6 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
-from wmm import dynamics
 from wmm._io import atomic_write
 from wmm._validation import check_positive
 from wmm.exceptions import InvalidArgumentError, SimulationError, WmmError
@@ -66,7 +65,8 @@ def planar_dexp_inv(u: np.ndarray, w: np.ndarray) -> np.ndarray:
     Returns:
         ``udot`` ``(3,)``.
     """
-    r1, r2, th = u[0], u[1], u[2]
+    r1, r2, th = u.tolist()  # Python floats: scalar arithmetic without numpy overhead
+    w1, w2, w3 = w.tolist()
     if abs(th) < 1e-4:
         th2 = th * th
         s = 1.0 - th2 / 6.0
@@ -78,12 +78,10 @@ def planar_dexp_inv(u: np.ndarray, w: np.ndarray) -> np.ndarray:
         f1 = (th - sin) / (th * th)
         f2 = (1.0 - cos) / (th * th)
     cp = th * f2
-    b1 = r1 * f1 - r2 * f2
-    b2 = r1 * f2 + r2 * f1
-    y1 = w[0] - b1 * w[2]
-    y2 = w[1] - b2 * w[2]
+    y1 = w1 - (r1 * f1 - r2 * f2) * w3
+    y2 = w2 - (r1 * f2 + r2 * f1) * w3
     det = s * s + cp * cp
-    return np.array([(s * y1 - cp * y2) / det, (cp * y1 + s * y2) / det, w[2]])
+    return np.array(((s * y1 - cp * y2) / det, (cp * y1 + s * y2) / det, w3))
 
 
 class CoordinateSummary(NamedTuple):
@@ -206,49 +204,59 @@ class Result:
 class _Plant:
     """The reduced dynamics of one robot, with a RK4 step on the manifold."""
 
+    #: RK4 weights of the four stages.
+    WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
+
     def __init__(self, robot: MobileManipulator) -> None:
         self.robot = robot
-        self.model, self.data = robot.model, robot.data
+        self.model = robot.model
         self.S = robot.S()
-
-    def acceleration(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        return dynamics.reduced_forward_dynamics(self.model, self.data, self.S, q, nu, tau)
+        self.nv = robot.nv
+        self.acceleration = robot.workspace.forward_dynamics
+        # Stage slopes of the state y = [u, nu], u the chart coordinates of q.
+        self.slopes = np.zeros((4, robot.nv + robot.nu_size))
 
     def chart_velocity(self, u: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        w = self.S @ nu
+        """Return ``udot = Jr(u)^-1 S nu``: identity but for the planar root's block."""
+        w = self.S.dot(nu)
         w[:3] = planar_dexp_inv(u[:3], w[:3])
         return w
 
     def rk4_step(self, t: float, q: np.ndarray, nu: np.ndarray, dt: float,
                  torque: TorqueFunction) -> tuple[np.ndarray, np.ndarray]:
-        """One RK4 step in the chart ``q (+) u`` centred at ``q``."""
-        integrate = pin.integrate
-        w1 = self.S @ nu
-        a1 = self.acceleration(q, nu, torque(t, q, nu))
-        u2 = 0.5 * dt * w1
-        q2, nu2 = integrate(self.model, q, u2), nu + 0.5 * dt * a1
-        w2 = self.chart_velocity(u2, nu2)
-        a2 = self.acceleration(q2, nu2, torque(t + 0.5 * dt, q2, nu2))
-        u3 = 0.5 * dt * w2
-        q3, nu3 = integrate(self.model, q, u3), nu + 0.5 * dt * a2
-        w3 = self.chart_velocity(u3, nu3)
-        a3 = self.acceleration(q3, nu3, torque(t + 0.5 * dt, q3, nu3))
-        u4 = dt * w3
-        q4, nu4 = integrate(self.model, q, u4), nu + dt * a3
-        w4 = self.chart_velocity(u4, nu4)
-        a4 = self.acceleration(q4, nu4, torque(t + dt, q4, nu4))
-        u = (dt / 6.0) * (w1 + 2.0 * w2 + 2.0 * w3 + w4)
-        return integrate(self.model, q, u), nu + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        """One RK4 step of ``y = [u, nu]`` in the chart ``q (+) u`` centred at ``q``."""
+        nv, model, integrate, slopes = self.nv, self.model, pin.integrate, self.slopes
+        y0 = np.concatenate((np.zeros(nv), nu))
+        slopes[0, :nv] = self.S.dot(nu)  # Jr(0) = I
+        slopes[0, nv:] = self.acceleration(q, nu, torque(t, q, nu))
+        for stage, fraction in ((1, 0.5), (2, 0.5), (3, 1.0)):
+            y = y0 + (fraction * dt) * slopes[stage - 1]
+            u, nu_stage = y[:nv], y[nv:]
+            q_stage = integrate(model, q, u)
+            slopes[stage, :nv] = self.chart_velocity(u, nu_stage)
+            slopes[stage, nv:] = self.acceleration(
+                q_stage, nu_stage, torque(t + fraction * dt, q_stage, nu_stage))
+        y = y0 + dt * self.WEIGHTS.dot(slopes)
+        return integrate(model, q, y[:nv]), y[nv:]
 
 
 def _checked_torque(controller: TorqueFunction, size: int) -> TorqueFunction:
+    """Wrap the controller's law with a check of the torques it returns.
+
+    A controller's ``compute`` is called when it has one: the simulator's states need no
+    re-validation.
+    """
+    law = getattr(controller, "compute", controller)
+
     def torque(t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        tau = np.asarray(controller(t, q, nu), dtype=float)
-        if tau.shape != (size,):
-            raise InvalidArgumentError(
-                f"controller: returned torques of shape {tau.shape} at t = {t:.6g} s, "
-                f"expected ({size},)")
-        if not np.all(np.isfinite(tau)):
+        tau = law(t, q, nu)
+        if tau.__class__ is not np.ndarray or tau.shape != (size,):
+            tau = np.asarray(tau, dtype=float)
+            if tau.shape != (size,):
+                raise InvalidArgumentError(
+                    f"controller: returned torques of shape {tau.shape} at t = {t:.6g} s, "
+                    f"expected ({size},)")
+        if not math.isfinite(tau.sum()):  # NaN or inf in any entry
             raise WmmError(f"controller returned non-finite torques at t = {t:.6g} s: {tau}")
         return tau
     return torque
@@ -377,8 +385,7 @@ class _Recorder:
         q_pin = self.q_pin[:n].copy()
         x = np.empty((n, robot.task_dim))
         for k in range(n):
-            pin.forwardKinematics(robot.model, robot.data, q_pin[k])
-            x[k] = dynamics.task_position(robot.model, robot.data, robot.frame_ids)
+            x[k] = robot.workspace.task_position(q_pin[k])
         xd = np.full((n, robot.task_dim), np.nan)
         if self.trajectory is not None:
             for k in range(n):

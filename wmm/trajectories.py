@@ -20,6 +20,14 @@ Reference = tuple[np.ndarray, np.ndarray, np.ndarray]
 Trajectory = Callable[[float], Reference]
 
 
+def _freeze(instance: object, **arrays: object) -> None:
+    """Store precomputed read-only constants on a frozen dataclass as ``_name``."""
+    for name, value in arrays.items():
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+        object.__setattr__(instance, f"_{name}", value)
+
+
 @dataclass(frozen=True)
 class PaperLine:
     """The paper's eq. (16): both points on straight lines along x at constant speed.
@@ -40,12 +48,13 @@ class PaperLine:
     ee_z: float = 0.5
     platform_y: float = 0.5
 
+    def __post_init__(self) -> None:
+        _freeze(self, start=np.array([0.0, self.ee_y, self.ee_z, 0.0, self.platform_y]),
+                rate=np.array([self.speed, 0.0, 0.0, self.speed, 0.0]), zero=np.zeros(5))
+
     def __call__(self, t: float) -> Reference:
-        """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s]."""
-        s = self.speed * t
-        xd = np.array([s, self.ee_y, self.ee_z, s, self.platform_y])
-        xd_dot = np.array([self.speed, 0.0, 0.0, self.speed, 0.0])
-        return xd, xd_dot, np.zeros(5)
+        """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s] (the last two read-only)."""
+        return self._start + self._rate * t, self._rate, self._zero
 
 
 @dataclass(frozen=True)
@@ -81,20 +90,20 @@ class Circle:
         if not 0.0 <= self.offset < self.radius:
             raise InvalidArgumentError(
                 f"Circle.offset: expected 0 <= offset < radius, got {self.offset!r}")
+        w = self.speed / self.radius
+        radii = np.array([self.radius - self.offset] * 2 + [0.0] + [self.radius] * 2)
+        centre = np.array([self.start[0], self.start[1] + self.radius, self.height,
+                           self.start[0], self.start[1] + self.radius])
+        _freeze(self, w=w, radii=radii, radii_w=radii * w, radii_w2=-radii * w * w,
+                centre=centre)
 
     def __call__(self, t: float) -> Reference:
         """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s]."""
-        w = self.speed / self.radius
-        theta = -math.pi / 2 + w * t
+        theta = -math.pi / 2 + self._w * t
         c, s = math.cos(theta), math.sin(theta)
-        cx, cy = self.start[0], self.start[1] + self.radius
-        xd, xd_dot, xd_ddot = np.zeros(5), np.zeros(5), np.zeros(5)
-        for rows, radius in (((0, 1), self.radius - self.offset), ((3, 4), self.radius)):
-            xd[list(rows)] = cx + radius * c, cy + radius * s
-            xd_dot[list(rows)] = -radius * w * s, radius * w * c
-            xd_ddot[list(rows)] = -radius * w * w * c, -radius * w * w * s
-        xd[2] = self.height
-        return xd, xd_dot, xd_ddot
+        cs = np.array((c, s, 0.0, c, s))
+        return (self._centre + self._radii * cs, self._radii_w * np.array((-s, c, 0.0, -s, c)),
+                self._radii_w2 * cs)
 
 
 @dataclass(frozen=True)
@@ -128,20 +137,22 @@ class FigureEight:
 
     def __post_init__(self) -> None:
         check_positive("FigureEight.period", self.period)
+        w = 2 * math.pi / self.period
+        a, b, ox, oy = self.half_length, self.half_width, *self.offset
+        sx, sy = self.start
+        # x_d = base + first * sin(w t) + second * sin(2 w t)
+        _freeze(self, w=w, base=np.array([sx + ox, sy + oy, self.height, sx, sy]),
+                first=np.array([a, 0.0, self.bob, a, 0.0]),
+                second=np.array([0.0, b, 0.0, 0.0, b]))
 
     def __call__(self, t: float) -> Reference:
         """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s]."""
-        w = 2 * math.pi / self.period
-        a, b = self.half_length, self.half_width
+        w = self._w
         s1, c1 = math.sin(w * t), math.cos(w * t)
         s2, c2 = math.sin(2 * w * t), math.cos(2 * w * t)
-        platform = np.array([self.start[0] + a * s1, self.start[1] + b * s2])
-        platform_dot = np.array([a * w * c1, 2 * b * w * c2])
-        platform_ddot = np.array([-a * w * w * s1, -4 * b * w * w * s2])
-        xd = np.concatenate((platform + self.offset, [self.height + self.bob * s1], platform))
-        xd_dot = np.concatenate((platform_dot, [self.bob * w * c1], platform_dot))
-        xd_ddot = np.concatenate((platform_ddot, [-self.bob * w * w * s1], platform_ddot))
-        return xd, xd_dot, xd_ddot
+        first, second = self._first, self._second
+        return (self._base + first * s1 + second * s2, first * (w * c1) + second * (2 * w * c2),
+                first * (-w * w * s1) + second * (-4 * w * w * s2))
 
 
 def paper_line() -> PaperLine:
@@ -175,15 +186,25 @@ def evaluate(trajectory: Trajectory, t: float, dim: int = 5) -> Reference:
     """
     try:
         out = trajectory(t)
-        parts = tuple(out)
     except TypeError as exc:
         raise InvalidArgumentError(
             f"trajectory: expected traj(t) -> (xd, xd_dot, xd_ddot), got an error at t = {t}: "
             f"{exc}") from exc
-    if len(parts) != 3:
+    try:
+        xd, xd_dot, xd_ddot = out
+    except (TypeError, ValueError) as exc:
+        count = len(out) if hasattr(out, "__len__") else "no"
         raise InvalidArgumentError(
-            f"trajectory: at t = {t} returned {len(parts)} items, expected 3 "
-            "(xd, xd_dot, xd_ddot)")
+            f"trajectory: at t = {t} returned {count} items, expected 3 (xd, xd_dot, xd_ddot)"
+        ) from exc
+    if (xd.__class__ is np.ndarray and xd_dot.__class__ is np.ndarray
+            and xd_ddot.__class__ is np.ndarray and xd.shape == xd_dot.shape == xd_ddot.shape
+            == (dim,) and math.isfinite(xd.dot(xd) + xd_dot.dot(xd_dot) + xd_ddot.dot(xd_ddot))):
+        return xd, xd_dot, xd_ddot  # the common case, checked with few operations
+    return _checked_reference((xd, xd_dot, xd_ddot), t, dim)
+
+
+def _checked_reference(parts: tuple, t: float, dim: int) -> Reference:
     arrays = []
     for name, part in zip(("xd", "xd_dot", "xd_ddot"), parts, strict=True):
         array = np.asarray(part, dtype=float)
