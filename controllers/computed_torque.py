@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.linalg import lapack
 
 from controllers.base import TaskSpaceController
-from wmm._validation import as_positive_gains
+from wmm._validation import as_positive_gains, check_positive
 from wmm.dynamics import factor_task_jacobian
 from wmm.robot import MobileManipulator
 from wmm.trajectories import Trajectory
@@ -22,11 +23,23 @@ class TaskSpaceComputedTorque(TaskSpaceController):
     so that with an exact model the task error obeys
     :math:`\ddot e + K_d \dot e + K_p e = 0`.
 
+    For a redundant robot (more independent velocities than task rows) ``J^{-1}`` becomes the
+    dynamically consistent generalized inverse :math:`J^\# = \bar H^{-1} J^T \Lambda`,
+    :math:`\Lambda = (J \bar H^{-1} J^T)^{-1}`, and a null-space torque damps the self-motion:
+
+    .. math::
+
+        \tau = J^T \Lambda (a - J \bar H^{-1} \tau_0) + \bar C \nu + \bar G + \tau_0,
+        \qquad \tau_0 = -\bar H K_{null} \nu,
+
+    with ``a`` the task acceleration command above; ``tau_0`` does not reach the task.
+
     Args:
         robot: The robot (its model is the controller's model).
         trajectory: Desired ``traj(t) -> (xd, xd_dot, xd_ddot)``.
         kp: Proportional gains [1/s^2], a scalar or one per task coordinate.
         kd: Derivative gains [1/s], a scalar or one per task coordinate.
+        null_damping: Null-space damping K_null [1/s] of a redundant robot.
 
     Raises:
         InvalidArgumentError: If a gain is not positive and finite or has the wrong size.
@@ -35,21 +48,31 @@ class TaskSpaceComputedTorque(TaskSpaceController):
     name = "computed-torque"
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
-                 kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0) -> None:
+                 kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
+                 null_damping: float = 2.0) -> None:
         super().__init__(robot, trajectory)
         self.kp = as_positive_gains("kp", kp, robot.task_dim)
         self.kd = as_positive_gains("kd", kd, robot.task_dim)
+        self.null_damping = check_positive("null_damping", null_damping)
+        self.redundant = robot.nu_size > robot.task_dim
 
-    def __call__(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Return ``tau`` [N m] at time ``t`` and state ``(q, nu)``.
 
         Raises:
             SingularJacobianError: If J is singular or too ill-conditioned.
         """
-        terms = self.robot.control_terms(q, nu)
+        H, h, x, J, drift = self.robot.workspace.control_terms(q, nu)
         xd, xd_dot, xd_ddot = self.reference(t)
-        e = terms.x - xd
-        e_dot = terms.J @ nu - xd_dot
-        task_acceleration = xd_ddot - self.kd * e_dot - self.kp * e - terms.Jdot_nu
-        factors = factor_task_jacobian(terms.J, self.robot.max_condition)
-        return terms.H @ factors.solve(task_acceleration) + terms.h
+        command = xd_ddot - self.kd * (J.dot(nu) - xd_dot) - self.kp * (x - xd) - drift
+        if not self.redundant:
+            factors = factor_task_jacobian(J, self.robot.max_condition)
+            return H.dot(factors.solve(command)) + h
+        tau0 = H.dot(nu) * -self.null_damping
+        chol, info = lapack.dpotrf(H)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"Hbar is not positive definite (LAPACK potrf {info})")
+        H_inv_JT, _ = lapack.dpotrs(chol, J.T)  # Hbar^-1 J^T
+        inverse_lambda = J.dot(H_inv_JT)
+        factors = factor_task_jacobian(inverse_lambda, self.robot.max_condition ** 2)
+        return J.T.dot(factors.solve(command - H_inv_JT.T.dot(tau0))) + h + tau0

@@ -28,56 +28,58 @@ class ClosedForm(NamedTuple):
     params: PaperParameters
 
 
-@functools.lru_cache(maxsize=4)
-def derive(params: PaperParameters | None = None) -> ClosedForm:
+@functools.lru_cache(maxsize=8)
+def derive(params: PaperParameters | None = None, links: int = 3) -> ClosedForm:
+    """Derive the model; ``links > 3`` repeats link 3 (the chains of the scaling benchmark)."""
     p = params if params is not None else PaperParameters()
-    q = sp.symbols("x y phi th1 th2 th3", real=True)
-    qd = sp.symbols("xd yd phid th1d th2d th3d", real=True)
-    x, y, phi, th1, th2, th3 = q
-    psi = phi + th1
+    n = 3 + links
+    q = sp.symbols(f"x y phi th1:{links + 1}", real=True)
+    qd = sp.symbols(f"xd yd phid thd1:{links + 1}", real=True)
+    x, y, phi = q[:3]
+    psi = phi + q[3]
+    psid = qd[2] + qd[3]
     ez = sp.Matrix([0, 0, 1])
 
     def time_derivative(expr):
         return sp.Matrix(expr).jacobian(q) * sp.Matrix(qd)
 
-    def rod(length_to_com, pitch):
-        direction = sp.Matrix([sp.cos(pitch) * sp.cos(psi), sp.cos(pitch) * sp.sin(psi),
-                               sp.sin(pitch)])
-        return direction, length_to_com * direction
+    def direction(pitch):
+        return sp.Matrix([sp.cos(pitch) * sp.cos(psi), sp.cos(pitch) * sp.sin(psi),
+                          sp.sin(pitch)])
 
-    base = sp.Matrix([x, y, 0])
-    # Joint axes of links 2 and 3 (about -y of the yawed frame) in the world.
+    # Joint axes of the pitch links (about -y of the yawed frame) in the world.
     pitch_axis = sp.Matrix([sp.sin(psi), -sp.cos(psi), 0])
-    psid = qd[2] + qd[3]
 
     kinetic = sp.Rational(1, 2) * (p.m0 + p.m1) * (qd[0] ** 2 + qd[1] ** 2)
     kinetic += sp.Rational(1, 2) * p.j0 * qd[2] ** 2 + sp.Rational(1, 2) * p.j1 * psid ** 2
     potential = p.gravity * p.m1 * p.r1
 
-    shoulder = base + p.l1 * ez
-    u2, c2 = rod(p.r2, th2)
-    u2_full = p.l2 * u2
-    u3, c3 = rod(p.r3, th2 + th3)
-    bodies = (
-        (p.m2, p.j2, shoulder + c2, u2, psid * ez + qd[4] * pitch_axis),
-        (p.m3, p.j3, shoulder + u2_full + c3, u3, psid * ez + (qd[4] + qd[5]) * pitch_axis),
-    )
-    for mass, inertia, com, axis, omega in bodies:
-        velocity = time_derivative(com)
-        kinetic += sp.Rational(1, 2) * mass * (velocity.T * velocity)[0]
+    joint = sp.Matrix([x, y, 0]) + p.l1 * ez  # joint 2, l1 above C
+    pitch, pitch_rate = 0, 0
+    for k in range(2, links + 1):
+        length, com, mass, inertia = ((p.l2, p.r2, p.m2, p.j2) if k == 2
+                                      else (p.l3, p.r3, p.m3, p.j3))
+        pitch += q[k + 2]
+        pitch_rate += qd[k + 2]
+        axis = direction(pitch)
+        velocity = time_derivative(joint + com * axis)
+        omega = psid * ez + pitch_rate * pitch_axis
         along = (omega.T * axis)[0]
+        kinetic += sp.Rational(1, 2) * mass * (velocity.T * velocity)[0]
         kinetic += sp.Rational(1, 2) * inertia * ((omega.T * omega)[0] - along ** 2)
-        potential += p.gravity * mass * com[2]
+        potential += p.gravity * mass * (joint + com * axis)[2]
+        joint = joint + length * axis
+    effector = joint
 
     M = sp.hessian(kinetic, qd)
     Mqd = M * sp.Matrix(qd)
     h = Mqd.jacobian(q) * sp.Matrix(qd) - sp.Matrix([kinetic]).jacobian(q).T
     h += sp.Matrix([potential]).jacobian(q).T
 
-    effector = shoulder + u2_full + p.l3 * u3
     task = sp.Matrix([effector[0], effector[1], effector[2], x, y])
     task_jac = task.jacobian(q)
     task_curv = (task_jac * sp.Matrix(qd)).jacobian(q) * sp.Matrix(qd)
+    assert len(q) == n
 
     def fn(expr, args):
         return sp.lambdify(args, expr, modules="numpy", cse=True)
@@ -97,11 +99,12 @@ def S_paper(params: PaperParameters, qp: np.ndarray) -> np.ndarray:
     r, b, d = params.r, params.b, params.d
     k = r / (2 * b)
     c, s = np.cos(qp[2]), np.sin(qp[2])
-    S = np.zeros((6, 5))
+    joints = qp.size - 3
+    S = np.zeros((3 + joints, 2 + joints))
     S[0, :2] = (r / 2) * c - d * k * s, (r / 2) * c + d * k * s
     S[1, :2] = (r / 2) * s + d * k * c, (r / 2) * s - d * k * c
     S[2, :2] = k, -k
-    S[3:, 2:] = np.eye(3)
+    S[3:, 2:] = np.eye(joints)
     return S
 
 
@@ -111,7 +114,7 @@ def S_paper_dot(params: PaperParameters, qp: np.ndarray, nu: np.ndarray) -> np.n
     k = r / (2 * b)
     phid = k * (nu[0] - nu[1])
     c, s = np.cos(qp[2]), np.sin(qp[2])
-    dS = np.zeros((6, 5))
+    dS = np.zeros((qp.size, qp.size - 1))
     dS[0, :2] = -(r / 2) * s - d * k * c, -(r / 2) * s + d * k * c
     dS[1, :2] = (r / 2) * c - d * k * s, (r / 2) * c + d * k * s
     return dS * phid

@@ -113,3 +113,26 @@ def test_torque_replay_holds_each_sample():
     np.testing.assert_array_equal(replay(0.3, None, None), tau[2])
     with pytest.raises(wmm.InvalidArgumentError, match="tau: expected shape"):
         TorqueReplay(t, tau[:2])
+
+
+def test_redundant_chain_keeps_the_linear_error_acceleration(rng):
+    """6 links (8 independent velocities, 5 task rows): the null-space torque stays out of
+    the task, so the error acceleration is still -Kd edot - Kp e."""
+    chain = wmm.paper_robot(links=6)
+    ctrl = TaskSpaceComputedTorque(chain, TRAJ, kp=9.0, kd=6.0, null_damping=3.0)
+    assert ctrl.redundant
+    for _ in range(10):
+        qp = np.concatenate((rng.uniform(-1, 1, 3), rng.uniform(-1.0, 1.0, chain.paper_size - 3)))
+        nu = rng.uniform(-1, 1, chain.nu_size)
+        q = chain.q_from_paper(qp)
+        t = rng.uniform(0, 40)
+        tau = ctrl(t, q, nu)
+        task = chain.task(q, nu)
+        xddot = task.J @ chain.forward_dynamics(q, nu, tau) + task.Jdot_nu
+        xd, xd_dot, xd_ddot = TRAJ(t)
+        np.testing.assert_allclose(xddot - xd_ddot,
+                                   -6.0 * (task.J @ nu - xd_dot) - 9.0 * (task.x - xd),
+                                   atol=1e-8)
+        # The null-space part is really there: a different damping changes the torque.
+        other = TaskSpaceComputedTorque(chain, TRAJ, kp=9.0, kd=6.0, null_damping=0.5)
+        assert np.abs(other(t, q, nu) - tau).max() > 1e-6

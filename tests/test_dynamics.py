@@ -199,3 +199,21 @@ def _steady_arm(p):
     t3 = np.arccos(cos3)
     t2 = np.arctan2(vertical, horizontal) - np.arctan2(p.l3 * np.sin(t3), p.l2 + p.l3 * np.cos(t3))
     return np.pi / 2, t2, t3
+
+
+def test_a_longer_chain_matches_its_closed_form(rng):
+    """The model is not hard-wired to three links: 4 links (redundant) against sympy."""
+    import closed_form as cf
+
+    chain = wmm.paper_robot(links=4)
+    model = cf.derive(links=4)
+    for _ in range(10):
+        qp = rng.uniform(-2.0, 2.0, chain.paper_size)
+        nu = rng.uniform(-2.0, 2.0, chain.nu_size)
+        ref = reference(model, qp, nu)
+        q = chain.q_from_paper(qp)
+        dyn, task = chain.reduced_dynamics(q, nu), chain.task(q, nu)
+        np.testing.assert_allclose(dyn.H, ref.Hbar, atol=TOL)
+        np.testing.assert_allclose(dyn.C @ nu + dyn.G, ref.h, atol=TOL)
+        np.testing.assert_allclose(task.J, ref.J, atol=TOL)
+        np.testing.assert_allclose(task.Jdot_nu, ref.Jdot_nu, atol=TOL)

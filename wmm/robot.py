@@ -130,6 +130,8 @@ class MobileManipulator:
         self._drive = drive_mod.derive_drive(self.model, self.data, q0, self._wheels)
         self._S = self._drive.S
         self._S.flags.writeable = False
+        #: Fast evaluation of the terms for hot loops (inputs not validated).
+        self.workspace = dynamics.Workspace(self.model, self.data, self._S, self._frame_ids)
 
         # Joints other than the root and the wheels: the paper's theta_i.
         self._arm_joints = [j for j in range(2, self.model.njoints) if j not in wheel_ids]
@@ -144,6 +146,9 @@ class MobileManipulator:
         self._unit_joints = [j.id for j in self.model.joints[1:] if j.nq - j.nv == 1]
         self._unit_pairs = np.array([self.model.joints[j].idx_q + self.model.joints[j].nq - 2
                                      for j in self._unit_joints], dtype=int)
+        self._pair_sums = np.zeros((len(self._unit_pairs), self.model.nq))  # cos^2 + sin^2
+        for row, start in enumerate(self._unit_pairs):
+            self._pair_sums[row, start:start + 2] = 1.0
 
     # ------------------------------------------------------------------ construction
     @staticmethod
@@ -315,15 +320,14 @@ class MobileManipulator:
     # ------------------------------------------------------------------ coordinates
     def _check_q(self, q: object) -> np.ndarray:
         q = as_vector("q", q, self.nq)
-        pairs = self._unit_pairs
-        norms = np.hypot(q[pairs], q[pairs + 1])
-        if np.any(np.abs(norms - 1.0) > _UNIT_TOLERANCE):
-            bad = int(np.flatnonzero(np.abs(norms - 1.0) > _UNIT_TOLERANCE)[0])
-            start = int(pairs[bad])
+        squared_norms = self._pair_sums.dot(q * q)
+        if abs(squared_norms - 1.0).max() > 2 * _UNIT_TOLERANCE:
+            bad = int(np.argmax(abs(squared_norms - 1.0)))
+            start = int(self._unit_pairs[bad])
             raise InvalidArgumentError(
                 f"q: the cos/sin pair q[{start}:{start + 2}] of joint "
                 f"{self.model.names[self._unit_joints[bad]]!r} must have unit length, "
-                f"got {norms[bad]!r}")
+                f"got {np.sqrt(squared_norms[bad])!r}")
         return q
 
     def check_state(self, q: object, nu: object) -> tuple[np.ndarray, np.ndarray]:
@@ -431,8 +435,7 @@ class MobileManipulator:
 
     def task_position(self, q: np.ndarray) -> np.ndarray:
         """Return the task vector ``x = [x_E, y_E, z_E, x_C, y_C]`` [m] at ``q``."""
-        pin.forwardKinematics(self.model, self.data, self._check_q(q))
-        return dynamics.task_position(self.model, self.data, self._frame_ids)
+        return self.workspace.task_position(self._check_q(q))
 
     def q_neutral(self) -> np.ndarray:
         """Return Pinocchio's neutral configuration (a valid ``q``)."""
@@ -482,17 +485,16 @@ class MobileManipulator:
     def forward_dynamics(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Return ``nudot = Hbar^-1 (tau - Cbar nu - Gbar)`` [rad/s^2]."""
         q, nu = self.check_state(q, nu)
-        tau = as_vector("tau", tau, self.nu_size)
-        return dynamics.reduced_forward_dynamics(self.model, self.data, self._S, q, nu, tau)
+        return self.workspace.forward_dynamics(q, nu, as_vector("tau", tau, self.nu_size))
 
     def control_terms(self, q: np.ndarray, nu: np.ndarray) -> dynamics.ControlTerms:
-        """Return ``Hbar``, ``Cbar nu + Gbar``, ``x``, ``J``, ``Jdot nu`` in one pass."""
+        """Return ``Hbar``, ``Cbar nu + Gbar``, ``x``, ``J``, ``Jdot nu`` in one pass (copies)."""
         q, nu = self.check_state(q, nu)
-        return dynamics.control_terms(self.model, self.data, self._S, q, nu, self._frame_ids)
+        return dynamics.ControlTerms(*(a.copy() for a in self.workspace.control_terms(q, nu)))
 
     def reduced_gravity(self, q: np.ndarray) -> np.ndarray:
         """Return ``Gbar = S^T G(q)`` [N m]."""
-        return dynamics.reduced_gravity(self.model, self.data, self._S, self._check_q(q))
+        return self.workspace.gravity(self._check_q(q))
 
 
 def _radius_from_geometry(collision_model: pin.GeometryModel | None, joint_id: int) -> float:
@@ -509,14 +511,16 @@ def _radius_from_geometry(collision_model: pin.GeometryModel | None, joint_id: i
         "it from; pass wheel_radius=")
 
 
-def paper_robot(params: PaperParameters | None = None, max_condition: float = 1e8
-                ) -> MobileManipulator:
+def paper_robot(params: PaperParameters | None = None, max_condition: float = 1e8,
+                links: int = 3) -> MobileManipulator:
     """Return the paper's robot, loaded from ``urdf/wmm.urdf``.
 
     Args:
         params: Parameters; when given and different from the paper's, the URDF is generated
             from them instead of read from the checked-in file.
         max_condition: Largest condition number of J accepted when inverting it.
+        links: Arm links; other than 3 gives a longer (redundant) chain on the same drive,
+            generated by :func:`wmm.urdf_gen.paper_urdf`.
 
     Returns:
         The robot, with ``d``, ``r`` and ``b`` from the parameters and gravity ``params.gravity``.
@@ -525,17 +529,18 @@ def paper_robot(params: PaperParameters | None = None, max_condition: float = 1e
 
     p = params if params is not None else PaperParameters()
     path = paper_urdf_path()
-    if p == PaperParameters() and path is not None:
+    if p == PaperParameters() and path is not None and links == 3:
         model = pin.buildModelFromUrdf(str(path), pin.JointModelPlanar(), "root_joint")
         text = path.read_text()
     else:
-        text = paper_urdf(p)
+        text = paper_urdf(p, links)
         model = pin.buildModelFromXML(text, pin.JointModelPlanar(), "root_joint")
     visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL)
     model.gravity = pin.Motion(np.array([0.0, 0.0, -p.gravity]), np.zeros(3))
     return MobileManipulator(model, ee_frame=EE_FRAME, wheels=WHEEL_JOINTS, d=p.d,
                              wheel_radius=p.r, half_track=p.b, visual_model=visual,
-                             max_condition=max_condition, name="wmm_paper")
+                             max_condition=max_condition,
+                             name="wmm_paper" if links == 3 else f"wmm_chain_{links}")
 
 
 def paper_urdf_path() -> Path | None:

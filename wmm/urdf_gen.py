@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from wmm.exceptions import InvalidArgumentError
 from wmm.params import PaperParameters
 
 #: Name of the end-effector frame in the generated URDF.
@@ -95,16 +96,20 @@ def _cylinder(radius: float, length: float) -> str:
     return f'<cylinder radius="{_num(radius)}" length="{_num(length)}"/>'
 
 
-def paper_urdf(params: PaperParameters | None = None) -> str:
+def paper_urdf(params: PaperParameters | None = None, links: int = 3) -> str:
     """Return the URDF text of the paper's robot.
 
     Args:
         params: Physical parameters; the paper's section-4 values by default.
+        links: Number of arm links: the yaw column and ``links - 1`` pitch links. The
+            paper's arm has 3; longer chains (for scaling studies) repeat link 3.
 
     Returns:
         The URDF document as a string.
     """
     p = params if params is not None else PaperParameters()
+    if not isinstance(links, int) or links < 2:
+        raise InvalidArgumentError(f"links: expected an integer >= 2, got {links!r}")
     box_length = p.d + 0.35
     platform_height = 0.12
     parts = ['<?xml version="1.0"?>\n', '<robot name="wmm_paper">\n']
@@ -141,11 +146,12 @@ def paper_urdf(params: PaperParameters | None = None) -> str:
         + _visual(_cylinder(1.5 * _LINK_RADIUS, p.l1 - column_bottom), "link",
                   (0.0, 0.0, (p.l1 + column_bottom) / 2)),
     ))
-    # Links 2 and 3: slender rods along their x axis, no inertia about that axis.
-    for index, (parent, child, offset, length, com, mass, inertia) in enumerate((
-        ("link1", "link2", (0.0, 0.0, p.l1), p.l2, p.r2, p.m2, p.j2),
-        ("link2", "link3", (p.l2, 0.0, 0.0), p.l3, p.r3, p.m3, p.j3),
-    ), start=2):
+    # Links 2 and 3 (and further ones): slender rods along x, no inertia about that axis.
+    pitch = [("link1", (0.0, 0.0, p.l1), p.l2, p.r2, p.m2, p.j2)]
+    pitch += [(f"link{i - 1}", (pitch[-1][2] if i == 3 else p.l3, 0.0, 0.0), p.l3, p.r3, p.m3,
+               p.j3) for i in range(3, links + 1)]
+    for index, (parent, offset, length, com, mass, inertia) in enumerate(pitch, start=2):
+        child = f"link{index}"
         parts.append(_joint(f"joint{index}", "revolute", parent, child, offset,
                             axis=(0.0, -1.0, 0.0), limits=(-math.pi, math.pi)))
         parts.append(_link(
@@ -154,7 +160,7 @@ def paper_urdf(params: PaperParameters | None = None) -> str:
             + _visual(_cylinder(_LINK_RADIUS, length), "link", (length / 2, 0.0, 0.0),
                       (0.0, _HALF_PI, 0.0)),
         ))
-    parts.append(_joint("ee_joint", "fixed", "link3", EE_FRAME, (p.l3, 0.0, 0.0)))
+    parts.append(_joint("ee_joint", "fixed", f"link{links}", EE_FRAME, (pitch[-1][2], 0.0, 0.0)))
     parts.append(_link(EE_FRAME, _visual(
         f'<sphere radius="{_num(1.5 * _LINK_RADIUS)}"/>', "effector", (0.0, 0.0, 0.0))))
     parts.append("</robot>\n")
