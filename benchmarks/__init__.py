@@ -1,0 +1,1 @@
+"""Benchmarks of wmm's dynamics and control loop: ``python -m benchmarks --help``."""

@@ -1,0 +1,222 @@
+"""Baselines timed beside wmm: the closed-form (sympy, CSE) model and MuJoCo.
+
+The closed-form model is the test suite's independent Lagrangian (``tests/closed_form.py``),
+lambdified to numpy with common-subexpression elimination: the way the paper's MATLAB
+model would be written. MuJoCo compiles the same URDF, with the planar root written as two
+slide joints and a hinge.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from pathlib import Path
+
+import numpy as np
+from scipy.linalg import lapack
+
+import wmm
+from benchmarks.cases import robot, states
+from benchmarks.registry import REGISTRY, Check, Prepared
+from controllers import TaskSpaceComputedTorque
+from wmm.urdf_gen import paper_urdf
+
+TESTS = Path(__file__).resolve().parent.parent / "tests"
+
+
+def closed_form_module():
+    """Import the tests' closed-form derivation (it lives beside the tests it serves)."""
+    if str(TESTS) not in sys.path:
+        sys.path.insert(0, str(TESTS))
+    import closed_form
+
+    return closed_form
+
+
+@functools.lru_cache(maxsize=8)
+def closed_form_model(links: int = 3):
+    return closed_form_module().derive(links=links)
+
+
+def closed_form_step(model, trajectory, kp: float, kd: float, t: float, qp: np.ndarray,
+                     nu: np.ndarray) -> np.ndarray:
+    """The computed-torque law of MODEL.md on the closed-form terms (square J)."""
+    ref = closed_form_module().reference(model, qp, nu)
+    xd, xd_dot, xd_ddot = trajectory(t)
+    command = xd_ddot - kd * (ref.J.dot(nu) - xd_dot) - kp * (ref.x - xd) - ref.Jdot_nu
+    _, _, y, _ = lapack.dgesv(ref.J, command)
+    return ref.Hbar.dot(y) + ref.h
+
+
+def _paper_states(quick: bool):
+    r = robot()
+    return [(r.paper_from_q(q), nu, q) for q, nu, _ in states(quick)]
+
+
+@REGISTRY.register("closed-form/Hbar", baseline="wmm/control terms (Hbar, h, x, J, Jdot nu)")
+def _cf_hbar(quick: bool) -> Prepared:
+    """Closed-form M(qp) (sympy CSE) projected: S^T M S."""
+    cf, model = closed_form_module(), closed_form_model()
+
+    def call(qp: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        S = cf.S_paper(model.params, qp)
+        return S.T.dot(np.asarray(model.mass(qp))).dot(S)
+
+    args = _paper_states(quick)
+
+    def check() -> list[Check]:
+        qp, nu, q = args[0]
+        return [Check("Hbar", call(qp, nu), robot().reduced_dynamics(q, nu).H)]
+    return Prepared(call, [(qp, nu) for qp, nu, _ in args], check)
+
+
+@REGISTRY.register("closed-form/Cbar nu + Gbar")
+def _cf_h(quick: bool) -> Prepared:
+    """Closed-form velocity and gravity terms, projected: S^T (M Sdot nu + h)."""
+    cf, model = closed_form_module(), closed_form_model()
+
+    def call(qp: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        S = cf.S_paper(model.params, qp)
+        M = np.asarray(model.mass(qp))
+        bias = np.asarray(model.bias(qp, S.dot(nu))).ravel()
+        return S.T.dot(M.dot(cf.S_paper_dot(model.params, qp, nu).dot(nu)) + bias)
+
+    args = _paper_states(quick)
+
+    def check() -> list[Check]:
+        qp, nu, q = args[0]
+        dyn = robot().reduced_dynamics(q, nu)
+        return [Check("Cbar nu + Gbar", call(qp, nu), dyn.C @ nu + dyn.G)]
+    return Prepared(call, [(qp, nu) for qp, nu, _ in args], check)
+
+
+@REGISTRY.register("closed-form/J")
+def _cf_j(quick: bool) -> Prepared:
+    """Closed-form task Jacobian: dx/dqp S."""
+    cf, model = closed_form_module(), closed_form_model()
+
+    def call(qp: np.ndarray) -> np.ndarray:
+        return np.asarray(model.task_jac(qp)).dot(cf.S_paper(model.params, qp))
+
+    args = _paper_states(quick)
+
+    def check() -> list[Check]:
+        qp, nu, q = args[0]
+        return [Check("J", call(qp), robot().task(q, nu).J)]
+    return Prepared(call, [(qp,) for qp, _, _ in args], check)
+
+
+@REGISTRY.register("closed-form/computed-torque step", baseline="wmm/computed-torque step")
+def _cf_step(quick: bool) -> Prepared:
+    """The same law on the closed-form terms (ratio: closed form / wmm)."""
+    model = closed_form_model()
+    trajectory = wmm.trajectories.circle()
+    args = [(0.1 * i, qp, nu) for i, (qp, nu, _) in enumerate(_paper_states(quick))]
+
+    def call(t: float, qp: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        return closed_form_step(model, trajectory, 4.0, 4.0, t, qp, nu)
+
+    def check() -> list[Check]:
+        t, qp, nu = args[0]
+        ctrl = TaskSpaceComputedTorque(robot(), trajectory)
+        return [Check("tau", call(t, qp, nu), ctrl(t, robot().q_from_paper(qp), nu), 1e-8)]
+    return Prepared(call, args, check)
+
+
+# --------------------------------------------------------------------------- MuJoCo
+def mujoco_urdf(links: int = 3) -> str:
+    """The paper robot's URDF with the planar root as joints MuJoCo can compile.
+
+    The root ``base_link`` hangs from the world through two massless carriages (slide x,
+    slide y) and a hinge about z, in this order, so MuJoCo's generalized velocity is
+    ``[xdot_P, ydot_P, phidot, ...]`` with the platform velocity in the world frame.
+    """
+    text = paper_urdf(links=links)
+    carriage = '<link name="{n}"/>'
+    root = ''.join((
+        '<mujoco><compiler discardvisual="true" fusestatic="false" boundmass="1e-9" '
+        'boundinertia="1e-12"/></mujoco>',
+        '<link name="world"/>', carriage.format(n="carriage_x"), carriage.format(n="carriage_y"),
+        '<joint name="slide_x" type="prismatic"><parent link="world"/><child link="carriage_x"/>'
+        '<axis xyz="1 0 0"/><limit lower="-1e3" upper="1e3" effort="1e3" velocity="1e3"/></joint>',
+        '<joint name="slide_y" type="prismatic"><parent link="carriage_x"/>'
+        '<child link="carriage_y"/><axis xyz="0 1 0"/>'
+        '<limit lower="-1e3" upper="1e3" effort="1e3" velocity="1e3"/></joint>',
+        '<joint name="yaw" type="continuous"><parent link="carriage_y"/><child link="base_link"/>'
+        '<axis xyz="0 0 1"/></joint>',
+    ))
+    # MuJoCo wants positive masses and inertias: the massless wheels and carriages, and the
+    # slender links' zero axial inertia, are bounded below (1e-9 kg, 1e-12 kg m^2).
+    return text.replace('<robot name="wmm_paper">', '<robot name="wmm_paper">' + root, 1)
+
+
+@functools.lru_cache(maxsize=1)
+def mujoco_model():
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_string(mujoco_urdf())
+    model.opt.gravity[:] = (0.0, 0.0, -9.81)
+    return model
+
+
+def _mujoco_states(quick: bool):
+    """(qpos, qvel) of MuJoCo and the matching Pinocchio (q, v), joint order mapped."""
+    r, m = robot(), mujoco_model()
+    out = []
+    for q, nu, _ in states(quick):
+        qp = r.paper_from_q(q)
+        v = r.S() @ nu
+        phi = qp[2]
+        qpos, qvel = np.zeros(m.nq), np.zeros(m.nv)
+        qpos[:3] = q[0], q[1], phi
+        c, s = np.cos(phi), np.sin(phi)
+        qvel[:3] = c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]
+        for j in range(2, r.model.njoints):
+            name = r.model.names[j]
+            joint = m.joint(name)
+            pin_joint = r.model.joints[j]
+            if pin_joint.nq == 1:
+                qpos[joint.qposadr[0]] = q[pin_joint.idx_q]
+            else:
+                qpos[joint.qposadr[0]] = np.arctan2(q[pin_joint.idx_q + 1], q[pin_joint.idx_q])
+            qvel[joint.dofadr[0]] = v[pin_joint.idx_v]
+        out.append((qpos, qvel, q, v))
+    return out
+
+
+@REGISTRY.register("mujoco/mass matrix + bias forces", baseline="pinocchio/crba [H]")
+def _mujoco(quick: bool) -> Prepared:
+    """mj_fwdPosition + mj_fwdVelocity (qM and qfrc_bias) and mj_fullM, per state."""
+    import mujoco
+
+    m = mujoco_model()
+    d = mujoco.MjData(m)
+    full = np.zeros((m.nv, m.nv))
+    args = _mujoco_states(quick)
+
+    def call(qpos: np.ndarray, qvel: np.ndarray, *_: object) -> None:
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        mujoco.mj_fwdPosition(m, d)
+        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_fullM(m, d, full)
+
+    def check() -> list[Check]:
+        """Gravity and Hbar agree with Pinocchio (MuJoCo's base velocity is world-frame)."""
+        qpos, qvel, q, _ = args[0]
+        r = robot()
+        call(qpos, np.zeros(m.nv))
+        gravity_mj = d.qfrc_bias.copy()
+        # Pinocchio's v = T qvel: the platform velocity rotated into the platform frame.
+        T = np.zeros((r.nv, m.nv))
+        phi = qpos[2]
+        c, s = np.cos(phi), np.sin(phi)
+        T[:2, :2] = [[c, s], [-s, c]]
+        T[2, 2] = 1.0
+        for j in range(2, r.model.njoints):
+            T[r.model.joints[j].idx_v, m.joint(r.model.names[j]).dofadr[0]] = 1.0
+        full_pin = r.full_dynamics(q, np.zeros(r.nv))
+        call(qpos, qvel)
+        return [Check("G", gravity_mj, T.T @ full_pin.G, 1e-6),
+                Check("M", full, T.T @ full_pin.H @ T, 1e-6)]
+    return Prepared(call, args, check)

@@ -1,0 +1,260 @@
+"""Benchmark cases on the paper's robot: Pinocchio's terms, wmm's terms, the control loop."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pinocchio as pin
+
+import wmm
+from benchmarks.registry import REGISTRY, Check, Prepared
+from controllers import TaskSpaceComputedTorque
+from wmm.simulation import _held, _Plant
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+PAPER_Q0 = np.array([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3])
+
+
+@functools.lru_cache(maxsize=1)
+def robot() -> wmm.MobileManipulator:
+    return wmm.paper_robot()
+
+
+def states(quick: bool, seed: int = 7) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Random regular states ``(q, nu, tau)`` of the paper robot (arm away from singularity)."""
+    rng = np.random.default_rng(seed)
+    r = robot()
+    out = []
+    for _ in range(4 if quick else 64):
+        qp = np.concatenate((rng.uniform(-2, 2, 2), rng.uniform(-np.pi, np.pi, 2),
+                             [rng.uniform(-1.0, 1.0), rng.choice([-1, 1]) * rng.uniform(0.5, 2.3)]))
+        out.append((r.q_from_paper(qp), rng.uniform(-2, 2, r.nu_size),
+                    rng.uniform(-5, 5, r.nu_size)))
+    return out
+
+
+def controller() -> TaskSpaceComputedTorque:
+    return TaskSpaceComputedTorque(robot(), wmm.trajectories.circle())
+
+
+# --------------------------------------------------------------------------- Pinocchio alone
+@REGISTRY.register("pinocchio/crba [H]")
+def _crba(quick: bool) -> Prepared:
+    """pin.crba on the full model."""
+    r = robot()
+    return Prepared(lambda q: pin.crba(r.model, r.data, q), [(q,) for q, _, _ in states(quick)])
+
+
+@REGISTRY.register("pinocchio/coriolis [C]")
+def _coriolis(quick: bool) -> Prepared:
+    """pin.computeCoriolisMatrix on the full model."""
+    r = robot()
+    S = r.S()
+    args = [(q, S @ nu) for q, nu, _ in states(quick)]
+    return Prepared(lambda q, v: pin.computeCoriolisMatrix(r.model, r.data, q, v), args)
+
+
+@REGISTRY.register("pinocchio/gravity [G]")
+def _gravity(quick: bool) -> Prepared:
+    """pin.computeGeneralizedGravity on the full model."""
+    r = robot()
+    return Prepared(lambda q: pin.computeGeneralizedGravity(r.model, r.data, q),
+                    [(q,) for q, _, _ in states(quick)])
+
+
+@REGISTRY.register("pinocchio/nonLinearEffects")
+def _nle(quick: bool) -> Prepared:
+    """pin.nonLinearEffects (RNEA with zero acceleration)."""
+    r = robot()
+    S = r.S()
+    args = [(q, S @ nu) for q, nu, _ in states(quick)]
+
+    def check() -> list[Check]:
+        q, v = args[0]
+        full = r.full_dynamics(q, v)
+        return [Check("nle = C v + G", pin.nonLinearEffects(r.model, r.data, q, v).copy(),
+                      full.C @ v + full.G)]
+    return Prepared(lambda q, v: pin.nonLinearEffects(r.model, r.data, q, v), args, check)
+
+
+@REGISTRY.register("pinocchio/J_q (jacobians + 2 frames)")
+def _jq(quick: bool) -> Prepared:
+    """computeJointJacobians(q) and the two frame Jacobians (E, C)."""
+    r = robot()
+    ee, c = r.frame_ids
+
+    def call(q: np.ndarray) -> None:
+        pin.computeJointJacobians(r.model, r.data, q)
+        pin.getFrameJacobian(r.model, r.data, ee, LWA)
+        pin.getFrameJacobian(r.model, r.data, c, LWA)
+    return Prepared(call, [(q,) for q, _, _ in states(quick)])
+
+
+@REGISTRY.register("pinocchio/Jdot nu (fk + 2 accelerations)")
+def _jdot(quick: bool) -> Prepared:
+    """forwardKinematics(q, v, 0) and the two classical frame accelerations."""
+    r = robot()
+    ee, c = r.frame_ids
+    S, zero = r.S(), np.zeros(r.nv)
+
+    def call(q: np.ndarray, v: np.ndarray) -> None:
+        pin.forwardKinematics(r.model, r.data, q, v, zero)
+        pin.getFrameClassicalAcceleration(r.model, r.data, ee, LWA)
+        pin.getFrameClassicalAcceleration(r.model, r.data, c, LWA)
+    return Prepared(call, [(q, S @ nu) for q, nu, _ in states(quick)])
+
+
+@REGISTRY.register("floor/control step (Pinocchio calls only)")
+def _floor(quick: bool) -> Prepared:
+    """The Pinocchio calls one computed-torque step makes, timed alone."""
+    r = robot()
+    m, d = r.model, r.data
+    ee, c = r.frame_ids
+    S, zero = r.S(), np.zeros(r.nv)
+
+    def call(q: np.ndarray, v: np.ndarray) -> None:
+        pin.forwardKinematics(m, d, q, v, zero)
+        pin.getFrameClassicalAcceleration(m, d, ee, LWA)
+        pin.getFrameClassicalAcceleration(m, d, c, LWA)
+        pin.updateFramePlacement(m, d, ee)
+        pin.updateFramePlacement(m, d, c)
+        pin.computeJointJacobians(m, d)
+        pin.getFrameJacobian(m, d, ee, LWA)
+        pin.getFrameJacobian(m, d, c, LWA)
+        pin.crba(m, d, q)
+        pin.nonLinearEffects(m, d, q, v)
+    return Prepared(call, [(q, S @ nu) for q, nu, _ in states(quick)])
+
+
+@REGISTRY.register("floor/forward dynamics (Pinocchio calls only)")
+def _floor_fd(quick: bool) -> Prepared:
+    """crba and nonLinearEffects: what a reduced forward-dynamics evaluation needs."""
+    r = robot()
+    S = r.S()
+
+    def call(q: np.ndarray, v: np.ndarray) -> None:
+        pin.crba(r.model, r.data, q)
+        pin.nonLinearEffects(r.model, r.data, q, v)
+    return Prepared(call, [(q, S @ nu) for q, nu, _ in states(quick)])
+
+
+# --------------------------------------------------------------------------- wmm terms
+@REGISTRY.register("wmm/reduced Hbar, Cbar, Gbar")
+def _reduced(quick: bool) -> Prepared:
+    """robot.reduced_dynamics: the matrices of eq. (8), with the full Coriolis matrix."""
+    r = robot()
+    args = [(q, nu) for q, nu, _ in states(quick)]
+
+    def check() -> list[Check]:
+        q, nu = args[0]
+        dyn = r.reduced_dynamics(q, nu)
+        terms = r.workspace.control_terms(q, nu)
+        return [Check("Hbar", dyn.H, terms.H), Check("Cbar nu + Gbar", dyn.C @ nu + dyn.G, terms.h)]
+    return Prepared(r.reduced_dynamics, args, check)
+
+
+@REGISTRY.register("wmm/control terms (Hbar, h, x, J, Jdot nu)",
+                   baseline="floor/control step (Pinocchio calls only)")
+def _terms(quick: bool) -> Prepared:
+    """Workspace.control_terms: every term the law needs, one kinematics pass."""
+    r = robot()
+    args = [(q, nu) for q, nu, _ in states(quick)]
+
+    def check() -> list[Check]:
+        q, nu = args[-1]
+        terms = r.workspace.control_terms(q, nu)
+        task = r.task(q, nu)
+        dyn = r.reduced_dynamics(q, nu)
+        return [Check("x", terms.x, task.x), Check("J", terms.J, task.J),
+                Check("Jdot nu", terms.Jdot_nu, task.Jdot_nu), Check("Hbar", terms.H, dyn.H),
+                Check("h", terms.h, dyn.C @ nu + dyn.G)]
+    return Prepared(r.workspace.control_terms, args, check)
+
+
+@REGISTRY.register("wmm/operational space H~, C~, G~")
+def _ops(quick: bool) -> Prepared:
+    """robot.operational_space: eq. (9) with the J^-1 Jdot correction."""
+    r = robot()
+    args = [(q, nu) for q, nu, _ in states(quick)]
+
+    def check() -> list[Check]:
+        q, nu = args[0]
+        ops = r.operational_space(q, nu)
+        task = r.task(q, nu)
+        tau = np.arange(1.0, 6.0)
+        xddot = task.J @ r.forward_dynamics(q, nu, tau) + task.Jdot_nu
+        return [Check("H~ xdd + C~ xd + G~ = J^-T tau", ops.H @ xddot + ops.C @ task.J @ nu
+                      + ops.G, np.linalg.solve(task.J.T, tau), atol=1e-8)]
+    return Prepared(r.operational_space, args, check)
+
+
+@REGISTRY.register("wmm/computed-torque step", baseline="floor/control step (Pinocchio calls only)")
+def _ct(quick: bool) -> Prepared:
+    """TaskSpaceComputedTorque.compute: terms, reference, law, LU with condition check."""
+    r, ctrl = robot(), controller()
+    args = [(0.1 * i, q, nu) for i, (q, nu, _) in enumerate(states(quick))]
+
+    def check() -> list[Check]:
+        t, q, nu = args[1]
+        ops = r.operational_space(q, nu)
+        task = r.task(q, nu)
+        xd, xd_dot, xd_ddot = ctrl.trajectory(t)
+        xdot = task.J @ nu
+        command = xd_ddot - 4 * (xdot - xd_dot) - 4 * (task.x - xd)
+        return [Check("eq. (10) via H~, C~, G~", ctrl.compute(t, q, nu),
+                      task.J.T @ (ops.H @ command + ops.C @ xdot + ops.G), atol=1e-8)]
+    return Prepared(ctrl.compute, args, check)
+
+
+@REGISTRY.register("wmm/forward dynamics (reduced)",
+                   baseline="floor/forward dynamics (Pinocchio calls only)")
+def _fd(quick: bool) -> Prepared:
+    """Workspace.forward_dynamics: nudot = Hbar^-1 (tau - Cbar nu - Gbar)."""
+    r = robot()
+    args = states(quick)
+
+    def check() -> list[Check]:
+        q, nu, tau = args[0]
+        dyn = r.reduced_dynamics(q, nu)
+        return [Check("Hbar nudot + Cbar nu + Gbar = tau",
+                      dyn.H @ r.workspace.forward_dynamics(q, nu, tau) + dyn.C @ nu + dyn.G, tau)]
+    return Prepared(r.workspace.forward_dynamics, args, check)
+
+
+@REGISTRY.register("wmm/RK4 step (4 evaluations, manifold chart)")
+def _rk4(quick: bool) -> Prepared:
+    """One RK4 step of the plant with a held torque (zero-order hold)."""
+    r = robot()
+    plant = _Plant(r)
+    args = [(q, nu, _held(tau)) for q, nu, tau in states(quick)]
+
+    def call(q: np.ndarray, nu: np.ndarray, torque) -> None:
+        plant.rk4_step(0.0, q, nu, 1e-3, torque)
+
+    def check() -> list[Check]:
+        q, nu, torque = args[0]
+        reference = wmm.simulate(r, torque, q, nu, 1e-3, 1e-3, mode="solve_ivp")
+        q1, nu1 = plant.rk4_step(0.0, q, nu, 1e-3, torque)
+        return [Check("one step vs solve_ivp", np.concatenate((q1, nu1)),
+                      np.concatenate((reference.q_pin[-1], reference.nu[-1])), atol=1e-10)]
+    return Prepared(call, args, check)
+
+
+@REGISTRY.register("run/paper scenario 40 s, 1 kHz (seconds x 1e6)")
+def _run(quick: bool) -> Prepared:
+    """The whole paper run: ZOH at 1 kHz, RK4, no plots (quick: 0.4 s of it)."""
+    r = robot()
+    ctrl = TaskSpaceComputedTorque(r, wmm.trajectories.paper_line())
+    q0 = r.q_from_paper(PAPER_Q0)
+    duration = 0.4 if quick else 40.0
+
+    def call() -> None:
+        wmm.simulate(r, ctrl, q0, np.zeros(5), duration, 1e-3)
+
+    def check() -> list[Check]:
+        result = wmm.simulate(r, ctrl, q0, np.zeros(5), 0.4, 1e-3)
+        return [Check("x is the forward kinematics of q", result.x[-1],
+                      r.task_position(result.q_pin[-1]), atol=1e-12)]
+    return Prepared(call, [()], check, repeat_once=True)
+

@@ -1,0 +1,191 @@
+"""A registry of benchmark cases, their timing, and the JSON report.
+
+A case is a setup function returning a :class:`Prepared`: the timed call, the argument
+tuples it cycles through (many random states), and a check of its result against the
+reference path. Timing runs the call over all the states once per sample, after a warm-up,
+and reports per-call percentiles.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+SCHEMA = "wmm-benchmark/1"
+
+
+class Check(NamedTuple):
+    """One comparison of a case's result with the reference path."""
+
+    label: str
+    value: Any
+    reference: Any
+    atol: float = 1e-9
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """What a case's setup returns.
+
+    Attributes:
+        call: The timed callable.
+        args: Argument tuples, one call each per sample (the random states).
+        check: Returns the comparisons of the case's results with the reference path.
+        repeat_once: Time a single call per sample (a whole run), not the state loop.
+    """
+
+    call: Callable[..., Any]
+    args: Sequence[tuple]
+    check: Callable[[], list[Check]] = lambda: []
+    repeat_once: bool = False
+
+
+@dataclass(frozen=True)
+class Case:
+    """A named benchmark case.
+
+    Attributes:
+        name: ``group/name``.
+        setup: ``setup(quick) -> Prepared``, not timed.
+        baseline: Name of the case this one is reported against (a ratio), if any.
+        description: What is timed.
+    """
+
+    name: str
+    setup: Callable[[bool], Prepared]
+    baseline: str | None = None
+    description: str = ""
+
+
+@dataclass
+class Registry:
+    """The benchmark cases, by name, in registration order."""
+
+    cases: dict[str, Case] = field(default_factory=dict)
+
+    def register(self, name: str, baseline: str | None = None) -> Callable:
+        """Decorator: register ``setup(quick) -> Prepared`` as case ``name``."""
+        def decorate(setup: Callable[[bool], Prepared]) -> Callable[[bool], Prepared]:
+            if name in self.cases:
+                raise ValueError(f"benchmark case {name!r} registered twice")
+            self.cases[name] = Case(name, setup, baseline, (setup.__doc__ or "").strip())
+            return setup
+        return decorate
+
+    def select(self, pattern: str | None) -> list[Case]:
+        """Return the cases whose name contains ``pattern`` (all when None)."""
+        return [c for c in self.cases.values() if pattern is None or pattern in c.name]
+
+
+REGISTRY = Registry()
+
+
+class Timing(NamedTuple):
+    """Per-call timing of one case [us]."""
+
+    median: float
+    p5: float
+    p95: float
+    samples: int
+    calls_per_sample: int
+
+
+def time_case(prepared: Prepared, quick: bool) -> Timing:
+    """Time a prepared case: warm-up, then per-call times over many samples."""
+    call, args = prepared.call, list(prepared.args)
+    if prepared.repeat_once:
+        args = args[:1]
+    warmup, samples = (1, 3) if quick else (3, 15 if prepared.repeat_once else 200)
+    for _ in range(warmup):
+        for a in args:
+            call(*a)
+    per_call = np.empty(samples)
+    clock = time.perf_counter
+    for s in range(samples):
+        start = clock()
+        for a in args:
+            call(*a)
+        per_call[s] = (clock() - start) / len(args)
+    us = per_call * 1e6
+    return Timing(float(np.median(us)), float(np.percentile(us, 5)), float(np.percentile(us, 95)),
+                  samples, len(args))
+
+
+def run(cases: Sequence[Case], quick: bool = False, check: bool = True,
+        echo: Callable[[str], None] = print) -> dict:
+    """Run ``cases`` and return the JSON-ready report."""
+    results: dict[str, dict] = {}
+    for case in cases:
+        prepared = case.setup(quick)
+        checks = prepared.check() if check else []
+        mismatches = [c.label for c in checks
+                      if not np.allclose(c.value, c.reference, rtol=0, atol=c.atol)]
+        timing = time_case(prepared, quick)
+        results[case.name] = {**timing._asdict(), "baseline": case.baseline,
+                              "description": case.description, "checks": len(checks),
+                              "mismatches": mismatches}
+        echo(f"{case.name:<42} median {timing.median:10.2f} us  p5 {timing.p5:9.2f}  "
+             f"p95 {timing.p95:9.2f}" + (f"  MISMATCH {mismatches}" if mismatches else ""))
+    for result in results.values():
+        base = results.get(result["baseline"] or "")
+        result["ratio_to_baseline"] = (result["median"] / base["median"]) if base else None
+    return {"schema": SCHEMA, "quick": quick, "machine": machine(), "cases": results}
+
+
+def machine() -> dict:
+    """Describe the machine and the versions that the timings depend on."""
+    import pinocchio
+
+    info = {"platform": platform.platform(), "processor": platform.processor(),
+            "python": platform.python_version(), "numpy": np.__version__,
+            "pinocchio": pinocchio.__version__, "time": time.strftime("%Y-%m-%d %H:%M:%S")}
+    try:
+        with open("/proc/cpuinfo") as f:
+            names = [line.split(":", 1)[1].strip() for line in f if line.startswith("model name")]
+        info["cpu"] = names[0] if names else ""
+        info["cores"] = len(names)
+    except OSError:
+        pass
+    return info
+
+
+def save(report: dict, path: str | Path) -> None:
+    """Write a report as JSON (through a temporary file)."""
+    from wmm._io import atomic_write
+
+    atomic_write(Path(path), lambda f: f.write(json.dumps(report, indent=2).encode()))
+
+
+def compare(a: dict, b: dict) -> str:
+    """Return a table of the medians of two reports and their ratios (b / a)."""
+    lines = [f"{'case':<42}{'A [us]':>12}{'B [us]':>12}{'B / A':>9}"]
+    for name, ra in a["cases"].items():
+        rb = b["cases"].get(name)
+        if rb is None:
+            continue
+        lines.append(f"{name:<42}{ra['median']:>12.2f}{rb['median']:>12.2f}"
+                     f"{rb['median'] / ra['median']:>9.2f}")
+    return "\n".join(lines)
+
+
+def validate(report: dict) -> None:
+    """Raise ``ValueError`` if ``report`` does not follow the schema."""
+    if report.get("schema") != SCHEMA:
+        raise ValueError(f"schema: expected {SCHEMA!r}, got {report.get('schema')!r}")
+    for key in ("quick", "machine", "cases"):
+        if key not in report:
+            raise ValueError(f"report: missing {key!r}")
+    for name, case in report["cases"].items():
+        for key, kind in (("median", float), ("p5", float), ("p95", float), ("samples", int),
+                          ("calls_per_sample", int), ("checks", int), ("mismatches", list)):
+            if not isinstance(case.get(key), kind):
+                raise ValueError(f"cases[{name!r}].{key}: expected {kind.__name__}")
+        if not case["p5"] <= case["median"] <= case["p95"]:
+            raise ValueError(f"cases[{name!r}]: percentiles out of order")

@@ -1,0 +1,67 @@
+"""Every benchmark case runs once in quick mode, its report follows the schema, and the
+fast paths give the reference path's numbers."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks import batch, registry, scaling
+from benchmarks.__main__ import load_cases, main
+
+
+@pytest.fixture(scope="module")
+def report():
+    load_cases()
+    return registry.run(registry.REGISTRY.select(None), quick=True, echo=lambda _: None)
+
+
+def test_every_case_ran_and_matches_its_reference(report):
+    names = set(report["cases"])
+    for required in ("pinocchio/crba [H]", "pinocchio/coriolis [C]", "pinocchio/gravity [G]",
+                     "pinocchio/nonLinearEffects", "wmm/reduced Hbar, Cbar, Gbar",
+                     "wmm/operational space H~, C~, G~", "wmm/computed-torque step",
+                     "wmm/forward dynamics (reduced)",
+                     "wmm/RK4 step (4 evaluations, manifold chart)",
+                     "floor/control step (Pinocchio calls only)", "closed-form/Hbar",
+                     "closed-form/computed-torque step", "mujoco/mass matrix + bias forces"):
+        assert required in names
+    checked = [name for name, case in report["cases"].items() if case["checks"]]
+    assert len(checked) >= 12
+    assert {name: case["mismatches"] for name, case in report["cases"].items()
+            if case["mismatches"]} == {}
+
+
+def test_report_schema_and_ratios(report, tmp_path):
+    registry.validate(report)
+    path = tmp_path / "bench.json"
+    registry.save(report, path)
+    loaded = json.loads(path.read_text())
+    registry.validate(loaded)
+    ratio = loaded["cases"]["wmm/computed-torque step"]["ratio_to_baseline"]
+    assert ratio > 0
+    table = registry.compare(loaded, loaded)
+    assert "wmm/computed-torque step" in table and "1.00" in table
+    with pytest.raises(ValueError, match="schema"):
+        registry.validate({**loaded, "schema": "other"})
+
+
+def test_command_line_save_and_compare(tmp_path, capsys):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(["--quick", "--filter", "pinocchio/crba", "--save", str(a)]) == 0
+    assert main(["--quick", "--filter", "pinocchio/crba", "--save", str(b)]) == 0
+    assert main(["--compare", str(a), str(b)]) == 0
+    assert "pinocchio/crba [H]" in capsys.readouterr().out
+
+
+def test_scaling_quick_agrees_with_the_closed_form(tmp_path):
+    assert scaling.main(["--quick", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "scaling.json").read_text())["rows"]
+    assert [r["links"] for r in rows] == [3, 4]
+    assert all(r["closed_form_max_difference"] < 1e-8 for r in rows)
+    assert (tmp_path / "scaling.png").stat().st_size > 10_000
+
+
+def test_batched_terms_equal_the_loop():
+    assert batch.main(["--states", "300"]) == 0
