@@ -1,4 +1,4 @@
-"""Command-line interface: ``wmm simulate | info``."""
+"""Command-line interface: ``wmm simulate | animate | view | info``."""
 
 from __future__ import annotations
 
@@ -93,9 +93,13 @@ def _comparison_table(results: dict, transient: float) -> str:
 @click.option("--transient", default=10.0, show_default=True,
               help="Start of the after-transient window of the summary [s].")
 @click.option("--progress/--no-progress", default=True, show_default=True)
+@click.option("--viz", is_flag=True, help="Open the meshcat viewer and play the run after it.")
+@click.option("--speed", default=1.0, show_default=True, help="Playback speed with --viz.")
+@click.option("--wait/--no-wait", default=True, show_default=True,
+              help="With --viz, keep the viewer open until Ctrl-C.")
 def simulate(duration: float, dt: float, kp: str | None, kd: str | None, trajectory_name: str,
              controller_names: tuple[str, ...], mode: str, out_dir: Path, no_plots: bool,
-             transient: float, progress: bool) -> None:
+             transient: float, progress: bool, viz: bool, speed: float, wait: bool) -> None:
     """Run the paper's scenario (section 4) in closed loop and write results and figures."""
     import wmm
     from controllers import CONTROLLERS
@@ -141,5 +145,73 @@ def simulate(duration: float, dt: float, kp: str | None, kd: str | None, traject
     if len(results) > 1:
         click.echo("\ncomparison")
         click.echo(_comparison_table(results, transient))
+    if viz:
+        _show(robot, results[names[-1]], speed, wait)
     if failed:
         raise SystemExit(1)
+
+
+def _show(robot, result, speed: float, wait: bool) -> None:
+    from wmm.visualization import Viewer
+
+    with Viewer(robot) as viewer:
+        frames = viewer.play(result, speed=speed)
+        click.echo(f"viewer: {viewer.url} ({frames} frames at {speed:g} x real time)")
+        _wait(wait)
+
+
+def _wait(wait: bool) -> None:
+    if not wait:
+        return
+    click.echo("press Ctrl-C to close the viewer")
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        click.echo("closing the viewer")
+
+
+@main.command()
+@click.argument("results", type=click.Path(exists=True, path_type=Path))
+@click.option("--html", "html_path", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write a self-contained HTML animation here instead of opening a viewer.")
+@click.option("--speed", default=1.0, show_default=True, help="Playback speed.")
+@click.option("--fps", default=30.0, show_default=True, help="Animation frames per second.")
+@click.option("--wait/--no-wait", default=True, show_default=True,
+              help="Without --html, keep the viewer open until Ctrl-C.")
+def animate(results: Path, html_path: Path | None, speed: float, fps: float, wait: bool) -> None:
+    """Animate a recorded run (results.npz or its directory) in meshcat, or export HTML."""
+    import wmm
+    from wmm.visualization import Viewer, export_html
+
+    try:
+        result = wmm.Result.load(results)
+    except wmm.WmmError as exc:
+        raise click.BadParameter(str(exc), param_hint="RESULTS") from exc
+    robot = wmm.paper_robot()
+    if result.q_pin.shape[1] != robot.nq:
+        raise click.BadParameter(f"configurations have {result.q_pin.shape[1]} entries; the "
+                                 f"paper robot has nq = {robot.nq}", param_hint="RESULTS")
+    if html_path is not None:
+        frames = export_html(robot, result, html_path, speed=speed, fps=fps)
+        click.echo(f"wrote {html_path} ({frames} frames, self-contained)")
+        return
+    with Viewer(robot) as viewer:
+        frames = viewer.play(result, speed=speed, fps=fps)
+        click.echo(f"viewer: {viewer.url} ({frames} frames)")
+        _wait(wait)
+
+
+@main.command()
+@click.option("--wait/--no-wait", default=True, show_default=True,
+              help="Keep the viewer open until Ctrl-C.")
+def view(wait: bool) -> None:
+    """Show the paper's robot at its initial configuration and print the viewer URL."""
+    import wmm
+    from wmm.visualization import Viewer
+
+    robot = wmm.paper_robot()
+    with Viewer(robot) as viewer:
+        viewer.display(robot.q_from_paper(PAPER_Q0))
+        click.echo(f"viewer: {viewer.url}")
+        _wait(wait)

@@ -1,0 +1,136 @@
+"""Meshcat views, checked in a real browser (Debian's chromium, software WebGL)."""
+
+from __future__ import annotations
+
+import base64
+import os
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import umsgpack
+from click.testing import CliRunner
+from PIL import Image
+
+import wmm
+from controllers import TaskSpaceComputedTorque
+from wmm.cli import main
+from wmm.visualization import Viewer, export_html, frame_indices
+
+Q0 = np.array([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3])
+CHROMIUM = shutil.which("chromium")
+FLAGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
+         "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--window-size=900,700",
+         "--virtual-time-budget=6000"]
+
+
+@pytest.fixture(scope="module")
+def run(robot):
+    ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
+    return wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 3.0, 1e-3)
+
+
+@pytest.fixture(scope="module")
+def html(robot, run, tmp_path_factory):
+    path = tmp_path_factory.mktemp("html") / "run.html"
+    frames = export_html(robot, run, path)
+    return path, frames
+
+
+@pytest.fixture()
+def chromium():
+    if CHROMIUM is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("chromium is not installed: .ci/run must install Debian's chromium")
+        pytest.skip("chromium is not installed (apt-get install chromium)")
+    return CHROMIUM
+
+
+def screenshot(chromium: str, url: str, tmp_path) -> np.ndarray:
+    out = tmp_path / f"shot{len(list(tmp_path.iterdir()))}.png"
+    profile = tmp_path / f"profile{len(list(tmp_path.iterdir()))}"
+    subprocess.run([chromium, *FLAGS, f"--user-data-dir={profile}", f"--screenshot={out}", url],
+                   check=True, capture_output=True, timeout=120)
+    return np.asarray(Image.open(out).convert("RGB")).astype(int)
+
+
+def robot_pixels(image: np.ndarray) -> int:
+    """Pixels of the links' orange and the end effector's red: warm, saturated colours that
+    neither the background gradient, the grid nor the axes have."""
+    r, g, b = image[..., 0], image[..., 1], image[..., 2]
+    return int(np.count_nonzero((r > 120) & (r > 1.5 * g) & (r > 2.5 * b)))
+
+
+def _commands(html_text: str) -> list[dict]:
+    blobs = re.findall(r'fetch\("data:application/octet-binary;base64,([^"]+)"\)', html_text)
+    return [umsgpack.unpackb(base64.b64decode(blob)) for blob in blobs]
+
+
+def test_animation_has_the_recorded_number_of_frames(html, run):
+    path, frames = html
+    expected = frame_indices(run, speed=1.0, fps=30.0)
+    assert frames == len(expected) == 91  # 3 s at 30 frames per second, both ends included
+    animations = [c for c in _commands(path.read_text()) if c["type"] == "set_animation"]
+    assert len(animations) == 1
+    tracks = [track for clip in animations[0]["animations"]
+              for track in clip["clip"]["tracks"]]
+    assert tracks and {len(track["keys"]) for track in tracks} == {frames}
+
+
+def test_html_has_no_network_loads(html):
+    text = html[0].read_text()
+    assert re.findall(r'fetch\("(?!data:)', text) == []
+    assert re.findall(r'<script[^>]+src=', text) == []
+    assert re.findall(r'<link[^>]+href=', text) == []
+    assert re.findall(r'(?:src|href)\s*=\s*["\']https?:', text) == []
+    assert "MeshCat.Viewer" in text  # the viewer itself is inlined
+
+
+def test_the_exported_html_draws_the_robot(chromium, html, tmp_path):
+    with Viewer(wmm.paper_robot()) as viewer:
+        viewer.viz.viewer["/"].delete()  # an empty scene: background, grid and axes only
+        empty_path = tmp_path / "empty.html"
+        viewer.save_html(empty_path)
+    empty_image = screenshot(chromium, empty_path.as_uri(), tmp_path)
+    drawn = robot_pixels(screenshot(chromium, html[0].as_uri(), tmp_path))
+    assert empty_image.std() > 10  # the viewer did render: the background gradient and grid
+    assert robot_pixels(empty_image) < 20
+    assert drawn > 400
+
+
+def test_the_live_viewer_draws_the_robot(chromium, robot, tmp_path):
+    with Viewer(robot) as viewer:
+        viewer.display(robot.q_from_paper(Q0))
+        image = screenshot(chromium, viewer.url, tmp_path)
+    assert robot_pixels(image) > 400
+
+
+def test_the_server_ends_with_the_viewer_and_a_taken_port_moves_on(robot):
+    with Viewer(robot) as first, Viewer(robot) as second:
+        pids = first.server_pid, second.server_pid
+        assert first.url != second.url  # the second server took the next free ports
+        for pid in pids:
+            os.kill(pid, 0)  # alive
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_cli_animate_view_and_simulate_viz(run, tmp_path):
+    run.save(tmp_path / "run", plots=False)
+    runner = CliRunner()
+    result = runner.invoke(main, ["animate", str(tmp_path / "run" / "results.npz"), "--html",
+                                  str(tmp_path / "out.html"), "--fps", "10"])
+    assert result.exit_code == 0, result.output
+    assert "31 frames" in result.output and (tmp_path / "out.html").stat().st_size > 100_000
+    result = runner.invoke(main, ["view", "--no-wait"])
+    assert result.exit_code == 0 and "viewer: http://127.0.0.1:" in result.output
+    result = runner.invoke(main, ["simulate", "--duration", "0.5", "--viz", "--no-wait",
+                                  "--no-plots", "--no-progress", "--out", str(tmp_path / "s")])
+    assert result.exit_code == 0, result.output
+    assert "viewer: http://" in result.output and "16 frames" in result.output
+    result = runner.invoke(main, ["animate", str(tmp_path / "missing.npz"), "--html", "x.html"])
+    assert result.exit_code == 2
