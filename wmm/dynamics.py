@@ -302,15 +302,20 @@ class Workspace:
         h = self.ST.dot(pin.nonLinearEffects(model, data, q, v))
         return ControlTerms(H, h, x, Jq.dot(self.S), drift)
 
-    def forward_dynamics(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    def forward_dynamics(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray,
+                         v: np.ndarray | None = None) -> np.ndarray:
         """Return ``nudot = Hbar^-1 (tau - Cbar nu - Gbar)`` (Cholesky, LAPACK ``posv``).
+
+        ``v = S nu`` may be passed when the caller has it.
 
         Raises:
             numpy.linalg.LinAlgError: If Hbar is not positive definite.
         """
         model, data = self.model, self.data
+        if v is None:
+            v = self.S.dot(nu)
         H = self.kron.dot(pin.crba(model, data, q).ravel()).reshape(self.n, self.n)
-        rhs = tau - self.ST.dot(pin.nonLinearEffects(model, data, q, self.S.dot(nu)))
+        rhs = tau - self.ST.dot(pin.nonLinearEffects(model, data, q, v))
         _, nudot, info = lapack.dposv(H, rhs)
         if info != 0:
             raise np.linalg.LinAlgError(f"Hbar is not positive definite (LAPACK posv info {info})")

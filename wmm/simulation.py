@@ -51,7 +51,7 @@ PAPER_BOUNDS = {"end effector": 0.02, "platform": 0.001}
 TASK_LABELS = ("x_E", "y_E", "z_E", "x_C", "y_C")
 
 
-def planar_dexp_inv(u: np.ndarray, w: np.ndarray) -> np.ndarray:
+def planar_dexp_inv(u: np.ndarray, w: np.ndarray) -> tuple[float, float, float]:
     r"""Return :math:`J_r(u)^{-1} w` for the planar joint, the chart velocity of SE(2).
 
     ``u = (rho_x, rho_y, theta)`` is a tangent vector at ``q0`` with ``q = q0 \oplus u``, and
@@ -63,7 +63,7 @@ def planar_dexp_inv(u: np.ndarray, w: np.ndarray) -> np.ndarray:
         w: Body velocity ``(3,)`` ``[v_x, v_y, omega]``.
 
     Returns:
-        ``udot`` ``(3,)``.
+        ``udot`` as three floats (the last is ``omega``).
     """
     r1, r2, th = u.tolist()  # Python floats: scalar arithmetic without numpy overhead
     w1, w2, w3 = w.tolist()
@@ -81,7 +81,7 @@ def planar_dexp_inv(u: np.ndarray, w: np.ndarray) -> np.ndarray:
     y1 = w1 - (r1 * f1 - r2 * f2) * w3
     y2 = w2 - (r1 * f2 + r2 * f1) * w3
     det = s * s + cp * cp
-    return np.array(((s * y1 - cp * y2) / det, (cp * y1 + s * y2) / det, w3))
+    return (s * y1 - cp * y2) / det, (cp * y1 + s * y2) / det, w3
 
 
 class CoordinateSummary(NamedTuple):
@@ -216,27 +216,28 @@ class _Plant:
         # Stage slopes of the state y = [u, nu], u the chart coordinates of q.
         self.slopes = np.zeros((4, robot.nv + robot.nu_size))
 
-    def chart_velocity(self, u: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Return ``udot = Jr(u)^-1 S nu``: identity but for the planar root's block."""
-        w = self.S.dot(nu)
-        w[:3] = planar_dexp_inv(u[:3], w[:3])
-        return w
-
     def rk4_step(self, t: float, q: np.ndarray, nu: np.ndarray, dt: float,
                  torque: TorqueFunction) -> tuple[np.ndarray, np.ndarray]:
-        """One RK4 step of ``y = [u, nu]`` in the chart ``q (+) u`` centred at ``q``."""
+        """One RK4 step of ``y = [u, nu]`` in the chart ``q (+) u`` centred at ``q``.
+
+        The chart velocity is ``udot = Jr(u)^-1 S nu``: ``S nu`` but for the planar root's
+        block (the other joints have one degree of freedom each, an abelian group).
+        """
         nv, model, integrate, slopes = self.nv, self.model, pin.integrate, self.slopes
+        S, acceleration = self.S, self.acceleration
         y0 = np.concatenate((np.zeros(nv), nu))
-        slopes[0, :nv] = self.S.dot(nu)  # Jr(0) = I
-        slopes[0, nv:] = self.acceleration(q, nu, torque(t, q, nu))
+        slopes[0, :nv] = v = S.dot(nu)  # Jr(0) = I
+        slopes[0, nv:] = acceleration(q, nu, torque(t, q, nu), v)
         for stage, fraction in ((1, 0.5), (2, 0.5), (3, 1.0)):
-            y = y0 + (fraction * dt) * slopes[stage - 1]
+            y = y0 + slopes[stage - 1] * (fraction * dt)
             u, nu_stage = y[:nv], y[nv:]
             q_stage = integrate(model, q, u)
-            slopes[stage, :nv] = self.chart_velocity(u, nu_stage)
-            slopes[stage, nv:] = self.acceleration(
-                q_stage, nu_stage, torque(t + fraction * dt, q_stage, nu_stage))
-        y = y0 + dt * self.WEIGHTS.dot(slopes)
+            row = slopes[stage]
+            row[:nv] = v = S.dot(nu_stage)
+            row[0], row[1], _ = planar_dexp_inv(u[:3], v[:3])
+            row[nv:] = acceleration(q_stage, nu_stage,
+                                    torque(t + fraction * dt, q_stage, nu_stage), v)
+        y = y0 + self.WEIGHTS.dot(slopes) * dt
         return integrate(model, q, y[:nv]), y[nv:]
 
 
@@ -341,7 +342,7 @@ def simulate(
                     break
                 stage_torque = _held(tau) if held else torque
                 q_next, nu = plant.rk4_step(t, q, nu, dt, stage_torque)
-                if not (np.all(np.isfinite(q_next)) and np.all(np.isfinite(nu))):
+                if not math.isfinite(q_next.sum() + nu.sum()):  # NaN or inf anywhere
                     raise WmmError("the state is no longer finite")
                 recorder.lateral(q, q_next)
                 q = q_next
