@@ -255,9 +255,9 @@ class Workspace:
     r"""Evaluates the terms of one robot in its hot loops, with few Python operations.
 
     One ``forwardKinematics(q, S nu, 0)`` pass serves the placements, the Jacobians and the
-    drift; ``Hbar`` is one matrix-vector product, :math:`\mathrm{vec}(\bar H) = (S^T \otimes
-    S^T)\, \mathrm{vec}(H)`, with the constant S of Pinocchio's local frame; solves go
-    straight to LAPACK. Inputs are not validated here (the robot's public methods do that).
+    drift; the projections use the constant S of Pinocchio's local frame; products use
+    ``ndarray.dot`` (half the cost of ``@`` on small arrays); solves go straight to LAPACK.
+    Inputs are not validated here (the robot's public methods do that).
 
     The arrays returned by :meth:`control_terms` are buffers of the workspace: they hold until
     its next call.
@@ -274,7 +274,6 @@ class Workspace:
         self.model, self.data = model, data
         self.S = np.ascontiguousarray(S)
         self.ST = np.ascontiguousarray(S.T)
-        self.kron = np.kron(self.ST, self.ST)
         self.n = S.shape[1]
         self.ee, self.c = frame_ids
         self.zero_v = np.zeros(model.nv)
@@ -298,7 +297,7 @@ class Workspace:
         pin.computeJointJacobians(model, data)
         Jq[:3] = pin.getFrameJacobian(model, data, ee, LWA)[:3]
         Jq[3:] = pin.getFrameJacobian(model, data, c, LWA)[:2]
-        H = self.kron.dot(pin.crba(model, data, q).ravel()).reshape(self.n, self.n)
+        H = self.ST.dot(pin.crba(model, data, q).dot(self.S))
         h = self.ST.dot(pin.nonLinearEffects(model, data, q, v))
         return ControlTerms(H, h, x, Jq.dot(self.S), drift)
 
@@ -314,7 +313,7 @@ class Workspace:
         model, data = self.model, self.data
         if v is None:
             v = self.S.dot(nu)
-        H = self.kron.dot(pin.crba(model, data, q).ravel()).reshape(self.n, self.n)
+        H = self.ST.dot(pin.crba(model, data, q).dot(self.S))
         rhs = tau - self.ST.dot(pin.nonLinearEffects(model, data, q, v))
         _, nudot, info = lapack.dposv(H, rhs)
         if info != 0:
