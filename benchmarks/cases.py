@@ -105,13 +105,11 @@ def _jdot(quick: bool) -> Prepared:
     return Prepared(call, [(q, S @ nu) for q, nu, _ in states(quick)])
 
 
-@REGISTRY.register("floor/control step (Pinocchio calls only)")
-def _floor(quick: bool) -> Prepared:
-    """The Pinocchio calls one computed-torque step makes, timed alone."""
-    r = robot()
+def floor_call(r: wmm.MobileManipulator):
+    """Return ``call(q, v)``: the Pinocchio calls one computed-torque step makes, alone."""
     m, d = r.model, r.data
     ee, c = r.frame_ids
-    S, zero = r.S(), np.zeros(r.nv)
+    zero = np.zeros(r.nv)
 
     def call(q: np.ndarray, v: np.ndarray) -> None:
         pin.forwardKinematics(m, d, q, v, zero)
@@ -124,7 +122,15 @@ def _floor(quick: bool) -> Prepared:
         pin.getFrameJacobian(m, d, c, LWA)
         pin.crba(m, d, q)
         pin.nonLinearEffects(m, d, q, v)
-    return Prepared(call, [(q, S @ nu) for q, nu, _ in states(quick)])
+    return call
+
+
+@REGISTRY.register("floor/control step (Pinocchio calls only)")
+def _floor(quick: bool) -> Prepared:
+    """The Pinocchio calls one computed-torque step makes, timed alone."""
+    r = robot()
+    S = r.S()
+    return Prepared(floor_call(r), [(q, S @ nu) for q, nu, _ in states(quick)])
 
 
 @REGISTRY.register("floor/forward dynamics (Pinocchio calls only)")

@@ -14,15 +14,14 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 from scipy.linalg import lapack
 
 import wmm
 from benchmarks.baselines import closed_form_module
+from benchmarks.cases import floor_call
 from benchmarks.registry import Prepared, machine, save, time_case
 from controllers import TaskSpaceComputedTorque
 
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 LINKS = (3, 4, 6, 8, 10, 15, 20, 30)
 
 
@@ -50,26 +49,6 @@ def closed_form_step(model, trajectory, t: float, qp: np.ndarray, nu: np.ndarray
     return ref.J.T.dot(y) + ref.h + tau0
 
 
-def floor_call(chain: wmm.MobileManipulator):
-    m, d = chain.model, chain.data
-    ee, c = chain.frame_ids
-    S, zero = chain.S(), np.zeros(chain.nv)
-
-    def call(t: float, q: np.ndarray, nu: np.ndarray, qp: np.ndarray) -> None:
-        v = S @ nu
-        pin.forwardKinematics(m, d, q, v, zero)
-        pin.getFrameClassicalAcceleration(m, d, ee, LWA)
-        pin.getFrameClassicalAcceleration(m, d, c, LWA)
-        pin.updateFramePlacement(m, d, ee)
-        pin.updateFramePlacement(m, d, c)
-        pin.computeJointJacobians(m, d)
-        pin.getFrameJacobian(m, d, ee, LWA)
-        pin.getFrameJacobian(m, d, c, LWA)
-        pin.crba(m, d, q)
-        pin.nonLinearEffects(m, d, q, v)
-    return call
-
-
 def run(quick: bool, budget: float) -> dict:
     trajectory = wmm.trajectories.circle()
     rows = []
@@ -79,7 +58,9 @@ def run(quick: bool, budget: float) -> dict:
         ctrl = TaskSpaceComputedTorque(chain, trajectory)
         args = chain_states(chain, 4 if quick else 32)
         row = {"links": links, "nu_size": chain.nu_size}
-        row["floor_us"] = time_case(Prepared(floor_call(chain), args), quick).median
+        floor, S = floor_call(chain), chain.S()
+        row["floor_us"] = time_case(Prepared(
+            lambda t, q, nu, qp, floor=floor, S=S: floor(q, S.dot(nu)), args), quick).median
         row["terms_us"] = time_case(Prepared(
             lambda t, q, nu, qp, ws=chain.workspace: ws.control_terms(q, nu), args), quick).median
         row["ct_step_us"] = time_case(Prepared(
@@ -101,7 +82,25 @@ def run(quick: bool, budget: float) -> dict:
         print("  ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}"
                         for k, v in row.items()))
     return {"schema": "wmm-scaling/1", "quick": quick, "budget_s": budget,
-            "machine": machine(), "rows": rows}
+            "machine": machine(), "rows": rows, "tiago": tiago_row(quick)}
+
+
+def tiago_row(quick: bool) -> dict:
+    """The same timings on TIAGo (10 independent velocities, a 7-joint arm and a torso)."""
+    from wmm.cli import scenario
+
+    robot, _, trajectory, options = scenario("tiago", "circle")
+    ctrl = TaskSpaceComputedTorque(robot, trajectory, **options["computed-torque"])
+    args = chain_states(robot, 4 if quick else 32)
+    floor, S = floor_call(robot), robot.S()
+    row = {"robot": robot.name, "nu_size": robot.nu_size}
+    row["floor_us"] = time_case(Prepared(
+        lambda t, q, nu, qp: floor(q, S.dot(nu)), args), quick).median
+    row["terms_us"] = time_case(Prepared(
+        lambda t, q, nu, qp: robot.workspace.control_terms(q, nu), args), quick).median
+    row["ct_step_us"] = time_case(Prepared(
+        lambda t, q, nu, qp: ctrl.compute(t, q, nu), args), quick).median
+    return row
 
 
 def table(report: dict) -> str:
@@ -112,6 +111,10 @@ def table(report: dict) -> str:
         cf_derive = f"{r['closed_form_derive_s']:.1f}" if r["closed_form_derive_s"] else "-"
         lines.append(f"{r['links']:>5}{r['nu_size']:>4}{r['floor_us']:>12.1f}"
                      f"{r['terms_us']:>12.1f}{r['ct_step_us']:>14.1f}{cf_step:>23}{cf_derive:>16}")
+    t = report.get("tiago")
+    if t:
+        lines.append(f"{'TIAGo':>5}{t['nu_size']:>4}{t['floor_us']:>12.1f}{t['terms_us']:>12.1f}"
+                     f"{t['ct_step_us']:>14.1f}{'-':>23}{'-':>16}")
     return "\n".join(lines)
 
 

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from controllers.base import TaskSpaceController
-from wmm._validation import as_positive_gains, check_positive
+from wmm._validation import as_positive_gains, as_vector, check_positive
 from wmm.dynamics import factor_task_jacobian
 from wmm.robot import MobileManipulator
 from wmm.trajectories import Trajectory
@@ -32,7 +32,10 @@ class TaskSpaceComputedTorque(TaskSpaceController):
         \tau = J^T \Lambda (a - J \bar H^{-1} \tau_0) + \bar C \nu + \bar G + \tau_0,
         \qquad \tau_0 = -\bar H K_{null} \nu,
 
-    with ``a`` the task acceleration command above; ``tau_0`` does not reach the task.
+    with ``a`` the task acceleration command above; ``tau_0`` does not reach the task. With a
+    ``posture`` (joint positions ``theta_ref``), the null space also pulls the joints there:
+    :math:`\tau_0 = -\bar H (K_{null} \nu + K_{posture} (\theta - \theta_{ref}))`, the wheel
+    entries left out. A posture midway in the joint ranges keeps the arm from its limits.
 
     Args:
         robot: The robot (its model is the controller's model).
@@ -40,6 +43,9 @@ class TaskSpaceComputedTorque(TaskSpaceController):
         kp: Proportional gains [1/s^2], a scalar or one per task coordinate.
         kd: Derivative gains [1/s], a scalar or one per task coordinate.
         null_damping: Null-space damping K_null [1/s] of a redundant robot.
+        posture: Joint positions ``theta_ref`` (the paper coordinates after ``phi``) the
+            null space pulls towards [rad, m]; None for damping only.
+        posture_gain: K_posture [1/s^2].
 
     Raises:
         InvalidArgumentError: If a gain is not positive and finite or has the wrong size.
@@ -49,12 +55,16 @@ class TaskSpaceComputedTorque(TaskSpaceController):
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
-                 null_damping: float = 2.0) -> None:
+                 null_damping: float = 2.0, posture: np.ndarray | None = None,
+                 posture_gain: float = 1.0) -> None:
         super().__init__(robot, trajectory)
         self.kp = as_positive_gains("kp", kp, robot.task_dim)
         self.kd = as_positive_gains("kd", kd, robot.task_dim)
         self.null_damping = check_positive("null_damping", null_damping)
         self.redundant = robot.nu_size > robot.task_dim
+        self.posture = (None if posture is None
+                        else as_vector("posture", posture, robot.paper_size - 3))
+        self.posture_gain = check_positive("posture_gain", posture_gain)
 
     def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Return ``tau`` [N m] at time ``t`` and state ``(q, nu)``.
@@ -68,7 +78,11 @@ class TaskSpaceComputedTorque(TaskSpaceController):
         if not self.redundant:
             factors = factor_task_jacobian(J, self.robot.max_condition)
             return H.dot(factors.solve(command)) + h
-        tau0 = H.dot(nu) * -self.null_damping
+        acceleration0 = nu * -self.null_damping
+        if self.posture is not None:
+            theta = self.robot.paper_from_configurations(q[None])[0, 3:]
+            acceleration0[2:] -= self.posture_gain * (theta - self.posture)
+        tau0 = H.dot(acceleration0)
         chol, info = lapack.dpotrf(H)
         if info != 0:
             raise np.linalg.LinAlgError(f"Hbar is not positive definite (LAPACK potrf {info})")

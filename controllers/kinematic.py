@@ -20,6 +20,7 @@ class ResolvedRate(TaskSpaceController):
         \tau = K_v (\nu_{ref} - \nu) + \bar G .
 
     The classical kinematic scheme: the dynamics enter only through gravity compensation.
+    For a redundant robot ``J^{-1}`` is the least-norm right inverse ``J^T (J J^T)^{-1}``.
 
     Args:
         robot: The robot.
@@ -44,6 +45,11 @@ class ResolvedRate(TaskSpaceController):
         """
         task = self.robot.task(q, nu)
         xd, xd_dot, _ = self.reference(t)
-        factors = factor_task_jacobian(task.J, self.robot.max_condition)
-        nu_ref = factors.solve(xd_dot - self.kp * (task.x - xd))
+        rate = xd_dot - self.kp * (task.x - xd)
+        J = task.J
+        if J.shape[0] == J.shape[1]:
+            nu_ref = factor_task_jacobian(J, self.robot.max_condition).solve(rate)
+        else:  # redundant: the least-norm rates J^T (J J^T)^-1 rate
+            factors = factor_task_jacobian(J.dot(J.T), self.robot.max_condition ** 2)
+            nu_ref = J.T.dot(factors.solve(rate))
         return self.kd * (nu_ref - nu) + self.robot.workspace.gravity(q)

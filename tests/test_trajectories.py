@@ -9,7 +9,8 @@ from wmm.trajectories import evaluate
 
 ALL = [trajectories.paper_line(), trajectories.circle(), trajectories.figure_eight(),
        trajectories.circle(radius=2.0, speed=0.5, offset=0.3, height=0.7, start=(1.0, -1.0)),
-       trajectories.figure_eight(half_length=0.5, period=17.0, bob=0.2)]
+       trajectories.figure_eight(half_length=0.5, period=17.0, bob=0.2),
+       trajectories.PaperLine(speed=0.3, ee_x=0.5, ramp=7.0)]
 
 
 @pytest.mark.parametrize("traj", ALL, ids=lambda t: type(t).__name__)

@@ -10,7 +10,7 @@ from wmm.exceptions import (
     WmmError,
 )
 from wmm.params import PaperParameters
-from wmm.robot import MobileManipulator, paper_robot
+from wmm.robot import MobileManipulator, paper_robot, tiago
 from wmm.simulation import Result, simulate
 
 __all__ = [
@@ -28,6 +28,7 @@ __all__ = [
     "WmmError",
     "paper_robot",
     "simulate",
+    "tiago",
     "trajectories",
 ]
 __version__ = "0.1.0"

@@ -12,6 +12,44 @@ import numpy as np
 PAPER_Q0 = (0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3)
 
 
+def load_robot(name: str):
+    """The robot of a scenario by name: ``paper`` or ``tiago`` (also as recorded in runs)."""
+    import wmm
+    from wmm.robot import tiago
+
+    if name in ("paper", "wmm_paper"):
+        return wmm.paper_robot()
+    if name in ("tiago", "tiago_no_hand"):
+        return tiago(hand=False)
+    raise click.BadParameter(f"unknown robot {name!r}; expected paper or tiago")
+
+
+def scenario(robot_name: str, trajectory_name: str):
+    """Return ``(robot, q0, trajectory, controller options)`` of a named scenario.
+
+    ``paper``: section 4 of the paper. ``tiago``: the end effector at table height (0.8 m),
+    0.5 m ahead of C, while the base drives; the arm's null space is pulled to a comfortable
+    posture.
+    """
+    from wmm import trajectories as tr
+    from wmm.robot import TIAGO_POSTURE
+
+    robot = load_robot(robot_name)
+    if robot_name == "paper":
+        return robot, robot.q_from_paper(PAPER_Q0), tr.TRAJECTORIES[trajectory_name](), {}
+    posture = np.array([TIAGO_POSTURE[robot.model.names[j]] for j in robot._arm_joints])
+    q0 = robot.q_from_paper(np.concatenate(([0.0, 0.0, 0.0], posture)))
+    trajectory = {
+        "line": lambda: tr.PaperLine(speed=0.2, ee_x=0.5, ee_y=0.0, ee_z=0.8, platform_y=0.0,
+                                     ramp=4.0),
+        "circle": lambda: tr.Circle(radius=1.5, offset=0.3, height=0.8, start=(0.0, 0.0)),
+        "figure-eight": lambda: tr.FigureEight(offset=(0.5, 0.0), height=0.8, bob=0.05,
+                                               start=(0.0, 0.0)),
+    }[trajectory_name]()
+    options = {"posture": posture, "null_damping": 10.0, "posture_gain": 25.0}
+    return robot, q0, trajectory, {"computed-torque": options}
+
+
 @click.group()
 def main() -> None:
     """Computed-torque control of wheeled mobile manipulators, on Pinocchio."""
@@ -46,9 +84,11 @@ def _summary_table(result, transient: float) -> str:
     lines = [f"{'coordinate':<11}{'max [m]':>11}{'RMS [m]':>11}{'final [m]':>11}"
              f"{f'max t>={transient:g}s':>14}{'paper bound':>13}  within"]
     for row in result.summary(transient):
-        within = "yes" if row.max_after_transient < row.bound else "NO"
+        late = row.max_after_transient
+        within = "-" if np.isnan(late) else ("yes" if late < row.bound else "NO")
+        late_text = "-" if np.isnan(late) else f"{late:.3e}"
         lines.append(f"{row.label:<11}{row.max:>11.3e}{row.rms:>11.3e}{row.final:>11.3e}"
-                     f"{row.max_after_transient:>14.3e}{row.bound:>13.1e}  {within}")
+                     f"{late_text:>14}{row.bound:>13.1e}  {within}")
     return "\n".join(lines)
 
 
@@ -93,25 +133,27 @@ def _comparison_table(results: dict, transient: float) -> str:
 @click.option("--transient", default=10.0, show_default=True,
               help="Start of the after-transient window of the summary [s].")
 @click.option("--progress/--no-progress", default=True, show_default=True)
+@click.option("--robot", "robot_name", default="paper", show_default=True,
+              type=click.Choice(["paper", "tiago"]),
+              help="The paper's robot, or TIAGo from example-robot-data.")
 @click.option("--viz", is_flag=True, help="Open the meshcat viewer and play the run after it.")
 @click.option("--speed", default=1.0, show_default=True, help="Playback speed with --viz.")
 @click.option("--wait/--no-wait", default=True, show_default=True,
               help="With --viz, keep the viewer open until Ctrl-C.")
 def simulate(duration: float, dt: float, kp: str | None, kd: str | None, trajectory_name: str,
              controller_names: tuple[str, ...], mode: str, out_dir: Path, no_plots: bool,
-             transient: float, progress: bool, viz: bool, speed: float, wait: bool) -> None:
+             transient: float, progress: bool, robot_name: str, viz: bool, speed: float,
+             wait: bool) -> None:
     """Run the paper's scenario (section 4) in closed loop and write results and figures."""
     import wmm
     from controllers import CONTROLLERS
     from wmm.simulation import simulate as run
-    from wmm.trajectories import TRAJECTORIES
-
     names = list(controller_names) or ["computed-torque"]
     if "all" in names:
         names = list(CONTROLLERS)
-    robot = wmm.paper_robot()
-    trajectory = TRAJECTORIES[trajectory_name]()
-    q0 = robot.q_from_paper(PAPER_Q0)
+    from wmm.limits import limit_usage, limits_table
+
+    robot, q0, trajectory, options = scenario(robot_name, trajectory_name)
     nu0 = np.zeros(robot.nu_size)
     gains = {k: v for k, v in (("kp", _gains(kp)), ("kd", _gains(kd))) if v is not None}
     results = {}
@@ -119,7 +161,7 @@ def simulate(duration: float, dt: float, kp: str | None, kd: str | None, traject
     for name in names:
         out = out_dir / name if len(names) > 1 else out_dir
         try:
-            controller = CONTROLLERS[name](robot, trajectory, **gains)
+            controller = CONTROLLERS[name](robot, trajectory, **gains, **options.get(name, {}))
         except wmm.WmmError as exc:
             raise click.BadParameter(str(exc)) from exc
         click.echo(f"{name}: {robot.name}, trajectory {trajectory_name}, mode {mode}, "
@@ -136,6 +178,11 @@ def simulate(duration: float, dt: float, kp: str | None, kd: str | None, traject
         elapsed = time.perf_counter() - start
         result.save(out, plots=not no_plots, transient=transient)
         click.echo(_summary_table(result, transient))
+        usage = limit_usage(robot, result)
+        click.echo(limits_table(usage))
+        violated = [row.joint for row in usage if row.violated]
+        if violated:
+            click.echo(f"joint limits exceeded: {', '.join(violated)}")
         click.echo(f"lateral velocity of P over a step (a check): max "
                    f"{result.meta['max_lateral_velocity']:.2e} m/s; run time {elapsed:.2f} s")
         click.echo(f"wrote {out}/results.npz, summary.json"
@@ -188,10 +235,10 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
         result = wmm.Result.load(results)
     except wmm.WmmError as exc:
         raise click.BadParameter(str(exc), param_hint="RESULTS") from exc
-    robot = wmm.paper_robot()
+    robot = load_robot(result.meta.get("robot", "paper"))
     if result.q_pin.shape[1] != robot.nq:
-        raise click.BadParameter(f"configurations have {result.q_pin.shape[1]} entries; the "
-                                 f"paper robot has nq = {robot.nq}", param_hint="RESULTS")
+        raise click.BadParameter(f"configurations have {result.q_pin.shape[1]} entries; "
+                                 f"{robot.name} has nq = {robot.nq}", param_hint="RESULTS")
     if html_path is not None:
         frames = export_html(robot, result, html_path, speed=speed, fps=fps)
         click.echo(f"wrote {html_path} ({frames} frames, self-contained)")

@@ -201,7 +201,8 @@ class MobileManipulator:
             d: Distance from P forward to the task point C [m].
             wheel_radius: Wheel radius [m]; read from the collision geometry when None.
             half_track: Half-track [m]; checked against the URDF when given.
-            package_dirs: Directories for ``package://`` mesh paths.
+            package_dirs: Directories for ``package://`` mesh paths (the URDF's ancestor
+                directories are searched after them).
             max_condition: Largest condition number of J accepted when inverting it.
 
         Returns:
@@ -214,10 +215,16 @@ class MobileManipulator:
         path = Path(urdf_path)
         if not path.is_file():
             raise RobotDescriptionError(f"urdf_path: no such file {str(path)!r}")
-        dirs = [str(p) for p in (package_dirs or [])]
-        model, collision, visual = pin.buildModelsFromUrdf(
-            str(path), package_dirs=dirs, root_joint=pin.JointModelPlanar(),
-            root_joint_name="root_joint")
+        # package:// paths resolve against the given directories, then the URDF's ancestors
+        # (which finds example-robot-data's meshes beside its URDFs).
+        dirs = [str(p) for p in (*(package_dirs or []), *path.resolve().parents)]
+        try:
+            model, collision, visual = pin.buildModelsFromUrdf(
+                str(path), package_dirs=dirs, root_joint=pin.JointModelPlanar(),
+                root_joint_name="root_joint")
+        except ValueError as exc:  # e.g. a mesh that package_dirs does not lead to
+            raise RobotDescriptionError(f"urdf_path: {path.name} could not be loaded: {exc} "
+                                        f"(package_dirs: {dirs})") from exc
         if locked_joints:
             q_ref = pin.neutral(model)
             ids = []
@@ -260,6 +267,11 @@ class MobileManipulator:
     def paper_size(self) -> int:
         """Size of the paper's coordinates ``qp`` (3 + arm joints)."""
         return 3 + len(self._arm_joints)
+
+    @property
+    def drive_independent_v(self) -> np.ndarray:
+        """Index in Pinocchio's ``v`` of each entry of ``nu``."""
+        return self._drive.independent_v
 
     @property
     def frame_ids(self) -> tuple[int, int]:
@@ -550,3 +562,67 @@ def paper_urdf_path() -> Path | None:
         if candidate.is_file():
             return candidate
     return None
+
+
+#: TIAGo's actuated joints that stay in the model; every other movable joint is locked.
+TIAGO_JOINTS = ("wheel_left_joint", "wheel_right_joint", "torso_lift_joint",
+                *(f"arm_{i}_joint" for i in range(1, 8)))
+#: A comfortable arm posture of TIAGo (torso 0.15 m), away from every joint limit [m, rad].
+TIAGO_POSTURE = {"torso_lift_joint": 0.15, "arm_1_joint": 1.0, "arm_2_joint": 0.3,
+                 "arm_3_joint": -1.0, "arm_4_joint": 1.6, "arm_5_joint": 0.0,
+                 "arm_6_joint": 0.4, "arm_7_joint": 0.0}
+
+
+def example_robot_data_share() -> Path:
+    """Return the ``share`` directory of the installed ``example-robot-data`` distribution.
+
+    Version 6 ships the robots as data only (no Python module): they are found from the
+    distribution's file list, never from a fixed path.
+
+    Raises:
+        RobotDescriptionError: If the package is not installed or holds no robots.
+    """
+    from importlib import metadata
+
+    try:
+        distribution = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError as exc:
+        raise RobotDescriptionError(
+            "example-robot-data: the package is not installed (pip install example-robot-data); "
+            "it provides the TIAGo URDF and meshes") from exc
+    marker = "example-robot-data/robots/tiago_description/robots/tiago.urdf"
+    for file in distribution.files or ():
+        if str(file).replace("\\", "/").endswith(marker):
+            return Path(distribution.locate_file(file)).parents[4]
+    raise RobotDescriptionError(
+        f"example-robot-data {distribution.version}: no {marker} among its files")
+
+
+def tiago(hand: bool = False, d: float = 0.2, max_condition: float = 1e8) -> MobileManipulator:
+    """Return PAL Robotics' TIAGo from ``example-robot-data``, as a mobile manipulator.
+
+    The planar root sits at ``base_footprint`` (the axle midpoint on the ground); the drive is
+    read from the URDF (wheel radius 0.0985 m from the collision cylinders, half-track from
+    the wheel joints); the head (and the hand's fingers) are locked at zero, leaving the two
+    wheels, the torso lift and the 7 arm joints: 10 independent velocities.
+
+    The task point C is ``d = 0.2`` m ahead of the axle: inside the footprint (radius about
+    0.27 m), far enough ahead that the platform rows of J stay well conditioned
+    (``det J`` scales with d) without asking large yaw rates for lateral motions of C.
+
+    Args:
+        hand: Load ``tiago.urdf`` (with the hand, fingers locked) instead of
+            ``tiago_no_hand.urdf``.
+        d: Distance from the axle forward to C [m].
+        max_condition: Largest condition number accepted when inverting task matrices.
+    """
+    share = example_robot_data_share()
+    name = "tiago.urdf" if hand else "tiago_no_hand.urdf"
+    path = share / "example-robot-data" / "robots" / "tiago_description" / "robots" / name
+    model = pin.buildModelFromUrdf(str(path))
+    locked = {n: 0.0 for n in list(model.names)[1:] if n not in TIAGO_JOINTS}
+    robot = MobileManipulator.from_urdf(
+        path, ee_frame="arm_tool_link", wheels=("wheel_left_joint", "wheel_right_joint"),
+        locked_joints=locked, d=d, package_dirs=[share], max_condition=max_condition)
+    robot.name = "tiago" if hand else "tiago_no_hand"
+    return robot

@@ -34,27 +34,40 @@ class PaperLine:
 
     .. math::
 
-        x_d(t) = [v t, y_E, z_E, v t, y_C]
+        x_d(t) = [x_E + v t, y_E, z_E, v t, y_C]
 
     Attributes:
         speed: Speed v along x [m/s].
         ee_y: End-effector y [m].
         ee_z: End-effector height [m].
         platform_y: Platform point C's y [m].
+        ee_x: End-effector lead along x over C [m] (0 in the paper).
+        ramp: Time T to reach the speed from rest [s], with the smooth profile
+            ``v (1 - cos(pi t / T)) / 2``; 0 (the paper) starts at full speed.
     """
 
     speed: float = 0.2
     ee_y: float = 1.0
     ee_z: float = 0.5
     platform_y: float = 0.5
+    ee_x: float = 0.0
+    ramp: float = 0.0
 
     def __post_init__(self) -> None:
-        _freeze(self, start=np.array([0.0, self.ee_y, self.ee_z, 0.0, self.platform_y]),
+        if not (math.isfinite(self.ramp) and self.ramp >= 0.0):
+            raise InvalidArgumentError(f"PaperLine.ramp: expected a time >= 0, got {self.ramp!r}")
+        _freeze(self, start=np.array([self.ee_x, self.ee_y, self.ee_z, 0.0, self.platform_y]),
                 rate=np.array([self.speed, 0.0, 0.0, self.speed, 0.0]), zero=np.zeros(5))
 
     def __call__(self, t: float) -> Reference:
-        """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s] (the last two read-only)."""
-        return self._start + self._rate * t, self._rate, self._zero
+        """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s] (read-only once at speed)."""
+        T = self.ramp
+        if t >= T or T == 0.0:
+            return self._start + self._rate * (t - 0.5 * T), self._rate, self._zero
+        w = math.pi / T
+        distance = 0.5 * (t - math.sin(w * t) / w)
+        return (self._start + self._rate * distance, self._rate * (0.5 * (1 - math.cos(w * t))),
+                self._rate * (0.5 * w * math.sin(w * t)))
 
 
 @dataclass(frozen=True)
