@@ -1,9 +1,9 @@
 """Baselines timed beside wmm: the closed-form (sympy, CSE) model and MuJoCo.
 
 The closed-form model is the test suite's independent Lagrangian (``tests/closed_form.py``),
-lambdified to numpy with common-subexpression elimination: the way the paper's MATLAB
-model would be written. MuJoCo compiles the same URDF, with the planar root written as two
-slide joints and a hinge.
+reduced symbolically through MODEL.md's S and lambdified with common-subexpression
+elimination to scalar code: the way the paper's MATLAB model would be written. MuJoCo
+compiles the same URDF, with the planar root written as two slide joints and a hinge.
 """
 
 from __future__ import annotations
@@ -35,17 +35,22 @@ def closed_form_module():
 
 @functools.lru_cache(maxsize=8)
 def closed_form_model(links: int = 3):
-    return closed_form_module().derive(links=links)
+    """The reduced closed-form model (S substituted symbolically), CSE-lambdified."""
+    return closed_form_module().derive_reduced(links=links)
 
 
-def closed_form_step(model, trajectory, kp: float, kd: float, t: float, qp: np.ndarray,
-                     nu: np.ndarray) -> np.ndarray:
-    """The computed-torque law of MODEL.md on the closed-form terms (square J)."""
-    ref = closed_form_module().reference(model, qp, nu)
+def closed_form_step(model, trajectory, t: float, qp: np.ndarray, nu: np.ndarray,
+                     null_damping: float = 2.0) -> np.ndarray:
+    """The computed-torque law of MODEL.md (and its redundant form) on closed-form terms."""
+    ref = closed_form_module().reduced_reference(model, qp, nu)
     xd, xd_dot, xd_ddot = trajectory(t)
-    command = xd_ddot - kd * (ref.J.dot(nu) - xd_dot) - kp * (ref.x - xd) - ref.Jdot_nu
-    _, _, y, _ = lapack.dgesv(ref.J, command)
-    return ref.Hbar.dot(y) + ref.h
+    command = xd_ddot - 4.0 * (ref.J.dot(nu) - xd_dot) - 4.0 * (ref.x - xd) - ref.Jdot_nu
+    if ref.J.shape[0] == ref.J.shape[1]:
+        return ref.Hbar.dot(lapack.dgesv(ref.J, command)[2]) + ref.h
+    tau0 = ref.Hbar.dot(nu) * -null_damping
+    H_inv_JT = np.linalg.solve(ref.Hbar, ref.J.T)
+    y = np.linalg.solve(ref.J.dot(H_inv_JT), command - H_inv_JT.T.dot(tau0))
+    return ref.J.T.dot(y) + ref.h + tau0
 
 
 def _paper_states(quick: bool):
@@ -55,55 +60,39 @@ def _paper_states(quick: bool):
 
 @REGISTRY.register("closed-form/Hbar", baseline="wmm/control terms (Hbar, h, x, J, Jdot nu)")
 def _cf_hbar(quick: bool) -> Prepared:
-    """Closed-form M(qp) (sympy CSE) projected: S^T M S."""
-    cf, model = closed_form_module(), closed_form_model()
-
-    def call(qp: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        S = cf.S_paper(model.params, qp)
-        return S.T.dot(np.asarray(model.mass(qp))).dot(S)
-
+    """Closed-form Hbar(qp): S^T M S reduced symbolically, sympy CSE."""
+    model = closed_form_model()
     args = _paper_states(quick)
 
     def check() -> list[Check]:
         qp, nu, q = args[0]
-        return [Check("Hbar", call(qp, nu), robot().reduced_dynamics(q, nu).H)]
-    return Prepared(call, [(qp, nu) for qp, nu, _ in args], check)
+        return [Check("Hbar", model.hbar(qp), robot().reduced_dynamics(q, nu).H)]
+    return Prepared(model.hbar, [(qp,) for qp, _, _ in args], check)
 
 
 @REGISTRY.register("closed-form/Cbar nu + Gbar")
 def _cf_h(quick: bool) -> Prepared:
-    """Closed-form velocity and gravity terms, projected: S^T (M Sdot nu + h)."""
-    cf, model = closed_form_module(), closed_form_model()
-
-    def call(qp: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        S = cf.S_paper(model.params, qp)
-        M = np.asarray(model.mass(qp))
-        bias = np.asarray(model.bias(qp, S.dot(nu))).ravel()
-        return S.T.dot(M.dot(cf.S_paper_dot(model.params, qp, nu).dot(nu)) + bias)
-
+    """Closed-form velocity and gravity terms, reduced symbolically."""
+    model = closed_form_model()
     args = _paper_states(quick)
 
     def check() -> list[Check]:
         qp, nu, q = args[0]
         dyn = robot().reduced_dynamics(q, nu)
-        return [Check("Cbar nu + Gbar", call(qp, nu), dyn.C @ nu + dyn.G)]
-    return Prepared(call, [(qp, nu) for qp, nu, _ in args], check)
+        return [Check("Cbar nu + Gbar", model.h(qp, nu).ravel(), dyn.C @ nu + dyn.G)]
+    return Prepared(model.h, [(qp, nu) for qp, nu, _ in args], check)
 
 
 @REGISTRY.register("closed-form/J")
 def _cf_j(quick: bool) -> Prepared:
-    """Closed-form task Jacobian: dx/dqp S."""
-    cf, model = closed_form_module(), closed_form_model()
-
-    def call(qp: np.ndarray) -> np.ndarray:
-        return np.asarray(model.task_jac(qp)).dot(cf.S_paper(model.params, qp))
-
+    """Closed-form task Jacobian J(qp) = dx/dqp S."""
+    model = closed_form_model()
     args = _paper_states(quick)
 
     def check() -> list[Check]:
         qp, nu, q = args[0]
-        return [Check("J", call(qp), robot().task(q, nu).J)]
-    return Prepared(call, [(qp,) for qp, _, _ in args], check)
+        return [Check("J", model.jacobian(qp), robot().task(q, nu).J)]
+    return Prepared(model.jacobian, [(qp,) for qp, _, _ in args], check)
 
 
 @REGISTRY.register("closed-form/computed-torque step", baseline="wmm/computed-torque step")
@@ -114,7 +103,7 @@ def _cf_step(quick: bool) -> Prepared:
     args = [(0.1 * i, qp, nu) for i, (qp, nu, _) in enumerate(_paper_states(quick))]
 
     def call(t: float, qp: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        return closed_form_step(model, trajectory, 4.0, 4.0, t, qp, nu)
+        return closed_form_step(model, trajectory, t, qp, nu)
 
     def check() -> list[Check]:
         t, qp, nu = args[0]

@@ -14,10 +14,9 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.linalg import lapack
 
 import wmm
-from benchmarks.baselines import closed_form_module
+from benchmarks.baselines import closed_form_module, closed_form_step
 from benchmarks.cases import floor_call
 from benchmarks.registry import Prepared, machine, save, time_case
 from controllers import TaskSpaceComputedTorque
@@ -33,20 +32,6 @@ def chain_states(chain: wmm.MobileManipulator, count: int, seed: int = 3):
         out.append((rng.uniform(0, 40), chain.q_from_paper(qp), rng.uniform(-1, 1, chain.nu_size),
                     qp))
     return out
-
-
-def closed_form_step(model, trajectory, t: float, qp: np.ndarray, nu: np.ndarray,
-                     null_damping: float = 2.0) -> np.ndarray:
-    """The computed-torque law (with the redundant form of the controller) on closed-form terms."""
-    ref = closed_form_module().reference(model, qp, nu)
-    xd, xd_dot, xd_ddot = trajectory(t)
-    command = xd_ddot - 4.0 * (ref.J.dot(nu) - xd_dot) - 4.0 * (ref.x - xd) - ref.Jdot_nu
-    if ref.J.shape[0] == ref.J.shape[1]:
-        return ref.Hbar.dot(lapack.dgesv(ref.J, command)[2]) + ref.h
-    tau0 = ref.Hbar.dot(nu) * -null_damping
-    H_inv_JT = np.linalg.solve(ref.Hbar, ref.J.T)
-    y = np.linalg.solve(ref.J.dot(H_inv_JT), command - H_inv_JT.T.dot(tau0))
-    return ref.J.T.dot(y) + ref.h + tau0
 
 
 def run(quick: bool, budget: float) -> dict:
@@ -68,7 +53,7 @@ def run(quick: bool, budget: float) -> dict:
         row["closed_form_derive_s"] = row["closed_form_step_us"] = None
         if closed_form_feasible:
             start = time.perf_counter()
-            model = closed_form_module().derive(links=links)
+            model = closed_form_module().derive_reduced(links=links)
             row["closed_form_derive_s"] = time.perf_counter() - start
             t, q, nu, qp = args[0]
             mismatch = np.abs(closed_form_step(model, trajectory, t, qp, nu)

@@ -28,10 +28,8 @@ class ClosedForm(NamedTuple):
     params: PaperParameters
 
 
-@functools.lru_cache(maxsize=8)
-def derive(params: PaperParameters | None = None, links: int = 3) -> ClosedForm:
-    """Derive the model; ``links > 3`` repeats link 3 (the chains of the scaling benchmark)."""
-    p = params if params is not None else PaperParameters()
+def _lagrangian(p: PaperParameters, links: int):
+    """Symbols, M, h, the task and its derivatives of the free system (no constraint)."""
     n = 3 + links
     q = sp.symbols(f"x y phi th1:{links + 1}", real=True)
     qd = sp.symbols(f"xd yd phid thd1:{links + 1}", real=True)
@@ -80,18 +78,60 @@ def derive(params: PaperParameters | None = None, links: int = 3) -> ClosedForm:
     task_jac = task.jacobian(q)
     task_curv = (task_jac * sp.Matrix(qd)).jacobian(q) * sp.Matrix(qd)
     assert len(q) == n
+    return q, qd, M, h, task, task_jac, task_curv
 
-    def fn(expr, args):
-        return sp.lambdify(args, expr, modules="numpy", cse=True)
 
-    return ClosedForm(
-        mass=fn(M, [q]),
-        bias=fn(h, [q, qd]),
-        task=fn(task, [q]),
-        task_jac=fn(task_jac, [q]),
-        task_curv=fn(task_curv, [q, qd]),
-        params=p,
-    )
+def _fn(expr, args):
+    """Lambdify with CSE to scalar ``math`` code that builds one numpy array at the end."""
+    scalar = sp.lambdify(args, expr, modules=[{"ImmutableDenseMatrix": np.array}, "math"],
+                         cse=True)
+
+    def evaluate(*values):
+        return scalar(*(v.tolist() if isinstance(v, np.ndarray) else v for v in values))
+    return evaluate
+
+
+@functools.lru_cache(maxsize=8)
+def derive(params: PaperParameters | None = None, links: int = 3) -> ClosedForm:
+    """Derive the model; ``links > 3`` repeats link 3 (the chains of the scaling benchmark)."""
+    p = params if params is not None else PaperParameters()
+    q, qd, M, h, task, task_jac, task_curv = _lagrangian(p, links)
+    return ClosedForm(mass=_fn(M, [q]), bias=_fn(h, [q, qd]), task=_fn(task, [q]),
+                      task_jac=_fn(task_jac, [q]), task_curv=_fn(task_curv, [q, qd]), params=p)
+
+
+class ReducedClosedForm(NamedTuple):
+    hbar: object  # Hbar(qp) -> (n, n)
+    h: object  # Cbar nu + Gbar (qp, nu) -> (n,)
+    jacobian: object  # J(qp) -> (5, n)
+    drift: object  # Jdot nu (qp, nu) -> (5,)
+    task: object  # x(qp) -> (5,)
+
+
+@functools.lru_cache(maxsize=8)
+def derive_reduced(params: PaperParameters | None = None, links: int = 3) -> ReducedClosedForm:
+    """The reduced model with S of MODEL.md substituted symbolically, then CSE-lambdified:
+    Hbar, Cbar nu + Gbar, J and Jdot nu as single closed-form expressions."""
+    p = params if params is not None else PaperParameters()
+    q, qd, M, h, task, task_jac, task_curv = _lagrangian(p, links)
+    nu = sp.symbols(f"nu1:{links + 3}", real=True)
+    k = p.r / (2 * p.b)
+    c, s_ = sp.cos(q[2]), sp.sin(q[2])
+    S = sp.zeros(len(q), len(nu))
+    S[0, 0], S[0, 1] = p.r / 2 * c - p.d * k * s_, p.r / 2 * c + p.d * k * s_
+    S[1, 0], S[1, 1] = p.r / 2 * s_ + p.d * k * c, p.r / 2 * s_ - p.d * k * c
+    S[2, 0], S[2, 1] = k, -k
+    for i in range(links):
+        S[3 + i, 2 + i] = 1
+    nu_vec = sp.Matrix(nu)
+    qd_of_nu = dict(zip(qd, S * nu_vec, strict=True))
+    S_dot = S.diff(q[2]) * (k * (nu[0] - nu[1]))
+    hbar = S.T * M * S
+    h_reduced = S.T * (M * S_dot * nu_vec + h.subs(qd_of_nu))
+    drift = task_curv.subs(qd_of_nu) + task_jac * S_dot * nu_vec
+    return ReducedClosedForm(hbar=_fn(hbar, [q]), h=_fn(h_reduced, [q, nu]),
+                             jacobian=_fn(task_jac * S, [q]), drift=_fn(drift, [q, nu]),
+                             task=_fn(task, [q]))
 
 
 def S_paper(params: PaperParameters, qp: np.ndarray) -> np.ndarray:
@@ -144,3 +184,9 @@ def reference(model: ClosedForm, qp: np.ndarray, nu: np.ndarray) -> Reference:
         J=Jx @ S,
         Jdot_nu=curv + Jx @ dS @ nu,
     )
+
+
+def reduced_reference(model: ReducedClosedForm, qp: np.ndarray, nu: np.ndarray) -> Reference:
+    """The reduced terms at (qp, nu) from the symbolically reduced model."""
+    return Reference(Hbar=model.hbar(qp), h=model.h(qp, nu).ravel(), x=model.task(qp).ravel(),
+                     J=model.jacobian(qp), Jdot_nu=model.drift(qp, nu).ravel())

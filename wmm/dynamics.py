@@ -175,34 +175,31 @@ def task_jacobian_derivative(model: pin.Model, data: pin.Data, S: np.ndarray, q:
     return dJ @ S
 
 
-class TaskJacobianLU(NamedTuple):
-    """LU factors of a square task Jacobian, checked for conditioning.
+class TaskJacobianInverse(NamedTuple):
+    """The inverse of a square task Jacobian, checked for conditioning.
 
     Attributes:
-        lu: Packed LU factors (LAPACK ``getrf``).
-        piv: Pivot indices.
-        condition_number: Estimated 1-norm condition number.
+        inverse: ``J^-1`` (LAPACK ``getrf`` then ``getri``).
+        condition_number: The 1-norm condition number ``|J|_1 |J^-1|_1`` (exact).
     """
 
-    lu: np.ndarray
-    piv: np.ndarray
+    inverse: np.ndarray
     condition_number: float
 
-    def solve(self, rhs: np.ndarray, trans: int = 0) -> np.ndarray:
-        """Solve ``J y = rhs`` (``trans=0``) or ``J^T y = rhs`` (``trans=1``)."""
-        y, _ = lapack.dgetrs(self.lu, self.piv, rhs, trans=trans)
-        return y
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """Return ``J^-1 rhs``."""
+        return self.inverse.dot(rhs)
 
 
-def factor_task_jacobian(J: np.ndarray, max_condition: float) -> TaskJacobianLU:
-    """LU-factor a square task Jacobian, refusing a singular or ill-conditioned one.
+def factor_task_jacobian(J: np.ndarray, max_condition: float) -> TaskJacobianInverse:
+    """Invert a square task Jacobian, refusing a singular or ill-conditioned one.
 
     Args:
         J: Square matrix ``(n, n)``.
-        max_condition: Largest accepted (estimated, 1-norm) condition number.
+        max_condition: Largest accepted 1-norm condition number.
 
     Returns:
-        The factors, for :meth:`TaskJacobianLU.solve`.
+        The inverse and its condition number.
 
     Raises:
         SingularJacobianError: If J is singular or its condition number exceeds
@@ -211,11 +208,11 @@ def factor_task_jacobian(J: np.ndarray, max_condition: float) -> TaskJacobianLU:
     lu, piv, info = lapack.dgetrf(J)
     if info > 0:
         raise SingularJacobianError(np.inf, max_condition)
-    rcond, _ = lapack.dgecon(lu, lapack.dlange("1", J))
-    condition = np.inf if rcond == 0.0 else 1.0 / rcond
-    if condition > max_condition:
+    inverse, _ = lapack.dgetri(lu, piv)
+    condition = lapack.dlange("1", J) * lapack.dlange("1", inverse)
+    if not condition <= max_condition:  # also refuses NaN
         raise SingularJacobianError(condition, max_condition)
-    return TaskJacobianLU(lu, piv, condition)
+    return TaskJacobianInverse(inverse, condition)
 
 
 def operational_space(reduced: ReducedDynamics, J: np.ndarray, Jdot: np.ndarray,
@@ -225,8 +222,7 @@ def operational_space(reduced: ReducedDynamics, J: np.ndarray, Jdot: np.ndarray,
     Raises:
         SingularJacobianError: If J cannot be inverted (see :func:`factor_task_jacobian`).
     """
-    factors = factor_task_jacobian(J, max_condition)
-    J_inv = factors.solve(np.eye(J.shape[0]))
+    J_inv = factor_task_jacobian(J, max_condition).inverse
     H_tilde = J_inv.T @ reduced.H @ J_inv
     C_tilde = J_inv.T @ (reduced.C - reduced.H @ J_inv @ Jdot) @ J_inv
     G_tilde = J_inv.T @ reduced.G
