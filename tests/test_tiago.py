@@ -83,8 +83,9 @@ def test_the_tiago_run_follows_the_linear_ode_and_the_posture_stays_out_of_the_t
     assert np.abs(runs["posture"].q[:, 3:] - runs["damping"].q[:, 3:]).max() > 1e-2
 
 
-def test_the_tiago_scenario_converges_within_the_urdf_limits(robot):
-    _, q0, traj, options = scenario("tiago", "line")
+@pytest.mark.parametrize("trajectory", ["line", "circle"])
+def test_the_tiago_scenario_converges_within_the_urdf_limits(robot, trajectory):
+    _, q0, traj, options = scenario("tiago", trajectory)
     ctrl = TaskSpaceComputedTorque(robot, traj, **options["computed-torque"])
     result = wmm.simulate(robot, ctrl, q0, np.zeros(10), 15.0, 1e-3)
     assert np.abs(result.error[result.t >= 10.0]).max() < 1e-6
@@ -107,6 +108,8 @@ def test_cli_runs_and_animates_tiago(tmp_path):
     assert result.exit_code == 0, result.output
     text = (tmp_path / "t.html").read_text()
     assert text.count("fetch(") > 30  # the meshes, inlined
+    result = runner.invoke(main, ["simulate", "--robot", "tiago", "--trajectory", "figure-eight"])
+    assert result.exit_code == 2 and "TIAGo runs line or circle" in result.output
 
 
 def test_tiago_through_the_public_loader_and_its_errors(tmp_path):

@@ -10,7 +10,8 @@ from wmm.trajectories import evaluate
 ALL = [trajectories.paper_line(), trajectories.circle(), trajectories.figure_eight(),
        trajectories.circle(radius=2.0, speed=0.5, offset=0.3, height=0.7, start=(1.0, -1.0)),
        trajectories.figure_eight(half_length=0.5, period=17.0, bob=0.2),
-       trajectories.PaperLine(speed=0.3, ee_x=0.5, ramp=7.0)]
+       trajectories.PaperLine(speed=0.3, ee_x=0.5, ramp=7.0),
+       trajectories.Circle(radius=1.2, offset=-0.2, lead=0.4, ramp=6.0, height=0.8)]
 
 
 @pytest.mark.parametrize("traj", ALL, ids=lambda t: type(t).__name__)
@@ -62,7 +63,8 @@ def test_evaluate_names_what_is_wrong():
         evaluate(lambda: None, 0.0)
 
 
-@pytest.mark.parametrize("kwargs", [dict(radius=0.0), dict(speed=-1.0), dict(offset=2.0)])
+@pytest.mark.parametrize("kwargs", [dict(radius=0.0), dict(speed=-1.0), dict(offset=2.0),
+                                    dict(ramp=-1.0)])
 def test_bad_circle(kwargs):
     with pytest.raises(wmm.InvalidArgumentError, match="Circle"):
         trajectories.circle(**kwargs)

@@ -39,13 +39,19 @@ def scenario(robot_name: str, trajectory_name: str):
         return robot, robot.q_from_paper(PAPER_Q0), tr.TRAJECTORIES[trajectory_name](), {}
     posture = np.array([TIAGO_POSTURE[robot.model.names[j]] for j in robot._arm_joints])
     q0 = robot.q_from_paper(np.concatenate(([0.0, 0.0, 0.0], posture)))
-    trajectory = {
-        "line": lambda: tr.PaperLine(speed=0.2, ee_x=0.5, ee_y=0.0, ee_z=0.8, platform_y=0.0,
+    # E starts where the posture puts it, 0.5 m ahead of C at table height, from rest.
+    radius, lead = 1.5, 0.5
+    trajectories = {
+        "line": lambda: tr.PaperLine(speed=0.2, ee_x=lead, ee_y=0.0, ee_z=0.8, platform_y=0.0,
                                      ramp=4.0),
-        "circle": lambda: tr.Circle(radius=1.5, offset=0.3, height=0.8, start=(0.0, 0.0)),
-        "figure-eight": lambda: tr.FigureEight(offset=(0.5, 0.0), height=0.8, bob=0.05,
-                                               start=(0.0, 0.0)),
-    }[trajectory_name]()
+        "circle": lambda: tr.Circle(radius=radius, offset=radius - np.hypot(radius, lead),
+                                    lead=np.arctan2(lead, radius), height=0.8,
+                                    start=(0.0, 0.0), ramp=4.0),
+    }
+    if trajectory_name not in trajectories:
+        raise click.BadParameter(f"{trajectory_name!r} is defined for the paper robot; TIAGo "
+                                 f"runs {' or '.join(trajectories)}", param_hint="--trajectory")
+    trajectory = trajectories[trajectory_name]()
     options = {"posture": posture, "null_damping": 10.0, "posture_gain": 25.0}
     return robot, q0, trajectory, {"computed-torque": options}
 

@@ -28,6 +28,23 @@ def _freeze(instance: object, **arrays: object) -> None:
         object.__setattr__(instance, f"_{name}", value)
 
 
+def _ramped_time(t: float, ramp: float) -> tuple[float, float, float]:
+    """Return ``(s, sdot, sddot)`` of the time warp that starts a motion smoothly from rest.
+
+    ``sdot = (1 - cos(pi t / T)) / 2`` for ``t < T`` and 1 after, so a path followed at
+    ``s(t)`` reaches its speed in ``T`` with continuous acceleration; ``T = 0``: ``s = t``.
+    """
+    if t >= ramp or ramp == 0.0:
+        return t - 0.5 * ramp, 1.0, 0.0
+    w = math.pi / ramp
+    return 0.5 * (t - math.sin(w * t) / w), 0.5 * (1.0 - math.cos(w * t)), 0.5 * w * math.sin(w * t)
+
+
+def _check_ramp(owner: str, ramp: float) -> None:
+    if not (isinstance(ramp, (int, float)) and math.isfinite(ramp) and ramp >= 0.0):
+        raise InvalidArgumentError(f"{owner}.ramp: expected a time >= 0 [s], got {ramp!r}")
+
+
 @dataclass(frozen=True)
 class PaperLine:
     """The paper's eq. (16): both points on straight lines along x at constant speed.
@@ -54,41 +71,42 @@ class PaperLine:
     ramp: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.ramp) and self.ramp >= 0.0):
-            raise InvalidArgumentError(f"PaperLine.ramp: expected a time >= 0, got {self.ramp!r}")
+        _check_ramp("PaperLine", self.ramp)
         _freeze(self, start=np.array([self.ee_x, self.ee_y, self.ee_z, 0.0, self.platform_y]),
                 rate=np.array([self.speed, 0.0, 0.0, self.speed, 0.0]), zero=np.zeros(5))
 
     def __call__(self, t: float) -> Reference:
         """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s] (read-only once at speed)."""
-        T = self.ramp
-        if t >= T or T == 0.0:
-            return self._start + self._rate * (t - 0.5 * T), self._rate, self._zero
-        w = math.pi / T
-        distance = 0.5 * (t - math.sin(w * t) / w)
-        return (self._start + self._rate * distance, self._rate * (0.5 * (1 - math.cos(w * t))),
-                self._rate * (0.5 * w * math.sin(w * t)))
+        if t >= self.ramp:
+            return self._start + self._rate * (t - 0.5 * self.ramp), self._rate, self._zero
+        s, s_dot, s_ddot = _ramped_time(t, self.ramp)
+        return self._start + self._rate * s, self._rate * s_dot, self._rate * s_ddot
 
 
 @dataclass(frozen=True)
 class Circle:
-    r"""The platform point C on a circle, the end effector on a concentric one inside it.
+    r"""The platform point C on a circle, the end effector on a concentric one.
 
     C starts at ``start`` heading along +x and turns left (counter-clockwise) around the
-    centre ``start + (0, radius)``; E keeps ``offset`` closer to the centre at ``height``.
+    centre ``start + (0, radius)``; E is ``offset`` closer to the centre (farther out when
+    negative), ``lead`` ahead in angle, at ``height``.
 
     .. math::
 
-        \theta(t) = -\pi/2 + (v / R) t, \quad
+        \theta = -\pi/2 + (v / R)\, s(t), \quad
         C_d = c + R (\cos\theta, \sin\theta), \quad
-        E_d = c + (R - o) (\cos\theta, \sin\theta), \; z_E = h
+        E_d = c + (R - o) (\cos(\theta + \delta), \sin(\theta + \delta)), \; z_E = h
+
+    with ``s(t) = t``, or a smooth start from rest over ``ramp`` seconds.
 
     Attributes:
         radius: Radius R of C's circle [m].
         speed: Speed v of C [m/s].
-        offset: Radial distance o from C's circle in to E's [m].
+        offset: Radial distance o from C's circle in to E's [m] (negative: outside).
         height: End-effector height h [m].
         start: Starting point of C [m].
+        lead: Angle delta by which E leads C [rad].
+        ramp: Time to reach the speed from rest [s]; 0 starts at full speed.
     """
 
     radius: float = 1.5
@@ -96,27 +114,35 @@ class Circle:
     offset: float = 0.5
     height: float = 0.5
     start: tuple[float, float] = (0.0, 0.5)
+    lead: float = 0.0
+    ramp: float = 0.0
 
     def __post_init__(self) -> None:
         check_positive("Circle.radius", self.radius)
         check_positive("Circle.speed", self.speed)
-        if not 0.0 <= self.offset < self.radius:
+        if not self.offset < self.radius:
             raise InvalidArgumentError(
-                f"Circle.offset: expected 0 <= offset < radius, got {self.offset!r}")
+                f"Circle.offset: expected offset < radius, got {self.offset!r}")
+        _check_ramp("Circle", self.ramp)
         w = self.speed / self.radius
         radii = np.array([self.radius - self.offset] * 2 + [0.0] + [self.radius] * 2)
         centre = np.array([self.start[0], self.start[1] + self.radius, self.height,
                            self.start[0], self.start[1] + self.radius])
-        _freeze(self, w=w, radii=radii, radii_w=radii * w, radii_w2=-radii * w * w,
-                centre=centre)
+        _freeze(self, w=w, radii=radii, centre=centre)
 
     def __call__(self, t: float) -> Reference:
         """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s]."""
-        theta = -math.pi / 2 + self._w * t
-        c, s = math.cos(theta), math.sin(theta)
-        cs = np.array((c, s, 0.0, c, s))
-        return (self._centre + self._radii * cs, self._radii_w * np.array((-s, c, 0.0, -s, c)),
-                self._radii_w2 * cs)
+        s, s_dot, s_ddot = _ramped_time(t, self.ramp)
+        w = self._w
+        theta = -math.pi / 2 + w * s
+        c, sn = math.cos(theta), math.sin(theta)
+        ce, se = math.cos(theta + self.lead), math.sin(theta + self.lead)
+        cs = np.array((ce, se, 0.0, c, sn))
+        sc = np.array((-se, ce, 0.0, -sn, c))
+        rate, acceleration = w * s_dot, w * s_ddot
+        radii = self._radii
+        return (self._centre + radii * cs, radii * sc * rate,
+                radii * (sc * acceleration - cs * (rate * rate)))
 
 
 @dataclass(frozen=True)
