@@ -37,7 +37,7 @@ def scenario(robot_name: str, trajectory_name: str):
     robot = load_robot(robot_name)
     if robot_name == "paper":
         return robot, robot.q_from_paper(PAPER_Q0), tr.TRAJECTORIES[trajectory_name](), {}
-    posture = np.array([TIAGO_POSTURE[robot.model.names[j]] for j in robot._arm_joints])
+    posture = np.array([TIAGO_POSTURE[name] for name in robot.joint_names])
     q0 = robot.q_from_paper(np.concatenate(([0.0, 0.0, 0.0], posture)))
     # E starts where the posture puts it, 0.5 m ahead of C at table height, from rest.
     radius, lead = 1.5, 0.5

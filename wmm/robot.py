@@ -269,6 +269,20 @@ class MobileManipulator:
         return 3 + len(self._arm_joints)
 
     @property
+    def joint_names(self) -> list[str]:
+        """Names of the joints after ``phi`` in the paper's coordinates (the arm, in order)."""
+        return [self.model.names[j] for j in self._arm_joints]
+
+    def check_q(self, q: object) -> np.ndarray:
+        """Validate a configuration and return it as a float array.
+
+        Raises:
+            InvalidArgumentError: On a wrong shape, a non-finite value, or a cos/sin pair
+                that is not unit length.
+        """
+        return self._check_q(q)
+
+    @property
     def drive_independent_v(self) -> np.ndarray:
         """Index in Pinocchio's ``v`` of each entry of ``nu``."""
         return self._drive.independent_v

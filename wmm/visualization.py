@@ -73,7 +73,7 @@ class Viewer:
 
     def display(self, q: np.ndarray, frames: bool = True) -> None:
         """Place the robot at configuration ``q``; with ``frames``, draw the E and C frames."""
-        q = self.robot._check_q(q)
+        q = self.robot.check_q(q)
         if frames and not self.viz.display_frames:
             self.viz.displayFrames(True, frame_ids=list(self.robot.frame_ids), axis_length=0.15,
                                    axis_width=3)
