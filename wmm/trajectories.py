@@ -128,7 +128,8 @@ class Circle:
         radii = np.array([self.radius - self.offset] * 2 + [0.0] + [self.radius] * 2)
         centre = np.array([self.start[0], self.start[1] + self.radius, self.height,
                            self.start[0], self.start[1] + self.radius])
-        _freeze(self, w=w, radii=radii, centre=centre)
+        _freeze(self, w=w, radii=radii, centre=centre, radii_w=radii * w,
+                radii_w2=-radii * w * w)
 
     def __call__(self, t: float) -> Reference:
         """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s]."""
@@ -139,6 +140,8 @@ class Circle:
         ce, se = math.cos(theta + self.lead), math.sin(theta + self.lead)
         cs = np.array((ce, se, 0.0, c, sn))
         sc = np.array((-se, ce, 0.0, -sn, c))
+        if s_dot == 1.0:  # at speed: fewer operations
+            return self._centre + self._radii * cs, self._radii_w * sc, self._radii_w2 * cs
         rate, acceleration = w * s_dot, w * s_ddot
         radii = self._radii
         return (self._centre + radii * cs, radii * sc * rate,
