@@ -43,7 +43,7 @@ class ResolvedRate(TaskSpaceController):
         Raises:
             SingularJacobianError: If J is singular or too ill-conditioned.
         """
-        task = self.robot.task(q, nu)
+        task = self.robot.workspace.task(q, nu)
         xd, xd_dot, _ = self.reference(t)
         rate = xd_dot - self.kp * (task.x - xd)
         J = task.J

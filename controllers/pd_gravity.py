@@ -37,7 +37,7 @@ class TaskSpacePDGravity(TaskSpaceController):
 
     def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Return ``tau`` [N m] at time ``t`` and state ``(q, nu)``."""
-        task = self.robot.task(q, nu)
+        task = self.robot.workspace.task(q, nu)
         xd, xd_dot, _ = self.reference(t)
         force = -self.kp * (task.x - xd) - self.kd * (task.J @ nu - xd_dot)
         return task.J.T @ force + self.robot.workspace.gravity(q)

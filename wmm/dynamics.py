@@ -123,11 +123,17 @@ def reduced_dynamics(model: pin.Model, data: pin.Data, S: np.ndarray, q: np.ndar
     return ReducedDynamics(S.T @ full.H @ S, S.T @ full.C @ S, S.T @ full.G)
 
 
-def task_position(model: pin.Model, data: pin.Data, frame_ids: tuple[int, int]) -> np.ndarray:
-    """Return ``x = [p_E, p_C[:2]]`` from the joint placements already in ``data``."""
-    ee, c = (data.oMi[model.frames[f].parentJoint] * model.frames[f].placement
-             for f in frame_ids)
-    return np.concatenate((ee.translation, c.translation[:2]))
+def task_position(model: pin.Model, data: pin.Data, frame_ids: tuple[int, int],
+                  out: np.ndarray | None = None) -> np.ndarray:
+    """Return ``x = [p_E, p_C[:2]]`` from the joint placements already in ``data``.
+
+    Writes into ``out`` when given (a buffer of shape ``(5,)``).
+    """
+    ee, c = frame_ids
+    x = np.empty(TASK_ROWS) if out is None else out
+    x[:3] = pin.updateFramePlacement(model, data, ee).translation
+    x[3:] = pin.updateFramePlacement(model, data, c).translation[:2]
+    return x
 
 
 def task_jacobian_q(model: pin.Model, data: pin.Data, q: np.ndarray,
@@ -288,8 +294,7 @@ class Workspace:
         drift, x, Jq = self.drift, self.x, self.Jq
         drift[:3] = pin.getFrameClassicalAcceleration(model, data, ee, LWA).linear
         drift[3:] = pin.getFrameClassicalAcceleration(model, data, c, LWA).linear[:2]
-        x[:3] = pin.updateFramePlacement(model, data, ee).translation
-        x[3:] = pin.updateFramePlacement(model, data, c).translation[:2]
+        task_position(model, data, (ee, c), x)
         pin.computeJointJacobians(model, data)
         Jq[:3] = pin.getFrameJacobian(model, data, ee, LWA)[:3]
         Jq[3:] = pin.getFrameJacobian(model, data, c, LWA)[:2]
@@ -323,7 +328,8 @@ class Workspace:
     def task_position(self, q: np.ndarray) -> np.ndarray:
         """Return the task vector ``x`` at ``q`` (a new array) [m]."""
         pin.forwardKinematics(self.model, self.data, q)
-        x = np.empty(TASK_ROWS)
-        x[:3] = pin.updateFramePlacement(self.model, self.data, self.ee).translation
-        x[3:] = pin.updateFramePlacement(self.model, self.data, self.c).translation[:2]
-        return x
+        return task_position(self.model, self.data, (self.ee, self.c))
+
+    def task(self, q: np.ndarray, nu: np.ndarray) -> Task:
+        """Return ``x``, ``J = J_q S`` and ``Jdot nu`` at ``(q, nu)`` (see :func:`task`)."""
+        return task(self.model, self.data, self.S, q, nu, (self.ee, self.c))

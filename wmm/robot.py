@@ -488,8 +488,7 @@ class MobileManipulator:
 
     def task(self, q: np.ndarray, nu: np.ndarray) -> dynamics.Task:
         """Return ``x``, ``J = J_q S`` and ``Jdot nu`` at ``(q, nu)``."""
-        q, nu = self.check_state(q, nu)
-        return dynamics.task(self.model, self.data, self._S, q, nu, self._frame_ids)
+        return self.workspace.task(*self.check_state(q, nu))
 
     def task_jacobian_derivative(self, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
         """Return ``Jdot`` ``(5, nu_size)``, the time derivative of ``J`` along ``nu``."""

@@ -208,7 +208,6 @@ class _Plant:
     WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
 
     def __init__(self, robot: MobileManipulator) -> None:
-        self.robot = robot
         self.model = robot.model
         self.S = robot.S()
         self.nv = robot.nv
@@ -401,26 +400,28 @@ def _run_solve_ivp(robot: MobileManipulator, torque: TorqueFunction, q: np.ndarr
                    nu: np.ndarray, steps: int, dt: float, recorder: _Recorder, rtol: float,
                    atol: float, report: Callable[[int | None], None]) -> None:
     """Continuous-time control integrated adaptively in minimal coordinates."""
-    plant = _Plant(robot)
+    S, acceleration = robot.S(), robot.workspace.forward_dynamics
     nv = robot.nv
     t_eval = np.arange(steps + 1) * dt
 
     def rhs(t: float, state: np.ndarray) -> np.ndarray:
         z, velocity = state[:nv], state[nv:]
         qz = robot.q_from_chart(z)
-        return np.concatenate((robot.chart_rate(z, plant.S @ velocity),
-                               plant.acceleration(qz, velocity, torque(t, qz, velocity))))
+        v = S.dot(velocity)
+        return np.concatenate((robot.chart_rate(z, v),
+                               acceleration(qz, velocity, torque(t, qz, velocity), v)))
 
     state0 = np.concatenate((robot.chart_from_q(q), nu))
     solution = solve_ivp(rhs, (0.0, t_eval[-1]), state0, method="DOP853", t_eval=t_eval,
                          rtol=rtol, atol=atol)
+    previous = None
     for k in range(solution.t.size):
-        z, velocity = solution.y[:nv, k], solution.y[nv:, k]
-        qk = robot.q_from_chart(z)
+        qk, velocity = robot.q_from_chart(solution.y[:nv, k]), solution.y[nv:, k]
         recorder.record(k, float(solution.t[k]), qk, velocity)
         recorder.tau[k] = torque(float(solution.t[k]), qk, velocity)
-        if k:
-            recorder.lateral(robot.q_from_chart(solution.y[:nv, k - 1]), qk)
+        if previous is not None:
+            recorder.lateral(previous, qk)
+        previous = qk
     report(steps)
     if solution.status != 0:
         raise WmmError(f"solve_ivp: {solution.message}")
