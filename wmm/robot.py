@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -632,8 +633,9 @@ def tiago(hand: bool = False, d: float = 0.2, max_condition: float = 1e8) -> Mob
     share = example_robot_data_share()
     name = "tiago.urdf" if hand else "tiago_no_hand.urdf"
     path = share / "example-robot-data" / "robots" / "tiago_description" / "robots" / name
-    model = pin.buildModelFromUrdf(str(path))
-    locked = {n: 0.0 for n in list(model.names)[1:] if n not in TIAGO_JOINTS}
+    movable = [joint.get("name") for joint in ElementTree.parse(path).getroot().iter("joint")
+               if joint.get("type") not in ("fixed", None)]
+    locked = {name: 0.0 for name in movable if name not in TIAGO_JOINTS}
     robot = MobileManipulator.from_urdf(
         path, ee_frame="arm_tool_link", wheels=("wheel_left_joint", "wheel_right_joint"),
         locked_joints=locked, d=d, package_dirs=[share], max_condition=max_condition)
