@@ -1,7 +1,7 @@
 """Baselines timed beside wmm: the closed-form (sympy, CSE) model and MuJoCo.
 
 The closed-form model is the test suite's independent Lagrangian (``tests/closed_form.py``),
-reduced symbolically through MODEL.md's S and lambdified with common-subexpression
+reduced symbolically through docs/model.md's S and lambdified with common-subexpression
 elimination to scalar code: the way the paper's MATLAB model would be written. MuJoCo
 compiles the same URDF, with the planar root written as two slide joints and a hinge.
 """
@@ -41,7 +41,7 @@ def closed_form_model(links: int = 3):
 
 def closed_form_step(model, trajectory, t: float, qp: np.ndarray, nu: np.ndarray,
                      null_damping: float = 2.0) -> np.ndarray:
-    """The computed-torque law of MODEL.md (and its redundant form) on closed-form terms."""
+    """The computed-torque law of docs/model.md (and its redundant form) on closed-form terms."""
     ref = closed_form_module().reduced_reference(model, qp, nu)
     xd, xd_dot, xd_ddot = trajectory(t)
     command = xd_ddot - 4.0 * (ref.J.dot(nu) - xd_dot) - 4.0 * (ref.x - xd) - ref.Jdot_nu

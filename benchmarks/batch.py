@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 import wmm
+from wmm import terms as wmm_terms
 
 
 def random_states(robot: wmm.MobileManipulator, count: int, seed: int = 11):
@@ -33,9 +34,11 @@ def random_states(robot: wmm.MobileManipulator, count: int, seed: int = 11):
 def loop_terms(robot: wmm.MobileManipulator, Q: np.ndarray, NU: np.ndarray):
     n = robot.nu_size
     H, h, J = np.empty((len(Q), n, n)), np.empty((len(Q), n)), np.empty((len(Q), 5, n))
-    terms = robot.workspace.control_terms
+    ee, c = robot.frame_ids
     for k in range(len(Q)):
-        H[k], h[k], _, J[k], _ = terms(Q[k], NU[k])
+        state = robot.state(Q[k], NU[k])
+        H[k], h[k] = wmm_terms.mass_matrix(state), wmm_terms.bias(state)
+        J[k, :3], J[k, 3:] = state.frame_jacobian(ee)[:3], state.frame_jacobian(c)[:2]
     return H, h, J
 
 

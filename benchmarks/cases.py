@@ -10,10 +10,11 @@ import pinocchio as pin
 import wmm
 from benchmarks.registry import REGISTRY, Check, Prepared
 from controllers import TaskSpaceComputedTorque
-from wmm.simulation import _held, _Plant
+from wmm import terms as wmm_terms
+from wmm.plants import ModelPlant
+from wmm.scenarios import PAPER_QP0
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-PAPER_Q0 = np.array([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3])
 
 
 @functools.lru_cache(maxsize=1)
@@ -36,6 +37,28 @@ def states(quick: bool, seed: int = 7) -> list[tuple[np.ndarray, np.ndarray, np.
 
 def controller() -> TaskSpaceComputedTorque:
     return TaskSpaceComputedTorque(robot(), wmm.trajectories.circle())
+
+
+def terms_call(r: wmm.MobileManipulator, stack):
+    """Return ``call(t, q, nu)``: everything the law reads, from one validated state.
+
+    The state (validation, ``v = S nu``, one kinematics pass), the stack's terms (x, J,
+    Jdot nu against the reference) and ``Hbar``, ``Cbar nu + Gbar``.
+    """
+    def call(t: float, q: np.ndarray, nu: np.ndarray):
+        state = r.state(q, nu)
+        task = stack.compute(state, t)
+        return wmm_terms.mass_matrix(state), wmm_terms.bias(state), task
+    return call
+
+
+def step_call(ctrl):
+    """Return ``call(t, q, nu)``: one control step, the validated state included."""
+    r = ctrl.robot
+
+    def call(t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        return ctrl.compute(t, r.state(q, nu))
+    return call
 
 
 # --------------------------------------------------------------------------- Pinocchio alone
@@ -155,27 +178,31 @@ def _reduced(quick: bool) -> Prepared:
     def check() -> list[Check]:
         q, nu = args[0]
         dyn = r.reduced_dynamics(q, nu)
-        terms = r.workspace.control_terms(q, nu)
-        return [Check("Hbar", dyn.H, terms.H), Check("Cbar nu + Gbar", dyn.C @ nu + dyn.G, terms.h)]
+        state = r.state(q, nu)
+        return [Check("Hbar", dyn.H, wmm_terms.mass_matrix(state)),
+                Check("Cbar nu + Gbar", dyn.C @ nu + dyn.G, wmm_terms.bias(state))]
     return Prepared(r.reduced_dynamics, args, check)
 
 
 @REGISTRY.register("wmm/control terms (Hbar, h, x, J, Jdot nu)",
                    baseline="floor/control step (Pinocchio calls only)")
 def _terms(quick: bool) -> Prepared:
-    """Workspace.control_terms: every term the law needs, one kinematics pass."""
+    """State, paper-stack terms and Hbar, h: every term the law needs, one kinematics pass."""
     r = robot()
-    args = [(q, nu) for q, nu, _ in states(quick)]
+    stack = controller().tasks
+    call = terms_call(r, stack)
+    args = [(0.1 * i, q, nu) for i, (q, nu, _) in enumerate(states(quick))]
 
     def check() -> list[Check]:
-        q, nu = args[-1]
-        terms = r.workspace.control_terms(q, nu)
-        task = r.task(q, nu)
+        t, q, nu = args[-1]
+        H, h, task = call(t, q, nu)
+        kinematics = r.task(q, nu)
         dyn = r.reduced_dynamics(q, nu)
-        return [Check("x", terms.x, task.x), Check("J", terms.J, task.J),
-                Check("Jdot nu", terms.Jdot_nu, task.Jdot_nu), Check("Hbar", terms.H, dyn.H),
-                Check("h", terms.h, dyn.C @ nu + dyn.G)]
-    return Prepared(r.workspace.control_terms, args, check)
+        xd_ddot = stack.trajectory(t)[2]
+        return [Check("x", task.value, kinematics.x), Check("J", task.jacobian, kinematics.J),
+                Check("Jdot nu", task.drift + xd_ddot, kinematics.Jdot_nu),
+                Check("Hbar", H, dyn.H), Check("h", h, dyn.C @ nu + dyn.G)]
+    return Prepared(call, args, check)
 
 
 @REGISTRY.register("wmm/operational space H~, C~, G~")
@@ -197,8 +224,10 @@ def _ops(quick: bool) -> Prepared:
 
 @REGISTRY.register("wmm/computed-torque step", baseline="floor/control step (Pinocchio calls only)")
 def _ct(quick: bool) -> Prepared:
-    """TaskSpaceComputedTorque.compute: terms, reference, law, LU with condition check."""
+    """One computed-torque step: the validated state, terms, reference, law, LU with its
+    condition number."""
     r, ctrl = robot(), controller()
+    step = step_call(ctrl)
     args = [(0.1 * i, q, nu) for i, (q, nu, _) in enumerate(states(quick))]
 
     def check() -> list[Check]:
@@ -208,41 +237,43 @@ def _ct(quick: bool) -> Prepared:
         xd, xd_dot, xd_ddot = ctrl.trajectory(t)
         xdot = task.J @ nu
         command = xd_ddot - 4 * (xdot - xd_dot) - 4 * (task.x - xd)
-        return [Check("eq. (10) via H~, C~, G~", ctrl.compute(t, q, nu),
+        return [Check("eq. (10) via H~, C~, G~", step(t, q, nu),
                       task.J.T @ (ops.H @ command + ops.C @ xdot + ops.G), atol=1e-8)]
-    return Prepared(ctrl.compute, args, check)
+    return Prepared(step, args, check)
 
 
 @REGISTRY.register("wmm/forward dynamics (reduced)",
                    baseline="floor/forward dynamics (Pinocchio calls only)")
 def _fd(quick: bool) -> Prepared:
-    """Workspace.forward_dynamics: nudot = Hbar^-1 (tau - Cbar nu - Gbar)."""
+    """The model plant's nudot = Hbar^-1 (tau - Cbar nu - Gbar) (Cholesky), v = S nu given."""
     r = robot()
-    args = states(quick)
+    plant = ModelPlant(r)
+    args = [(q, nu, tau, r.S_matrix.dot(nu)) for q, nu, tau in states(quick)]
 
     def check() -> list[Check]:
-        q, nu, tau = args[0]
+        q, nu, tau, v = args[0]
         dyn = r.reduced_dynamics(q, nu)
         return [Check("Hbar nudot + Cbar nu + Gbar = tau",
-                      dyn.H @ r.workspace.forward_dynamics(q, nu, tau) + dyn.C @ nu + dyn.G, tau)]
-    return Prepared(r.workspace.forward_dynamics, args, check)
+                      dyn.H @ plant.acceleration(q, nu, tau, v) + dyn.C @ nu + dyn.G, tau)]
+    return Prepared(plant.acceleration, args, check)
 
 
 @REGISTRY.register("wmm/RK4 step (4 evaluations, manifold chart)")
 def _rk4(quick: bool) -> Prepared:
     """One RK4 step of the plant with a held torque (zero-order hold)."""
     r = robot()
-    plant = _Plant(r)
-    args = [(q, nu, _held(tau)) for q, nu, tau in states(quick)]
+    plant = ModelPlant(r)
+    args = states(quick)
 
-    def call(q: np.ndarray, nu: np.ndarray, torque) -> None:
-        plant.rk4_step(0.0, q, nu, 1e-3, torque)
+    def call(q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> None:
+        plant.reset(q, nu)
+        plant.step(tau, 1e-3)
 
     def check() -> list[Check]:
-        q, nu, torque = args[0]
-        reference = wmm.simulate(r, torque, q, nu, 1e-3, 1e-3, mode="solve_ivp")
-        q1, nu1 = plant.rk4_step(0.0, q, nu, 1e-3, torque)
-        return [Check("one step vs solve_ivp", np.concatenate((q1, nu1)),
+        q, nu, tau = args[0]
+        reference = wmm.simulate(r, lambda t, q, nu: tau, q, nu, 1e-3, 1e-3, mode="solve_ivp")
+        call(q, nu, tau)
+        return [Check("one step vs solve_ivp", np.concatenate((plant.q, plant.nu)),
                       np.concatenate((reference.q_pin[-1], reference.nu[-1])), atol=1e-10)]
     return Prepared(call, args, check)
 
@@ -252,7 +283,7 @@ def _run(quick: bool) -> Prepared:
     """The whole paper run: ZOH at 1 kHz, RK4, no plots (quick: 0.4 s of it)."""
     r = robot()
     ctrl = TaskSpaceComputedTorque(r, wmm.trajectories.paper_line())
-    q0 = r.q_from_paper(PAPER_Q0)
+    q0 = r.q_from_paper(PAPER_QP0)
     duration = 0.4 if quick else 40.0
 
     def call() -> None:

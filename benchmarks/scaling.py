@@ -17,7 +17,7 @@ import numpy as np
 
 import wmm
 from benchmarks.baselines import closed_form_module, closed_form_step
-from benchmarks.cases import floor_call
+from benchmarks.cases import floor_call, step_call, terms_call
 from benchmarks.registry import Prepared, machine, save, time_case
 from controllers import TaskSpaceComputedTorque
 
@@ -46,10 +46,11 @@ def run(quick: bool, budget: float) -> dict:
         floor, S = floor_call(chain), chain.S()
         row["floor_us"] = time_case(Prepared(
             lambda t, q, nu, qp, floor=floor, S=S: floor(q, S.dot(nu)), args), quick).median
+        terms, step = terms_call(chain, ctrl.tasks), step_call(ctrl)
         row["terms_us"] = time_case(Prepared(
-            lambda t, q, nu, qp, ws=chain.workspace: ws.control_terms(q, nu), args), quick).median
+            lambda t, q, nu, qp, terms=terms: terms(t, q, nu), args), quick).median
         row["ct_step_us"] = time_case(Prepared(
-            lambda t, q, nu, qp, ctrl=ctrl: ctrl.compute(t, q, nu), args), quick).median
+            lambda t, q, nu, qp, step=step: step(t, q, nu), args), quick).median
         row["closed_form_derive_s"] = row["closed_form_step_us"] = None
         if closed_form_feasible:
             start = time.perf_counter()
@@ -57,7 +58,7 @@ def run(quick: bool, budget: float) -> dict:
             row["closed_form_derive_s"] = time.perf_counter() - start
             t, q, nu, qp = args[0]
             mismatch = np.abs(closed_form_step(model, trajectory, t, qp, nu)
-                              - ctrl.compute(t, q, nu)).max()
+                              - step(t, q, nu)).max()
             row["closed_form_max_difference"] = float(mismatch)
             row["closed_form_step_us"] = time_case(Prepared(
                 lambda t, q, nu, qp, model=model: closed_form_step(model, trajectory, t, qp, nu),
@@ -72,19 +73,20 @@ def run(quick: bool, budget: float) -> dict:
 
 def tiago_row(quick: bool) -> dict:
     """The same timings on TIAGo (10 independent velocities, a 7-joint arm and a torso)."""
-    from wmm.cli import scenario
-
-    robot, _, trajectory, options = scenario("tiago", "circle")
-    ctrl = TaskSpaceComputedTorque(robot, trajectory, **options["computed-torque"])
+    scenario = wmm.scenarios.get("tiago-circle")
+    setup = scenario.setup()
+    robot = setup.robot
+    ctrl = scenario.controller(setup=setup)
     args = chain_states(robot, 4 if quick else 32)
     floor, S = floor_call(robot), robot.S()
     row = {"robot": robot.name, "nu_size": robot.nu_size}
     row["floor_us"] = time_case(Prepared(
         lambda t, q, nu, qp: floor(q, S.dot(nu)), args), quick).median
+    terms, step = terms_call(robot, ctrl.tasks), step_call(ctrl)
     row["terms_us"] = time_case(Prepared(
-        lambda t, q, nu, qp: robot.workspace.control_terms(q, nu), args), quick).median
+        lambda t, q, nu, qp: terms(t, q, nu), args), quick).median
     row["ct_step_us"] = time_case(Prepared(
-        lambda t, q, nu, qp: ctrl.compute(t, q, nu), args), quick).median
+        lambda t, q, nu, qp: step(t, q, nu), args), quick).median
     return row
 
 

@@ -1,59 +1,55 @@
-"""The controller interface: joint torques from time and state."""
+"""The base of the task-space laws, which drive a task stack along a trajectory.
+
+The interface itself, :class:`wmm.controller.Controller`, is re-exported here.
+"""
 
 from __future__ import annotations
 
-import abc
-
-import numpy as np
-
+from wmm.controller import Controller
 from wmm.robot import MobileManipulator
+from wmm.tasks import TaskStack
 from wmm.trajectories import Reference, Trajectory, evaluate
 
-
-class Controller(abc.ABC):
-    """A feedback law ``tau = controller(t, q, nu)``.
-
-    ``q`` is Pinocchio's configuration ``(nq,)``, ``nu`` the independent velocities
-    ``(nu_size,)``; the result is ``tau = [tau_R, tau_L, joint torques]`` [N m] (or [N] for
-    prismatic joints). A controller reads terms and a trajectory; it never integrates.
-    """
-
-    #: Short name used by the command line and in reports.
-    name: str = "controller"
-
-    @abc.abstractmethod
-    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Return the torques at time ``t`` [s] and a state the caller has validated.
-
-        The simulator calls this directly in its loop; use :meth:`__call__` otherwise.
-        """
-
-    def __call__(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Return the torques at time ``t`` [s] and state ``(q, nu)``, checked first.
-
-        Raises:
-            InvalidArgumentError: If ``q`` or ``nu`` has a wrong shape, a non-finite value,
-                or a cos/sin pair that is not unit length.
-        """
-        robot = getattr(self, "robot", None)
-        if robot is not None:
-            q, nu = robot.check_state(q, nu)
-        return self.compute(float(t), q, nu)
+__all__ = ["Controller", "TaskSpaceController"]
 
 
 class TaskSpaceController(Controller):
-    """A controller that tracks a task trajectory ``x_d(t)`` on a given robot.
+    """A controller that drives a task stack along a trajectory on a given robot.
+
+    Args:
+        robot: The robot whose terms the law reads.
+        trajectory: The desired ``traj(t) -> (xd, xd_dot, xd_ddot)`` of the stack's
+            trajectory rows (positions).
+        tasks: The task stack; the paper's (:func:`wmm.tasks.paper_stack`) when None.
 
     Attributes:
-        robot: The robot whose terms the law reads.
-        trajectory: The desired ``traj(t) -> (xd, xd_dot, xd_ddot)``.
+        tasks: The stack, bound to the robot and the trajectory.
+        trajectory: The trajectory.
+
+    Raises:
+        RobotDescriptionError: A task names a frame or joint the robot lacks.
+        InvalidArgumentError: The trajectory does not match the stack's trajectory rows, or
+            the stack has more rows than the robot has independent velocities.
     """
 
-    def __init__(self, robot: MobileManipulator, trajectory: Trajectory) -> None:
+    def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
+                 tasks: TaskStack | None = None) -> None:
         self.robot = robot
         self.trajectory = trajectory
-        evaluate(trajectory, 0.0, robot.task_dim)  # fail early on a malformed trajectory
+        stack = robot.default_tasks() if tasks is None else tasks
+        if not isinstance(stack, TaskStack):
+            stack = TaskStack(stack)
+        self.tasks = stack.bind(robot, trajectory)
+
+    @property
+    def dim(self) -> int:
+        """Number of task rows."""
+        return self.tasks.dim
 
     def reference(self, t: float) -> Reference:
-        """Return the checked ``(xd, xd_dot, xd_ddot)`` at time ``t``."""
-        return evaluate(self.trajectory, t, self.robot.task_dim)
+        """Return the checked ``(xd, xd_dot, xd_ddot)`` of the trajectory at ``t``."""
+        return evaluate(self.trajectory, t, self.tasks.reference_dim)
+
+    def reset(self) -> None:
+        """Reset the tasks (an orientation held from the first call is taken again)."""
+        self.tasks.reset()

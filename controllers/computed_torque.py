@@ -6,22 +6,25 @@ import numpy as np
 from scipy.linalg import lapack
 
 from controllers.base import TaskSpaceController
+from wmm import terms
 from wmm._validation import as_positive_gains, as_vector, check_positive
-from wmm.dynamics import factor_task_jacobian
 from wmm.robot import MobileManipulator
+from wmm.state import State
+from wmm.tasks import TaskStack
 from wmm.trajectories import Trajectory
 
 
 class TaskSpaceComputedTorque(TaskSpaceController):
-    r"""Task-space computed torque (eq. 10 with the corrections of MODEL.md).
+    r"""Task-space computed torque (eq. 10, with the corrections of ``docs/model.md``).
+
+    With the stack's error ``e``, ``\dot e = J \nu - r`` and ``\ddot e = J \dot\nu + b``,
 
     .. math::
 
-        \tau = \bar H J^{-1} (\ddot x_d - K_d \dot e - K_p e - \dot J \nu)
-               + \bar C \nu + \bar G, \qquad e = x - x_d,
+        \tau = \bar H J^{-1} (-K_d \dot e - K_p e - b) + \bar C \nu + \bar G ,
 
-    so that with an exact model the task error obeys
-    :math:`\ddot e + K_d \dot e + K_p e = 0`.
+    so that with an exact model every task row obeys :math:`\ddot e + K_d \dot e + K_p e = 0`.
+    For the paper's stack, ``b = \dot J \nu - \ddot x_d`` and this is eq. (10).
 
     For a redundant robot (more independent velocities than task rows) ``J^{-1}`` becomes the
     dynamically consistent generalized inverse :math:`J^\# = \bar H^{-1} J^T \Lambda`,
@@ -35,13 +38,14 @@ class TaskSpaceComputedTorque(TaskSpaceController):
     with ``a`` the task acceleration command above; ``tau_0`` does not reach the task. With a
     ``posture`` (joint positions ``theta_ref``), the null space also pulls the joints there:
     :math:`\tau_0 = -\bar H (K_{null} \nu + K_{posture} (\theta - \theta_{ref}))`, the wheel
-    entries left out. A posture midway in the joint ranges keeps the arm from its limits.
+    entries left out.
 
     Args:
         robot: The robot (its model is the controller's model).
-        trajectory: Desired ``traj(t) -> (xd, xd_dot, xd_ddot)``.
-        kp: Proportional gains [1/s^2], a scalar or one per task coordinate.
-        kd: Derivative gains [1/s], a scalar or one per task coordinate.
+        trajectory: Desired ``traj(t) -> (xd, xd_dot, xd_ddot)`` of the stack's position rows.
+        kp: Proportional gains [1/s^2], a scalar or one per task row.
+        kd: Derivative gains [1/s], a scalar or one per task row.
+        tasks: The task stack; the paper's ``[FramePosition(E), PlanarPoint(C)]`` when None.
         null_damping: Null-space damping K_null [1/s] of a redundant robot.
         posture: Joint positions ``theta_ref`` (the paper coordinates after ``phi``) the
             null space pulls towards [rad, m]; None for damping only.
@@ -55,32 +59,41 @@ class TaskSpaceComputedTorque(TaskSpaceController):
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
-                 null_damping: float = 2.0, posture: np.ndarray | None = None,
-                 posture_gain: float = 1.0) -> None:
-        super().__init__(robot, trajectory)
-        self.kp = as_positive_gains("kp", kp, robot.task_dim)
-        self.kd = as_positive_gains("kd", kd, robot.task_dim)
+                 tasks: TaskStack | None = None, null_damping: float = 2.0,
+                 posture: np.ndarray | None = None, posture_gain: float = 1.0) -> None:
+        super().__init__(robot, trajectory, tasks)
+        self.kp = as_positive_gains("kp", kp, self.dim)
+        self.kd = as_positive_gains("kd", kd, self.dim)
         self.null_damping = check_positive("null_damping", null_damping)
-        self.redundant = robot.nu_size > robot.task_dim
+        self.redundant = robot.nu_size > self.dim
         self.posture = (None if posture is None
                         else as_vector("posture", posture, robot.paper_size - 3))
         self.posture_gain = check_positive("posture_gain", posture_gain)
 
-    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Return ``tau`` [N m] at time ``t`` and state ``(q, nu)``.
+    def acceleration_command(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(J, a)`` with ``a = -K_d edot - K_p e - b``: the law asks ``J nudot = a``."""
+        task = self.tasks.compute(state, t)
+        return task.jacobian, -self.kd * task.error_rate - self.kp * task.error - task.drift
+
+    def compute(self, t: float, state: State) -> np.ndarray:
+        """Return ``tau`` [N m] at time ``t`` and ``state``.
 
         Raises:
-            SingularJacobianError: If J is singular or too ill-conditioned.
+            SingularJacobianError: If J (or ``J Hbar^-1 J^T``) is singular or too
+                ill-conditioned.
         """
-        H, h, x, J, drift = self.robot.workspace.control_terms(q, nu)
-        xd, xd_dot, xd_ddot = self.reference(t)
-        command = xd_ddot - self.kd * (J.dot(nu) - xd_dot) - self.kp * (x - xd) - drift
+        J, command = self.acceleration_command(t, state)
+        H, h = terms.mass_matrix(state), terms.bias(state)
         if not self.redundant:
-            factors = factor_task_jacobian(J, self.robot.max_condition)
+            factors = terms.factor_task_jacobian(J, self.robot.max_condition)
             return H.dot(factors.solve(command)) + h
-        acceleration0 = nu * -self.null_damping
+        return self._redundant(state, H, h, J, command)
+
+    def _redundant(self, state: State, H: np.ndarray, h: np.ndarray, J: np.ndarray,
+                   command: np.ndarray) -> np.ndarray:
+        acceleration0 = state.nu * -self.null_damping
         if self.posture is not None:
-            theta = self.robot.paper_from_configurations(q[None])[0, 3:]
+            theta = self.robot.paper_from_configurations(state.q[None])[0, 3:]
             acceleration0[2:] -= self.posture_gain * (theta - self.posture)
         tau0 = H.dot(acceleration0)
         chol, info = lapack.dpotrf(H)
@@ -88,5 +101,6 @@ class TaskSpaceComputedTorque(TaskSpaceController):
             raise np.linalg.LinAlgError(f"Hbar is not positive definite (LAPACK potrf {info})")
         H_inv_JT, _ = lapack.dpotrs(chol, J.T)  # Hbar^-1 J^T
         inverse_lambda = J.dot(H_inv_JT)
-        factors = factor_task_jacobian(inverse_lambda, self.robot.max_condition ** 2)
+        factors = terms.factor_task_jacobian(inverse_lambda, self.robot.max_condition ** 2,
+                                             "J Hbar^-1 J^T")
         return J.T.dot(factors.solve(command - H_inv_JT.T.dot(tau0))) + h + tau0

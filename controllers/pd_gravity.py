@@ -5,8 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.base import TaskSpaceController
+from wmm import terms
 from wmm._validation import as_positive_gains
 from wmm.robot import MobileManipulator
+from wmm.state import State
+from wmm.tasks import TaskStack
 from wmm.trajectories import Trajectory
 
 
@@ -15,7 +18,7 @@ class TaskSpacePDGravity(TaskSpaceController):
 
     .. math::
 
-        \tau = J^T (-K_p e - K_d \dot e) + \bar G, \qquad e = x - x_d .
+        \tau = J^T (-K_p e - K_d \dot e) + \bar G .
 
     Only ``J`` and ``Gbar`` of the model are used; the inertial and velocity terms are not
     compensated, so the error does not follow a linear ODE.
@@ -23,21 +26,22 @@ class TaskSpacePDGravity(TaskSpaceController):
     Args:
         robot: The robot.
         trajectory: Desired ``traj(t) -> (xd, xd_dot, xd_ddot)``.
-        kp: Stiffness [N/m], a scalar or one per task coordinate.
-        kd: Damping [N s/m], a scalar or one per task coordinate.
+        kp: Stiffness [N/m] (N m/rad on orientation rows), a scalar or one per task row.
+        kd: Damping [N s/m], a scalar or one per task row.
+        tasks: The task stack; the paper's when None.
     """
 
     name = "pd-gravity"
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
-                 kp: float | np.ndarray = 400.0, kd: float | np.ndarray = 200.0) -> None:
-        super().__init__(robot, trajectory)
-        self.kp = as_positive_gains("kp", kp, robot.task_dim)
-        self.kd = as_positive_gains("kd", kd, robot.task_dim)
+                 kp: float | np.ndarray = 400.0, kd: float | np.ndarray = 200.0,
+                 tasks: TaskStack | None = None) -> None:
+        super().__init__(robot, trajectory, tasks)
+        self.kp = as_positive_gains("kp", kp, self.dim)
+        self.kd = as_positive_gains("kd", kd, self.dim)
 
-    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Return ``tau`` [N m] at time ``t`` and state ``(q, nu)``."""
-        task = self.robot.workspace.task(q, nu)
-        xd, xd_dot, _ = self.reference(t)
-        force = -self.kp * (task.x - xd) - self.kd * (task.J @ nu - xd_dot)
-        return task.J.T @ force + self.robot.workspace.gravity(q)
+    def compute(self, t: float, state: State) -> np.ndarray:
+        """Return ``tau`` [N m] at time ``t`` and ``state``."""
+        task = self.tasks.compute(state, t)
+        force = -self.kp * task.error - self.kd * task.error_rate
+        return task.jacobian.T.dot(force) + terms.gravity(state)

@@ -6,13 +6,14 @@ import numpy as np
 
 from controllers.base import Controller
 from wmm.exceptions import InvalidArgumentError
+from wmm.state import State
 
 
 class TorqueReplay(Controller):
     """Returns the recorded ``tau[k]`` for the sample period ``[t_k, t_{k+1})`` containing t.
 
-    With the zero-order-hold simulator at the recording's period and start, this reproduces
-    the recorded run.
+    With the zero-order-hold loop at the recording's period and start, this reproduces the
+    recorded run.
 
     Args:
         t: Sample times ``(N,)`` [s], increasing.
@@ -31,9 +32,13 @@ class TorqueReplay(Controller):
             raise InvalidArgumentError("t: expected increasing sample times")
         self._tolerance = 1e-9 * max(1.0, float(np.abs(self.t).max()))
 
-    def compute(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        """Return the recorded torque held at time ``t``."""
+    def compute(self, t: float, state: State | None) -> np.ndarray:
+        """Return the recorded torque held at time ``t`` (the state is not read)."""
         k = int(np.searchsorted(self.t, t + self._tolerance, side="right")) - 1
         if k < 0:
             raise InvalidArgumentError(f"t: {t} is before the recording starts ({self.t[0]})")
         return self.tau[k]
+
+    def __call__(self, t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
+        """Return the recorded torque held at time ``t``; ``q`` and ``nu`` are not read."""
+        return self.compute(float(t), None)

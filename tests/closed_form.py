@@ -1,9 +1,9 @@
 """An independent closed-form model of the paper's robot, derived with sympy.
 
-Written from the paper (eq. 4) and MODEL.md alone, in the paper's coordinates
+Written from the paper (eq. 4) and docs/model.md alone, in the paper's coordinates
 qp = [x_C, y_C, phi, theta1, theta2, theta3]; nothing here calls Pinocchio or wmm's
 kinematics. The Lagrangian of the free system gives M(qp) and the velocity-plus-gravity
-term h(qp, qpdot); the no-slip null space of MODEL.md gives the reduced model
+term h(qp, qpdot); the no-slip null space of docs/model.md gives the reduced model
 
     Hbar = S^T M S,    Cbar nu + Gbar = S^T (M Sdot nu + h(qp, S nu)).
 """
@@ -110,7 +110,7 @@ class ReducedClosedForm(NamedTuple):
 
 @functools.lru_cache(maxsize=8)
 def derive_reduced(params: PaperParameters | None = None, links: int = 3) -> ReducedClosedForm:
-    """The reduced model with S of MODEL.md substituted symbolically, then CSE-lambdified:
+    """The reduced model with S of docs/model.md substituted symbolically, then CSE-lambdified:
     Hbar, Cbar nu + Gbar, J and Jdot nu as single closed-form expressions."""
     p = params if params is not None else PaperParameters()
     q, qd, M, h, task, task_jac, task_curv = _lagrangian(p, links)
@@ -135,7 +135,7 @@ def derive_reduced(params: PaperParameters | None = None, links: int = 3) -> Red
 
 
 def S_paper(params: PaperParameters, qp: np.ndarray) -> np.ndarray:
-    """MODEL.md's null space in paper coordinates: qpdot = S nu."""
+    """docs/model.md's null space in paper coordinates: qpdot = S nu."""
     r, b, d = params.r, params.b, params.d
     k = r / (2 * b)
     c, s = np.cos(qp[2]), np.sin(qp[2])

@@ -24,7 +24,7 @@ def test_simulate_writes_results_and_figures_with_given_gains(tmp_path):
                                        "--kp", "9", "--kd", "6,6,6,6,6", "--no-progress",
                                        "--trajectory", "circle", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
-    assert "x_E" in result.output and "paper bound" in result.output
+    assert "x_E [m]" in result.output and "bound" in result.output
     for name in ("results.npz", "summary.json", "paths.png", "torques.png",
                  "errors_end_effector.png", "errors_platform.png"):
         assert (tmp_path / name).is_file()
@@ -36,7 +36,7 @@ def test_simulate_reports_bad_arguments(tmp_path):
                                   "--out", str(tmp_path)])
     assert result.exit_code == 2 and "does not divide" in result.output
     result = runner.invoke(main, ["simulate", "--kp", "-3", "--out", str(tmp_path)])
-    assert result.exit_code == 2 and "kp: expected positive" in result.output
+    assert result.exit_code == 2 and "'--kp': expected positive" in result.output
     assert not (tmp_path / "results.npz").exists()
 
 

@@ -1,4 +1,4 @@
-"""The no-slip kinematics: S derived from the rolling constraints against MODEL.md."""
+"""The no-slip kinematics: S derived from the rolling constraints against docs/model.md."""
 
 from __future__ import annotations
 

@@ -9,7 +9,7 @@ from closed_form import reference
 from conftest import random_paper_state
 
 import wmm
-from wmm import dynamics
+from wmm import terms
 
 TOL = 1e-9
 
@@ -148,7 +148,7 @@ def test_printed_C_tilde_with_the_typo_would_be_wrong(robot, rng):
 
 
 def test_det_J_is_the_closed_form_product(robot, closed_form, rng):
-    """MODEL.md: det J = -(r^2 d / 2b) det(J_arm), J_arm = d(x_E, y_E, z_E)/d(theta) of eq. (4)."""
+    """docs/model.md: det J = -(r^2 d / 2b) det(J_arm), J_arm = d(x_E, y_E, z_E)/d(theta)."""
     p = wmm.PaperParameters()
     for _ in range(20):
         qp, nu = random_paper_state(rng, regular=False)
@@ -177,7 +177,7 @@ def test_J_is_singular_everywhere_when_d_is_zero(rng):
         assert abs(np.linalg.det(J)) < 1e-15
         assert np.linalg.matrix_rank(J) == 4
         with pytest.raises(wmm.SingularJacobianError):
-            dynamics.factor_task_jacobian(J, robot.max_condition)
+            terms.factor_task_jacobian(J, robot.max_condition)
 
 
 def test_J_is_regular_on_the_paper_scenario(robot):
@@ -188,7 +188,7 @@ def test_J_is_regular_on_the_paper_scenario(robot):
     for qp in (qp0, np.array([1.0, 0.5, 0.0, *steady_arm])):
         J = robot.task(robot.q_from_paper(qp), np.zeros(5)).J
         assert abs(np.linalg.det(J)) > 1e-6
-        factors = dynamics.factor_task_jacobian(J, robot.max_condition)
+        factors = terms.factor_task_jacobian(J, robot.max_condition)
         assert np.isfinite(factors.condition_number)
 
 

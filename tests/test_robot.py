@@ -10,15 +10,14 @@ import pytest
 from conftest import random_paper_state
 
 import wmm
-from wmm.robot import paper_urdf_path
+from wmm.robots import paper_urdf_path
 from wmm.urdf_gen import paper_urdf
 
 URDF = Path(__file__).resolve().parent.parent / "urdf" / "wmm.urdf"
 
 
 def test_paper_robot_sizes(robot):
-    assert (robot.nq, robot.nv, robot.nu_size, robot.task_dim, robot.paper_size) == (
-        11, 8, 5, 5, 6)
+    assert (robot.nq, robot.nv, robot.nu_size, robot.paper_size) == (11, 8, 5, 6)
     assert paper_urdf_path() is not None
 
 

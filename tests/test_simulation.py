@@ -13,7 +13,8 @@ from scipy.linalg import expm
 import wmm
 from controllers import CONTROLLERS, TaskSpaceComputedTorque, TorqueReplay
 from wmm import trajectories
-from wmm.simulation import ARRAYS, planar_dexp_inv
+from wmm.coordinates import planar_dexp_inv
+from wmm.result import ARRAYS
 
 Q0 = np.array([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3])
 
@@ -173,23 +174,27 @@ def test_every_controller_tracks_without_diverging(robot, name, traj_name):
         assert deviation > 1e-2  # not the linear error dynamics
 
 
-def test_results_npz_holds_exactly_the_arrays(tmp_path, paper):
+def test_results_npz_holds_the_arrays_and_the_series(tmp_path, paper):
     _, runs = paper
     result = runs["zoh_half"]
     result.save(tmp_path, plots=True)
     with np.load(tmp_path / "results.npz") as data:
-        assert sorted(data.files) == sorted(ARRAYS)
+        assert sorted(data.files) == sorted([*ARRAYS, "series_error", "series_tau_commanded"])
         n = result.t.size
         shapes = {name: data[name].shape for name in data.files}
     assert shapes == {"t": (n,), "q": (n, 6), "nu": (n, 5), "tau": (n, 5), "x": (n, 5),
-                      "xd": (n, 5), "q_pin": (n, 11)}
+                      "xd": (n, 5), "q_pin": (n, 11), "series_error": (n, 5),
+                      "series_tau_commanded": (n, 5)}
     for name in ("paths.png", "errors_end_effector.png", "errors_platform.png", "torques.png"):
         assert (tmp_path / name).stat().st_size > 10_000
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["status"] == "completed" and len(summary["errors"]) == 5
+    assert summary["labels"] == ["x_E", "y_E", "z_E", "x_C", "y_C"]
     loaded = wmm.Result.load(tmp_path)
     for name in ARRAYS:
         np.testing.assert_array_equal(getattr(loaded, name), getattr(result, name))
+    np.testing.assert_array_equal(loaded.error, result.error)
+    np.testing.assert_array_equal(loaded.tau_commanded, result.tau)  # exact actuator
 
 
 def test_tau_is_the_torque_held_over_each_period(robot, paper):
@@ -240,15 +245,17 @@ def test_a_run_into_a_singularity_stops_with_its_time_and_keeps_the_samples(tmp_
     """The arm stretches towards E until J is too ill-conditioned to invert."""
     robot = wmm.paper_robot(max_condition=1e4)
     ctrl = TaskSpaceComputedTorque(robot, _out_of_reach)
-    with pytest.raises(wmm.SimulationError, match=r"stopped at t = [0-9.]+ s: .*singular") as info:
+    message = r"stopped at t = [0-9.]+ s \(singular\): .*singular.* at qp = \["
+    with pytest.raises(wmm.SimulationError, match=message) as info:
         wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 10.0, 1e-3)
     error = info.value
-    assert isinstance(error.cause, wmm.SingularJacobianError)
+    assert error.status == "singular" and isinstance(error.cause, wmm.SingularJacobianError)
     assert error.cause.condition_number > 1e4
     assert 0.0 < error.time < 10.0
     partial = error.result
     assert partial.t[-1] == pytest.approx(error.time)
-    assert not partial.completed and "failed at t" in partial.meta["status"]
+    assert partial.status == "singular" and not partial.completed
+    assert partial.meta["failed_at"] == pytest.approx(error.time)
     assert np.all(np.isfinite(partial.tau[:-1])) and np.all(np.isnan(partial.tau[-1]))
     assert abs(partial.q[-1, 5]) < 0.2  # theta3 near 0: stretched
     partial.save(tmp_path, plots=True)
@@ -256,11 +263,21 @@ def test_a_run_into_a_singularity_stops_with_its_time_and_keeps_the_samples(tmp_
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
-def test_a_state_that_blows_up_stops_the_run(robot):
+def test_exploding_torques_end_as_diverged_before_any_singularity(robot):
+    """With no ceiling the same run blows up to a non-finite state; the ceiling stops it
+    first, as diverged, not as a singular Jacobian."""
     ctrl = TaskSpaceComputedTorque(robot, _out_of_reach)
-    with pytest.raises(wmm.SimulationError, match=r"t = [0-9.]+ s: .*no longer finite") as info:
-        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 10.0, 1e-3)
+    q0 = robot.q_from_paper(Q0)
+    with pytest.raises(wmm.SimulationError, match=r"\(diverged\): .*over the ceiling") as info:
+        wmm.simulate(robot, ctrl, q0, np.zeros(5), 10.0, 1e-3)
+    assert info.value.status == "diverged"
     assert np.all(np.isfinite(info.value.result.q_pin))
+    unbounded = wmm.DivergenceLimits(max_torque=1e300, max_rate=1e300, max_distance=1e300)
+    result = wmm.simulate(robot, ctrl, q0, np.zeros(5), 10.0, 1e-3, divergence=unbounded,
+                          raise_on_failure=False)
+    assert result.status == "diverged"
+    assert result.t[-1] >= info.value.time
+    assert np.all(np.isfinite(result.q_pin))
 
 
 def test_a_trajectory_that_goes_bad_mid_run(robot):
@@ -269,10 +286,11 @@ def test_a_trajectory_that_goes_bad_mid_run(robot):
         return (xd, xd_dot, xd_ddot[:4]) if t > 0.5 else (xd, xd_dot, xd_ddot)
 
     ctrl = TaskSpaceComputedTorque(robot, bad_later)
-    message = r"stopped at t = 0\.501 s: .*xd_ddot has shape"
+    message = r"stopped at t = 0\.501 s \(controller-error\): .*xd_ddot has shape"
     with pytest.raises(wmm.SimulationError, match=message) as info:
         wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 2.0, 1e-3)
     assert info.value.result.t.size == 502
+    assert info.value.result.status == "controller-error"
 
 
 def test_non_finite_torques_stop_the_run(robot):
@@ -282,3 +300,4 @@ def test_non_finite_torques_stop_the_run(robot):
     with pytest.raises(wmm.SimulationError, match="non-finite torques") as info:
         wmm.simulate(robot, nan_after, robot.q_from_paper(Q0), np.zeros(5), 1.0, 1e-3)
     assert info.value.time == pytest.approx(0.01)
+    assert info.value.status == "diverged"

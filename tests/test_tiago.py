@@ -11,9 +11,9 @@ from test_simulation import departure
 
 import wmm
 from controllers import TaskSpaceComputedTorque
-from wmm.cli import main, scenario
+from wmm.cli import main
 from wmm.limits import limit_usage
-from wmm.robot import example_robot_data_share, tiago
+from wmm.robots import example_robot_data_share, tiago
 
 
 @pytest.fixture(scope="module")
@@ -22,7 +22,7 @@ def robot():
 
 
 def test_tiago_is_read_from_the_installed_distribution(robot):
-    assert robot.nu_size == 10 and robot.task_dim == 5
+    assert robot.nu_size == 10
     assert robot.wheel_radius == (0.0985, 0.0985)  # the wheels' collision cylinders
     assert robot.half_track == pytest.approx(0.2022)
     names = list(robot.model.names)
@@ -72,12 +72,14 @@ def test_reduced_dynamics_against_rnea_on_the_full_model(robot, rng):
 
 
 def test_the_tiago_run_follows_the_linear_ode_and_the_posture_stays_out_of_the_task(robot):
-    _, q0, traj, options = scenario("tiago", "line")
-    posture = options["computed-torque"]
+    scenario = wmm.scenarios.get("tiago-line")
+    setup = scenario.setup(robot)
+    traj = setup.trajectory
+    posture = scenario.controller_options(robot)["computed-torque"]
     runs = {}
     for name, kwargs in (("damping", {}), ("posture", posture)):
         ctrl = TaskSpaceComputedTorque(robot, traj, **kwargs)
-        runs[name] = wmm.simulate(robot, ctrl, q0, np.zeros(10), 5.0, 1e-3, mode="continuous")
+        runs[name] = wmm.simulate(robot, ctrl, setup.q0, setup.nu0, 5.0, 1e-3, mode="continuous")
         assert departure(robot, runs[name], traj).max() < 1e-8
     np.testing.assert_allclose(runs["posture"].error, runs["damping"].error, atol=1e-9)
     assert np.abs(runs["posture"].q[:, 3:] - runs["damping"].q[:, 3:]).max() > 1e-2
@@ -85,15 +87,16 @@ def test_the_tiago_run_follows_the_linear_ode_and_the_posture_stays_out_of_the_t
 
 @pytest.mark.parametrize("trajectory", ["line", "circle"])
 def test_the_tiago_scenario_converges_within_the_urdf_limits(robot, trajectory):
-    _, q0, traj, options = scenario("tiago", trajectory)
-    ctrl = TaskSpaceComputedTorque(robot, traj, **options["computed-torque"])
-    result = wmm.simulate(robot, ctrl, q0, np.zeros(10), 15.0, 1e-3)
+    scenario = wmm.scenarios.get(f"tiago-{trajectory}")
+    setup = scenario.setup(robot)
+    result = wmm.simulate(robot, scenario.controller(setup=setup), setup.q0, setup.nu0, 15.0,
+                          1e-3)
     assert np.abs(result.error[result.t >= 10.0]).max() < 1e-6
     usage = limit_usage(robot, result)
     assert len(usage) == 10 and not any(row.violated for row in usage)
     # A run at ten times those joint rates is flagged.
     fast = wmm.Result(result.t, result.q, 10 * result.nu, result.tau, result.x, result.xd,
-                      result.q_pin, result.meta)
+                      result.q_pin, result.meta, result.series)
     assert {row.joint for row in limit_usage(robot, fast) if row.violated} >= {"arm_5_joint"}
 
 
@@ -109,7 +112,7 @@ def test_cli_runs_and_animates_tiago(tmp_path):
     text = (tmp_path / "t.html").read_text()
     assert text.count("fetch(") > 30  # the meshes, inlined
     result = runner.invoke(main, ["simulate", "--robot", "tiago", "--trajectory", "figure-eight"])
-    assert result.exit_code == 2 and "TIAGo runs line or circle" in result.output
+    assert result.exit_code == 2 and "no scenario 'tiago-figure-eight'" in result.output
 
 
 def test_tiago_through_the_public_loader_and_its_errors(tmp_path):

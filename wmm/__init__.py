@@ -1,19 +1,31 @@
-"""wmm: computed-torque control of wheeled mobile manipulators, on Pinocchio."""
+"""wmm: computed-torque control of wheeled mobile manipulators, on Pinocchio.
 
-from wmm import trajectories
-from wmm.dynamics import FullDynamics, OperationalSpace, ReducedDynamics, Task
+The data flows one way: description -> model -> state -> terms -> tasks -> law -> actuator
+-> plant -> sensor -> record -> views and studies. See ``docs/model.md`` for the model.
+"""
+
+from wmm import scenarios, tasks, trajectories
 from wmm.exceptions import (
     InvalidArgumentError,
     RobotDescriptionError,
     SimulationError,
+    SimulationInterrupted,
     SingularJacobianError,
     WmmError,
 )
+from wmm.loop import DivergenceLimits, simulate
 from wmm.params import PaperParameters
-from wmm.robot import MobileManipulator, paper_robot, tiago
-from wmm.simulation import Result, simulate
+from wmm.result import Result
+from wmm.robot import MobileManipulator
+from wmm.robots import paper_robot, tiago
+from wmm.state import State
+from wmm.terms import FullDynamics, OperationalSpace, ReducedDynamics, TaskKinematics
+
+#: The paper task's kinematics ``(x, J, Jdot_nu)`` under its former name.
+Task = TaskKinematics
 
 __all__ = [
+    "DivergenceLimits",
     "FullDynamics",
     "InvalidArgumentError",
     "MobileManipulator",
@@ -23,12 +35,17 @@ __all__ = [
     "Result",
     "RobotDescriptionError",
     "SimulationError",
+    "SimulationInterrupted",
     "SingularJacobianError",
+    "State",
     "Task",
+    "TaskKinematics",
     "WmmError",
     "paper_robot",
+    "scenarios",
     "simulate",
+    "tasks",
     "tiago",
     "trajectories",
 ]
-__version__ = "0.1.0"
+__version__ = "0.2.0"

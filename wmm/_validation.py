@@ -18,13 +18,14 @@ def as_vector(name: str, value: object, size: int) -> np.ndarray:
         size: Expected length.
 
     Returns:
-        A float64 array of shape ``(size,)``: ``value`` itself when it already is one.
+        A float64 array of shape ``(size,)``: ``value`` itself when it already is one (callers
+        that keep it copy it).
 
     Raises:
         InvalidArgumentError: If the shape is wrong or an entry is NaN or infinite.
     """
     if (value.__class__ is np.ndarray and value.dtype == np.float64  # the common case, cheaply
-            and value.shape == (size,) and math.isfinite(value.sum())):
+            and value.shape == (size,) and math.isfinite(sum(value.tolist()))):
         return value
     try:
         array = np.asarray(value, dtype=np.float64)

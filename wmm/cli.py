@@ -1,206 +1,296 @@
-"""Command-line interface: ``wmm simulate | animate | view | info``."""
+"""Command-line interface: ``wmm simulate | animate | view | info | scenarios``.
+
+Bad input never shows a traceback: every option is checked, and a bad one ends with a
+one-line message and exit code 2. A run that stops early (Ctrl-C, SIGTERM, SIGHUP, a failing
+controller, divergence, a singularity) saves what it recorded, says why in one line and exits
+with code 1.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import math
+import signal
 import time
 from pathlib import Path
 
 import click
 import numpy as np
 
-#: The paper's initial state (section 4): C at (0, -1), phi = pi/2, arm (pi/4, pi/4, pi/3).
-PAPER_Q0 = (0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3)
+from wmm import scenarios as scenarios_mod
+
+CONTROLLER_NAMES = ("computed-torque", "pd-gravity", "kinematic")
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised where the program is so that everything is cleaned up."""
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    raise Terminated(f"{signal.Signals(signum).name}")
+
+
+def _install_signal_handlers() -> None:
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        with contextlib.suppress(ValueError, OSError):  # not the main thread
+            signal.signal(sig, _on_signal)
+
+
+class Gains(click.ParamType):
+    """A positive number, or comma- or space-separated positive numbers."""
+
+    name = "gains"
+
+    def convert(self, value, param, ctx):
+        """Return a float or an array of floats; fail with a message otherwise."""
+        if value is None or isinstance(value, (float, np.ndarray)):
+            return value
+        try:
+            numbers = [float(v) for v in str(value).replace(",", " ").split()]
+        except ValueError:
+            self.fail(f"expected positive numbers like 4 or '4,4,4,4,4', got {value!r}",
+                      param, ctx)
+        if not numbers or not all(math.isfinite(n) and n > 0 for n in numbers):
+            self.fail(f"expected positive finite numbers, got {value!r}", param, ctx)
+        return numbers[0] if len(numbers) == 1 else np.array(numbers)
+
+
+def _positive(ctx, param, value):
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise click.BadParameter(f"expected a positive finite number, got {value!r}")
+    return value
+
+
+def _non_negative(ctx, param, value):
+    if value is not None and not (math.isfinite(value) and value >= 0):
+        raise click.BadParameter(f"expected a finite number >= 0, got {value!r}")
+    return value
 
 
 def load_robot(name: str):
-    """The robot of a scenario by name: ``paper`` or ``tiago`` (also as recorded in runs)."""
+    """The robot of a recorded run by its name: the paper's robot or TIAGo."""
     import wmm
-    from wmm.robot import tiago
 
     if name in ("paper", "wmm_paper"):
         return wmm.paper_robot()
     if name in ("tiago", "tiago_no_hand"):
-        return tiago(hand=False)
+        return wmm.tiago(hand=False)
+    if name == "tiago_hand":
+        return wmm.tiago(hand=True)
     raise click.BadParameter(f"unknown robot {name!r}; expected paper or tiago")
-
-
-def scenario(robot_name: str, trajectory_name: str):
-    """Return ``(robot, q0, trajectory, controller options)`` of a named scenario.
-
-    ``paper``: section 4 of the paper. ``tiago``: the end effector at table height (0.8 m),
-    0.5 m ahead of C, while the base drives; the arm's null space is pulled to a comfortable
-    posture.
-    """
-    from wmm import trajectories as tr
-    from wmm.robot import TIAGO_POSTURE
-
-    robot = load_robot(robot_name)
-    if robot_name == "paper":
-        return robot, robot.q_from_paper(PAPER_Q0), tr.TRAJECTORIES[trajectory_name](), {}
-    posture = np.array([TIAGO_POSTURE[name] for name in robot.joint_names])
-    q0 = robot.q_from_paper(np.concatenate(([0.0, 0.0, 0.0], posture)))
-    # E starts where the posture puts it, 0.5 m ahead of C at table height, from rest.
-    radius, lead = 1.5, 0.5
-    trajectories = {
-        "line": lambda: tr.PaperLine(speed=0.2, ee_x=lead, ee_y=0.0, ee_z=0.8, platform_y=0.0,
-                                     ramp=4.0),
-        "circle": lambda: tr.Circle(radius=radius, offset=radius - np.hypot(radius, lead),
-                                    lead=np.arctan2(lead, radius), height=0.8,
-                                    start=(0.0, 0.0), ramp=4.0),
-    }
-    if trajectory_name not in trajectories:
-        raise click.BadParameter(f"{trajectory_name!r} is defined for the paper robot; TIAGo "
-                                 f"runs {' or '.join(trajectories)}", param_hint="--trajectory")
-    trajectory = trajectories[trajectory_name]()
-    options = {"posture": posture, "null_damping": 10.0, "posture_gain": 25.0}
-    return robot, q0, trajectory, {"computed-torque": options}
 
 
 @click.group()
 def main() -> None:
     """Computed-torque control of wheeled mobile manipulators, on Pinocchio."""
+    _install_signal_handlers()
+
+
+def _scenario_name(scenario: str | None, robot: str, trajectory: str) -> str:
+    name = scenario or f"{robot}-{trajectory}"
+    if name not in scenarios_mod.SCENARIOS:
+        raise click.BadParameter(
+            f"no scenario {name!r} ({robot} robot, {trajectory} trajectory); known: "
+            f"{', '.join(scenarios_mod.names())}", param_hint="--robot/--trajectory/--scenario")
+    return name
+
+
+@main.command("scenarios")
+def list_scenarios() -> None:
+    """List the named scenarios."""
+    for name, scenario in scenarios_mod.SCENARIOS.items():
+        click.echo(f"{name:<20} {scenario.description} ({scenario.duration:g} s)")
 
 
 @main.command()
-def info() -> None:
-    """Print the model's terms at the paper's initial state."""
-    import wmm
+@click.option("--scenario", default="paper-line", show_default=True,
+              type=click.Choice(scenarios_mod.names()))
+def info(scenario: str) -> None:
+    """Print the model's terms at a scenario's initial state."""
+    from wmm import terms
 
-    robot = wmm.paper_robot()
-    q = robot.q_from_paper(PAPER_Q0)
-    nu = np.zeros(robot.nu_size)
-    dyn = robot.reduced_dynamics(q, nu)
-    task = robot.task(q, nu)
+    setup = scenarios_mod.get(scenario).setup()
+    robot = setup.robot
+    state = robot.state(setup.q0, setup.nu0)
+    tasks = setup.tasks.bind(robot, setup.trajectory).compute(state, 0.0)
     with np.printoptions(precision=4, suppress=True, linewidth=120):
         click.echo(f"robot {robot.name}: nq={robot.nq} nv={robot.nv} nu={robot.nu_size}")
-        click.echo(f"qp0 = {np.array(PAPER_Q0)}")
+        click.echo(f"qp0 = {robot.paper_from_q(setup.q0)}")
         click.echo(f"S (native) =\n{robot.S()}")
-        click.echo(f"Hbar =\n{dyn.H}\nGbar = {dyn.G}")
-        click.echo(f"x = {task.x}\nJ =\n{task.J}\ndet J = {np.linalg.det(task.J):.6g}")
+        click.echo(f"Hbar =\n{terms.mass_matrix(state)}\nGbar = {terms.gravity(state)}")
+        click.echo(f"task rows {list(setup.tasks.labels)}\nx = {tasks.value}\nJ =\n"
+                   f"{tasks.jacobian}")
+        if tasks.jacobian.shape[0] == tasks.jacobian.shape[1]:
+            click.echo(f"det J = {np.linalg.det(tasks.jacobian):.6g}")
 
 
-def _gains(values: str | None) -> float | np.ndarray | None:
-    if values is None:
-        return None
-    numbers = [float(v) for v in values.replace(",", " ").split()]
-    return numbers[0] if len(numbers) == 1 else np.array(numbers)
-
-
-def _summary_table(result, transient: float) -> str:
-    lines = [f"{'coordinate':<11}{'max [m]':>11}{'RMS [m]':>11}{'final [m]':>11}"
-             f"{f'max t>={transient:g}s':>14}{'paper bound':>13}  within"]
+def summary_table(result, transient: float) -> str:
+    """The per-row error table of a run (bound and within-bound columns where known)."""
+    lines = [f"{'row':<11}{'max':>11}{'RMS':>11}{'final':>11}"
+             f"{f'max t>={transient:g}s':>14}{'bound':>11}  within"]
     for row in result.summary(transient):
         late = row.max_after_transient
-        within = "-" if np.isnan(late) else ("yes" if late < row.bound else "NO")
-        late_text = "-" if np.isnan(late) else f"{late:.3e}"
-        lines.append(f"{row.label:<11}{row.max:>11.3e}{row.rms:>11.3e}{row.final:>11.3e}"
-                     f"{late_text:>14}{row.bound:>13.1e}  {within}")
+        if math.isnan(late) or math.isnan(row.bound):
+            within = "-"
+        else:
+            within = "yes" if late < row.bound else "NO"
+        late_text = "-" if math.isnan(late) else f"{late:.3e}"
+        bound = "-" if math.isnan(row.bound) else f"{row.bound:.1e}"
+        lines.append(f"{row.label + ' [' + row.units + ']':<11}{row.max:>11.3e}{row.rms:>11.3e}"
+                     f"{row.final:>11.3e}{late_text:>14}{bound:>11}  {within}")
     return "\n".join(lines)
 
 
-def _comparison_table(results: dict, transient: float) -> str:
-    lines = [f"{'controller':<17}{'E max t>=' + format(transient, 'g') + 's':>15}"
-             f"{'C max t>=' + format(transient, 'g') + 's':>15}{'E final':>11}{'C final':>11}"
-             f"{'RMS all':>11}  status"]
+def comparison_table(results: dict, transient: float) -> str:
+    """One line per controller: each task's largest error after the transient, and status."""
+    first = next(iter(results.values()))
+    tasks = first.meta.get("tasks", [])
+    header = f"{'controller':<17}" + "".join(
+        f"{task['name'] + ' max t>=' + format(transient, 'g') + 's':>18}" for task in tasks)
+    lines = [header + f"{'RMS all':>11}  status"]
     for name, result in results.items():
         rows = result.summary(transient)
-        ee = max(r.max_after_transient for r in rows[:3])
-        c = max(r.max_after_transient for r in rows[3:])
-        ee_final = max(r.final for r in rows[:3])
-        c_final = max(r.final for r in rows[3:])
-        rms = float(np.sqrt(np.nanmean(result.error ** 2)))
-        lines.append(f"{name:<17}{ee:>15.3e}{c:>15.3e}{ee_final:>11.3e}{c_final:>11.3e}"
-                     f"{rms:>11.3e}  {result.meta.get('status', '')}")
+        cells = "".join(f"{max(rows[i].max_after_transient for i in task['rows']):>18.3e}"
+                        for task in tasks)
+        rms = float(np.sqrt(np.nanmean(result.error ** 2))) if result.t.size else math.nan
+        lines.append(f"{name:<17}{cells}{rms:>11.3e}  {result.status}")
     return "\n".join(lines)
+
+
+def _gains(name: str, kp, kd, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
+    options = {"computed-torque": {"kp": kp, "kd": kd}, "pd-gravity": {"kp": pd_kp, "kd": pd_kd},
+               "kinematic": {"kp": rate_gain, "kd": velocity_gain}}[name]
+    return {k: v for k, v in options.items() if v is not None}
 
 
 @main.command()
-@click.option("--duration", default=40.0, show_default=True, help="Length of the run [s].")
-@click.option("--dt", default=1e-3, show_default=True,
-              help="Control and integration period [s]; must divide the duration.")
-@click.option("--kp", default=None, help="Proportional gain(s), e.g. 4 or '4,4,4,4,4' "
-              "(default: the controller's; computed-torque 4 [1/s^2]).")
-@click.option("--kd", default=None, help="Derivative gain(s) (default: the controller's; "
-              "computed-torque 4 [1/s]).")
+@click.option("--scenario", default=None, type=click.Choice(scenarios_mod.names()),
+              help="A named scenario (see `wmm scenarios`); else --robot and --trajectory.")
+@click.option("--robot", "robot_name", default="paper", show_default=True,
+              type=click.Choice(["paper", "tiago"]),
+              help="The paper's robot, or TIAGo from example-robot-data.")
 @click.option("--trajectory", "trajectory_name", default="line", show_default=True,
               type=click.Choice(["line", "circle", "figure-eight"]))
+@click.option("--duration", default=None, type=float, callback=_positive,
+              help="Length of the run [s] (default: the scenario's).")
+@click.option("--dt", default=None, type=float, callback=_positive,
+              help="Control and integration period [s]; must divide the duration.")
+@click.option("--kp", default=None, type=Gains(),
+              help="Computed torque: proportional gain(s) Kp [1/s^2], e.g. 4 or '4,4,4,4,4'.")
+@click.option("--kd", default=None, type=Gains(),
+              help="Computed torque: derivative gain(s) Kd [1/s].")
+@click.option("--pd-kp", default=None, type=Gains(), help="PD + gravity: stiffness [N/m].")
+@click.option("--pd-kd", default=None, type=Gains(), help="PD + gravity: damping [N s/m].")
+@click.option("--rate-gain", default=None, type=Gains(),
+              help="Resolved rate: task gain K [1/s].")
+@click.option("--velocity-gain", default=None, type=Gains(),
+              help="Resolved rate: velocity-loop gain Kv [N m s/rad].")
 @click.option("--controller", "controller_names", multiple=True,
-              type=click.Choice(["computed-torque", "pd-gravity", "kinematic", "all"]),
+              type=click.Choice([*CONTROLLER_NAMES, "all"]),
               help="Controller(s); repeat or give 'all' for a comparison table "
               "[default: computed-torque].")
 @click.option("--mode", default="zoh", show_default=True,
               type=click.Choice(["zoh", "continuous", "solve_ivp"]),
               help="Zero-order hold (digital control), continuous-time control in RK4, "
               "or solve_ivp.")
+@click.option("--max-torque", default=1e6, show_default=True, type=float, callback=_positive,
+              help="Torque ceiling [N m] above which a run is declared diverged.")
 @click.option("--out", "out_dir", default="runs/paper", show_default=True,
-              type=click.Path(file_okay=False, path_type=Path),
+              type=click.Path(path_type=Path),
               help="Output directory (one sub-directory per controller when comparing).")
 @click.option("--no-plots", is_flag=True, help="Do not write the PNG figures.")
-@click.option("--transient", default=10.0, show_default=True,
+@click.option("--transient", default=None, type=float, callback=_non_negative,
               help="Start of the after-transient window of the summary [s].")
 @click.option("--progress/--no-progress", default=True, show_default=True)
-@click.option("--robot", "robot_name", default="paper", show_default=True,
-              type=click.Choice(["paper", "tiago"]),
-              help="The paper's robot, or TIAGo from example-robot-data.")
 @click.option("--viz", is_flag=True, help="Open the meshcat viewer and play the run after it.")
-@click.option("--speed", default=1.0, show_default=True, help="Playback speed with --viz.")
+@click.option("--speed", default=1.0, show_default=True, type=float, callback=_positive,
+              help="Playback speed with --viz.")
 @click.option("--wait/--no-wait", default=True, show_default=True,
               help="With --viz, keep the viewer open until Ctrl-C.")
-def simulate(duration: float, dt: float, kp: str | None, kd: str | None, trajectory_name: str,
-             controller_names: tuple[str, ...], mode: str, out_dir: Path, no_plots: bool,
-             transient: float, progress: bool, robot_name: str, viz: bool, speed: float,
-             wait: bool) -> None:
-    """Run the paper's scenario (section 4) in closed loop and write results and figures."""
+def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
+             duration: float | None, dt: float | None, kp, kd, pd_kp, pd_kd, rate_gain,
+             velocity_gain, controller_names: tuple[str, ...], mode: str, max_torque: float,
+             out_dir: Path, no_plots: bool, transient: float | None, progress: bool, viz: bool,
+             speed: float, wait: bool) -> None:
+    """Run a scenario in closed loop (the paper's section 4 by default); write the results."""
     import wmm
-    from controllers import CONTROLLERS
-    from wmm.simulation import simulate as run
+    from wmm.limits import limit_usage, limits_table
+    from wmm.result import ResultExistsError, check_writable, result_lock
+
+    name = _scenario_name(scenario, robot_name, trajectory_name)
+    chosen = scenarios_mod.get(name)
+    duration = chosen.duration if duration is None else duration
+    dt = chosen.dt if dt is None else dt
+    transient = chosen.transient if transient is None else transient
     names = list(controller_names) or ["computed-torque"]
     if "all" in names:
-        names = list(CONTROLLERS)
-    from wmm.limits import limit_usage, limits_table
+        names = list(CONTROLLER_NAMES)
+    try:
+        check_writable(out_dir)
+    except wmm.InvalidArgumentError as exc:
+        raise click.BadParameter(str(exc), param_hint="--out") from exc
+    try:
+        with result_lock(out_dir):
+            _simulate(chosen, names, duration, dt, mode, max_torque, out_dir, no_plots,
+                      transient, progress, viz, speed, wait, limit_usage, limits_table,
+                      dict(kp=kp, kd=kd, pd_kp=pd_kp, pd_kd=pd_kd, rate_gain=rate_gain,
+                           velocity_gain=velocity_gain))
+    except ResultExistsError as exc:
+        raise click.UsageError(str(exc)) from exc
 
-    robot, q0, trajectory, options = scenario(robot_name, trajectory_name)
-    nu0 = np.zeros(robot.nu_size)
-    gains = {k: v for k, v in (("kp", _gains(kp)), ("kd", _gains(kd))) if v is not None}
-    results = {}
-    failed = False
+
+def _simulate(chosen, names, duration, dt, mode, max_torque, out_dir, no_plots, transient,
+              progress, viz, speed, wait, limit_usage, limits_table, gains) -> None:
+    import wmm
+
+    setup = chosen.setup()
+    robot = setup.robot
+    controllers = {}
     for name in names:
-        out = out_dir / name if len(names) > 1 else out_dir
         try:
-            controller = CONTROLLERS[name](robot, trajectory, **gains, **options.get(name, {}))
+            controllers[name] = chosen.controller(name, setup, **_gains(name, **gains))
         except wmm.WmmError as exc:
-            raise click.BadParameter(str(exc)) from exc
-        click.echo(f"{name}: {robot.name}, trajectory {trajectory_name}, mode {mode}, "
-                   f"dt = {dt:g} s, {duration:g} s")
+            raise click.BadParameter(str(exc), param_hint="--kp/--kd/--pd-kp/--pd-kd/"
+                                     "--rate-gain/--velocity-gain") from exc
+    results, failed = {}, None
+    for name, controller in controllers.items():
+        out = out_dir / name if len(names) > 1 else out_dir
+        click.echo(f"{name}: {robot.name}, scenario {chosen.name}, mode {mode}, dt = {dt:g} s, "
+                   f"{duration:g} s")
         start = time.perf_counter()
         try:
-            result = run(robot, controller, q0, nu0, duration=duration, dt=dt, mode=mode,
-                         progress=progress)
-        except wmm.SimulationError as exc:
-            result, failed = exc.result, True
-            click.echo(f"error: {exc}", err=True)
+            result = wmm.simulate(robot, controller, setup.q0, setup.nu0, duration=duration,
+                                  dt=dt, mode=mode, progress=progress, meta=chosen.meta(),
+                                  divergence=wmm.DivergenceLimits(max_torque=max_torque),
+                                  raise_on_failure=False)
         except wmm.InvalidArgumentError as exc:
             raise click.UsageError(str(exc)) from exc
         elapsed = time.perf_counter() - start
         result.save(out, plots=not no_plots, transient=transient)
-        click.echo(_summary_table(result, transient))
+        results[name] = result
+        click.echo(summary_table(result, transient))
         usage = limit_usage(robot, result)
         click.echo(limits_table(usage))
         violated = [row.joint for row in usage if row.violated]
         if violated:
             click.echo(f"joint limits exceeded: {', '.join(violated)}")
-        click.echo(f"lateral velocity of P over a step (a check): max "
-                   f"{result.meta['max_lateral_velocity']:.2e} m/s; run time {elapsed:.2f} s")
-        click.echo(f"wrote {out}/results.npz, summary.json"
-                   + ("" if no_plots else " and the figures (paths.png, errors_*.png, "
-                      "torques.png)"))
-        results[name] = result
+        lateral = result.meta.get("max_lateral_velocity")
+        if lateral is not None:
+            click.echo(f"lateral velocity of P over a step (a check): max {lateral:.2e} m/s")
+        click.echo(f"run time {elapsed:.2f} s; wrote {out}/results.npz, summary.json"
+                   + ("" if no_plots else " and the figures"))
+        if not result.completed:
+            failed = (name, result)
+            click.echo(f"error: {name} stopped at t = {result.meta['failed_at']:.6g} s "
+                       f"({result.status}): {result.meta['cause']}", err=True)
+            if result.status == "interrupted":
+                break
     if len(results) > 1:
         click.echo("\ncomparison")
-        click.echo(_comparison_table(results, transient))
-    if viz:
+        click.echo(comparison_table(results, transient))
+    if viz and results and failed is None:
         _show(robot, results[names[-1]], speed, wait)
-    if failed:
+    if failed is not None:
         raise SystemExit(1)
 
 
@@ -228,8 +318,10 @@ def _wait(wait: bool) -> None:
 @click.argument("results", type=click.Path(exists=True, path_type=Path))
 @click.option("--html", "html_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Write a self-contained HTML animation here instead of opening a viewer.")
-@click.option("--speed", default=1.0, show_default=True, help="Playback speed.")
-@click.option("--fps", default=30.0, show_default=True, help="Animation frames per second.")
+@click.option("--speed", default=1.0, show_default=True, type=float, callback=_positive,
+              help="Playback speed.")
+@click.option("--fps", default=30.0, show_default=True, type=float, callback=_positive,
+              help="Animation frames per second.")
 @click.option("--wait/--no-wait", default=True, show_default=True,
               help="Without --html, keep the viewer open until Ctrl-C.")
 def animate(results: Path, html_path: Path | None, speed: float, fps: float, wait: bool) -> None:
@@ -241,7 +333,7 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
         result = wmm.Result.load(results)
     except wmm.WmmError as exc:
         raise click.BadParameter(str(exc), param_hint="RESULTS") from exc
-    robot = load_robot(result.meta.get("robot", "paper"))
+    robot = load_robot(str(result.meta.get("robot", "paper")))
     if result.q_pin.shape[1] != robot.nq:
         raise click.BadParameter(f"configurations have {result.q_pin.shape[1]} entries; "
                                  f"{robot.name} has nq = {robot.nq}", param_hint="RESULTS")
@@ -256,15 +348,16 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
 
 
 @main.command()
+@click.option("--scenario", default="paper-line", show_default=True,
+              type=click.Choice(scenarios_mod.names()))
 @click.option("--wait/--no-wait", default=True, show_default=True,
               help="Keep the viewer open until Ctrl-C.")
-def view(wait: bool) -> None:
-    """Show the paper's robot at its initial configuration and print the viewer URL."""
-    import wmm
+def view(scenario: str, wait: bool) -> None:
+    """Show a scenario's robot at its initial configuration and print the viewer URL."""
     from wmm.visualization import Viewer
 
-    robot = wmm.paper_robot()
-    with Viewer(robot) as viewer:
-        viewer.display(robot.q_from_paper(PAPER_Q0))
+    setup = scenarios_mod.get(scenario).setup()
+    with Viewer(setup.robot) as viewer:
+        viewer.display(setup.q0)
         click.echo(f"viewer: {viewer.url}")
         _wait(wait)

@@ -46,13 +46,26 @@ class SimulationError(WmmError, RuntimeError):
     """A simulation stopped before its end.
 
     Attributes:
-        time: Simulation time at which the run stopped [s].
+        time: Simulation time of the last recorded sample [s].
         cause: The exception that stopped it.
-        result: The partial result recorded up to ``time`` (a ``wmm.simulation.Result``).
+        result: The partial result recorded up to ``time`` (a :class:`wmm.Result`), with
+            ``result.status`` and ``result.meta["cause"]``.
+        status: ``interrupted``, ``controller-error``, ``diverged``, ``singular`` or ``error``.
     """
 
-    def __init__(self, time: float, cause: BaseException, result: Any):
+    def __init__(self, time: float, cause: BaseException | None, result: Any,
+                 status: str = "error", message: str | None = None):
         self.time = float(time)
         self.cause = cause
         self.result = result
-        super().__init__(f"simulation stopped at t = {self.time:.6g} s: {cause}")
+        self.status = status
+        super().__init__(f"simulation stopped at t = {self.time:.6g} s ({status}): "
+                         f"{message if message is not None else cause}")
+
+
+class SimulationInterrupted(SimulationError, KeyboardInterrupt):
+    """A simulation interrupted by Ctrl-C (or a signal the CLI turns into one).
+
+    It is a KeyboardInterrupt, so ``except KeyboardInterrupt`` still catches it, and it
+    carries the partial result like any :class:`SimulationError`.
+    """

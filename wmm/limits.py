@@ -1,6 +1,6 @@
 """How close a recorded run came to the URDF's joint limits.
 
-A view of a :class:`~wmm.simulation.Result` and the robot's model: position, velocity and
+A view of a :class:`~wmm.result.Result` and the robot's model: position, velocity and
 effort of each independent joint relative to its limits, with every violation flagged.
 """
 
@@ -12,8 +12,8 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 if TYPE_CHECKING:
+    from wmm.result import Result
     from wmm.robot import MobileManipulator
-    from wmm.simulation import Result
 
 
 class LimitUsage(NamedTuple):
@@ -42,7 +42,7 @@ def limit_usage(robot: MobileManipulator, result: Result) -> list[LimitUsage]:
     """Return the limit usage of every independent joint (wheels first, as in ``nu``)."""
     model = robot.model
     rows = []
-    index_of = {int(v): i for i, v in enumerate(robot.drive_independent_v)}
+    index_of = {int(v): i for i, v in enumerate(robot.independent_v)}
     for joint in model.joints[2:]:
         column = index_of[joint.idx_v]
         name = model.names[joint.id]

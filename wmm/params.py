@@ -13,7 +13,7 @@ class PaperParameters:
     """Parameters of the three-link mobile manipulator of the paper (section 4).
 
     Lengths are in [m], masses in [kg], inertias in [kg m^2]. The mass distribution
-    follows ``MODEL.md``: the platform's centre of mass is at the arm mount C, link 1
+    follows ``docs/model.md``: the platform's centre of mass is at the arm mount C, link 1
     is a body on the yaw axis, links 2 and 3 are slender rods.
 
     Attributes:

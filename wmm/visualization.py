@@ -1,6 +1,6 @@
 """Meshcat views of a robot and of recorded runs: live viewer, animation, static HTML.
 
-Views read a :class:`~wmm.simulation.Result`; they never recompute the dynamics (they place
+Views read a :class:`~wmm.result.Result`; they never recompute the dynamics (they place
 the recorded configurations). The meshcat server runs in a child process that this module
 starts and ends itself (``Visualizer.close()`` of meshcat 0.3.2 is broken); meshcat picks the
 next free port when its default one is taken, and :attr:`Viewer.url` says which.
@@ -24,11 +24,11 @@ from wmm.exceptions import InvalidArgumentError, WmmError
 if TYPE_CHECKING:
     import meshcat
 
+    from wmm.result import Result
     from wmm.robot import MobileManipulator
-    from wmm.simulation import Result
 
-#: Colours (RGB hex) of the drawn paths.
-PATH_COLORS = {"ee_desired": 0x222222, "ee": 0xF07010, "c_desired": 0x555555, "c": 0x1E50D8}
+#: Colours (RGB hex) of the drawn paths, (executed, desired), one pair per position task.
+PATH_COLORS = ((0xF07010, 0x222222), (0x1E50D8, 0x555555), (0x10A040, 0x333333))
 
 
 class ViewerError(WmmError, RuntimeError):
@@ -80,18 +80,29 @@ class Viewer:
         self.viz.display(q)
 
     def draw_paths(self, result: Result) -> None:
-        """Draw the executed and desired paths of E (in 3-D) and of C (on the ground)."""
+        """Draw the executed and desired paths of the position tasks.
+
+        Planar ones go on the ground: for the paper's stack, E in 3-D and C on the floor.
+        """
         import meshcat.geometry as mg
 
-        lines = {"ee": result.x[:, :3], "ee_desired": result.xd[:, :3],
-                 "c": _on_ground(result.x[:, 3:]), "c_desired": _on_ground(result.xd[:, 3:])}
-        for name, points in lines.items():
-            points = points[np.all(np.isfinite(points), axis=1)]
-            if len(points) < 2:
+        for index, task in enumerate(result.meta.get("tasks", [])):
+            axes = task.get("axes")
+            if task.get("kind") not in ("FramePosition", "PlanarPoint") or axes not in (
+                    "xyz", "xy"):
                 continue
-            self.meshcat["paths"][name].set_object(mg.Line(
-                mg.PointsGeometry(np.ascontiguousarray(points.T, dtype=np.float32)),
-                mg.LineBasicMaterial(color=PATH_COLORS[name], linewidth=2)))
+            rows = task["rows"]
+            for kind, values in (("", result.x), ("_desired", result.xd)):
+                points = values[:, rows]
+                if axes == "xy":
+                    points = _on_ground(points)
+                points = points[np.all(np.isfinite(points), axis=1)]
+                if len(points) < 2:
+                    continue
+                color = PATH_COLORS[index % len(PATH_COLORS)][1 if kind else 0]
+                self.meshcat["paths"][f"{task['slug']}{kind}"].set_object(mg.Line(
+                    mg.PointsGeometry(np.ascontiguousarray(points.T, dtype=np.float32)),
+                    mg.LineBasicMaterial(color=color, linewidth=2)))
 
     def animation(self, result: Result, speed: float = 1.0, fps: float = 30.0):
         """Return the meshcat animation of a recorded run.

@@ -1,0 +1,57 @@
+"""Every example runs, with a short duration, and shows what its docstring says."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+
+
+def load(name: str):
+    spec = importlib.util.spec_from_file_location(name, EXAMPLES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.__doc__ and len(module.__doc__.splitlines()) > 3  # it says what it shows
+    return module
+
+
+def test_every_example_is_tested():
+    tested = {"paper_reproduction", "tiago_level_gripper", "custom_controller", "live_viewer"}
+    assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
+    assert [p.name for p in EXAMPLES.glob("*.ipynb")] == ["viewer.ipynb"]  # run by nbmake
+
+
+def test_paper_reproduction(tmp_path, capsys):
+    result = load("paper_reproduction").main(["--duration", "12", "--out", str(tmp_path)])
+    assert result.completed and (tmp_path / "errors_platform.png").is_file()
+    out = capsys.readouterr().out
+    assert "x_C: max |e| after 10 s" in out and "(paper: < 0.001)" in out
+    late = result.t >= 10.0
+    assert np.abs(result.error[late, :3]).max() < 0.02
+    assert np.abs(result.error[late, 3:]).max() < 0.001
+
+
+def test_tiago_level_gripper(capsys):
+    result = load("tiago_level_gripper").main(["--duration", "2"])
+    assert result.completed and result.error.shape[1] == 8
+    assert "rx_arm_tool_link" in capsys.readouterr().out
+    # The orientation rows start away from zero and come down.
+    assert np.abs(result.error[-1, 3:6]).max() < 0.5 * np.abs(result.error[0, 3:6]).max()
+
+
+def test_custom_controller_equals_the_built_in_law(capsys):
+    results = load("custom_controller").main(["--duration", "2"])
+    difference = np.abs(results["impedance"].tau - results["computed-torque"].tau).max()
+    assert difference < 1e-10  # the same law written twice; observed 1e-14
+    assert "largest torque difference" in capsys.readouterr().out
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_live_viewer(capsys):
+    url = load("live_viewer").main(["--duration", "0.5", "--no-wait"])
+    assert url.startswith("http://127.0.0.1:")
+    assert "frames at 2 x real time" in capsys.readouterr().out

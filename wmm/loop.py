@@ -1,0 +1,487 @@
+r"""The closed loop: controller, actuator, plant and sensor, in that order, once per period.
+
+.. code-block:: text
+
+    for each sample k at t = k dt:
+        q, nu      = plant.q, plant.nu                   the truth
+        q_m, nu_m  = sensor.measure(k, q, nu)            what the controller sees
+        tau_cmd    = controller.compute(t, State(q_m, nu_m))
+        tau        = actuator.apply(k, tau_cmd)          what the plant receives
+        record t, q, nu, tau, tau_cmd, the stack's value, target and error at the truth
+        plant.step(tau, dt)                              held over [t, t + dt)
+
+Modes: ``"zoh"`` (default) is the digital controller above. ``"continuous"`` evaluates the
+controller inside every RK4 stage of the model plant (continuous-time control, as in the
+paper's MATLAB setting). ``"solve_ivp"`` integrates continuous-time control on the model
+adaptively (DOP853), for reference accuracy.
+
+A run that stops early keeps every sample recorded until then. Its status says why:
+``interrupted`` (Ctrl-C, SIGTERM in the CLI), ``controller-error`` (an exception in the
+controller or its reference), ``diverged`` (a non-finite or exploding state or torque, a
+torque over the ceiling, a failing plant), ``singular`` (a task matrix too ill-conditioned to
+invert), with the time and the cause. Divergence is checked before the controller runs, so it
+is never reported as a singularity.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from wmm._validation import check_positive
+from wmm.actuators import Actuator, ExactActuator
+from wmm.controller import Controller
+from wmm.exceptions import (
+    InvalidArgumentError,
+    SimulationError,
+    SimulationInterrupted,
+    SingularJacobianError,
+)
+from wmm.plants import ModelPlant, Plant
+from wmm.plants.model import solve_ivp_run
+from wmm.result import Result
+from wmm.robot import MobileManipulator
+from wmm.sensors import ExactSensor, Sensor
+from wmm.tasks import TaskStack
+from wmm.trajectories import Trajectory
+
+Mode = Literal["zoh", "continuous", "solve_ivp"]
+MODES: tuple[str, ...] = ("zoh", "continuous", "solve_ivp")
+TorqueFunction = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class DivergenceLimits:
+    """Where a run is declared diverged, checked at every sample.
+
+    Attributes:
+        max_torque: Largest commanded torque magnitude [N m, N] accepted.
+        max_rate: Largest independent velocity magnitude [rad/s, m/s].
+        max_distance: Largest distance of P from the origin along x or y [m].
+    """
+
+    max_torque: float = 1e6
+    max_rate: float = 1e4
+    max_distance: float = 1e4
+
+    def __post_init__(self) -> None:
+        for name in ("max_torque", "max_rate", "max_distance"):
+            check_positive(f"DivergenceLimits.{name}", getattr(self, name))
+
+
+class _Diverged(Exception):
+    """The state or the torque left the envelope (internal)."""
+
+
+class _ControllerFailed(Exception):
+    """An exception raised by the controller (internal; the cause is chained)."""
+
+
+def _step_count(duration: float, dt: float) -> int:
+    duration = check_positive("duration", duration)
+    dt = check_positive("dt", dt)
+    steps = duration / dt
+    n = round(steps)
+    if n < 1 or abs(steps - n) > 1e-9 * max(1.0, steps):
+        raise InvalidArgumentError(
+            f"dt: {dt!r} s does not divide duration {duration!r} s ({steps:.6g} steps); "
+            "choose dt = duration / N")
+    return n
+
+
+class _ZeroReference:
+    """A stand-in trajectory for recording task values when no reference exists."""
+
+    def __init__(self, dim: int) -> None:
+        self.zero = np.zeros(dim)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.zero, self.zero, self.zero
+
+
+def _recording_stack(robot: MobileManipulator, controller: object,
+                     trajectory: Trajectory | None) -> tuple[TaskStack, bool]:
+    """Return the stack whose value, target and error the run records, and if it has a target.
+
+    The controller's own when it has one (shared, so its terms are computed once per state),
+    else the paper stack on ``trajectory``.
+    """
+    tasks = getattr(controller, "tasks", None)
+    own = getattr(controller, "trajectory", None)
+    if isinstance(tasks, TaskStack) and (trajectory is None or trajectory is own):
+        if tasks.robot is robot:
+            return tasks, True
+        return TaskStack(tasks.tasks).bind(robot, tasks.trajectory), True
+    stack = robot.default_tasks()
+    if trajectory is None:
+        return stack.bind(robot, _ZeroReference(stack.reference_dim)), False
+    return stack.bind(robot, trajectory), True
+
+
+def _available_memory() -> float:
+    """Bytes of memory available to a new allocation (MemAvailable), inf if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return math.inf
+
+
+class _Recorder:
+    """Preallocated arrays of a run; a partial result keeps the samples recorded so far."""
+
+    def __init__(self, robot: MobileManipulator, stack: TaskStack, n: int,
+                 measured: bool) -> None:
+        self.robot, self.stack = robot, stack
+        columns = 1 + robot.nq + 3 * robot.nu_size + 3 * stack.dim
+        if measured:
+            columns += robot.nq + robot.nu_size
+        needed = 8.0 * columns * n
+        available = _available_memory()
+        if needed > 0.8 * available:
+            raise InvalidArgumentError(
+                f"duration: recording {n} samples needs {needed / 2 ** 30:.2f} GiB, more than "
+                f"the {available / 2 ** 30:.2f} GiB of memory available; shorten the run or "
+                "lengthen dt")
+        self.t = np.full(n, np.nan)
+        self.q_pin = np.full((n, robot.nq), np.nan)
+        self.nu = np.full((n, robot.nu_size), np.nan)
+        self.tau = np.full((n, robot.nu_size), np.nan)
+        self.tau_commanded = np.full((n, robot.nu_size), np.nan)
+        self.x = np.full((n, stack.dim), np.nan)
+        self.xd = np.full((n, stack.dim), np.nan)
+        self.error = np.full((n, stack.dim), np.nan)
+        self.q_measured = np.full((n, robot.nq), np.nan) if measured else None
+        self.nu_measured = np.full((n, robot.nu_size), np.nan) if measured else None
+        self.observed: dict[str, np.ndarray] = {}
+        self.n = n
+        self.count = 0
+        self.time = 0.0
+
+    def record(self, k: int, t: float, state, observed: dict) -> None:
+        """Record sample ``k``'s true state (its task terms follow, :meth:`record_tasks`)."""
+        self.t[k] = t
+        self.q_pin[k], self.nu[k] = state.q, state.nu
+        for name, value in observed.items():
+            array = self.observed.get(name)
+            if array is None:
+                value = np.asarray(value, dtype=float)
+                array = self.observed[name] = np.full((self.n, *value.shape), np.nan)
+            array[k] = value
+        self.count, self.time = k + 1, t
+
+    def record_tasks(self, k: int, t: float, state) -> None:
+        """Record the stack's value, target and error at sample ``k``'s true state."""
+        terms = self.stack.compute(state, t)
+        self.x[k], self.xd[k], self.error[k] = terms.value, terms.target, terms.error
+
+    def result(self, meta: dict, has_reference: bool) -> Result:
+        """Return the samples recorded so far as a Result."""
+        n = self.count
+        q_pin = self.q_pin[:n].copy()
+        xd, error = self.xd[:n].copy(), self.error[:n].copy()
+        if not has_reference:
+            xd[:] = np.nan
+            error[:] = np.nan
+        series = {"error": error, "tau_commanded": self.tau_commanded[:n].copy()}
+        if self.q_measured is not None:
+            series["q_measured"] = self.q_measured[:n].copy()
+            series["nu_measured"] = self.nu_measured[:n].copy()
+        series.update({name: array[:n].copy() for name, array in self.observed.items()})
+        meta = {**meta, "samples": n, "labels": list(self.stack.labels),
+                "tasks": self.stack.describe(),
+                "units": [task.units for task in self.stack.tasks for _ in range(task.dim)]}
+        return Result(self.t[:n].copy(), self.robot.paper_from_configurations(q_pin),
+                      self.nu[:n].copy(), self.tau[:n].copy(), self.x[:n].copy(), xd, q_pin,
+                      meta, series)
+
+
+def simulate(
+    robot: MobileManipulator,
+    controller: Controller | TorqueFunction,
+    q0: np.ndarray,
+    nu0: np.ndarray,
+    duration: float = 40.0,
+    dt: float = 1e-3,
+    mode: Mode = "zoh",
+    trajectory: Trajectory | None = None,
+    plant: Plant | None = None,
+    sensor: Sensor | None = None,
+    actuator: Actuator | None = None,
+    progress: bool | Callable[[int, int], None] = False,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    divergence: DivergenceLimits | None = None,
+    raise_on_failure: bool = True,
+    meta: dict | None = None,
+) -> Result:
+    """Simulate ``robot`` in closed loop with ``controller`` from ``(q0, nu0)``.
+
+    Args:
+        robot: The true robot: the plant's model and the coordinates of the record.
+        controller: A :class:`controllers.Controller` (its ``robot`` may differ from the
+            truth), or any ``tau = f(t, q, nu)``.
+        q0: Initial Pinocchio configuration ``(nq,)``.
+        nu0: Initial independent velocities ``(nu_size,)``.
+        duration: Length of the run [s].
+        dt: Control (and, for the model plant, integration) period [s]; must divide
+            duration.
+        mode: ``"zoh"``, ``"continuous"`` or ``"solve_ivp"`` (see the module docstring).
+        trajectory: Desired trajectory recorded as ``xd``; the controller's own when None.
+        plant: The physics; a :class:`~wmm.plants.ModelPlant` of ``robot`` when None.
+        sensor: What the controller sees; exact when None.
+        actuator: What the plant receives; exact when None.
+        progress: Show a progress bar (True), or a callback ``progress(step, steps)``.
+        rtol: Relative tolerance of ``solve_ivp``.
+        atol: Absolute tolerance of ``solve_ivp``.
+        divergence: Where the run is declared diverged (defaults of
+            :class:`DivergenceLimits` when None).
+        raise_on_failure: Raise :class:`~wmm.SimulationError` when the run stops early (its
+            ``result`` holds the partial run); False returns the partial result instead.
+        meta: Entries added to the result's metadata (a scenario's name and bounds).
+
+    Returns:
+        The recorded run; ``result.status`` says how it ended.
+
+    Raises:
+        InvalidArgumentError: On a bad argument, before the run starts.
+        SimulationError: If the run stops early and ``raise_on_failure`` (a
+            :class:`~wmm.SimulationInterrupted`, also a KeyboardInterrupt, on Ctrl-C).
+    """
+    q, nu = robot.check_state(q0, nu0)
+    steps = _step_count(duration, dt)
+    if mode not in MODES:
+        raise InvalidArgumentError(f"mode: expected one of {MODES}, got {mode!r}")
+    limits = divergence if divergence is not None else DivergenceLimits()
+    plant = plant if plant is not None else ModelPlant(robot)
+    sensor = sensor if sensor is not None else ExactSensor()
+    actuator = actuator if actuator is not None else ExactActuator()
+    if not isinstance(plant, Plant):
+        raise InvalidArgumentError(f"plant: expected a wmm.plants.Plant, got {plant!r}")
+    if not isinstance(sensor, Sensor):
+        raise InvalidArgumentError(f"sensor: expected a wmm.sensors.Sensor, got {sensor!r}")
+    if not isinstance(actuator, Actuator):
+        raise InvalidArgumentError(f"actuator: expected a wmm.actuators.Actuator, got "
+                                   f"{actuator!r}")
+    if plant.robot.nq != robot.nq or plant.robot.nu_size != robot.nu_size:
+        raise InvalidArgumentError(f"plant: its robot {plant.robot.name!r} does not have the "
+                                   f"coordinates of {robot.name!r}")
+    law = _law(controller, robot)
+    if mode != "zoh":
+        if not (isinstance(plant, ModelPlant) and sensor.exact and actuator.exact):
+            raise InvalidArgumentError(f"mode: {mode!r} runs the model plant with an exact "
+                                       "sensor and actuator; use mode='zoh'")
+        if getattr(controller, "stateful", False):
+            raise InvalidArgumentError(f"mode: {mode!r} evaluates the controller inside the "
+                                       f"integrator; {getattr(controller, 'name', controller)} "
+                                       "keeps state between calls and needs mode='zoh'")
+    stack, has_reference = _recording_stack(robot, controller, trajectory)
+    recorder = _Recorder(robot, stack, steps + 1, measured=not sensor.exact)
+    run_meta = {"robot": robot.name, "mode": mode, "dt": dt, "duration": duration,
+                "controller": getattr(controller, "name", type(controller).__name__),
+                "plant": type(plant).__name__, "sensor": type(sensor).__name__,
+                "actuator": type(actuator).__name__, **(meta or {})}
+    if isinstance(controller, Controller):
+        controller.reset()
+    stack.reset()
+    report = _progress_reporter(progress, steps)
+    status, cause = "completed", None
+    try:
+        if mode == "solve_ivp":
+            _run_solve_ivp(robot, law, q, nu, steps, dt, recorder, rtol, atol, limits)
+        else:
+            _run_steps(robot, controller, law, plant, sensor, actuator, q, nu, steps, dt,
+                       recorder, limits, continuous=mode == "continuous", report=report)
+    except KeyboardInterrupt as exc:
+        status, cause = "interrupted", exc
+    except SingularJacobianError as exc:
+        status, cause = "singular", exc
+    except _ControllerFailed as exc:
+        inner = exc.__cause__
+        status = "singular" if isinstance(inner, SingularJacobianError) else "controller-error"
+        cause = inner
+    except (_Diverged, FloatingPointError, np.linalg.LinAlgError, OverflowError) as exc:
+        status, cause = "diverged", exc
+    except Exception as exc:  # a failing plant, sensor or actuator: keep the record
+        status, cause = "error", exc
+    finally:
+        report(None)
+    run_meta.update(plant.checks())
+    if status == "completed":
+        return recorder.result({**run_meta, "status": status}, has_reference)
+    message = _describe(status, cause, recorder)
+    result = recorder.result({**run_meta, "status": status, "cause": message,
+                              "failed_at": recorder.time}, has_reference)
+    if not raise_on_failure:
+        return result
+    error_type = SimulationInterrupted if status == "interrupted" else SimulationError
+    raise error_type(recorder.time, cause, result, status, message) from cause
+
+
+def _describe(status: str, cause: BaseException | None, recorder: _Recorder) -> str:
+    text = str(cause) if cause is not None and str(cause) else type(cause).__name__
+    if status == "interrupted":
+        return "interrupted (Ctrl-C or a signal)"
+    if status == "singular" and recorder.count:
+        qp = recorder.robot.paper_from_configurations(recorder.q_pin[recorder.count - 1:
+                                                                     recorder.count])[0]
+        return f"{text} at qp = {np.array2string(qp, precision=5)}"
+    if status in ("controller-error", "error"):
+        return f"{type(cause).__name__}: {text}"
+    return text
+
+
+def _law(controller: object, robot: MobileManipulator) -> Callable:
+    """Return ``law(t, q, nu, state) -> tau`` for a controller or a plain function.
+
+    A controller's compute runs on a state of its own robot (built when ``state`` is None or
+    belongs to another robot); a plain function gets ``(t, q, nu)``.
+    """
+    if isinstance(controller, Controller):
+        model = controller.robot if controller.robot is not None else robot
+        if model.nq != robot.nq or model.nu_size != robot.nu_size:
+            raise InvalidArgumentError(f"controller: its robot {model.name!r} does not have "
+                                       f"the coordinates of the plant's {robot.name!r}")
+        compute = controller.compute
+
+        def law(t: float, q: np.ndarray, nu: np.ndarray, state=None) -> np.ndarray:
+            if state is None or state.robot is not model:
+                state = model.state(q, nu)
+            return compute(t, state)
+        return law
+    if not callable(controller):
+        raise InvalidArgumentError(f"controller: expected a Controller or tau = f(t, q, nu), "
+                                   f"got {controller!r}")
+    return lambda t, q, nu, state=None: controller(t, q, nu)
+
+
+def _checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
+    """Wrap the law: tag its exceptions and check the torques it returns."""
+    max_torque = limits.max_torque
+
+    def torque(t: float, q: np.ndarray, nu: np.ndarray, state=None) -> np.ndarray:
+        try:
+            tau = law(t, q, nu, state)
+        except (KeyboardInterrupt, SingularJacobianError):
+            raise
+        except Exception as exc:
+            raise _ControllerFailed(str(exc)) from exc
+        if tau.__class__ is not np.ndarray or tau.shape != (size,):
+            tau = np.asarray(tau, dtype=float)
+            if tau.shape != (size,):
+                raise _ControllerFailed(f"returned torques of shape {tau.shape}") from \
+                    InvalidArgumentError(f"controller: returned torques of shape {tau.shape} "
+                                         f"at t = {t:.6g} s, expected ({size},)")
+        peak = abs(tau).max()
+        if not peak <= max_torque:  # also NaN
+            what = "non-finite torques" if not math.isfinite(peak) else (
+                f"a torque of {peak:.3g} N m, over the ceiling max_torque = {max_torque:.3g}")
+            raise _Diverged(f"the controller returned {what} at t = {t:.6g} s")
+        return tau
+    return torque
+
+
+def _check_envelope(q: np.ndarray, nu: np.ndarray, limits: DivergenceLimits, t: float) -> None:
+    distance, rate = max(abs(q[0]), abs(q[1])), abs(nu).max()
+    if not (distance <= limits.max_distance and rate <= limits.max_rate):
+        raise _Diverged(
+            f"the state left its envelope at t = {t:.6g} s: |x_P|, |y_P| up to {distance:.3g} m "
+            f"(max_distance {limits.max_distance:.3g}), |nu| up to {rate:.3g} (max_rate "
+            f"{limits.max_rate:.3g})")
+
+
+def _run_steps(robot: MobileManipulator, controller: object, law: Callable, plant: Plant,
+               sensor: Sensor, actuator: Actuator, q: np.ndarray, nu: np.ndarray, steps: int,
+               dt: float, recorder: _Recorder, limits: DivergenceLimits, continuous: bool,
+               report: Callable[[int | None], None]) -> None:
+    torque = _checked(law, robot.nu_size, limits)
+    plant.reset(q, nu)
+    sensor.reset(steps, dt)
+    actuator.reset(steps, dt)
+    exact_sensor = sensor.exact
+    model = getattr(controller, "robot", None) or robot
+    shared = exact_sensor and model is robot  # one state serves the record and the law
+    for k in range(steps + 1):
+        t = k * dt
+        q_true, nu_true = plant.q, plant.nu
+        _check_envelope(q_true, nu_true, limits, t)
+        truth = robot.state(q_true, nu_true)
+        recorder.record(k, t, truth, plant.observe())
+        if exact_sensor:
+            q_m, nu_m = q_true, nu_true
+        else:
+            q_m, nu_m = sensor.measure(k, q_true, nu_true)
+            recorder.q_measured[k], recorder.nu_measured[k] = q_m, nu_m
+        tau_commanded = torque(t, q_m, nu_m, truth if shared else None)
+        try:  # after the law: its reference is evaluated, and its terms reused, there first
+            recorder.record_tasks(k, t, truth)
+        except Exception as exc:
+            raise _ControllerFailed(str(exc)) from exc
+        tau = actuator.apply(k, tau_commanded)
+        recorder.tau_commanded[k], recorder.tau[k] = tau_commanded, tau
+        if k == steps:
+            break
+        if continuous:
+            plant.step(lambda s, qs, nus: torque(s, qs, nus), dt)
+        else:
+            plant.step(tau, dt)
+        report(k + 1)
+
+
+def _run_solve_ivp(robot: MobileManipulator, law: Callable, q: np.ndarray, nu: np.ndarray,
+                   steps: int, dt: float, recorder: _Recorder, rtol: float, atol: float,
+                   limits: DivergenceLimits) -> None:
+    """Continuous-time control integrated adaptively; the samples at ``k dt`` recorded."""
+    torque = _checked(law, robot.nu_size, limits)
+    t_eval = np.arange(steps + 1) * dt
+    try:
+        times, configurations, velocities, failure = solve_ivp_run(
+            robot, lambda t, qs, nus: torque(t, qs, nus), q, nu, t_eval, rtol, atol)
+    except BaseException:
+        state = robot.state(q, nu)  # the run failed at its start: keep its initial state
+        recorder.record(0, 0.0, state, {})
+        with contextlib.suppress(Exception):
+            recorder.record_tasks(0, 0.0, state)
+        raise
+    for k, (t, qk, nuk) in enumerate(zip(times, configurations, velocities, strict=True)):
+        state = robot.state(qk, nuk)
+        recorder.record(k, float(t), state, {})
+        recorder.tau[k] = recorder.tau_commanded[k] = torque(float(t), qk, nuk, state)
+        recorder.record_tasks(k, float(t), state)
+    if failure is not None:
+        raise _Diverged(failure)
+
+
+def _progress_reporter(progress: bool | Callable[[int, int], None], steps: int
+                       ) -> Callable[[int | None], None]:
+    """Return ``report(step)``; ``report(None)`` closes. Updates about every 1 %."""
+    if progress is False:
+        return lambda step: None
+    every = max(1, steps // 100)
+    if callable(progress):
+        def callback(step: int | None) -> None:
+            if step is not None and (step % every == 0 or step == steps):
+                progress(step, steps)
+        return callback
+    from tqdm import tqdm
+
+    bar = tqdm(total=steps, unit="step", desc="simulating", leave=False, disable=None)
+
+    def update(step: int | None) -> None:
+        if step is None:
+            bar.close()
+        elif step % every == 0 or step == steps:
+            bar.n = step
+            bar.refresh()
+    return update
+
+
+__all__ = ["MODES", "DivergenceLimits", "simulate"]
