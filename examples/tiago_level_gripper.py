@@ -1,0 +1,48 @@
+"""TIAGo carries its gripper level while the base drives: an 8-row task stack.
+
+The stack is the gripper's position (3 rows), its orientation (3 rows: the error
+``log3(R_d^T R)`` against a target whose approach axis is horizontal) and the platform point
+C (2 rows). TIAGo has 10 independent velocities, so 2 are left to the null space, which
+pulls the arm towards a comfortable posture without disturbing the task. Every row's error
+follows ``eddot + 4 edot + 4 e = 0``.
+
+    python examples/tiago_level_gripper.py [--duration 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+import wmm
+from controllers import TaskSpaceComputedTorque
+from wmm.tasks import FrameOrientation, FramePosition, PlanarPoint, TaskStack
+
+
+def main(argv: list[str] | None = None) -> wmm.Result:
+    """Run the example; ``argv`` as on the command line."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=20.0)
+    args = parser.parse_args(argv)
+
+    scenario = wmm.scenarios.get("tiago-level")
+    setup = scenario.setup()
+    robot = setup.robot
+    target = setup.tasks.tasks[1].target  # the levelled initial orientation
+    stack = TaskStack([FramePosition("arm_tool_link"), FrameOrientation("arm_tool_link", target),
+                       PlanarPoint(robot.c_frame)])
+    posture = scenario.controller_options(robot)["computed-torque"]
+    controller = TaskSpaceComputedTorque(robot, setup.trajectory, kp=4.0, kd=4.0, tasks=stack,
+                                         **posture)
+    result = wmm.simulate(robot, controller, setup.q0, setup.nu0, duration=args.duration)
+    late = result.t >= min(10.0, result.t[-1])
+    print("rows:", ", ".join(result.meta["labels"]))
+    print("initial |e|:", np.array2string(np.abs(result.error[0]), precision=3))
+    print("max |e| from 10 s:", np.array2string(np.abs(result.error[late]).max(axis=0),
+                                                precision=3))
+    return result
+
+
+if __name__ == "__main__":
+    main()
