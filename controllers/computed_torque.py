@@ -56,6 +56,7 @@ class TaskSpaceComputedTorque(TaskSpaceController):
     """
 
     name = "computed-torque"
+    parameter_names = ("kp", "kd", "null_damping", "posture", "posture_gain")
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,

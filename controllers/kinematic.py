@@ -35,6 +35,7 @@ class ResolvedRate(TaskSpaceController):
     """
 
     name = "kinematic"
+    parameter_names = ("kp", "kd")
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 2.0, kd: float | np.ndarray = 20.0,

@@ -32,6 +32,7 @@ class TaskSpacePDGravity(TaskSpaceController):
     """
 
     name = "pd-gravity"
+    parameter_names = ("kp", "kd")
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 400.0, kd: float | np.ndarray = 200.0,

@@ -139,3 +139,65 @@ def test_locking_a_joint_removes_it(robot):
 def test_bad_parameters(field, value):
     with pytest.raises(wmm.InvalidArgumentError, match=f"PaperParameters.{field}"):
         wmm.PaperParameters(**{field: value})
+
+
+# --------------------------------------------------------------------------- malformed models
+def _edited(tmp_path, old, new, count=1):
+    text = paper_urdf()
+    assert old in text
+    path = tmp_path / "edited.urdf"
+    path.write_text(text.replace(old, new, count))
+    return path
+
+
+@pytest.mark.parametrize("old, new, count, message", [
+    ('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0.0 0.0 1.0"/>', 2,
+     "axis of 'wheel_left_joint' is not horizontal"),
+    ('<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="1.0 0.0 0.0"/>', 2,
+     "not perpendicular to the direction of travel"),
+    ('<mass value="50.0"/>', '<mass value="-50.0"/>', 1, "mass -50.0 kg"),
+    ('izz="0.036"/>', 'izz="1.0"/>', 1, "breaks the triangle inequality"),
+], ids=["vertical-wheels", "wheels-along-travel", "negative-mass", "impossible-inertia"])
+def test_malformed_urdfs_are_refused_at_load(tmp_path, old, new, count, message):
+    path = _edited(tmp_path, old, new, count)
+    with pytest.raises(wmm.RobotDescriptionError, match=message):
+        wmm.MobileManipulator.from_urdf(path, ee_frame="ee_link",
+                                        wheels=("wheel_left_joint", "wheel_right_joint"),
+                                        d=0.3, wheel_radius=0.1)
+
+
+def test_wheels_that_are_not_parallel_are_refused(tmp_path):
+    path = _edited(tmp_path, '<axis xyz="0.0 1.0 0.0"/>', '<axis xyz="0.0 0.6 0.8"/>')
+    with pytest.raises(wmm.RobotDescriptionError, match="wheel_left_joint' is not horizontal"):
+        _from_urdf_path(path)
+
+
+def _from_urdf_path(path, **overrides):
+    kwargs = dict(ee_frame="ee_link", wheels=("wheel_left_joint", "wheel_right_joint"), d=0.3,
+                  wheel_radius=0.1)
+    kwargs.update(overrides)
+    return wmm.MobileManipulator.from_urdf(path, **kwargs)
+
+
+@pytest.mark.parametrize("frame", ["base_link", "wheel_left_link", "C_unknown"])
+def test_an_end_effector_the_arm_does_not_move_is_refused(frame):
+    message = "no frame named" if frame == "C_unknown" else "not moved by any arm joint"
+    with pytest.raises(wmm.RobotDescriptionError, match=f"ee_frame: .*{message}"):
+        _from_urdf(ee_frame=frame)
+
+
+@pytest.mark.parametrize("value, message", [(np.nan, "expected a finite position"),
+                                            (np.inf, "expected a finite position"),
+                                            ("up", "expected a number")])
+def test_locked_positions_must_be_finite_numbers(value, message):
+    with pytest.raises(wmm.RobotDescriptionError, match=rf"locked_joints\['joint1'\]: {message}"):
+        _from_urdf(locked_joints={"joint1": value})
+
+
+def test_a_task_that_cannot_be_reached_from_the_start_is_refused():
+    """With d = 0 the paper's J has rank 4 everywhere: refused before the run, named."""
+    robot = wmm.paper_robot(wmm.PaperParameters(d=0.0))
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup(robot)
+    with pytest.raises(wmm.InvalidArgumentError, match=r"q0: the task Jacobian has rank 4 < 5"):
+        wmm.simulate(robot, scenario.controller(setup=setup), setup.q0, setup.nu0, 1.0)

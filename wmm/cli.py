@@ -237,6 +237,11 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
                            velocity_gain=velocity_gain))
     except ResultExistsError as exc:
         raise click.UsageError(str(exc)) from exc
+    except KeyboardInterrupt as exc:  # outside the run (while saving): nothing half-written
+        reason = str(exc) or "Ctrl-C"
+        click.echo(f"error: interrupted by {reason} while writing a result under {out_dir}; "
+                   "that result directory was left as it was before", err=True)
+        raise SystemExit(1) from None
 
 
 def _simulate(chosen, names, duration, dt, mode, max_torque, out_dir, no_plots, transient,

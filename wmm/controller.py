@@ -40,6 +40,17 @@ class Controller(abc.ABC):
     def compute(self, t: float, state: State) -> np.ndarray:
         """Return the torques at time ``t`` [s] and a validated state of :attr:`robot`."""
 
+    #: Names of the attributes :meth:`parameters` reports (gains).
+    parameter_names: tuple[str, ...] = ()
+
+    def parameters(self) -> dict:
+        """Return the law's parameters (its gains) as JSON-ready values, for the record."""
+        out = {}
+        for name in self.parameter_names:
+            value = getattr(self, name, None)
+            out[name] = value.tolist() if isinstance(value, np.ndarray) else value
+        return out
+
     def reset(self) -> None:  # noqa: B027 - optional hook
         """Forget what earlier calls left (a run starts); the loop calls it first."""
 

@@ -47,7 +47,9 @@ def limit_usage(robot: MobileManipulator, result: Result) -> list[LimitUsage]:
         column = index_of[joint.idx_v]
         name = model.names[joint.id]
         rate = np.abs(result.nu[:, column]).max()
-        effort = np.nanmax(np.abs(result.tau[:, column]))
+        torques = np.abs(result.tau[:, column])
+        torques = torques[np.isfinite(torques)]
+        effort = torques.max() if torques.size else math.nan
         position = math.nan
         if joint.nq == 1:
             lower = model.lowerPositionLimit[joint.idx_q]

@@ -284,11 +284,14 @@ def simulate(
                                        f"integrator; {getattr(controller, 'name', controller)} "
                                        "keeps state between calls and needs mode='zoh'")
     stack, has_reference = _recording_stack(robot, controller, trajectory)
+    _check_initial_rank(controller, q, nu)
     recorder = _Recorder(robot, stack, steps + 1, measured=not sensor.exact)
     run_meta = {"robot": robot.name, "mode": mode, "dt": dt, "duration": duration,
                 "controller": getattr(controller, "name", type(controller).__name__),
                 "plant": type(plant).__name__, "sensor": type(sensor).__name__,
                 "actuator": type(actuator).__name__, **(meta or {})}
+    if isinstance(controller, Controller):
+        run_meta["controller_parameters"] = controller.parameters()
     if isinstance(controller, Controller):
         controller.reset()
     stack.reset()
@@ -318,6 +321,8 @@ def simulate(
     if status == "completed":
         return recorder.result({**run_meta, "status": status}, has_reference)
     message = _describe(status, cause, recorder)
+    if status == "diverged":
+        message += _conditioning(controller, recorder)
     result = recorder.result({**run_meta, "status": status, "cause": message,
                               "failed_at": recorder.time}, has_reference)
     if not raise_on_failure:
@@ -326,10 +331,41 @@ def simulate(
     raise error_type(recorder.time, cause, result, status, message) from cause
 
 
+def _check_initial_rank(controller: object, q: np.ndarray, nu: np.ndarray) -> None:
+    """Refuse a task stack whose Jacobian cannot reach every row at the initial state."""
+    tasks = getattr(controller, "tasks", None)
+    if not isinstance(tasks, TaskStack) or tasks.robot is None:
+        return
+    terms = tasks.compute(tasks.robot.state(q, nu), 0.0)
+    rank = int(np.linalg.matrix_rank(terms.jacobian))
+    if rank < tasks.dim:
+        raise InvalidArgumentError(
+            f"q0: the task Jacobian has rank {rank} < {tasks.dim} rows "
+            f"({', '.join(tasks.labels)}) at the initial state; no law reaches every row from "
+            "here (for a differential drive, C must be ahead of the axle: d > 0; and the arm "
+            "away from its singularities)")
+
+
+def _conditioning(controller: object, recorder: _Recorder) -> str:
+    """`` (J's condition number ...)`` at the last sample, when the controller has tasks."""
+    tasks = getattr(controller, "tasks", None)
+    if not isinstance(tasks, TaskStack) or tasks.robot is None or not recorder.count:
+        return ""
+    k = recorder.count - 1
+    try:
+        J = tasks.compute(tasks.robot.state(recorder.q_pin[k], recorder.nu[k]),
+                          recorder.t[k]).jacobian
+        condition = float(np.linalg.cond(J))
+    except Exception:  # the state itself is broken: nothing more to say
+        return ""
+    return (f"; the task Jacobian's condition number there is {condition:.3g}"
+            + (" (near a singularity)" if condition > 1e4 else ""))
+
+
 def _describe(status: str, cause: BaseException | None, recorder: _Recorder) -> str:
     text = str(cause) if cause is not None and str(cause) else type(cause).__name__
     if status == "interrupted":
-        return "interrupted (Ctrl-C or a signal)"
+        return f"interrupted by {cause}" if str(cause) else "interrupted (Ctrl-C)"
     if status == "singular" and recorder.count:
         qp = recorder.robot.paper_from_configurations(recorder.q_pin[recorder.count - 1:
                                                                      recorder.count])[0]

@@ -187,7 +187,7 @@ class Result:
         if not path.is_file():
             raise InvalidArgumentError(f"path: no results file {str(path)!r}")
         try:
-            with np.load(path, allow_pickle=False) as data:
+            with open(path, "rb") as file, np.load(file, allow_pickle=False) as data:
                 names = list(data.files)
                 missing = [name for name in ARRAYS if name not in names]
                 if missing:

@@ -1,0 +1,338 @@
+"""Nothing lost, every bad input refused clearly: the faults of issue 10, tried for real.
+
+Signals go to real ``wmm`` processes; files are checked for completeness, temporary leftovers
+and modes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import wmm
+from controllers import TaskSpaceComputedTorque
+from wmm.cli import main
+
+WMM = str(Path(sys.executable).with_name("wmm"))
+
+
+def leftovers(directory: Path) -> list[str]:
+    """Temporary files or directories a writer left in ``directory`` (the lock is not one)."""
+    return [p.name for p in directory.iterdir()
+            if p.name.endswith((".tmp", ".old", ".probe")) or ".tmp" in p.name]
+
+
+def start(*args: str, **kwargs) -> subprocess.Popen:
+    return subprocess.Popen([WMM, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, **kwargs)
+
+
+def wait_for(process: subprocess.Popen, text: str, timeout: float = 60.0) -> list[str]:
+    """Read stdout lines until one contains ``text``."""
+    lines, deadline = [], time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = process.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if text in line:
+            return lines
+    raise AssertionError(f"{text!r} never appeared: {lines}")
+
+
+def consistent(out: Path) -> wmm.Result:
+    """The directory holds one complete result: arrays, summary and figures of one run."""
+    result = wmm.Result.load(out)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["samples"] == result.t.size
+    return result
+
+
+# --------------------------------------------------------------------------- signals
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_mid_run_saves_the_partial_run(tmp_path, sig):
+    out = tmp_path / "runB"
+    process = start("simulate", "--duration", "400", "--no-plots", "--no-progress", "--out",
+                    str(out))
+    wait_for(process, "computed-torque:")
+    time.sleep(2.0)
+    process.send_signal(sig)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 1
+    assert "Traceback" not in err and "Aborted" not in err
+    message = [line for line in err.splitlines() if line.startswith("error:")]
+    assert len(message) == 1 and "(interrupted)" in message[0], err
+    result = consistent(out)
+    assert result.status == "interrupted" and 100 < result.t.size < 400_001
+    assert np.all(np.isfinite(result.q_pin))
+    assert leftovers(tmp_path) == []
+
+
+def test_sigterm_while_saving_never_leaves_a_half_result(tmp_path):
+    """SIGTERM at several moments of runs that save figures: the directory always holds one
+    whole result (the earlier one or the new one) and no temporary file survives."""
+    out = tmp_path / "run"
+    assert CliRunner().invoke(main, ["simulate", "--duration", "1", "--no-progress", "--out",
+                                     str(out)]).exit_code == 0
+    first = consistent(out).t.size
+    outcomes = set()
+    for delay in (0.2, 0.5, 0.8, 1.1, 1.4):
+        process = start("simulate", "--duration", "2", "--no-progress", "--out", str(out))
+        wait_for(process, "computed-torque:")
+        time.sleep(delay)
+        process.send_signal(signal.SIGTERM)
+        _, err = process.communicate(timeout=60)
+        assert "Traceback" not in err
+        size = consistent(out).t.size
+        assert size in (first, 2001) or 0 < size < 2001  # an old, a new, or a partial run
+        names = {p.name for p in out.iterdir()}
+        assert {"results.npz", "summary.json"} <= names
+        if size == 2001 or size != first:
+            assert {"paths.png", "errors_end_effector.png", "errors_platform.png",
+                    "torques.png"} <= names
+        if process.returncode == -signal.SIGTERM:  # during interpreter exit, after the save
+            assert size == 2001
+        else:
+            assert process.returncode in (0, 1)
+        outcomes.add(process.returncode)
+        assert leftovers(tmp_path) == []
+    assert 1 in outcomes  # at least one signal landed mid-run or mid-save
+
+
+def test_two_writers_to_one_out_never_mix(tmp_path):
+    out = tmp_path / "shared"
+    first = start("simulate", "--duration", "3", "--no-progress", "--out", str(out))
+    wait_for(first, "computed-torque:")
+    second = start("simulate", "--duration", "1", "--no-progress", "--out", str(out))
+    _, err = second.communicate(timeout=60)
+    assert second.returncode == 2 and "another wmm process is writing" in err
+    first.communicate(timeout=120)
+    assert first.returncode == 0
+    assert consistent(out).t.size == 3001
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(entry.name))
+    return out
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_the_meshcat_server_ends_with_wmm_view(sig):
+    process = start("view")
+    wait_for(process, "viewer: http://")
+    servers = _children(process.pid)
+    assert servers, "the viewer started no server process"
+    process.send_signal(sig)
+    process.communicate(timeout=30)
+    assert process.returncode in (0, 1)
+    time.sleep(0.5)
+    for pid in servers:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+# --------------------------------------------------------------------------- saving
+def _run(robot, duration=0.5):
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup(robot)
+    return wmm.simulate(robot, scenario.controller(setup=setup), setup.q0, setup.nu0, duration)
+
+
+def test_an_interrupted_save_keeps_the_old_result_whole(robot, tmp_path, monkeypatch):
+    old = _run(robot, 0.5)
+    old.save(tmp_path / "r")
+    before = {p.name: p.read_bytes() for p in (tmp_path / "r").iterdir()}
+    from wmm import plots
+
+    def interrupted(result, directory, transient):
+        (Path(directory) / "paths.png").write_bytes(b"half")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "save_figures", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        _run(robot, 1.0).save(tmp_path / "r")
+    assert {p.name: p.read_bytes() for p in (tmp_path / "r").iterdir()} == before
+    assert leftovers(tmp_path) == []
+
+
+def test_files_get_the_umask_s_modes(robot, tmp_path):
+    previous = os.umask(0o027)
+    try:
+        _run(robot, 0.2).save(tmp_path / "m", plots=False)
+    finally:
+        os.umask(previous)
+    assert (tmp_path / "m").stat().st_mode & 0o777 == 0o750
+    for name in ("results.npz", "summary.json"):
+        assert (tmp_path / "m" / name).stat().st_mode & 0o777 == 0o640
+
+
+def test_summary_json_is_strict(robot, tmp_path):
+    """A run shorter than the transient has no after-transient errors: null, not NaN."""
+    _run(robot, 0.2).save(tmp_path / "s", plots=False, transient=10.0)
+    text = (tmp_path / "s" / "summary.json").read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    summary = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in JSON"))
+    assert summary["errors"][0]["max_after_transient"] is None
+
+
+# --------------------------------------------------------------------------- failures in the run
+def test_huge_torques_end_as_diverged_not_a_raw_error(robot):
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    result = wmm.simulate(robot, lambda t, q, nu: np.full(5, 1e200), q0, np.zeros(5), 1.0,
+                          raise_on_failure=False)
+    assert result.status == "diverged" and "over the ceiling" in result.meta["cause"]
+    ceiling = wmm.DivergenceLimits(max_torque=1e300)
+    result = wmm.simulate(robot, lambda t, q, nu: np.full(5, 1e200), q0, np.zeros(5), 1.0,
+                          divergence=ceiling, raise_on_failure=False)
+    assert result.status == "diverged" and result.t.size >= 1  # no ZeroDivisionError
+
+
+def test_an_exception_in_a_user_controller_keeps_the_run(robot, tmp_path):
+    calls = []
+
+    def flaky(t, q, nu):
+        calls.append(t)
+        if t >= 0.25:
+            raise RuntimeError("sensor cable unplugged")
+        return np.zeros(5)
+
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    with pytest.raises(wmm.SimulationError, match=r"\(controller-error\): RuntimeError: sensor "
+                       "cable unplugged") as info:
+        wmm.simulate(robot, flaky, q0, np.zeros(5), 1.0)
+    partial = info.value.result
+    assert partial.t.size == 251 and partial.status == "controller-error"
+    partial.save(tmp_path / "p")
+    assert consistent(tmp_path / "p").t.size == 251
+
+
+def test_a_singular_start_in_solve_ivp_keeps_its_initial_state(robot, tmp_path):
+    q0 = robot.q_from_paper([0.0, 0.0, 0.0, 0.3, 0.2, 1e-9])  # stretched: J singular
+    ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
+    result = wmm.simulate(robot, ctrl, q0, np.zeros(5), 1.0, mode="solve_ivp",
+                          raise_on_failure=False)
+    assert result.status == "singular" and result.t.size == 1
+    np.testing.assert_array_equal(result.q_pin[0], q0)
+    result.save(tmp_path / "z")
+    assert consistent(tmp_path / "z").t.size == 1
+
+
+@pytest.mark.parametrize("args", [["--kp", "1e6", "--kd", "2e3", "--duration", "2"],
+                                  ["--dt", "0.5"]])
+def test_numerical_divergence_is_not_blamed_on_the_jacobian(tmp_path, args):
+    result = CliRunner().invoke(main, ["simulate", *args, "--no-plots", "--no-progress",
+                                       "--out", str(tmp_path / "d")])
+    assert result.exit_code == 1
+    assert "(diverged)" in result.output and "singular" not in result.output
+    assert consistent(tmp_path / "d").status == "diverged"
+
+
+def test_a_near_singular_start_stops_before_absurd_torques(robot):
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup(robot)
+    q0 = robot.q_from_paper([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, 1e-5])
+    result = wmm.simulate(robot, scenario.controller(setup=setup), q0, setup.nu0, 5.0,
+                          raise_on_failure=False)
+    assert result.status == "diverged" and result.t[-1] < 0.1
+    assert np.nanmax(np.abs(result.tau)) <= 1e6
+    assert "condition number" in result.meta["cause"]
+
+
+# --------------------------------------------------------------------------- the command line
+def test_an_out_that_cannot_be_written_is_refused_before_the_run(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    begin = time.perf_counter()
+    result = CliRunner().invoke(main, ["simulate", "--out", str(blocker / "run")])
+    assert result.exit_code == 2 and "cannot write there" in result.output
+    assert time.perf_counter() - begin < 5.0  # not after a 40 s run
+    result = CliRunner().invoke(main, ["simulate", "--out", str(blocker)])
+    assert result.exit_code == 2 and "exists and is not a directory" in result.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--kp", "abc"], "Invalid value for '--kp': expected positive numbers"),
+    (["--kd", "-1"], "Invalid value for '--kd': expected positive finite"),
+    (["--pd-kp", "nan"], "Invalid value for '--pd-kp'"),
+    (["--dt", "0"], "Invalid value for '--dt'"),
+    (["--duration", "-5"], "Invalid value for '--duration'"),
+    (["--duration", "1e6"], "GiB, more than"),
+    (["--dt", "0.0007"], "does not divide"),
+    (["--kp", "1,2"], "kp: expected a scalar or shape (5,)"),
+    (["--max-torque", "0"], "Invalid value for '--max-torque'"),
+    (["--transient", "-1"], "Invalid value for '--transient'"),
+])
+def test_bad_options_are_refused_in_one_line(tmp_path, args, message):
+    result = CliRunner().invoke(main, ["simulate", *args, "--no-progress", "--out",
+                                       str(tmp_path / "x")])
+    assert result.exit_code == 2, result.output
+    assert message in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "x").exists()
+
+
+def test_each_controller_gets_its_own_gains(tmp_path):
+    result = CliRunner().invoke(main, ["simulate", "--controller", "all", "--kp", "9",
+                                       "--duration", "0.2", "--no-plots", "--no-progress",
+                                       "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    gains = {name: wmm.Result.load(tmp_path / name).meta["controller_parameters"]["kp"]
+             for name in ("computed-torque", "pd-gravity", "kinematic")}
+    assert gains == {"computed-torque": [9.0] * 5, "pd-gravity": [400.0] * 5,
+                     "kinematic": [2.0] * 5}
+
+
+def _broken_results(tmp_path: Path, robot) -> dict[str, Path]:
+    good = _run(robot, 0.2)
+    good.save(tmp_path / "good", plots=False)
+    cases = {}
+
+    def case(name: str) -> Path:
+        path = tmp_path / name
+        path.mkdir()
+        return path
+
+    (case("text") / "results.npz").write_text("not a result\n")
+    data = (tmp_path / "good" / "results.npz").read_bytes()
+    (case("truncated") / "results.npz").write_bytes(data[: len(data) // 2])
+    for name, summary in (("bad-json", "{not json"), ("json-list", "[1, 2]")):
+        path = case(name)
+        (path / "results.npz").write_bytes(data)
+        (path / "summary.json").write_text(summary)
+    arrays = {n: getattr(good, n) for n in wmm.result.ARRAYS}
+    for name, change in (("empty", lambda a: {k: v[:0] for k, v in a.items()}),
+                         ("nan", lambda a: {**a, "q_pin": np.full_like(a["q_pin"], np.nan)}),
+                         ("short", lambda a: {**a, "x": a["x"][:3]})):
+        np.savez(case(name) / "results.npz", **change(arrays))
+    for name in ("text", "truncated", "bad-json", "json-list", "empty", "nan", "short"):
+        cases[name] = tmp_path / name
+    return cases
+
+
+def test_animate_refuses_what_is_not_a_whole_result(robot, tmp_path):
+    expected = {"text": "not a readable wmm result", "truncated": "not a readable wmm result",
+                "bad-json": "is not valid JSON", "json-list": "holds a JSON list",
+                "empty": "holds no samples", "nan": "non-finite",
+                "short": "is inconsistent: x has shape (3, 5)"}
+    for name, path in _broken_results(tmp_path, robot).items():
+        result = CliRunner().invoke(main, ["animate", str(path), "--html", str(tmp_path / "a")])
+        assert result.exit_code == 2, (name, result.output)
+        assert expected[name] in result.output, (name, result.output)
+        assert "Traceback" not in result.output
