@@ -58,46 +58,30 @@ def _paper_states(quick: bool):
     return [(r.paper_from_q(q), nu, q) for q, nu, _ in states(quick)]
 
 
-@REGISTRY.register("closed-form/Hbar", baseline="wmm/control terms (Hbar, h, x, J, Jdot nu)")
-def _cf_hbar(quick: bool) -> Prepared:
-    """Closed-form Hbar(qp): S^T M S reduced symbolically, sympy CSE."""
+@REGISTRY.register("closed-form/control terms (one fused CSE function)",
+                   baseline="wmm/control terms (Hbar, h, x, J, Jdot nu)")
+def _cf_terms(quick: bool) -> Prepared:
+    """Closed-form Hbar, Cbar nu + Gbar, J, Jdot nu and x in one CSE-lambdified function.
+
+    The same five terms as the wmm case it is reported against (ratio: closed form / wmm).
+    """
     model = closed_form_model()
     args = _paper_states(quick)
 
     def check() -> list[Check]:
         qp, nu, q = args[0]
-        return [Check("Hbar", model.hbar(qp), robot().reduced_dynamics(q, nu).H)]
-    return Prepared(model.hbar, [(qp,) for qp, _, _ in args], check)
-
-
-@REGISTRY.register("closed-form/Cbar nu + Gbar")
-def _cf_h(quick: bool) -> Prepared:
-    """Closed-form velocity and gravity terms, reduced symbolically."""
-    model = closed_form_model()
-    args = _paper_states(quick)
-
-    def check() -> list[Check]:
-        qp, nu, q = args[0]
-        dyn = robot().reduced_dynamics(q, nu)
-        return [Check("Cbar nu + Gbar", model.h(qp, nu).ravel(), dyn.C @ nu + dyn.G)]
-    return Prepared(model.h, [(qp, nu) for qp, nu, _ in args], check)
-
-
-@REGISTRY.register("closed-form/J")
-def _cf_j(quick: bool) -> Prepared:
-    """Closed-form task Jacobian J(qp) = dx/dqp S."""
-    model = closed_form_model()
-    args = _paper_states(quick)
-
-    def check() -> list[Check]:
-        qp, nu, q = args[0]
-        return [Check("J", model.jacobian(qp), robot().task(q, nu).J)]
-    return Prepared(model.jacobian, [(qp,) for qp, _, _ in args], check)
+        hbar, h, J, drift, x = model.fused(qp, nu)
+        dyn, task = robot().reduced_dynamics(q, nu), robot().task(q, nu)
+        return [Check("Hbar", hbar, dyn.H), Check("Cbar nu + Gbar", h.ravel(),
+                                                  dyn.C @ nu + dyn.G),
+                Check("J", J, task.J), Check("Jdot nu", drift.ravel(), task.Jdot_nu),
+                Check("x", x.ravel(), task.x)]
+    return Prepared(model.fused, [(qp, nu) for qp, nu, _ in args], check)
 
 
 @REGISTRY.register("closed-form/computed-torque step", baseline="wmm/computed-torque step")
 def _cf_step(quick: bool) -> Prepared:
-    """The same law on the closed-form terms (ratio: closed form / wmm)."""
+    """The same law on the fused closed-form terms (ratio: closed form / wmm)."""
     model = closed_form_model()
     trajectory = wmm.trajectories.circle()
     args = [(0.1 * i, qp, nu) for i, (qp, nu, _) in enumerate(_paper_states(quick))]
@@ -173,9 +157,13 @@ def _mujoco_states(quick: bool):
     return out
 
 
-@REGISTRY.register("mujoco/mass matrix + bias forces", baseline="pinocchio/crba [H]")
+@REGISTRY.register("mujoco/mass matrix + bias forces",
+                   baseline="floor/forward dynamics (Pinocchio calls only)")
 def _mujoco(quick: bool) -> Prepared:
-    """mj_fwdPosition + mj_fwdVelocity (qM and qfrc_bias) and mj_fullM, per state."""
+    """MuJoCo's M and bias forces alone: kinematics, com, CRB, com velocities, RNE, full M.
+
+    The same work as Pinocchio's crba + nonLinearEffects it is reported against.
+    """
     import mujoco
 
     m = mujoco_model()
@@ -186,8 +174,11 @@ def _mujoco(quick: bool) -> Prepared:
     def call(qpos: np.ndarray, qvel: np.ndarray, *_: object) -> None:
         d.qpos[:] = qpos
         d.qvel[:] = qvel
-        mujoco.mj_fwdPosition(m, d)
-        mujoco.mj_fwdVelocity(m, d)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_crb(m, d)
+        mujoco.mj_comVel(m, d)
+        mujoco.mj_rne(m, d, 0, d.qfrc_bias)
         mujoco.mj_fullM(m, d, full)
 
     def check() -> list[Check]:

@@ -1,13 +1,15 @@
 """Terms for many states at once: Pinocchio's ModelPool and rneaInParallel against a loop.
 
-``python -m benchmarks.batch [--states N] [--threads T]`` evaluates Hbar and Cbar nu + Gbar
-(and J, which Pinocchio has no parallel algorithm for) at N random states of the paper robot:
+``python -m benchmarks.batch [--states N] [--threads T]`` evaluates the same two terms,
+Hbar and Cbar nu + Gbar, at N random states of the paper robot, two ways:
 
-- loop: ``Workspace.control_terms`` state by state;
+- loop: ``crba`` and ``nonLinearEffects`` state by state, projected by S (the strongest loop a
+  user could write for these terms);
 - batched: ``rneaInParallel`` over a ``ModelPool``: ``h = S^T rnea(q, S nu, 0)``,
   ``G = rnea(q, 0, 0)`` and the columns ``Hbar e_j = S^T (rnea(q, 0, S e_j) - G)``.
 
-It reports states per second of each and checks that both give the same numbers.
+It reports states per second of each and checks that both give the same numbers. (Pinocchio
+has no parallel frame Jacobian, so J stays out of both.)
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ import numpy as np
 import pinocchio as pin
 
 import wmm
-from wmm import terms as wmm_terms
 
 
 def random_states(robot: wmm.MobileManipulator, count: int, seed: int = 11):
@@ -32,14 +33,17 @@ def random_states(robot: wmm.MobileManipulator, count: int, seed: int = 11):
 
 
 def loop_terms(robot: wmm.MobileManipulator, Q: np.ndarray, NU: np.ndarray):
+    """Hbar and h state by state: crba and nonLinearEffects, projected by S."""
     n = robot.nu_size
-    H, h, J = np.empty((len(Q), n, n)), np.empty((len(Q), n)), np.empty((len(Q), 5, n))
-    ee, c = robot.frame_ids
+    H, h = np.empty((len(Q), n, n)), np.empty((len(Q), n))
+    model, data = robot.model, robot.model.createData()
+    S, ST = robot.S_matrix, robot.ST_matrix
+    crba, nle = pin.crba, pin.nonLinearEffects
     for k in range(len(Q)):
-        state = robot.state(Q[k], NU[k])
-        H[k], h[k] = wmm_terms.mass_matrix(state), wmm_terms.bias(state)
-        J[k, :3], J[k, 3:] = state.frame_jacobian(ee)[:3], state.frame_jacobian(c)[:2]
-    return H, h, J
+        q = Q[k]
+        H[k] = ST.dot(crba(model, data, q).dot(S))
+        h[k] = ST.dot(nle(model, data, q, S.dot(NU[k])))
+    return H, h
 
 
 def batched_terms(robot: wmm.MobileManipulator, Q: np.ndarray, NU: np.ndarray, threads: int,
@@ -68,17 +72,17 @@ def main(argv: list[str] | None = None) -> int:
     pool = pin.ModelPool(robot.model, args.threads)
 
     start = time.perf_counter()
-    H_loop, h_loop, _ = loop_terms(robot, Q, NU)
+    H_loop, h_loop = loop_terms(robot, Q, NU)
     loop_s = time.perf_counter() - start
     start = time.perf_counter()
     H_batch, h_batch = batched_terms(robot, Q, NU, args.threads, pool)
     batch_s = time.perf_counter() - start
     difference = max(np.abs(H_batch - H_loop).max(), np.abs(h_batch - h_loop).max())
     print(f"{args.states} states, {args.threads} threads")
-    print(f"loop (Hbar, h, x, J, Jdot nu):   {args.states / loop_s:12.0f} states/s")
-    print(f"rneaInParallel (Hbar, h):        {args.states / batch_s:12.0f} states/s  "
+    print(f"loop, crba + nonLinearEffects (Hbar, h): {args.states / loop_s:12.0f} states/s")
+    print(f"rneaInParallel (Hbar, h):                {args.states / batch_s:12.0f} states/s  "
           f"({loop_s / batch_s:.2f} x the loop)")
-    print(f"largest difference: {difference:.2e} (J from the loop only: no parallel Jacobian)")
+    print(f"largest difference: {difference:.2e}")
     return 0 if difference < 1e-9 else 1
 
 

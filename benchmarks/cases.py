@@ -290,8 +290,14 @@ def _run(quick: bool) -> Prepared:
         wmm.simulate(r, ctrl, q0, np.zeros(5), duration, 1e-3)
 
     def check() -> list[Check]:
+        """The recorded x against eq. (4) on the recorded paper coordinates."""
         result = wmm.simulate(r, ctrl, q0, np.zeros(5), 0.4, 1e-3)
-        return [Check("x is the forward kinematics of q", result.x[-1],
-                      r.task_position(result.q_pin[-1]), atol=1e-12)]
+        p = wmm.PaperParameters()
+        x, y, phi, t1, t2, t3 = result.q[-1]
+        reach = p.l2 * np.cos(t2) + p.l3 * np.cos(t2 + t3)
+        eq4 = [x + reach * np.cos(phi + t1), y + reach * np.sin(phi + t1),
+               p.l1 + p.l2 * np.sin(t2) + p.l3 * np.sin(t2 + t3), x, y]
+        return [Check("x is eq. (4) of the recorded qp", result.x[-1], np.array(eq4),
+                      atol=1e-12)]
     return Prepared(call, [()], check, repeat_once=True)
 

@@ -2,8 +2,10 @@
 
 A case is a setup function returning a :class:`Prepared`: the timed call, the argument
 tuples it cycles through (many random states), and a check of its result against the
-reference path. Timing runs the call over all the states once per sample, after a warm-up,
-and reports per-call percentiles.
+reference path. Timing runs the call over all the states, after a warm-up, timing every
+call on its own (``perf_counter_ns``, the clock's own cost measured and subtracted), and
+reports the median and percentiles of those per-call times. A whole run (``repeat_once``)
+is timed as one call per sample.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-SCHEMA = "wmm-benchmark/1"
+SCHEMA = "wmm-benchmark/2"
 
 
 class Check(NamedTuple):
@@ -88,34 +90,55 @@ REGISTRY = Registry()
 
 
 class Timing(NamedTuple):
-    """Per-call timing of one case [us]."""
+    """Timing of one case: statistics of individual calls [us].
+
+    Attributes:
+        median: Median time of one call.
+        p5: 5th percentile of one call.
+        p95: 95th percentile of one call.
+        mean: Mean time of one call.
+        calls: Number of timed calls.
+    """
 
     median: float
     p5: float
     p95: float
-    samples: int
-    calls_per_sample: int
+    mean: float
+    calls: int
+
+
+def clock_overhead(repeat: int = 20000) -> float:
+    """The median cost [ns] of reading ``perf_counter_ns`` twice with nothing between."""
+    clock = time.perf_counter_ns
+    times = np.empty(repeat)
+    for i in range(repeat):
+        start = clock()
+        times[i] = clock() - start
+    return float(np.median(times))
 
 
 def time_case(prepared: Prepared, quick: bool) -> Timing:
-    """Time a prepared case: warm-up, then per-call times over many samples."""
+    """Time a prepared case: warm-up, then every call timed on its own."""
     call, args = prepared.call, list(prepared.args)
     if prepared.repeat_once:
         args = args[:1]
-    warmup, samples = (1, 3) if quick else (3, 15 if prepared.repeat_once else 200)
+    warmup, rounds = (1, 3) if quick else (3, 15 if prepared.repeat_once else 200)
     for _ in range(warmup):
         for a in args:
             call(*a)
-    per_call = np.empty(samples)
-    clock = time.perf_counter
-    for s in range(samples):
-        start = clock()
+    overhead = clock_overhead(2000 if quick else 20000)
+    times = np.empty(rounds * len(args))
+    clock = time.perf_counter_ns
+    i = 0
+    for _ in range(rounds):
         for a in args:
+            start = clock()
             call(*a)
-        per_call[s] = (clock() - start) / len(args)
-    us = per_call * 1e6
+            times[i] = clock() - start
+            i += 1
+    us = np.maximum(times - overhead, 0.0) * 1e-3
     return Timing(float(np.median(us)), float(np.percentile(us, 5)), float(np.percentile(us, 95)),
-                  samples, len(args))
+                  float(us.mean()), int(us.size))
 
 
 def run(cases: Sequence[Case], quick: bool = False, check: bool = True,
@@ -184,8 +207,8 @@ def validate(report: dict) -> None:
         if key not in report:
             raise ValueError(f"report: missing {key!r}")
     for name, case in report["cases"].items():
-        for key, kind in (("median", float), ("p5", float), ("p95", float), ("samples", int),
-                          ("calls_per_sample", int), ("checks", int), ("mismatches", list)):
+        for key, kind in (("median", float), ("p5", float), ("p95", float), ("mean", float),
+                          ("calls", int), ("checks", int), ("mismatches", list)):
             if not isinstance(case.get(key), kind):
                 raise ValueError(f"cases[{name!r}].{key}: expected {kind.__name__}")
         if not case["p5"] <= case["median"] <= case["p95"]:

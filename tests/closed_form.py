@@ -106,12 +106,15 @@ class ReducedClosedForm(NamedTuple):
     jacobian: object  # J(qp) -> (5, n)
     drift: object  # Jdot nu (qp, nu) -> (5,)
     task: object  # x(qp) -> (5,)
+    fused: object  # (qp, nu) -> [Hbar, h, J, Jdot nu, x]: one function, one CSE over all
 
 
 @functools.lru_cache(maxsize=8)
 def derive_reduced(params: PaperParameters | None = None, links: int = 3) -> ReducedClosedForm:
     """The reduced model with S of docs/model.md substituted symbolically, then CSE-lambdified:
-    Hbar, Cbar nu + Gbar, J and Jdot nu as single closed-form expressions."""
+    Hbar, Cbar nu + Gbar, J and Jdot nu as single closed-form expressions, each alone and all
+    fused into one function whose common subexpressions are shared (the strongest closed form
+    of a control step)."""
     p = params if params is not None else PaperParameters()
     q, qd, M, h, task, task_jac, task_curv = _lagrangian(p, links)
     nu = sp.symbols(f"nu1:{links + 3}", real=True)
@@ -129,9 +132,11 @@ def derive_reduced(params: PaperParameters | None = None, links: int = 3) -> Red
     hbar = S.T * M * S
     h_reduced = S.T * (M * S_dot * nu_vec + h.subs(qd_of_nu))
     drift = task_curv.subs(qd_of_nu) + task_jac * S_dot * nu_vec
+    jacobian = task_jac * S
     return ReducedClosedForm(hbar=_fn(hbar, [q]), h=_fn(h_reduced, [q, nu]),
-                             jacobian=_fn(task_jac * S, [q]), drift=_fn(drift, [q, nu]),
-                             task=_fn(task, [q]))
+                             jacobian=_fn(jacobian, [q]), drift=_fn(drift, [q, nu]),
+                             task=_fn(task, [q]),
+                             fused=_fn([hbar, h_reduced, jacobian, drift, task], [q, nu]))
 
 
 def S_paper(params: PaperParameters, qp: np.ndarray) -> np.ndarray:
@@ -187,6 +192,6 @@ def reference(model: ClosedForm, qp: np.ndarray, nu: np.ndarray) -> Reference:
 
 
 def reduced_reference(model: ReducedClosedForm, qp: np.ndarray, nu: np.ndarray) -> Reference:
-    """The reduced terms at (qp, nu) from the symbolically reduced model."""
-    return Reference(Hbar=model.hbar(qp), h=model.h(qp, nu).ravel(), x=model.task(qp).ravel(),
-                     J=model.jacobian(qp), Jdot_nu=model.drift(qp, nu).ravel())
+    """The reduced terms at (qp, nu) from the symbolically reduced model, in one fused call."""
+    hbar, h, J, drift, x = model.fused(qp, nu)
+    return Reference(Hbar=hbar, h=h.ravel(), x=x.ravel(), J=J, Jdot_nu=drift.ravel())

@@ -1,12 +1,26 @@
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
 import wmm
 
 
-@pytest.fixture(scope="session")
+def shared(default: str):
+    """A fixture scope: ``default``, but one fixture per test under mutation testing.
+
+    ``scripts/mutation.py`` sets ``WMM_MUTATION``; mutmut picks, for each mutant, the tests
+    that ran the mutated function, and a fixture built once for many tests would hide that
+    they all depend on it.
+    """
+    def scope(fixture_name: str, config: object) -> str:
+        return "function" if os.environ.get("WMM_MUTATION") else default
+    return scope
+
+
+@pytest.fixture(scope=shared("session"))
 def robot() -> wmm.MobileManipulator:
     return wmm.paper_robot()
 

@@ -4,6 +4,7 @@ fast paths give the reference path's numbers."""
 from __future__ import annotations
 
 import json
+import time
 
 import pytest
 
@@ -24,11 +25,12 @@ def test_every_case_ran_and_matches_its_reference(report):
                      "wmm/operational space H~, C~, G~", "wmm/computed-torque step",
                      "wmm/forward dynamics (reduced)",
                      "wmm/RK4 step (4 evaluations, manifold chart)",
-                     "floor/control step (Pinocchio calls only)", "closed-form/Hbar",
+                     "floor/control step (Pinocchio calls only)",
+                     "closed-form/control terms (one fused CSE function)",
                      "closed-form/computed-torque step", "mujoco/mass matrix + bias forces"):
         assert required in names
     checked = [name for name, case in report["cases"].items() if case["checks"]]
-    assert len(checked) >= 12
+    assert len(checked) >= 10
     assert {name: case["mismatches"] for name, case in report["cases"].items()
             if case["mismatches"]} == {}
 
@@ -65,3 +67,19 @@ def test_scaling_quick_agrees_with_the_closed_form(tmp_path):
 
 def test_batched_terms_equal_the_loop():
     assert batch.main(["--states", "300"]) == 0
+
+
+def _busy(microseconds: float) -> None:
+    end = time.perf_counter() + microseconds * 1e-6
+    while time.perf_counter() < end:
+        pass
+
+
+@pytest.mark.parametrize("repeat_once", [False, True])
+def test_the_timer_measures_a_known_duration(repeat_once):
+    """A call that busy-waits 300 us times at 300 us per call (not per sample, not 2x)."""
+    prepared = registry.Prepared(_busy, [(300.0,)] * 8, repeat_once=repeat_once)
+    timing = registry.time_case(prepared, quick=True)
+    assert timing.median == pytest.approx(300.0, rel=0.05)
+    assert timing.calls == (3 if repeat_once else 24)
+    assert timing.p5 <= timing.median <= timing.p95

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import pinocchio as pin
 from closed_form import S_paper as model_md_S_paper
 from conftest import random_paper_state
@@ -71,3 +72,54 @@ def test_S_paper_maps_nu_to_the_derivative_of_the_paper_coordinates(robot, rng):
         backward = robot.paper_from_q(pin.integrate(robot.model, q, -eps * v))
         np.testing.assert_allclose((forward - backward) / (2 * eps), robot.S_paper(qp) @ nu,
                                    atol=1e-8)
+
+
+def test_contact_jacobians_give_the_contact_points_velocity_for_any_v(robot, rng):
+    """Any v, not only S nu: each wheel's rows are the horizontal velocity, in the platform
+    frame, of its material point at the ground (from forwardKinematics, independently)."""
+    from wmm import drive
+
+    model, data = robot.model, robot.model.createData()
+    wheels = [drive.Wheel(model.getJointId(name), 0.1)
+              for name in ("wheel_left_joint", "wheel_right_joint")]
+    for _ in range(10):
+        q = pin.randomConfiguration(model, -3 * np.ones(robot.nq), 3 * np.ones(robot.nq))
+        v = rng.uniform(-2, 2, robot.nv)
+        rows = drive.contact_jacobians(model, model.createData(), q, tuple(wheels))
+        assert rows.shape == (4, robot.nv)
+        pin.forwardKinematics(model, data, q, v)
+        platform = data.oMi[1].rotation
+        for k, wheel in enumerate(wheels):
+            rotation = data.oMi[wheel.joint_id].rotation
+            point = rotation @ data.v[wheel.joint_id].linear + np.cross(
+                rotation @ data.v[wheel.joint_id].angular, [0.0, 0.0, -wheel.radius])
+            np.testing.assert_allclose(rows[2 * k:2 * k + 2] @ v, (platform.T @ point)[:2],
+                                       atol=1e-12)
+
+
+def test_A_is_constant_in_the_platform_frame(robot, rng):
+    """The rows do not depend on q: A at random states (wheels turned) equals A at neutral."""
+    A0 = robot.A(robot.q_neutral())
+    for _ in range(10):
+        q = pin.randomConfiguration(robot.model, -3 * np.ones(robot.nq), 3 * np.ones(robot.nq))
+        np.testing.assert_allclose(robot.A(q), A0, atol=1e-13)
+    p = wmm.PaperParameters()
+    lateral = np.zeros(robot.nv)
+    lateral[1] = 1.0  # v_y: the no-sideslip row, whatever the wheel rates
+    assert any(np.allclose(row, -lateral) or np.allclose(row, lateral) for row in A0)
+    assert np.abs(A0[:, 2]).max() == pytest.approx(p.b)  # the yaw rate moves a wheel by b
+
+
+def test_wheels_off_one_axle_are_refused(tmp_path):
+    from wmm.urdf_gen import paper_urdf
+
+    text = paper_urdf().replace('<origin xyz="0.0 0.3 0.1" rpy="0 0 0"/>',
+                                '<origin xyz="0.1 0.3 0.1" rpy="0 0 0"/>', 1)
+    assert text != paper_urdf()
+    path = tmp_path / "skewed.urdf"
+    path.write_text(text)
+    with pytest.raises(wmm.RobotDescriptionError,
+                       match=r"do not fix the platform's velocity from the wheel rates \(4 "
+                             r"independent constraints, 3 on the platform.*one horizontal axle"):
+        wmm.MobileManipulator.from_urdf(path, ee_frame="ee_link", d=0.3, wheel_radius=0.1,
+                                        wheels=("wheel_left_joint", "wheel_right_joint"))

@@ -57,6 +57,7 @@ def consistent(out: Path) -> wmm.Result:
     return result
 
 
+@pytest.mark.process
 # --------------------------------------------------------------------------- signals
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_a_signal_mid_run_saves_the_partial_run(tmp_path, sig):
@@ -77,6 +78,7 @@ def test_a_signal_mid_run_saves_the_partial_run(tmp_path, sig):
     assert leftovers(tmp_path) == []
 
 
+@pytest.mark.process
 def test_sigterm_while_saving_never_leaves_a_half_result(tmp_path):
     """SIGTERM at several moments of runs that save figures: the directory always holds one
     whole result (the earlier one or the new one) and no temporary file survives."""
@@ -108,6 +110,7 @@ def test_sigterm_while_saving_never_leaves_a_half_result(tmp_path):
     assert 1 in outcomes  # at least one signal landed mid-run or mid-save
 
 
+@pytest.mark.process
 def test_two_writers_to_one_out_never_mix(tmp_path):
     out = tmp_path / "shared"
     first = start("simulate", "--duration", "3", "--no-progress", "--out", str(out))
@@ -133,6 +136,7 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+@pytest.mark.process
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
 def test_the_meshcat_server_ends_with_wmm_view(sig):

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import random_paper_state
+from conftest import random_paper_state, shared
 from scipy.linalg import expm
 
 import wmm
@@ -37,7 +37,7 @@ def departure(robot, result, traj, kp=4.0, kd=4.0):
     return np.abs(result.error - analytic_error(result.t, e0, edot0, kp, kd)).max(axis=1)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope=shared("module"))
 def paper(robot):
     traj = trajectories.paper_line()
     ctrl = TaskSpaceComputedTorque(robot, traj, kp=4.0, kd=4.0)

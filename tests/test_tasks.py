@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import random_paper_state
+from conftest import random_paper_state, shared
 from test_simulation import analytic_error
 
 import wmm
@@ -184,7 +184,7 @@ def departure_of(result, stack, kp, kd):
     return np.abs(result.error - expected).max(axis=1)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope=shared("module"))
 def tiago_level():
     scenario = wmm.scenarios.get("tiago-level")
     setup = scenario.setup()

@@ -7,6 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from click.testing import CliRunner
+from conftest import shared
 from test_simulation import departure
 
 import wmm
@@ -16,7 +17,7 @@ from wmm.limits import limit_usage
 from wmm.robots import example_robot_data_share, tiago
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope=shared("module"))
 def robot():
     return tiago()
 

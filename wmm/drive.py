@@ -27,7 +27,7 @@ import pinocchio as pin
 from wmm.exceptions import RobotDescriptionError
 
 #: Velocity indices of the planar root joint (platform v_x, v_y, yaw rate) in Pinocchio.
-BASE_V = slice(0, 3)
+BASE_V = (0, 1, 2)
 
 
 class Wheel(NamedTuple):
@@ -62,10 +62,6 @@ class Drive(NamedTuple):
     lateral_rows: np.ndarray
 
 
-def _skew(p: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
-
-
 def contact_jacobians(model: pin.Model, data: pin.Data, q: np.ndarray,
                       wheels: tuple[Wheel, ...]) -> np.ndarray:
     """Return the horizontal contact-point velocity Jacobians in the platform frame.
@@ -86,10 +82,10 @@ def contact_jacobians(model: pin.Model, data: pin.Data, q: np.ndarray,
     for wheel in wheels:
         jacobian = pin.getJointJacobian(model, data, wheel.joint_id,
                                         pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        contact_offset = np.array([0.0, 0.0, -wheel.radius])
-        # Velocity of the wheel's material point at the contact: v + w x p = v - [p]x w.
-        linear = jacobian[:3] - _skew(contact_offset) @ jacobian[3:]
-        rows.append((rotation_world_to_platform @ linear)[:2])
+        # The wheel's material point at the contact, r below the centre (world axes):
+        # v + w x (-r e_z) = v + r (-w_y, w_x, 0).
+        horizontal = jacobian[:2] + wheel.radius * np.vstack((-jacobian[4], jacobian[3]))
+        rows.append(rotation_world_to_platform[:2, :2] @ horizontal)
     return np.vstack(rows)
 
 
@@ -125,7 +121,7 @@ def derive_drive(model: pin.Model, data: pin.Data, q: np.ndarray, wheels: tuple[
     constraint = stacked[kept]
 
     wheel_v = [model.joints[w.joint_id].idx_v for w in (right, left)]
-    base_v = list(range(BASE_V.start, BASE_V.stop))
+    base_v = list(BASE_V)
     other_v = [i for i in range(model.nv) if i not in base_v and i not in wheel_v]
     independent_v = np.array(wheel_v + other_v)
 
@@ -140,7 +136,6 @@ def derive_drive(model: pin.Model, data: pin.Data, q: np.ndarray, wheels: tuple[
     S = np.zeros((model.nv, independent_v.size))
     S[independent_v, np.arange(independent_v.size)] = 1.0
     S[base_v] = -np.linalg.solve(a_base, constraint[:, independent_v])
-    S[np.abs(S) < 1e-15] = 0.0
     wheel_columns = constraint[:, wheel_v]
     lateral_rows = np.flatnonzero(np.all(np.abs(wheel_columns) < tolerance, axis=1))
     return Drive(A=constraint, rows=np.array(kept), S=S, independent_v=independent_v,
