@@ -200,3 +200,46 @@ def _mujoco(quick: bool) -> Prepared:
         return [Check("G", gravity_mj, T.T @ full_pin.G, 1e-6),
                 Check("M", full, T.T @ full_pin.H @ T, 1e-6)]
     return Prepared(call, args, check)
+
+
+# --------------------------------------------------------------------------- plants
+def _hundred_periods(plant, q: np.ndarray, tau: np.ndarray) -> None:
+    plant.reset(q, np.zeros(robot().nu_size))
+    for _ in range(100):
+        plant.step(tau, 1e-3)
+
+
+def _plant_args(quick: bool):
+    """Initial states with the torque that holds the arm against gravity there."""
+    r = robot()
+    return [(q, r.reduced_gravity(q)) for q, _, _ in states(quick)[:4 if quick else 16]]
+
+
+@REGISTRY.register("plant/model: 100 periods of 1 ms (RK4)")
+def _model_plant(quick: bool) -> Prepared:
+    """The model plant from a reset: 100 RK4 steps of 1 ms with held torques."""
+    from wmm.plants import ModelPlant
+
+    plant = ModelPlant(robot())
+    return Prepared(lambda q, tau: _hundred_periods(plant, q, tau), _plant_args(quick))
+
+
+@REGISTRY.register("plant/mujoco: 100 periods of 1 ms (2 substeps)",
+                   baseline="plant/model: 100 periods of 1 ms (RK4)")
+def _mujoco_plant(quick: bool) -> Prepared:
+    """The MuJoCo plant from a reset: 100 control periods (200 mj_step) and its readings."""
+    from wmm.plants.mujoco import MuJoCoPlant
+
+    plant = MuJoCoPlant(robot())
+    args = _plant_args(quick)
+
+    def check() -> list[Check]:
+        """Holding gravity, neither plant moves the arm much in 0.1 s; both agree on it."""
+        from wmm.plants import ModelPlant
+
+        q, tau = args[0]
+        model = ModelPlant(robot())
+        _hundred_periods(model, q, tau)
+        _hundred_periods(plant, q, tau)
+        return [Check("arm joints after 0.1 s", plant.nu[2:], model.nu[2:], atol=5e-3)]
+    return Prepared(lambda q, tau: _hundred_periods(plant, q, tau), args, check)

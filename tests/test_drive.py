@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 import pinocchio as pin
+import pytest
 from closed_form import S_paper as model_md_S_paper
 from conftest import random_paper_state
 

@@ -20,7 +20,8 @@ def load(name: str):
 
 
 def test_every_example_is_tested():
-    tested = {"paper_reproduction", "tiago_level_gripper", "custom_controller", "live_viewer"}
+    tested = {"paper_reproduction", "tiago_level_gripper", "custom_controller", "live_viewer",
+              "compare_plants"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
     assert [p.name for p in EXAMPLES.glob("*.ipynb")] == ["viewer.ipynb"]  # run by nbmake
 
@@ -55,3 +56,15 @@ def test_live_viewer(capsys):
     url = load("live_viewer").main(["--duration", "0.5", "--no-wait"])
     assert url.startswith("http://127.0.0.1:")
     assert "frames at 2 x real time" in capsys.readouterr().out
+
+
+def test_compare_plants(tmp_path):
+    rows = load("compare_plants").main(["--duration", "2", "--scenario", "paper-line",
+                                        "--controller", "computed-torque", "--out",
+                                        str(tmp_path)])
+    assert [(r["plant"], r["status"]) for r in rows] == [("model", "completed"),
+                                                         ("mujoco", "completed")]
+    assert rows[0]["lateral_slip_after_transient"] == 0.0  # the model cannot slip
+    assert rows[1]["lateral_slip_after_transient"] > 0.0
+    assert (tmp_path / "compare_plants.csv").read_text().count("\n") == 3
+    assert (tmp_path / "compare_plants.png").stat().st_size > 10_000

@@ -157,6 +157,20 @@ def comparison_table(results: dict, transient: float) -> str:
     return "\n".join(lines)
 
 
+def slip_table(result, transient: float) -> str:
+    """Slip of a MuJoCo run: largest lateral slip of P and longitudinal slip of each wheel."""
+    late = result.t >= transient
+    window = late if late.any() else np.ones_like(late)
+    lateral = np.abs(result.series["slip_lateral"])
+    longitudinal = np.abs(result.series["slip_longitudinal"])
+    return (f"slip [m/s]        max      max t>={transient:g}s\n"
+            f"lateral of P  {lateral.max():>9.2e}  {lateral[window].max():>12.2e}\n"
+            f"wheel right   {longitudinal[:, 0].max():>9.2e}  "
+            f"{longitudinal[window, 0].max():>12.2e}\n"
+            f"wheel left    {longitudinal[:, 1].max():>9.2e}  "
+            f"{longitudinal[window, 1].max():>12.2e}")
+
+
 def _gains(name: str, kp, kd, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
     options = {"computed-torque": {"kp": kp, "kd": kd}, "pd-gravity": {"kp": pd_kp, "kd": pd_kd},
                "kinematic": {"kp": rate_gain, "kd": velocity_gain}}[name]
@@ -193,6 +207,15 @@ def _gains(name: str, kp, kd, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
               type=click.Choice(["zoh", "continuous", "solve_ivp"]),
               help="Zero-order hold (digital control), continuous-time control in RK4, "
               "or solve_ivp.")
+@click.option("--plant", "plant_name", default="model", show_default=True,
+              type=click.Choice(["model", "mujoco"]),
+              help="The reduced model (what the law was derived from) or MuJoCo (a free "
+              "platform whose wheels roll on a floor by friction).")
+@click.option("--friction", default=None, type=float, callback=_positive,
+              help="MuJoCo plant: wheel-floor friction coefficient [default 1].")
+@click.option("--wheel-mass", default=None, type=float, callback=_positive,
+              help="MuJoCo plant: mass of each drive wheel [kg] (default: the model's, or 1 kg "
+              "where the model's wheels are massless).")
 @click.option("--max-torque", default=1e6, show_default=True, type=float, callback=_positive,
               help="Torque ceiling [N m] above which a run is declared diverged.")
 @click.option("--out", "out_dir", default="runs/paper", show_default=True,
@@ -209,7 +232,8 @@ def _gains(name: str, kp, kd, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
               help="With --viz, keep the viewer open until Ctrl-C.")
 def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
              duration: float | None, dt: float | None, kp, kd, pd_kp, pd_kd, rate_gain,
-             velocity_gain, controller_names: tuple[str, ...], mode: str, max_torque: float,
+             velocity_gain, controller_names: tuple[str, ...], mode: str, plant_name: str,
+             friction: float | None, wheel_mass: float | None, max_torque: float,
              out_dir: Path, no_plots: bool, transient: float | None, progress: bool, viz: bool,
              speed: float, wait: bool) -> None:
     """Run a scenario in closed loop (the paper's section 4 by default); write the results."""
@@ -225,14 +249,23 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
     names = list(controller_names) or ["computed-torque"]
     if "all" in names:
         names = list(CONTROLLER_NAMES)
+    if plant_name != "mujoco" and (friction is not None or wheel_mass is not None):
+        raise click.BadParameter("--friction and --wheel-mass set the MuJoCo plant; add "
+                                 "--plant mujoco", param_hint="--friction/--wheel-mass")
+    if plant_name == "mujoco" and mode != "zoh":
+        raise click.BadParameter("the MuJoCo plant runs digital control: use --mode zoh",
+                                 param_hint="--mode")
+    plant_options = {k: v for k, v in (("friction", friction), ("wheel_mass", wheel_mass))
+                     if v is not None}
     try:
         check_writable(out_dir)
     except wmm.InvalidArgumentError as exc:
         raise click.BadParameter(str(exc), param_hint="--out") from exc
     try:
         with result_lock(out_dir):
-            _simulate(chosen, names, duration, dt, mode, max_torque, out_dir, no_plots,
-                      transient, progress, viz, speed, wait, limit_usage, limits_table,
+            _simulate(chosen, names, duration, dt, mode, (plant_name, plant_options), max_torque,
+                      out_dir, no_plots, transient, progress, viz, speed, wait, limit_usage,
+                      limits_table,
                       dict(kp=kp, kd=kd, pd_kp=pd_kp, pd_kd=pd_kd, rate_gain=rate_gain,
                            velocity_gain=velocity_gain))
     except ResultExistsError as exc:
@@ -244,12 +277,27 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
         raise SystemExit(1) from None
 
 
-def _simulate(chosen, names, duration, dt, mode, max_torque, out_dir, no_plots, transient,
-              progress, viz, speed, wait, limit_usage, limits_table, gains) -> None:
+def make_plant(name: str, robot, options: dict):
+    """The plant called ``name`` for ``robot``: ``model`` or ``mujoco`` (with its options)."""
+    if name == "model":
+        return None
+    from wmm.plants.mujoco import MuJoCoMissingError
+
+    try:
+        from wmm.plants.mujoco import MuJoCoPlant
+
+        return MuJoCoPlant(robot, **options)
+    except MuJoCoMissingError as exc:
+        raise click.UsageError(str(exc)) from exc
+
+
+def _simulate(chosen, names, duration, dt, mode, plant_choice, max_torque, out_dir, no_plots,
+              transient, progress, viz, speed, wait, limit_usage, limits_table, gains) -> None:
     import wmm
 
     setup = chosen.setup()
     robot = setup.robot
+    plant_name, plant_options = plant_choice
     controllers = {}
     for name in names:
         try:
@@ -260,12 +308,13 @@ def _simulate(chosen, names, duration, dt, mode, max_torque, out_dir, no_plots, 
     results, failed = {}, None
     for name, controller in controllers.items():
         out = out_dir / name if len(names) > 1 else out_dir
-        click.echo(f"{name}: {robot.name}, scenario {chosen.name}, mode {mode}, dt = {dt:g} s, "
-                   f"{duration:g} s")
+        click.echo(f"{name}: {robot.name}, scenario {chosen.name}, plant {plant_name}, mode "
+                   f"{mode}, dt = {dt:g} s, {duration:g} s")
         start = time.perf_counter()
         try:
             result = wmm.simulate(robot, controller, setup.q0, setup.nu0, duration=duration,
                                   dt=dt, mode=mode, progress=progress, meta=chosen.meta(),
+                                  plant=make_plant(plant_name, robot, plant_options),
                                   divergence=wmm.DivergenceLimits(max_torque=max_torque),
                                   raise_on_failure=False)
         except wmm.InvalidArgumentError as exc:
@@ -282,6 +331,8 @@ def _simulate(chosen, names, duration, dt, mode, max_torque, out_dir, no_plots, 
         lateral = result.meta.get("max_lateral_velocity")
         if lateral is not None:
             click.echo(f"lateral velocity of P over a step (a check): max {lateral:.2e} m/s")
+        if "slip_lateral" in result.series:
+            click.echo(slip_table(result, transient))
         click.echo(f"run time {elapsed:.2f} s; wrote {out}/results.npz, summary.json"
                    + ("" if no_plots else " and the figures"))
         if not result.completed:

@@ -36,7 +36,7 @@ def _tasks(result: Result) -> list[dict]:
 def figure_names(result: Result) -> list[str]:
     """File names of the figures :func:`save_figures` writes for ``result``."""
     return (["paths.png"] + [f"errors_{task['slug']}.png" for task in _tasks(result)]
-            + ["torques.png"])
+            + ["torques.png"] + (["slip.png"] if "slip_lateral" in result.series else []))
 
 
 def paths_figure(result: Result) -> Figure:
@@ -114,6 +114,24 @@ def torques_figure(result: Result) -> Figure:
     return fig
 
 
+def slip_figure(result: Result) -> Figure:
+    """A MuJoCo run's slip: P's lateral velocity and each wheel's longitudinal slip."""
+    fig, (lateral, longitudinal) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    lateral.plot(result.t, result.series["slip_lateral"], lw=1)
+    lateral.set_ylabel("lateral slip of P [m/s]")
+    slip = result.series["slip_longitudinal"]
+    for column, label in enumerate(("right", "left")):
+        longitudinal.plot(result.t, slip[:, column], lw=1, label=f"{label} wheel")
+    longitudinal.set_ylabel("r omega - ground speed [m/s]")
+    longitudinal.set_xlabel("t [s]")
+    for ax in (lateral, longitudinal):
+        ax.grid(alpha=0.3)
+    longitudinal.legend(fontsize=8)
+    fig.suptitle("Slip (MuJoCo plant)")
+    fig.tight_layout()
+    return fig
+
+
 def save_figures(result: Result, directory: str | Path, transient: float = 10.0) -> list[Path]:
     """Write the PNG figures of :func:`figure_names` into ``directory``."""
     out = Path(directory)
@@ -122,6 +140,8 @@ def save_figures(result: Result, directory: str | Path, transient: float = 10.0)
                                                                              transient))
                 for task in _tasks(result)]
     figures.append(("torques.png", lambda: torques_figure(result)))
+    if "slip_lateral" in result.series:
+        figures.append(("slip.png", lambda: slip_figure(result)))
     written = []
     for name, make in figures:
         fig = make()

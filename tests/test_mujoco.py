@@ -1,0 +1,181 @@
+"""The MuJoCo plant: a physics the law was not derived from, checked against the model.
+
+MuJoCo's mass matrix and bias forces, projected onto the no-slip velocities, equal the
+reduced model's with exactly the inertia the plant adds (wheels, padding); the paper's run
+tracks on it; slip, scrub and divergence behave as the documentation says.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from click.testing import CliRunner
+from conftest import random_paper_state
+
+import wmm
+from wmm.cli import main
+from wmm.plants.mujoco import MuJoCoParameters, MuJoCoPlant
+
+mujoco = pytest.importorskip("mujoco")
+
+
+def _projection(plant: MuJoCoPlant, q: np.ndarray) -> np.ndarray:
+    """T with qvel = T nu at q: the plant's own no-slip initial velocities, column by column."""
+    n = plant.robot.nu_size
+    columns = []
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = 1.0
+        plant.reset(q, e)
+        columns.append(plant.data.qvel.copy())
+    return np.column_stack(columns)
+
+
+def test_mujoco_s_terms_are_the_reduced_model_with_the_added_inertia(robot, rng):
+    plant = MuJoCoPlant(robot)
+    m, d = plant.model, plant.data
+    S = robot.S_matrix
+    truth_data = plant.truth.createData()
+    added = []
+    for _ in range(8):
+        qp, nu = random_paper_state(rng)
+        q = robot.q_from_paper(qp, wheel_angles=rng.uniform(-3, 3, 2))
+        T = _projection(plant, q)
+        plant.reset(q, nu)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M)
+        H_truth = S.T @ pin.crba(plant.truth, truth_data, q) @ S
+        np.testing.assert_allclose(T.T @ M @ T, H_truth, atol=1e-9)
+        # Bias: T^T (qfrc_bias + M Tdot nu); Tdot nu turns the world velocity of P with omega.
+        T_dot_nu = np.zeros(m.nv)
+        T_dot_nu[:3] = np.cross([0.0, 0.0, d.qvel[5]], d.qvel[:3])
+        h_truth = S.T @ pin.nonLinearEffects(plant.truth, truth_data, q, S @ nu)
+        np.testing.assert_allclose(T.T @ (d.qfrc_bias + M @ T_dot_nu), h_truth, atol=1e-9)
+        added.append(np.abs(H_truth - robot.reduced_dynamics(q, nu).H).max())
+    # What MuJoCo adds is the plant's 1 kg wheels and padding, nothing else: not zero...
+    assert min(added) > 1e-3
+    assert set(plant.mismatch) == {"wheel_left_joint", "wheel_right_joint", "joint2", "joint3"}
+    # ...and exactly the model with those inertias (checked above to 1e-9).
+
+
+@pytest.fixture(scope="module")
+def paper_on_mujoco():
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup()
+    runs = {}
+    for name, options in (("sphere", {}), ("wide", {"wheel_width": 0.04})):
+        runs[name] = wmm.simulate(setup.robot, scenario.controller(setup=setup), setup.q0,
+                                  setup.nu0, 12.0, 1e-3, plant=MuJoCoPlant(setup.robot,
+                                                                            **options))
+    return runs
+
+
+def test_the_paper_run_tracks_on_mujoco(paper_on_mujoco):
+    result = paper_on_mujoco["sphere"]
+    late = result.t >= 10.0
+    assert result.completed
+    assert np.abs(result.error[late, :3]).max() < 1e-4  # observed 2.1e-5 m
+    assert np.abs(result.error[late, 3:]).max() < 1e-4  # observed 2.1e-5 m
+    assert np.abs(result.slip_lateral[late]).max() < 1e-4  # observed 3.5e-6 m/s
+    assert np.abs(result.slip_longitudinal[late]).max() < 1e-4
+    # Slip there is, at the start (the caster carries half the weight; traction is short).
+    assert np.abs(result.slip_longitudinal).max() > 1e-2
+    # Contact forces carry the weight; the true end effector is where the record says.
+    weight = sum(i.mass for i in result_model_inertias()) * 9.81
+    np.testing.assert_allclose(result.contact_normal[-1].sum(), weight, rtol=1e-3)
+    assert np.abs(result.ee_world[late] - result.x[late, :3]).max() < 1e-5  # sink, tilt
+    assert result.tilt[late].max() < 1e-4
+
+
+def result_model_inertias():
+    return MuJoCoPlant(wmm.paper_robot()).truth.inertias
+
+
+def test_a_wide_wheel_scrubs_and_the_platform_error_grows(paper_on_mujoco):
+    """Two contact points 40 mm apart add yaw friction the model does not have."""
+    narrow, wide = paper_on_mujoco["sphere"], paper_on_mujoco["wide"]
+    late = narrow.t >= 10.0
+    c_narrow = np.abs(narrow.error[late, 3:]).max()
+    c_wide = np.abs(wide.error[late, 3:]).max()
+    assert c_wide > 1e-2  # observed 5.7e-2 m: centimetres off the line
+    assert c_wide > 300 * c_narrow
+
+
+def test_an_unstable_setting_ends_as_diverged_not_as_a_silent_reset(robot, tmp_path,
+                                                                   monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup(robot)
+    plant = MuJoCoPlant(robot, friction=0.3, wheel_mass=0.1)
+    result = wmm.simulate(robot, scenario.controller(setup=setup), setup.q0, setup.nu0, 5.0,
+                          plant=plant, raise_on_failure=False)
+    assert result.status == "diverged" and 1 < result.t.size < 5001
+    assert np.all(np.isfinite(result.q_pin))
+    result.save(tmp_path / "unstable", plots=False)
+    assert wmm.Result.load(tmp_path / "unstable").t.size == result.t.size
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_mujoco_s_bad_acceleration_warning_ends_the_run(robot, tmp_path, monkeypatch):
+    """Torques so large MuJoCo rejects the acceleration: diverged, named, not reset."""
+    monkeypatch.chdir(tmp_path)
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    no_ceiling = wmm.DivergenceLimits(max_torque=1e300, max_rate=1e300, max_distance=1e300)
+    result = wmm.simulate(robot, lambda t, q, nu: np.full(5, 1e13), q0, np.zeros(5), 1.0,
+                          plant=MuJoCoPlant(robot), divergence=no_ceiling,
+                          raise_on_failure=False)
+    assert result.status == "diverged"
+    assert "MuJoCo reported a bad value" in result.meta["cause"]
+    assert "CTRL" in result.meta["cause"]
+    assert result.t.size < 10
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_tiago_tracks_its_line_on_mujoco():
+    scenario = wmm.scenarios.get("tiago-line")
+    setup = scenario.setup()
+    result = wmm.simulate(setup.robot, scenario.controller(setup=setup), setup.q0, setup.nu0,
+                          12.0, plant=MuJoCoPlant(setup.robot))
+    late = result.t >= 10.0
+    assert result.completed
+    assert np.abs(result.error[late]).max() < 1e-4  # observed 4.6e-6
+    assert result.contact_normal.shape[1] == 6  # two wheels, four casters
+    assert np.abs(result.slip_lateral[late]).max() < 1e-4
+
+
+@pytest.mark.parametrize("field, value", [
+    ("friction", 0.0), ("friction", np.nan), ("wheel_mass", -1.0), ("substeps", 0),
+    ("substeps", 1.5), ("padding", 0.0), ("integrator", "leapfrog"), ("wheel_width", -0.01),
+    ("solref", (0.005, 0.0)),
+])
+def test_bad_mujoco_parameters_are_named(field, value):
+    with pytest.raises(wmm.InvalidArgumentError, match=f"MuJoCoParameters.{field}"):
+        MuJoCoParameters(**{field: value})
+
+
+def test_the_cli_runs_the_mujoco_plant(tmp_path):
+    result = CliRunner().invoke(main, ["simulate", "--plant", "mujoco", "--duration", "1",
+                                       "--no-progress", "--friction", "0.9",
+                                       "--out", str(tmp_path / "m")])
+    assert result.exit_code == 0, result.output
+    assert "plant mujoco" in result.output and "lateral of P" in result.output
+    assert (tmp_path / "m" / "slip.png").stat().st_size > 10_000
+    loaded = wmm.Result.load(tmp_path / "m")
+    assert loaded.meta["plant"] == "MuJoCoPlant" and loaded.meta["mujoco"]["friction"] == 0.9
+    assert loaded.slip_longitudinal.shape == (1001, 2)
+    html = CliRunner().invoke(main, ["animate", str(tmp_path / "m"), "--html",
+                                     str(tmp_path / "m.html"), "--fps", "5"])
+    assert html.exit_code == 0, html.output
+    wrong = CliRunner().invoke(main, ["simulate", "--friction", "0.5", "--out",
+                                      str(tmp_path / "x")])
+    assert wrong.exit_code == 2 and "add --plant mujoco" in wrong.output
+
+
+def test_without_mujoco_the_cli_names_the_extra(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "mujoco", None)  # import mujoco -> ImportError
+    result = CliRunner().invoke(main, ["simulate", "--plant", "mujoco", "--duration", "0.1",
+                                       "--out", str(tmp_path / "x")])
+    assert result.exit_code == 2 and "pip install 'wmm[mujoco]'" in result.output
