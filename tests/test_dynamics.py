@@ -217,3 +217,56 @@ def test_a_longer_chain_matches_its_closed_form(rng):
         np.testing.assert_allclose(dyn.C @ nu + dyn.G, ref.h, atol=TOL)
         np.testing.assert_allclose(task.J, ref.J, atol=TOL)
         np.testing.assert_allclose(task.Jdot_nu, ref.Jdot_nu, atol=TOL)
+
+
+def test_each_term_is_computed_once_per_state_and_read_only(robot, monkeypatch):
+    calls = {"crba": 0, "nonLinearEffects": 0, "computeGeneralizedGravity": 0}
+    for name in calls:
+        original = getattr(pin, name)
+
+        def counted(*args, original=original, name=name):
+            calls[name] += 1
+            return original(*args)
+        monkeypatch.setattr(pin, name, counted)
+    state = robot.state(robot.q_from_paper(np.zeros(6)), np.ones(5))
+    for _ in range(3):
+        H, h, G = terms.mass_matrix(state), terms.bias(state), terms.gravity(state)
+        terms.forward_dynamics(state, np.ones(5))
+    assert calls == {"crba": 1, "nonLinearEffects": 1, "computeGeneralizedGravity": 1}
+    for array in (H, h, G):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 1.0
+    other = robot.state(robot.q_from_paper([0.0, 0.0, 0.0, 0.0, 1.0, 0.5]), np.zeros(5))
+    assert not np.allclose(terms.mass_matrix(other), H)  # a new state: new terms
+    assert calls["crba"] == 2
+
+
+def test_the_plant_s_forward_dynamics_is_the_state_s(robot, rng):
+    """terms.reduced_forward_dynamics (no state, the plant's hot path) against the state's."""
+    data = robot.model.createData()
+    for _ in range(10):
+        qp, nu = random_paper_state(rng)
+        q, tau = robot.q_from_paper(qp), rng.uniform(-5, 5, 5)
+        expected = terms.forward_dynamics(robot.state(q, nu), tau)
+        got = terms.reduced_forward_dynamics(robot.model, data, robot.S_matrix,
+                                             robot.ST_matrix, q, robot.S_matrix @ nu, tau)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)
+    with pytest.raises(np.linalg.LinAlgError, match="Hbar is not positive definite"):
+        zero = np.zeros_like(robot.S_matrix)
+        terms.reduced_forward_dynamics(robot.model, data, zero, zero.T.copy(), q,
+                                       np.zeros(robot.nv), tau)
+
+
+def test_factor_task_jacobian_at_its_edges():
+    exact = terms.factor_task_jacobian(np.diag([1.0, 1e-2]), 100.0)  # condition exactly 100
+    assert exact.condition_number == 100.0
+    np.testing.assert_array_equal(exact.solve(np.array([1.0, 1.0])), [1.0, 100.0])
+    with pytest.raises(wmm.SingularJacobianError, match="task Jacobian J is singular: "
+                       "condition number 100 exceeds the limit 99"):
+        terms.factor_task_jacobian(np.diag([1.0, 1e-2]), 99.0)
+    with pytest.raises(wmm.SingularJacobianError, match="^M is singular: condition number inf"
+                       ) as info:
+        terms.factor_task_jacobian(np.zeros((3, 3)), 1e8, "M")
+    assert info.value.condition_number == np.inf
+    with pytest.raises(wmm.SingularJacobianError, match="condition number inf") as info:
+        terms.factor_task_jacobian(np.array([[1.0, 2.0], [2.0, 4.0]]), 1e8)

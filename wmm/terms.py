@@ -43,6 +43,8 @@ if TYPE_CHECKING:
     from wmm.state import State
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Keys of the terms a state caches.
+HBAR, BIAS, GRAVITY = "Hbar", "Cbar nu + Gbar", "Gbar"
 
 
 class FullDynamics(NamedTuple):
@@ -140,21 +142,21 @@ def _cached(state: State, key: str, compute) -> np.ndarray:
 def mass_matrix(state: State) -> np.ndarray:
     """Return ``Hbar = S^T H S`` ``(nu_size, nu_size)`` at the state (CRBA)."""
     robot = state.robot
-    return _cached(state, "Hbar", lambda: robot.ST_matrix.dot(
+    return _cached(state, HBAR, lambda: robot.ST_matrix.dot(
         pin.crba(robot.model, robot.dynamics_data, state.q).dot(robot.S_matrix)))
 
 
 def bias(state: State) -> np.ndarray:
     """Return ``Cbar nu + Gbar = S^T nle(q, S nu)`` [N m] at the state (RNEA, zero nudot)."""
     robot = state.robot
-    return _cached(state, "h", lambda: robot.ST_matrix.dot(
+    return _cached(state, BIAS, lambda: robot.ST_matrix.dot(
         pin.nonLinearEffects(robot.model, robot.dynamics_data, state.q, state.v)))
 
 
 def gravity(state: State) -> np.ndarray:
     """Return ``Gbar = S^T G(q)`` [N m] at the state."""
     robot = state.robot
-    return _cached(state, "Gbar", lambda: robot.ST_matrix.dot(
+    return _cached(state, GRAVITY, lambda: robot.ST_matrix.dot(
         pin.computeGeneralizedGravity(robot.model, robot.dynamics_data, state.q)))
 
 
