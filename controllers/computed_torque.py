@@ -84,7 +84,15 @@ class TaskSpaceComputedTorque(TaskSpaceController):
                 ill-conditioned.
         """
         J, command = self.acceleration_command(t, state)
-        H, h = terms.mass_matrix(state), terms.bias(state)
+        return self.torque(state, J, command, terms.mass_matrix(state), terms.bias(state))
+
+    def torque(self, state: State, J: np.ndarray, command: np.ndarray, H: np.ndarray,
+               h: np.ndarray) -> np.ndarray:
+        """Return the torque that gives ``J nudot = command`` on the model ``H nudot + h``.
+
+        The square law ``H J^-1 command + h``, or the dynamically consistent inverse with the
+        null-space torque of a redundant robot (see the class).
+        """
         if not self.redundant:
             factors = terms.factor_task_jacobian(J, self.robot.max_condition)
             return H.dot(factors.solve(command)) + h

@@ -264,7 +264,7 @@ def test_factor_task_jacobian_at_its_edges():
     with pytest.raises(wmm.SingularJacobianError, match="task Jacobian J is singular: "
                        "condition number 100 exceeds the limit 99"):
         terms.factor_task_jacobian(np.diag([1.0, 1e-2]), 99.0)
-    with pytest.raises(wmm.SingularJacobianError, match="^M is singular: condition number inf"
+    with pytest.raises(wmm.SingularJacobianError, match=r"^M is singular: condition number inf"
                        ) as info:
         terms.factor_task_jacobian(np.zeros((3, 3)), 1e8, "M")
     assert info.value.condition_number == np.inf

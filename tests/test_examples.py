@@ -21,7 +21,7 @@ def load(name: str):
 
 def test_every_example_is_tested():
     tested = {"paper_reproduction", "tiago_level_gripper", "custom_controller", "live_viewer",
-              "compare_plants"}
+              "compare_plants", "robustness"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
     assert [p.name for p in EXAMPLES.glob("*.ipynb")] == ["viewer.ipynb"]  # run by nbmake
 
@@ -68,3 +68,18 @@ def test_compare_plants(tmp_path):
     assert rows[1]["lateral_slip_after_transient"] > 0.0
     assert (tmp_path / "compare_plants.csv").read_text().count("\n") == 3
     assert (tmp_path / "compare_plants.png").stat().st_size > 10_000
+
+
+def test_robustness_report(tmp_path):
+    rows = load("robustness").main(["--quick", "--duration", "8", "--laws", "computed-torque",
+                                    "observer", "--out", str(tmp_path)])
+    assert len(rows) == 2 * (3 + 2 + 2 + 2)
+    by = {(r["axis"], r["level"], r["controller"]): r for r in rows}
+    wrong = by[("mass scale [-]", 0.8, "computed-torque")]["ee_error_after_transient"]
+    held = by[("mass scale [-]", 0.8, "observer")]["ee_error_after_transient"]
+    assert held < 0.1 * wrong  # observed 8.4e-3 against 0.39 m
+    heavy = by[("payload [kg]", 2.0, "computed-torque")]
+    assert heavy["status"] == "diverged" and heavy["cause"]  # marked with its cause
+    assert by[("payload [kg]", 2.0, "observer")]["status"] == "completed"
+    assert (tmp_path / "robustness.png").stat().st_size > 10_000
+    assert (tmp_path / "robustness.csv").read_text().count("\n") == len(rows) + 1

@@ -164,12 +164,18 @@ def test_kinetic_energy_is_conserved_without_gravity_and_torque(rng):
 def test_every_controller_tracks_without_diverging(robot, name, traj_name):
     traj = trajectories.TRAJECTORIES[traj_name]()
     ctrl = CONTROLLERS[name](robot, traj)
-    result = wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 40.0, 1e-3)
+    result = wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 25.0, 1e-3)
     assert result.completed
-    assert np.abs(result.error[result.t >= 20.0]).max() < 5e-2
+    # Observed after 20 s (line, circle) [m]; bounds 10 x those: the model-based laws reach
+    # 1e-10, the model-light ones (PD, resolved rate) lag on the circle.
+    observed = {"computed-torque": (4.7e-10, 8.8e-11), "pd-gravity": (3.7e-8, 3.8e-3),
+                "kinematic": (4.4e-9, 3.8e-4), "integral": (3.4e-10, 1.3e-11),
+                "observer": (4.7e-10, 8.8e-11), "adaptive": (2.5e-9, 2.6e-9)}
+    bound = 10 * observed[name][traj_name == "circle"]
+    assert np.abs(result.error[result.t >= 20.0]).max() < bound
     deviation = departure(robot, result, traj).max()
-    if name == "computed-torque":
-        assert deviation < 3e-3  # only the sampling departure
+    if name in ("computed-torque", "integral", "observer", "adaptive"):
+        assert deviation < 3e-3  # only the sampling departure: the laws add nothing here
     else:
         assert deviation > 1e-2  # not the linear error dynamics
 

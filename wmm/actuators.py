@@ -1,6 +1,7 @@
 """The actuator seam: how commanded torques become the torques the plant receives.
 
-:class:`ExactActuator`, the default, applies the command as it is.
+:class:`ExactActuator`, the default, applies the command as it is; :class:`Motors` saturate
+(at the URDF's effort limits or given ones), limit the torque rate and lag.
 """
 
 from __future__ import annotations
@@ -25,6 +26,10 @@ class Actuator(abc.ABC):
         """Whether the applied torque is the command."""
         return False
 
+    def checks(self) -> dict:
+        """Return the actuator's run checks for the result's metadata."""
+        return {}
+
 
 class ExactActuator(Actuator):
     """The command, applied unchanged."""
@@ -37,3 +42,96 @@ class ExactActuator(Actuator):
     def exact(self) -> bool:
         """True: the applied torque is the command."""
         return True
+
+
+def effort_limits(robot, limit: object) -> np.ndarray:
+    """Return per-``nu`` effort limits [N m, N] from ``"urdf"``, a number or ``nu_size`` numbers.
+
+    Raises:
+        InvalidArgumentError: For limits that are not positive, or a URDF without finite
+            effort limits on some joint (naming it).
+    """
+    from wmm._validation import as_positive_gains
+    from wmm.exceptions import InvalidArgumentError
+
+    if isinstance(limit, str):
+        if limit != "urdf":
+            raise InvalidArgumentError(f"effort_limit: expected 'urdf', a number or "
+                                       f"{robot.nu_size} numbers, got {limit!r}")
+        limits = np.array([robot.model.effortLimit[v] for v in robot.independent_v])
+        bad = [robot.model.names[j] for j in range(2, robot.model.njoints)
+               if not (np.isfinite(robot.model.effortLimit[robot.model.joints[j].idx_v])
+                       and robot.model.effortLimit[robot.model.joints[j].idx_v] > 0)]
+        if bad:
+            raise InvalidArgumentError(f"effort_limit: the URDF gives no positive finite effort "
+                                       f"limit for {bad}")
+        return limits
+    return as_positive_gains("effort_limit", limit, robot.nu_size)
+
+
+class Motors(Actuator):
+    r"""Motors with saturation, and optionally a torque rate limit and a first-order lag.
+
+    Per control period ``k`` of length ``dt``, from the command ``u_k``:
+
+    .. math::
+
+        y_k = y_{k-1} + (1 - e^{-dt/T})(u_k - y_{k-1})                  \text{(lag)}
+
+        y_k \leftarrow y_{k-1} + \mathrm{clip}(y_k - y_{k-1}, \pm R\, dt) \text{(rate)}
+
+        \tau_k = \mathrm{clip}(y_k, \pm \tau_{max})                      \text{(saturation)}
+
+    Args:
+        robot: The robot (for ``"urdf"`` limits and the torque size).
+        effort_limit: None (no saturation), ``"urdf"`` (the model's effort limits) or limits
+            [N m], one or one per independent velocity.
+        rate_limit: Largest torque change [N m/s], or None.
+        time_constant: Motor lag T [s], or None.
+
+    Attributes:
+        limits: The effort limits in ``nu`` order (inf where none).
+        saturated_steps: Periods in which some torque was clipped to its limit.
+    """
+
+    def __init__(self, robot, effort_limit: object = None, rate_limit: float | None = None,
+                 time_constant: float | None = None) -> None:
+        from wmm._validation import check_positive
+
+        self.size = robot.nu_size
+        self.limits = (np.full(self.size, np.inf) if effort_limit is None
+                       else effort_limits(robot, effort_limit))
+        self.rate_limit = None if rate_limit is None else check_positive("rate_limit",
+                                                                         rate_limit)
+        self.time_constant = (None if time_constant is None
+                              else check_positive("time_constant", time_constant))
+        self.saturated_steps = 0
+        self._previous: np.ndarray | None = None
+        self._dt = 0.0
+
+    def reset(self, steps: int, dt: float) -> None:
+        """Start from zero torque, with the period ``dt``."""
+        self._previous, self._dt, self.saturated_steps = None, dt, 0
+
+    def apply(self, k: int, tau: np.ndarray) -> np.ndarray:
+        """Return the applied torques for the command ``tau`` over period ``k``."""
+        y = tau
+        previous = self._previous
+        if previous is not None:
+            if self.time_constant is not None:
+                y = previous + (1.0 - np.exp(-self._dt / self.time_constant)) * (y - previous)
+            if self.rate_limit is not None:
+                step = self.rate_limit * self._dt
+                y = previous + np.clip(y - previous, -step, step)
+        elif self.time_constant is not None:
+            y = (1.0 - np.exp(-self._dt / self.time_constant)) * y  # from rest
+        applied = np.clip(y, -self.limits, self.limits)
+        if np.any(applied != y):
+            self.saturated_steps += 1
+        self._previous = applied
+        return applied
+
+    def checks(self) -> dict:
+        """The time spent in saturation [s] and the limits."""
+        return {"saturation_time": self.saturated_steps * self._dt,
+                "effort_limits": [float(x) for x in self.limits]}

@@ -19,7 +19,8 @@ import numpy as np
 
 from wmm import scenarios as scenarios_mod
 
-CONTROLLER_NAMES = ("computed-torque", "pd-gravity", "kinematic")
+CONTROLLER_NAMES = ("computed-torque", "pd-gravity", "kinematic", "integral", "observer",
+                    "adaptive")
 
 
 class Terminated(KeyboardInterrupt):
@@ -147,13 +148,17 @@ def comparison_table(results: dict, transient: float) -> str:
     tasks = first.meta.get("tasks", [])
     header = f"{'controller':<17}" + "".join(
         f"{task['name'] + ' max t>=' + format(transient, 'g') + 's':>18}" for task in tasks)
-    lines = [header + f"{'RMS all':>11}  status"]
+    lines = [header + f"{'RMS all':>11}{'peak tau':>10}{'saturated':>10}  status"]
     for name, result in results.items():
         rows = result.summary(transient)
         cells = "".join(f"{max(rows[i].max_after_transient for i in task['rows']):>18.3e}"
                         for task in tasks)
         rms = float(np.sqrt(np.nanmean(result.error ** 2))) if result.t.size else math.nan
-        lines.append(f"{name:<17}{cells}{rms:>11.3e}  {result.status}")
+        finite = np.abs(result.tau[np.all(np.isfinite(result.tau), axis=1)])
+        peak = float(finite.max()) if finite.size else math.nan
+        saturated = (result.meta.get("motors") or {}).get("saturation_time", 0.0)
+        lines.append(f"{name:<17}{cells}{rms:>11.3e}{peak:>10.3g}{saturated:>9.3g}s  "
+                     f"{result.status}")
     return "\n".join(lines)
 
 
@@ -171,10 +176,81 @@ def slip_table(result, transient: float) -> str:
             f"{longitudinal[window, 1].max():>12.2e}")
 
 
-def _gains(name: str, kp, kd, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
-    options = {"computed-torque": {"kp": kp, "kd": kd}, "pd-gravity": {"kp": pd_kp, "kd": pd_kd},
-               "kinematic": {"kp": rate_gain, "kd": velocity_gain}}[name]
+def _gains(name: str, kp, kd, ki, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
+    computed = {"kp": kp, "kd": kd}
+    options = {"computed-torque": computed, "pd-gravity": {"kp": pd_kp, "kd": pd_kd},
+               "kinematic": {"kp": rate_gain, "kd": velocity_gain},
+               "integral": {**computed, "ki": ki}, "observer": computed,
+               "adaptive": computed}[name]
     return {k: v for k, v in options.items() if v is not None}
+
+
+def _numbers(text: str, option: str, counts: tuple[int, ...]) -> list[float]:
+    try:
+        numbers = [float(v) for v in text.replace(" ", "").split(",")]
+    except ValueError:
+        raise click.BadParameter(f"expected {' or '.join(map(str, counts))} comma-separated "
+                                 f"numbers, got {text!r}", param_hint=option) from None
+    if len(numbers) not in counts or not all(math.isfinite(n) for n in numbers):
+        raise click.BadParameter(f"expected {' or '.join(map(str, counts))} finite numbers, "
+                                 f"got {text!r}", param_hint=option)
+    return numbers
+
+
+def perturbations_from_options(payload, mass_scale, wheel_radius_error, effort_limit,
+                               rate_limit, motor_lag, noise, quantization, delay, seed,
+                               disturbance):
+    """Build the run's :class:`~wmm.perturbations.Perturbations` from the command line."""
+    import wmm
+    from wmm.disturbances import parse
+    from wmm.mismatch import Mismatch, Payload
+    from wmm.perturbations import Perturbations
+
+    def refuse(exc, option):
+        raise click.BadParameter(str(exc), param_hint=option) from exc
+
+    mismatch_options = {}
+    if payload is not None:
+        numbers = _numbers(payload, "--payload", (1, 4))
+        try:
+            mismatch_options["payload"] = Payload(numbers[0], tuple(numbers[1:4]) or (0, 0, 0))
+        except wmm.WmmError as exc:
+            refuse(exc, "--payload")
+    if mass_scale is not None:
+        mismatch_options["mass_scale"] = mass_scale
+    if wheel_radius_error is not None:
+        mismatch_options["wheel_radius_error"] = wheel_radius_error
+    try:
+        mismatch = Mismatch(**mismatch_options)
+    except wmm.WmmError as exc:
+        refuse(exc, "--mass-scale/--wheel-radius-error")
+    limit = None
+    if effort_limit is not None:
+        limit = "urdf" if effort_limit == "urdf" else _numbers(effort_limit, "--effort-limit",
+                                                               (1, 2, 3, 4, 5, 6, 7, 8, 9, 10))
+        if isinstance(limit, list):
+            if any(n <= 0 for n in limit):
+                refuse(ValueError(f"expected positive limits [N m], got {effort_limit!r}"),
+                       "--effort-limit")
+            limit = limit[0] if len(limit) == 1 else tuple(limit)
+    position_noise = rate_noise = 0.0
+    if noise is not None:
+        numbers = _numbers(noise, "--noise", (1, 2))
+        if any(n < 0 for n in numbers):
+            refuse(ValueError(f"expected noise levels >= 0, got {noise!r}"), "--noise")
+        position_noise, rate_noise = numbers[0], numbers[1] if len(numbers) > 1 else 0.0
+    disturbances = []
+    for text in disturbance:
+        try:
+            disturbances.append(parse(text))
+        except wmm.WmmError as exc:
+            refuse(exc, "--disturbance")
+    try:
+        return Perturbations(mismatch, limit, rate_limit, motor_lag, position_noise,
+                             rate_noise, quantization or 0.0, delay or 0, seed,
+                             tuple(disturbances))
+    except wmm.WmmError as exc:
+        refuse(exc, "--effort-limit")
 
 
 @main.command()
@@ -195,6 +271,8 @@ def _gains(name: str, kp, kd, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
               help="Computed torque: derivative gain(s) Kd [1/s].")
 @click.option("--pd-kp", default=None, type=Gains(), help="PD + gravity: stiffness [N/m].")
 @click.option("--pd-kd", default=None, type=Gains(), help="PD + gravity: damping [N s/m].")
+@click.option("--ki", default=None, type=Gains(),
+              help="Integral law: integral gain Ki [1/s] (default 5).")
 @click.option("--rate-gain", default=None, type=Gains(),
               help="Resolved rate: task gain K [1/s].")
 @click.option("--velocity-gain", default=None, type=Gains(),
@@ -216,6 +294,30 @@ def _gains(name: str, kp, kd, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
 @click.option("--wheel-mass", default=None, type=float, callback=_positive,
               help="MuJoCo plant: mass of each drive wheel [kg] (default: the model's, or 1 kg "
               "where the model's wheels are massless).")
+@click.option("--payload", default=None,
+              help="An unknown payload MASS[,x,y,z] [kg, m] at the end effector (the plant "
+              "has it, the controller's model does not).")
+@click.option("--mass-scale", default=None, type=float, callback=_positive,
+              help="The true masses and inertias are the model's times this.")
+@click.option("--wheel-radius-error", default=None, type=float,
+              help="The true wheel radius is r (1 + this).")
+@click.option("--effort-limit", default=None,
+              help="Saturate the motors at 'urdf' (the model's effort limits) or at this many "
+              "N m (one, or one per independent velocity).")
+@click.option("--rate-limit", default=None, type=float, callback=_positive,
+              help="Torque rate limit [N m/s].")
+@click.option("--motor-lag", default=None, type=float, callback=_positive,
+              help="First-order motor time constant [s].")
+@click.option("--noise", default=None,
+              help="Sensor noise sigma POS[,RATE] [m and rad, rad/s].")
+@click.option("--quantization", default=None, type=float, callback=_non_negative,
+              help="Encoder resolution [rad].")
+@click.option("--delay", default=None, type=click.IntRange(min=0),
+              help="Measurement delay [control periods].")
+@click.option("--seed", default=0, show_default=True, type=int, help="Seed of the noise.")
+@click.option("--disturbance", multiple=True,
+              help="A wrench TARGET:fx,fy,fz[,tx,ty,tz][@start,end] on 'ee', 'platform' or a "
+              "frame [N, N m, s]; repeat for more.")
 @click.option("--max-torque", default=1e6, show_default=True, type=float, callback=_positive,
               help="Torque ceiling [N m] above which a run is declared diverged.")
 @click.option("--out", "out_dir", default="runs/paper", show_default=True,
@@ -232,8 +334,10 @@ def _gains(name: str, kp, kd, pd_kp, pd_kd, rate_gain, velocity_gain) -> dict:
               help="With --viz, keep the viewer open until Ctrl-C.")
 def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
              duration: float | None, dt: float | None, kp, kd, pd_kp, pd_kd, rate_gain,
-             velocity_gain, controller_names: tuple[str, ...], mode: str, plant_name: str,
-             friction: float | None, wheel_mass: float | None, max_torque: float,
+             velocity_gain, ki, controller_names: tuple[str, ...], mode: str,
+             plant_name: str, friction: float | None, wheel_mass: float | None, payload,
+             mass_scale, wheel_radius_error, effort_limit, rate_limit, motor_lag, noise,
+             quantization, delay, seed, disturbance, max_torque: float,
              out_dir: Path, no_plots: bool, transient: float | None, progress: bool, viz: bool,
              speed: float, wait: bool) -> None:
     """Run a scenario in closed loop (the paper's section 4 by default); write the results."""
@@ -257,16 +361,19 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
                                  param_hint="--mode")
     plant_options = {k: v for k, v in (("friction", friction), ("wheel_mass", wheel_mass))
                      if v is not None}
+    perturbations = perturbations_from_options(payload, mass_scale, wheel_radius_error,
+                                               effort_limit, rate_limit, motor_lag, noise,
+                                               quantization, delay, seed, disturbance)
     try:
         check_writable(out_dir)
     except wmm.InvalidArgumentError as exc:
         raise click.BadParameter(str(exc), param_hint="--out") from exc
     try:
         with result_lock(out_dir):
-            _simulate(chosen, names, duration, dt, mode, (plant_name, plant_options), max_torque,
-                      out_dir, no_plots, transient, progress, viz, speed, wait, limit_usage,
-                      limits_table,
-                      dict(kp=kp, kd=kd, pd_kp=pd_kp, pd_kd=pd_kd, rate_gain=rate_gain,
+            _simulate(chosen, names, duration, dt, mode, (plant_name, plant_options),
+                      perturbations, max_torque, out_dir, no_plots, transient, progress, viz,
+                      speed, wait, limit_usage, limits_table,
+                      dict(kp=kp, kd=kd, ki=ki, pd_kp=pd_kp, pd_kd=pd_kd, rate_gain=rate_gain,
                            velocity_gain=velocity_gain))
     except ResultExistsError as exc:
         raise click.UsageError(str(exc)) from exc
@@ -277,46 +384,59 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
         raise SystemExit(1) from None
 
 
-def make_plant(name: str, robot, options: dict):
-    """The plant called ``name`` for ``robot``: ``model`` or ``mujoco`` (with its options)."""
-    if name == "model":
-        return None
-    from wmm.plants.mujoco import MuJoCoMissingError
+def _check_mujoco(plant_name: str) -> None:
+    """Say which extra to install when the MuJoCo plant is asked for without mujoco."""
+    if plant_name != "mujoco":
+        return
+    from wmm.plants.mujoco import MuJoCoMissingError, _mujoco
 
     try:
-        from wmm.plants.mujoco import MuJoCoPlant
-
-        return MuJoCoPlant(robot, **options)
+        _mujoco()
     except MuJoCoMissingError as exc:
         raise click.UsageError(str(exc)) from exc
 
 
-def _simulate(chosen, names, duration, dt, mode, plant_choice, max_torque, out_dir, no_plots,
-              transient, progress, viz, speed, wait, limit_usage, limits_table, gains) -> None:
+def effort_line(result) -> str:
+    """The peak torque of each independent velocity and the time spent in saturation."""
+    peak = np.abs(result.tau[np.all(np.isfinite(result.tau), axis=1)])
+    peak = peak.max(axis=0) if peak.size else np.full(result.tau.shape[1], np.nan)
+    saturation = (result.meta.get("motors") or {}).get("saturation_time")
+    text = "peak torque [N m]: " + " ".join(f"{v:.3g}" for v in peak)
+    return text + ("" if saturation is None else f"; in saturation {saturation:.3g} s")
+
+
+def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, max_torque,
+              out_dir, no_plots, transient, progress, viz, speed, wait, limit_usage,
+              limits_table, gains) -> None:
     import wmm
 
     setup = chosen.setup()
     robot = setup.robot
     plant_name, plant_options = plant_choice
-    controllers = {}
-    for name in names:
+    for name in names:  # every option checked before the first run starts
         try:
-            controllers[name] = chosen.controller(name, setup, **_gains(name, **gains))
+            chosen.controller(name, setup, **_gains(name, **gains))
         except wmm.WmmError as exc:
-            raise click.BadParameter(str(exc), param_hint="--kp/--kd/--pd-kp/--pd-kd/"
+            raise click.BadParameter(str(exc), param_hint="--kp/--kd/--ki/--pd-kp/--pd-kd/"
                                      "--rate-gain/--velocity-gain") from exc
+    try:  # the payload's frame, the disturbances' frames, the URDF limits: named now
+        perturbations.parts(robot, "model")
+    except wmm.WmmError as exc:
+        raise click.UsageError(str(exc)) from exc
+    if mode != "zoh" and (perturbations.sensed or perturbations.actuated):
+        raise click.BadParameter("noise, delay and motor limits need digital control: use "
+                                 "--mode zoh", param_hint="--mode")
     results, failed = {}, None
-    for name, controller in controllers.items():
+    for name in names:
         out = out_dir / name if len(names) > 1 else out_dir
         click.echo(f"{name}: {robot.name}, scenario {chosen.name}, plant {plant_name}, mode "
                    f"{mode}, dt = {dt:g} s, {duration:g} s")
         start = time.perf_counter()
+        _check_mujoco(plant_name)
         try:
-            result = wmm.simulate(robot, controller, setup.q0, setup.nu0, duration=duration,
-                                  dt=dt, mode=mode, progress=progress, meta=chosen.meta(),
-                                  plant=make_plant(plant_name, robot, plant_options),
-                                  divergence=wmm.DivergenceLimits(max_torque=max_torque),
-                                  raise_on_failure=False)
+            result = chosen.run(name, perturbations, plant_name, plant_options, duration, dt,
+                                _gains(name, **gains), setup, mode=mode, progress=progress,
+                                divergence=wmm.DivergenceLimits(max_torque=max_torque))
         except wmm.InvalidArgumentError as exc:
             raise click.UsageError(str(exc)) from exc
         elapsed = time.perf_counter() - start
@@ -333,6 +453,7 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, max_torque, out_d
             click.echo(f"lateral velocity of P over a step (a check): max {lateral:.2e} m/s")
         if "slip_lateral" in result.series:
             click.echo(slip_table(result, transient))
+        click.echo(effort_line(result))
         click.echo(f"run time {elapsed:.2f} s; wrote {out}/results.npz, summary.json"
                    + ("" if no_plots else " and the figures"))
         if not result.completed:

@@ -51,6 +51,10 @@ class Controller(abc.ABC):
             out[name] = value.tolist() if isinstance(value, np.ndarray) else value
         return out
 
+    def observe(self) -> dict[str, np.ndarray]:
+        """Return the law's internal estimates now (recorded as series once per sample)."""
+        return {}
+
     def reset(self) -> None:  # noqa: B027 - optional hook
         """Forget what earlier calls left (a run starts); the loop calls it first."""
 

@@ -170,13 +170,17 @@ class _Recorder:
         """Record sample ``k``'s true state (its task terms follow, :meth:`record_tasks`)."""
         self.t[k] = t
         self.q_pin[k], self.nu[k] = state.q, state.nu
-        for name, value in observed.items():
+        self.record_series(k, observed)
+        self.count, self.time = k + 1, t
+
+    def record_series(self, k: int, values: dict) -> None:
+        """Record named values (a plant's truth, a law's estimates) at sample ``k``."""
+        for name, value in values.items():
             array = self.observed.get(name)
             if array is None:
                 value = np.asarray(value, dtype=float)
                 array = self.observed[name] = np.full((self.n, *value.shape), np.nan)
             array[k] = value
-        self.count, self.time = k + 1, t
 
     def record_tasks(self, k: int, t: float, state) -> None:
         """Record the stack's value, target and error at sample ``k``'s true state."""
@@ -318,6 +322,9 @@ def simulate(
     finally:
         report(None)
     run_meta.update(plant.checks())
+    for part in (sensor, actuator):
+        if part.checks():
+            run_meta[type(part).__name__.lower()] = part.checks()
     if status == "completed":
         return recorder.result({**run_meta, "status": status}, has_reference)
     message = _describe(status, cause, recorder)
@@ -444,6 +451,7 @@ def _run_steps(robot: MobileManipulator, controller: object, law: Callable, plan
     actuator.reset(steps, dt)
     exact_sensor = sensor.exact
     model = getattr(controller, "robot", None) or robot
+    estimates = controller.observe if isinstance(controller, Controller) else None
     shared = exact_sensor and model is robot  # one state serves the record and the law
     for k in range(steps + 1):
         t = k * dt
@@ -459,6 +467,8 @@ def _run_steps(robot: MobileManipulator, controller: object, law: Callable, plan
         tau_commanded = torque(t, q_m, nu_m, truth if shared else None)
         try:  # after the law: its reference is evaluated, and its terms reused, there first
             recorder.record_tasks(k, t, truth)
+            if estimates is not None:
+                recorder.record_series(k, estimates())
         except Exception as exc:
             raise _ControllerFailed(str(exc)) from exc
         tau = actuator.apply(k, tau_commanded)

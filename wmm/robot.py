@@ -118,6 +118,9 @@ class MobileManipulator:
             radii = np.broadcast_to(np.asarray(wheel_radius, dtype=float), (2,))
             self.wheel_radius = tuple(check_positive("wheel_radius", r) for r in radii)
 
+        self._source = dict(model=model.copy(), ee_frame=ee_frame, wheels=tuple(wheels),
+                            d=self.d, visual_model=visual_model,
+                            collision_model=collision_model, max_condition=self.max_condition)
         self.model = model.copy()
         if self.model.existFrame(C_FRAME):
             raise RobotDescriptionError(f"model: already has a frame named {C_FRAME!r}")
@@ -214,6 +217,28 @@ class MobileManipulator:
         return cls(model, ee_frame=ee_frame, wheels=wheels, d=d, wheel_radius=wheel_radius,
                    half_track=half_track, visual_model=visual, collision_model=collision,
                    max_condition=max_condition, name=name)
+
+    def source_model(self) -> pin.Model:
+        """Return a copy of the model this robot was built from (before the frame C)."""
+        return self._source["model"].copy()
+
+    def derive(self, *, model: pin.Model | None = None,
+               wheel_radius: float | tuple[float, float] | None = None,
+               name: str | None = None) -> MobileManipulator:
+        """Return a robot like this one with another source model or wheel radius.
+
+        Args:
+            model: A changed copy of :meth:`source_model` (inertias, joint placements).
+            wheel_radius: Another wheel radius [m]; this robot's when None.
+            name: Its name; this robot's when None.
+        """
+        source = self._source
+        return MobileManipulator(
+            model if model is not None else source["model"], ee_frame=source["ee_frame"],
+            wheels=source["wheels"], d=source["d"],
+            wheel_radius=wheel_radius if wheel_radius is not None else self.wheel_radius,
+            visual_model=source["visual_model"], collision_model=source["collision_model"],
+            max_condition=source["max_condition"], name=self.name if name is None else name)
 
     # ------------------------------------------------------------------ sizes and names
     @property

@@ -43,10 +43,13 @@ def paper_robot(params: PaperParameters | None = None, max_condition: float = 1e
         model = pin.buildModelFromXML(text, pin.JointModelPlanar(), "root_joint")
     visual = pin.buildGeomFromUrdfString(model, text, pin.GeometryType.VISUAL)
     model.gravity = pin.Motion(np.array([0.0, 0.0, -p.gravity]), np.zeros(3))
-    return MobileManipulator(model, ee_frame=EE_FRAME, wheels=WHEEL_JOINTS, d=p.d,
-                             wheel_radius=p.r, half_track=p.b, visual_model=visual,
-                             max_condition=max_condition,
-                             name="wmm_paper" if links == 3 else f"wmm_chain_{links}")
+    robot = MobileManipulator(model, ee_frame=EE_FRAME, wheels=WHEEL_JOINTS, d=p.d,
+                              wheel_radius=p.r, half_track=p.b, visual_model=visual,
+                              max_condition=max_condition,
+                              name="wmm_paper" if links == 3 else f"wmm_chain_{links}")
+    #: The parameters and links the robot was generated from (see wmm.mismatch).
+    robot.paper_parameters, robot.links = p, links
+    return robot
 
 
 def paper_urdf_path() -> Path | None:

@@ -25,10 +25,12 @@ import pinocchio as pin
 
 from wmm import trajectories as tr
 from wmm.exceptions import InvalidArgumentError
+from wmm.perturbations import Perturbations
 from wmm.tasks import FrameOrientation, FramePosition, PlanarPoint, TaskStack, paper_stack
 
 if TYPE_CHECKING:
     from wmm.controller import Controller
+    from wmm.result import Result
     from wmm.robot import MobileManipulator
     from wmm.trajectories import Trajectory
 
@@ -36,6 +38,10 @@ if TYPE_CHECKING:
 PAPER_QP0 = (0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3)
 #: The paper's reported error bounds after the transient, by task name [m].
 PAPER_BOUNDS = MappingProxyType({"E": 0.02, "C": 0.001})
+
+
+#: Laws that use the actuators' effort limits when a run has them.
+LIMIT_AWARE = ("integral", "observer", "adaptive")
 
 
 class Setup(NamedTuple):
@@ -117,6 +123,47 @@ class Scenario:
     def meta(self) -> dict:
         """The scenario's entries for a result's metadata (name, bounds)."""
         return {"scenario": self.name, "bounds": dict(self.bounds)}
+
+    def run(self, controller: str = "computed-torque", perturbations: Perturbations | None = None,
+            plant: str = "model", plant_options: dict | None = None,
+            duration: float | None = None, dt: float | None = None,
+            gains: dict | None = None, setup: Setup | None = None, **simulate_options: object
+            ) -> Result:
+        """Run this scenario with a controller on a perturbed plant; return the result.
+
+        The controller keeps the scenario's nominal robot; the plant simulates the true one
+        (``perturbations.mismatch``). The laws with internal state (integral, observer,
+        adaptive) are told the actuators' effort limits: anti-windup, and the torque the
+        motors really give. The run's status says how it ended (no exception for a run
+        that stops early, unless ``raise_on_failure=True`` is passed).
+
+        Args:
+            controller: A name of ``controllers.CONTROLLERS``.
+            perturbations: What departs from the ideal run (nothing when None).
+            plant: ``"model"`` or ``"mujoco"``.
+            plant_options: Options of the MuJoCo plant (``friction``, ``wheel_mass``...).
+            duration: Length [s]; the scenario's when None.
+            dt: Control period [s]; the scenario's when None.
+            gains: Keyword arguments of the controller (its gains).
+            setup: The scenario's setup, when already built (its robot is reused).
+            **simulate_options: Further arguments of ``wmm.simulate``.
+        """
+        from wmm.loop import simulate
+
+        perturbations = perturbations if perturbations is not None else Perturbations()
+        setup = setup if setup is not None else self.setup()
+        options = dict(gains or {})
+        if controller in LIMIT_AWARE and perturbations.effort_limit is not None:
+            options.setdefault("effort_limit", perturbations.effort_limit)
+        law = self.controller(controller, setup, **options)
+        parts = perturbations.parts(setup.robot, plant, plant_options)
+        simulate_options.setdefault("raise_on_failure", False)
+        meta = {**self.meta(), "perturbations": perturbations.describe(),
+                **simulate_options.pop("meta", {})}
+        return simulate(parts.truth, law, setup.q0, setup.nu0,
+                        self.duration if duration is None else duration,
+                        self.dt if dt is None else dt, plant=parts.plant, sensor=parts.sensor,
+                        actuator=parts.actuator, meta=meta, **simulate_options)
 
 
 # --------------------------------------------------------------------------- TIAGo

@@ -44,7 +44,7 @@ if TYPE_CHECKING:
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: Keys of the terms a state caches.
-HBAR, BIAS, GRAVITY = "Hbar", "Cbar nu + Gbar", "Gbar"
+HBAR, BIAS, GRAVITY, CORIOLIS = "Hbar", "Cbar nu + Gbar", "Gbar", "Cbar"
 
 
 class FullDynamics(NamedTuple):
@@ -158,6 +158,17 @@ def gravity(state: State) -> np.ndarray:
     robot = state.robot
     return _cached(state, GRAVITY, lambda: robot.ST_matrix.dot(
         pin.computeGeneralizedGravity(robot.model, robot.dynamics_data, state.q)))
+
+
+def coriolis(state: State) -> np.ndarray:
+    """Return ``Cbar = S^T C(q, S nu) S`` (``computeCoriolisMatrix``) at the state.
+
+    It is the factorization with ``d/dt Hbar - 2 Cbar`` skew-symmetric, so that
+    ``d/dt (Hbar nu) = tau + Cbar^T nu - Gbar`` (what momentum observers use).
+    """
+    robot = state.robot
+    return _cached(state, CORIOLIS, lambda: robot.ST_matrix.dot(pin.computeCoriolisMatrix(
+        robot.model, robot.dynamics_data, state.q, state.v).dot(robot.S_matrix)))
 
 
 def reduced_dynamics(state: State) -> ReducedDynamics:

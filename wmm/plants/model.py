@@ -14,17 +14,19 @@ model adaptively in minimal coordinates, as a reference.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
 from wmm.coordinates import planar_dexp_inv
+from wmm.disturbances import Wrench
 from wmm.plants.base import Plant
 from wmm.robot import MobileManipulator
 from wmm.terms import reduced_forward_dynamics
 
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 TorqueFunction = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 #: RK4 weights of the four stages.
 _WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0
@@ -35,6 +37,7 @@ class ModelPlant(Plant):
 
     Args:
         robot: The robot (the plant's truth); the plant keeps its own Pinocchio data.
+        disturbances: Wrenches on its frames over time windows (:mod:`wmm.disturbances`).
 
     Attributes:
         max_lateral_velocity: Largest lateral velocity of P over a step since the reset
@@ -43,8 +46,9 @@ class ModelPlant(Plant):
 
     continuous = True
 
-    def __init__(self, robot: MobileManipulator) -> None:
+    def __init__(self, robot: MobileManipulator, disturbances: Sequence[Wrench] = ()) -> None:
         self.robot = robot
+        self.disturbances = [(w, w.frame_id(robot)) for w in disturbances]
         self.model = robot.model
         self.data = robot.model.createData()
         self.S, self.ST = robot.S_matrix, robot.ST_matrix
@@ -76,8 +80,12 @@ class ModelPlant(Plant):
         return self._nu
 
     def acceleration(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray,
-                     v: np.ndarray) -> np.ndarray:
-        """Return ``nudot`` of the reduced model (``v = S nu`` given)."""
+                     v: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """Return ``nudot`` of the reduced model (``v = S nu`` given) at time ``t``."""
+        for wrench, frame in self.disturbances:
+            if wrench.active(t):
+                J = pin.computeFrameJacobian(self.model, self.data, q, frame, LWA)
+                tau = tau + self.ST.dot(J.T.dot(wrench.wrench))
         return reduced_forward_dynamics(self.model, self.data, self.S, self.ST, q, v, tau)
 
     def step(self, tau: np.ndarray | TorqueFunction, dt: float) -> None:
@@ -93,7 +101,7 @@ class ModelPlant(Plant):
         S, acceleration = self.S, self.acceleration
         y0 = np.concatenate((np.zeros(nv), nu))
         slopes[0, :nv] = v = S.dot(nu)  # Jr(0) = I
-        slopes[0, nv:] = acceleration(q, nu, torque(t, q, nu), v)
+        slopes[0, nv:] = acceleration(q, nu, torque(t, q, nu), v, t)
         for stage, fraction in ((1, 0.5), (2, 0.5), (3, 1.0)):
             y = y0 + slopes[stage - 1] * (fraction * dt)
             u, nu_stage = y[:nv], y[nv:]
@@ -102,7 +110,8 @@ class ModelPlant(Plant):
             row[:nv] = v = S.dot(nu_stage)
             row[0], row[1], _ = planar_dexp_inv(u[:3], v[:3])
             row[nv:] = acceleration(q_stage, nu_stage,
-                                    torque(t + fraction * dt, q_stage, nu_stage), v)
+                                    torque(t + fraction * dt, q_stage, nu_stage), v,
+                                    t + fraction * dt)
         y = y0 + _WEIGHTS.dot(slopes) * dt
         q_next, nu_next = integrate(model, q, y[:nv]), y[nv:]
         if not math.isfinite(q_next.sum() + nu_next.sum()):  # NaN or inf anywhere

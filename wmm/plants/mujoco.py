@@ -24,6 +24,7 @@ warnings are collected, never written to
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -31,6 +32,7 @@ import numpy as np
 import pinocchio as pin
 
 from wmm._validation import check_positive
+from wmm.disturbances import Wrench
 from wmm.exceptions import InvalidArgumentError, RobotDescriptionError, WmmError
 from wmm.plants.base import Plant
 
@@ -175,13 +177,15 @@ class MuJoCoPlant(Plant):
         truth: A Pinocchio model with the inertias MuJoCo simulates (wheels, padding).
         mismatch: What MuJoCo has that the robot's model lacks, by body, [kg, kg m^2].
 
+    The ``disturbances`` (:mod:`wmm.disturbances`) push the frames' bodies over their windows.
+
     Raises:
         RobotDescriptionError: A wheel whose radius cannot be read (naming the joint).
         InvalidArgumentError: A parameter that is not positive and finite (naming it).
     """
 
     def __init__(self, robot: MobileManipulator, parameters: MuJoCoParameters | None = None,
-                 **overrides: object) -> None:
+                 disturbances: Sequence[Wrench] = (), **overrides: object) -> None:
         mujoco = _mujoco()
         base = parameters if parameters is not None else MuJoCoParameters()
         if overrides:
@@ -189,6 +193,7 @@ class MuJoCoPlant(Plant):
             base = MuJoCoParameters(**fields_)
         self.parameters = params = base
         self.robot = robot
+        self.disturbances = [(w, w.frame_id(robot)) for w in disturbances]
         for name, radius in zip(("left", "right"), robot.wheel_radius, strict=True):
             if not (math.isfinite(radius) and radius > 0):
                 raise RobotDescriptionError(f"wheels: the {name} wheel joint has no radius")
@@ -369,6 +374,7 @@ class MuJoCoPlant(Plant):
             m.opt.timestep = dt / self.parameters.substeps
             self._dt = dt
         d.ctrl[:] = tau[self._actuator_order()]
+        self._push(self.t)
         for _ in range(self.parameters.substeps):
             mujoco.mj_step(m, d)
             count = self._bad_count()
@@ -384,6 +390,21 @@ class MuJoCoPlant(Plant):
         mujoco.mj_kinematics(m, d)  # mj_step leaves positions at the pre-step state
         mujoco.mj_comPos(m, d)
         self._read()
+
+    def _push(self, t: float) -> None:
+        """Apply the active disturbances for this period (at each frame, on its body)."""
+        d = self.data
+        d.xfrc_applied[:] = 0.0
+        for wrench, frame in self.disturbances:
+            if not wrench.active(t):
+                continue
+            joint = self.robot.model.frames[frame].parentJoint
+            body = self.model.body(self.robot.model.names[joint] + "_body").id
+            point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ \
+                self.robot.model.frames[frame].placement.translation
+            force, torque = np.array(wrench.force), np.array(wrench.torque)
+            d.xfrc_applied[body, :3] += force
+            d.xfrc_applied[body, 3:] += torque + np.cross(point - d.xipos[body], force)
 
     def _bad_count(self) -> int:
         """How many bad position, velocity, acceleration or control warnings MuJoCo gave."""
