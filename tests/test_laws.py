@@ -18,7 +18,7 @@ HOLD = 5e-4  # half of the 1 ms period: the zero-order hold's delay
 def delayed_loop(kp, kd, ki, delay, h=2e-4, duration=60.0) -> float:
     """Simulate eddot = u(t - delay) under the law, from e = 1; return max |e| over the last
     10 s. The law in its expanded form: u = -(Kd + Ki) edot - (Kp + Kd Ki) e - Kp Ki int e."""
-    n, lag = int(duration / h), int(round(delay / h))
+    n, lag = int(duration / h), round(delay / h)
     e, e_dot, z = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
     e[0] = 1.0
     for k in range(n):

@@ -180,7 +180,7 @@ def test_a_payload_adds_its_point_mass(robot, rng):
     truth = Mismatch(payload=Payload(0.5, (0.0, 0.0, 0.1))).apply(robot)
     frame = robot.model.getFrameId(robot.ee_frame)
     for _ in range(5):
-        qp, nu = random_paper_state(rng)
+        qp, _ = random_paper_state(rng)
         q = robot.q_from_paper(qp)
         state = robot.state(q, np.zeros(5))
         R, p = state.frame_placement(frame)
@@ -266,7 +266,7 @@ def test_the_observer_sees_a_push(setup):
         "completed"
     result = SCENARIO.run("observer", push, setup=setup, duration=18.0)
     robot = setup.robot
-    k = int(round(13.9 / 1e-3))
+    k = round(13.9 / 1e-3)
     J = robot.state(result.q_pin[k], result.nu[k]).frame_jacobian(
         robot.model.getFrameId(robot.ee_frame))
     np.testing.assert_allclose(result.disturbance_estimate[k], J[:3].T @ [0.0, 0.0, -3.0],
