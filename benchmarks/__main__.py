@@ -12,7 +12,7 @@ from benchmarks import registry
 
 def load_cases() -> None:
     """Import the modules that register cases."""
-    from benchmarks import baselines, cases  # noqa: F401
+    from benchmarks import baselines, cases, native  # noqa: F401
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -35,8 +35,8 @@ def main(argv: list[str] | None = None) -> int:
                           check=not args.no_check)
     print()
     for name, case in report["cases"].items():
-        if case["ratio_to_baseline"] is not None:
-            print(f"{name}: {case['ratio_to_baseline']:.2f} x {case['baseline']}")
+        for baseline, ratio in case["ratios"].items():
+            print(f"{name}: {ratio:.2f} x {baseline}")
     if args.save:
         registry.save(report, args.save)
         print(f"wrote {args.save}")

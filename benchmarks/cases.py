@@ -280,18 +280,18 @@ def _rk4(quick: bool) -> Prepared:
 
 @REGISTRY.register("run/paper scenario 40 s, 1 kHz (seconds x 1e6)")
 def _run(quick: bool) -> Prepared:
-    """The whole paper run: ZOH at 1 kHz, RK4, no plots (quick: 0.4 s of it)."""
+    """The whole paper run on the Python loop: ZOH at 1 kHz, RK4, no plots (quick: 0.4 s)."""
     r = robot()
     ctrl = TaskSpaceComputedTorque(r, wmm.trajectories.paper_line())
     q0 = r.q_from_paper(PAPER_QP0)
     duration = 0.4 if quick else 40.0
 
     def call() -> None:
-        wmm.simulate(r, ctrl, q0, np.zeros(5), duration, 1e-3)
+        wmm.simulate(r, ctrl, q0, np.zeros(5), duration, 1e-3, backend="python")
 
     def check() -> list[Check]:
         """The recorded x against eq. (4) on the recorded paper coordinates."""
-        result = wmm.simulate(r, ctrl, q0, np.zeros(5), 0.4, 1e-3)
+        result = wmm.simulate(r, ctrl, q0, np.zeros(5), 0.4, 1e-3, backend="python")
         p = wmm.PaperParameters()
         x, y, phi, t1, t2, t3 = result.q[-1]
         reach = p.l2 * np.cos(t2) + p.l3 * np.cos(t2 + t3)
@@ -299,5 +299,5 @@ def _run(quick: bool) -> Prepared:
                p.l1 + p.l2 * np.sin(t2) + p.l3 * np.sin(t2 + t3), x, y]
         return [Check("x is eq. (4) of the recorded qp", result.x[-1], np.array(eq4),
                       atol=1e-12)]
-    return Prepared(call, [()], check, repeat_once=True)
+    return Prepared(call, [()], check, repeat_once=True, rounds=5)
 

@@ -5,7 +5,10 @@ tuples it cycles through (many random states), and a check of its result against
 reference path. Timing runs the call over all the states, after a warm-up, timing every
 call on its own (``perf_counter_ns``, the clock's own cost measured and subtracted), and
 reports the median and percentiles of those per-call times. A whole run (``repeat_once``)
-is timed as one call per sample.
+is timed as one call per sample. A native case may instead time itself inside C++
+(``inside``): the same statistics, of the samples its own clock took.
+
+A case names its baselines, measured in the same run; the report gives its ratio to each.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-SCHEMA = "wmm-benchmark/2"
+SCHEMA = "wmm-benchmark/3"
 
 
 class Check(NamedTuple):
@@ -41,12 +44,17 @@ class Prepared:
         args: Argument tuples, one call each per sample (the random states).
         check: Returns the comparisons of the case's results with the reference path.
         repeat_once: Time a single call per sample (a whole run), not the state loop.
+        rounds: Timed rounds over the states (a default by mode when None).
+        inside: ``inside(rounds) -> samples [us]``: calls timed by the native core's own
+            clock, replacing the Python clock's (``call`` then only warms up).
     """
 
     call: Callable[..., Any]
     args: Sequence[tuple]
     check: Callable[[], list[Check]] = lambda: []
     repeat_once: bool = False
+    rounds: int | None = None
+    inside: Callable[[int], np.ndarray] | None = None
 
 
 @dataclass(frozen=True)
@@ -56,13 +64,13 @@ class Case:
     Attributes:
         name: ``group/name``.
         setup: ``setup(quick) -> Prepared``, not timed.
-        baseline: Name of the case this one is reported against (a ratio), if any.
+        baselines: Names of the cases this one is reported against (ratios).
         description: What is timed.
     """
 
     name: str
     setup: Callable[[bool], Prepared]
-    baseline: str | None = None
+    baselines: tuple[str, ...] = ()
     description: str = ""
 
 
@@ -72,12 +80,14 @@ class Registry:
 
     cases: dict[str, Case] = field(default_factory=dict)
 
-    def register(self, name: str, baseline: str | None = None) -> Callable:
+    def register(self, name: str, baseline: str | tuple[str, ...] | None = None) -> Callable:
         """Decorator: register ``setup(quick) -> Prepared`` as case ``name``."""
+        baselines = (baseline,) if isinstance(baseline, str) else tuple(baseline or ())
+
         def decorate(setup: Callable[[bool], Prepared]) -> Callable[[bool], Prepared]:
             if name in self.cases:
                 raise ValueError(f"benchmark case {name!r} registered twice")
-            self.cases[name] = Case(name, setup, baseline, (setup.__doc__ or "").strip())
+            self.cases[name] = Case(name, setup, baselines, (setup.__doc__ or "").strip())
             return setup
         return decorate
 
@@ -122,10 +132,15 @@ def time_case(prepared: Prepared, quick: bool) -> Timing:
     call, args = prepared.call, list(prepared.args)
     if prepared.repeat_once:
         args = args[:1]
-    warmup, rounds = (1, 3) if quick else (3, 15 if prepared.repeat_once else 200)
+    warmup, rounds = (1, 3) if quick else (1 if prepared.repeat_once else 3,
+                                           15 if prepared.repeat_once else 200)
+    if prepared.rounds is not None:
+        rounds = min(rounds, prepared.rounds) if quick else prepared.rounds
     for _ in range(warmup):
         for a in args:
             call(*a)
+    if prepared.inside is not None:
+        return _statistics(np.asarray(prepared.inside(rounds), dtype=float))
     overhead = clock_overhead(2000 if quick else 20000)
     times = np.empty(rounds * len(args))
     clock = time.perf_counter_ns
@@ -136,14 +151,28 @@ def time_case(prepared: Prepared, quick: bool) -> Timing:
             call(*a)
             times[i] = clock() - start
             i += 1
-    us = np.maximum(times - overhead, 0.0) * 1e-3
+    return _statistics(np.maximum(times - overhead, 0.0) * 1e-3)
+
+
+def _statistics(us: np.ndarray) -> Timing:
     return Timing(float(np.median(us)), float(np.percentile(us, 5)), float(np.percentile(us, 95)),
                   float(us.mean()), int(us.size))
 
 
 def run(cases: Sequence[Case], quick: bool = False, check: bool = True,
         echo: Callable[[str], None] = print) -> dict:
-    """Run ``cases`` and return the JSON-ready report."""
+    """Run ``cases`` and return the JSON-ready report.
+
+    numpy's BLAS is held to one thread meanwhile: its idle threads spin on the other core
+    and slowed the native loop by up to 1.5 x.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _run(cases, quick, check, echo)
+
+
+def _run(cases: Sequence[Case], quick: bool, check: bool, echo: Callable[[str], None]) -> dict:
     results: dict[str, dict] = {}
     for case in cases:
         prepared = case.setup(quick)
@@ -151,14 +180,15 @@ def run(cases: Sequence[Case], quick: bool = False, check: bool = True,
         mismatches = [c.label for c in checks
                       if not np.allclose(c.value, c.reference, rtol=0, atol=c.atol)]
         timing = time_case(prepared, quick)
-        results[case.name] = {**timing._asdict(), "baseline": case.baseline,
+        results[case.name] = {**timing._asdict(), "baselines": list(case.baselines),
+                              "timed": "inside" if prepared.inside else "python",
                               "description": case.description, "checks": len(checks),
                               "mismatches": mismatches}
         echo(f"{case.name:<42} median {timing.median:10.2f} us  p5 {timing.p5:9.2f}  "
              f"p95 {timing.p95:9.2f}" + (f"  MISMATCH {mismatches}" if mismatches else ""))
     for result in results.values():
-        base = results.get(result["baseline"] or "")
-        result["ratio_to_baseline"] = (result["median"] / base["median"]) if base else None
+        result["ratios"] = {name: result["median"] / results[name]["median"]
+                            for name in result["baselines"] if name in results}
     return {"schema": SCHEMA, "quick": quick, "machine": machine(), "cases": results}
 
 
@@ -208,8 +238,11 @@ def validate(report: dict) -> None:
             raise ValueError(f"report: missing {key!r}")
     for name, case in report["cases"].items():
         for key, kind in (("median", float), ("p5", float), ("p95", float), ("mean", float),
-                          ("calls", int), ("checks", int), ("mismatches", list)):
+                          ("calls", int), ("checks", int), ("mismatches", list),
+                          ("baselines", list), ("ratios", dict), ("timed", str)):
             if not isinstance(case.get(key), kind):
                 raise ValueError(f"cases[{name!r}].{key}: expected {kind.__name__}")
         if not case["p5"] <= case["median"] <= case["p95"]:
             raise ValueError(f"cases[{name!r}]: percentiles out of order")
+        if not set(case["ratios"]) <= set(case["baselines"]):
+            raise ValueError(f"cases[{name!r}].ratios: a ratio to a case not among baselines")

@@ -41,8 +41,9 @@ def test_report_schema_and_ratios(report, tmp_path):
     registry.save(report, path)
     loaded = json.loads(path.read_text())
     registry.validate(loaded)
-    ratio = loaded["cases"]["wmm/computed-torque step"]["ratio_to_baseline"]
-    assert ratio > 0
+    ratios = loaded["cases"]["wmm/computed-torque step"]["ratios"]
+    assert list(ratios) == ["floor/control step (Pinocchio calls only)"]
+    assert ratios["floor/control step (Pinocchio calls only)"] > 0
     table = registry.compare(loaded, loaded)
     assert "wmm/computed-torque step" in table and "1.00" in table
     with pytest.raises(ValueError, match="schema"):

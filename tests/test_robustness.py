@@ -120,10 +120,14 @@ def test_saturation_clips_and_the_integral_law_does_not_wind_up(setup):
     for after in (12.0, 15.0):  # observed 5.1e-9 against 3.3e-9, then equal
         assert late_error(saturated, after, slice(None)) < 2 * late_error(unsaturated, after,
                                                                            slice(None))
-    # Not told the limits (no anti-windup), the same law winds up and diverges.
+    # Not told the limits (no anti-windup), the same law winds up and loses the task: E
+    # 3.1 m off before 12 s. (Whether it then trips the torque ceiling is chaos: the runs
+    # double their roundoff every 0.5 s, and the Python loop trips it at 18.3 s while the
+    # native loop, 1e-13 away at 5 s, does not.)
     unaware = SCENARIO.run("integral", Perturbations(effort_limit=tuple(limits)),
                            setup=setup, duration=20.0, gains={"effort_limit": None})
-    assert unaware.status == "diverged"
+    lost = np.linalg.norm(unaware.error[:, :3], axis=1)[unaware.t < 12.0].max()
+    assert lost > 2.5
     assert np.nanmax(np.abs(unaware.integral_state)) > 100 * np.abs(
         saturated.integral_state).max()
 

@@ -45,7 +45,9 @@ def paper(robot):
     runs = {
         "continuous": wmm.simulate(robot, ctrl, q0, np.zeros(5), 40.0, 1e-3, mode="continuous"),
         "zoh": wmm.simulate(robot, ctrl, q0, np.zeros(5), 40.0, 1e-3),
-        "zoh_half": wmm.simulate(robot, ctrl, q0, np.zeros(5), 10.0, 5e-4),
+        # the Python loop: replayed open loop below, where only bitwise equal torques and
+        # arithmetic reproduce a run (the arm falls away from any difference)
+        "zoh_half": wmm.simulate(robot, ctrl, q0, np.zeros(5), 10.0, 5e-4, backend="python"),
     }
     return traj, runs
 

@@ -18,13 +18,10 @@ import click
 import numpy as np
 
 from wmm import scenarios as scenarios_mod
+from wmm.exceptions import Terminated
 
 CONTROLLER_NAMES = ("computed-torque", "pd-gravity", "kinematic", "integral", "observer",
                     "adaptive")
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM or SIGHUP, raised where the program is so that everything is cleaned up."""
 
 
 def _on_signal(signum: int, frame: object) -> None:

@@ -63,6 +63,13 @@ class SimulationError(WmmError, RuntimeError):
                          f"{message if message is not None else cause}")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised where the program is, cleaned up as on Ctrl-C.
+
+    The CLI's signal handlers raise it.
+    """
+
+
 class SimulationInterrupted(SimulationError, KeyboardInterrupt):
     """A simulation interrupted by Ctrl-C (or a signal the CLI turns into one).
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -52,6 +53,8 @@ from wmm.trajectories import Trajectory
 
 Mode = Literal["zoh", "continuous", "solve_ivp"]
 MODES: tuple[str, ...] = ("zoh", "continuous", "solve_ivp")
+Backend = Literal["auto", "python", "native"]
+BACKENDS: tuple[str, ...] = ("auto", "python", "native")
 TorqueFunction = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -72,6 +75,10 @@ class DivergenceLimits:
     def __post_init__(self) -> None:
         for name in ("max_torque", "max_rate", "max_distance"):
             check_positive(f"DivergenceLimits.{name}", getattr(self, name))
+
+
+#: Set once the absence of the native core has been announced (once per process).
+_NOTICE_GIVEN: list[bool] = []
 
 
 class _Diverged(Exception):
@@ -136,10 +143,13 @@ def _available_memory() -> float:
 
 
 class _Recorder:
-    """Preallocated arrays of a run; a partial result keeps the samples recorded so far."""
+    """Preallocated arrays of a run; a partial result keeps the samples recorded so far.
+
+    ``allocate=False`` leaves the arrays to :meth:`adopt` (the native loop's own).
+    """
 
     def __init__(self, robot: MobileManipulator, stack: TaskStack, n: int,
-                 measured: bool) -> None:
+                 measured: bool, allocate: bool = True) -> None:
         self.robot, self.stack = robot, stack
         columns = 1 + robot.nq + 3 * robot.nu_size + 3 * stack.dim
         if measured:
@@ -151,20 +161,28 @@ class _Recorder:
                 f"duration: recording {n} samples needs {needed / 2 ** 30:.2f} GiB, more than "
                 f"the {available / 2 ** 30:.2f} GiB of memory available; shorten the run or "
                 "lengthen dt")
-        self.t = np.full(n, np.nan)
-        self.q_pin = np.full((n, robot.nq), np.nan)
-        self.nu = np.full((n, robot.nu_size), np.nan)
-        self.tau = np.full((n, robot.nu_size), np.nan)
-        self.tau_commanded = np.full((n, robot.nu_size), np.nan)
-        self.x = np.full((n, stack.dim), np.nan)
-        self.xd = np.full((n, stack.dim), np.nan)
-        self.error = np.full((n, stack.dim), np.nan)
-        self.q_measured = np.full((n, robot.nq), np.nan) if measured else None
-        self.nu_measured = np.full((n, robot.nu_size), np.nan) if measured else None
         self.observed: dict[str, np.ndarray] = {}
         self.n = n
         self.count = 0
         self.time = 0.0
+        rows = n if allocate else 0
+        self.t = np.full(rows, np.nan)
+        self.q_pin = np.full((rows, robot.nq), np.nan)
+        self.nu = np.full((rows, robot.nu_size), np.nan)
+        self.tau = np.full((rows, robot.nu_size), np.nan)
+        self.tau_commanded = np.full((rows, robot.nu_size), np.nan)
+        self.x = np.full((rows, stack.dim), np.nan)
+        self.xd = np.full((rows, stack.dim), np.nan)
+        self.error = np.full((rows, stack.dim), np.nan)
+        self.q_measured = np.full((rows, robot.nq), np.nan) if measured else None
+        self.nu_measured = np.full((rows, robot.nu_size), np.nan) if measured else None
+
+    def adopt(self, arrays: dict[str, np.ndarray | None], count: int) -> None:
+        """Take ``arrays`` (``n`` rows each, NaN after ``count``) as the record."""
+        for name in ("t", "q_pin", "nu", "tau", "tau_commanded", "x", "xd", "error",
+                     "q_measured", "nu_measured"):
+            setattr(self, name, arrays[name])
+        self.count, self.time = count, (float(self.t[count - 1]) if count else 0.0)
 
     def record(self, k: int, t: float, state, observed: dict) -> None:
         """Record sample ``k``'s true state (its task terms follow, :meth:`record_tasks`)."""
@@ -190,22 +208,26 @@ class _Recorder:
     def result(self, meta: dict, has_reference: bool) -> Result:
         """Return the samples recorded so far as a Result."""
         n = self.count
-        q_pin = self.q_pin[:n].copy()
-        xd, error = self.xd[:n].copy(), self.error[:n].copy()
+
+        def samples(array: np.ndarray) -> np.ndarray:  # the recorder's own: no copy if full
+            return array if n == len(array) else array[:n].copy()
+
+        q_pin = samples(self.q_pin)
+        xd, error = samples(self.xd), samples(self.error)
         if not has_reference:
             xd[:] = np.nan
             error[:] = np.nan
-        series = {"error": error, "tau_commanded": self.tau_commanded[:n].copy()}
+        series = {"error": error, "tau_commanded": samples(self.tau_commanded)}
         if self.q_measured is not None:
-            series["q_measured"] = self.q_measured[:n].copy()
-            series["nu_measured"] = self.nu_measured[:n].copy()
-        series.update({name: array[:n].copy() for name, array in self.observed.items()})
+            series["q_measured"] = samples(self.q_measured)
+            series["nu_measured"] = samples(self.nu_measured)
+        series.update({name: samples(array) for name, array in self.observed.items()})
         meta = {**meta, "samples": n, "labels": list(self.stack.labels),
                 "tasks": self.stack.describe(),
                 "units": [task.units for task in self.stack.tasks for _ in range(task.dim)]}
-        return Result(self.t[:n].copy(), self.robot.paper_from_configurations(q_pin),
-                      self.nu[:n].copy(), self.tau[:n].copy(), self.x[:n].copy(), xd, q_pin,
-                      meta, series)
+        return Result(samples(self.t), self.robot.paper_from_configurations(q_pin),
+                      samples(self.nu), samples(self.tau), samples(self.x), xd, q_pin, meta,
+                      series)
 
 
 def simulate(
@@ -226,6 +248,7 @@ def simulate(
     divergence: DivergenceLimits | None = None,
     raise_on_failure: bool = True,
     meta: dict | None = None,
+    backend: Backend = "auto",
 ) -> Result:
     """Simulate ``robot`` in closed loop with ``controller`` from ``(q0, nu0)``.
 
@@ -251,6 +274,10 @@ def simulate(
         raise_on_failure: Raise :class:`~wmm.SimulationError` when the run stops early (its
             ``result`` holds the partial run); False returns the partial result instead.
         meta: Entries added to the result's metadata (a scenario's name and bounds).
+        backend: ``"native"`` runs the loop in C++ (:mod:`wmm.native`; a combination it
+            lacks falls back to Python with a warning), ``"python"`` the Python loop,
+            ``"auto"`` (default) the native one whenever it implements the plant,
+            controller, sensor and actuator. ``meta["backend"]`` says which ran.
 
     Returns:
         The recorded run; ``result.status`` says how it ended.
@@ -289,7 +316,6 @@ def simulate(
                                        "keeps state between calls and needs mode='zoh'")
     stack, has_reference = _recording_stack(robot, controller, trajectory)
     _check_initial_rank(controller, q, nu)
-    recorder = _Recorder(robot, stack, steps + 1, measured=not sensor.exact)
     run_meta = {"robot": robot.name, "mode": mode, "dt": dt, "duration": duration,
                 "controller": getattr(controller, "name", type(controller).__name__),
                 "plant": type(plant).__name__, "sensor": type(sensor).__name__,
@@ -299,10 +325,31 @@ def simulate(
     if isinstance(controller, Controller):
         controller.reset()
     stack.reset()
+    if backend not in BACKENDS:
+        raise InvalidArgumentError(f"backend: expected one of {BACKENDS}, got {backend!r}")
+    chosen, notice = "python", None
+    if backend != "python":
+        from wmm import native
+
+        notice = native.unsupported(controller, robot, plant, sensor, actuator, mode)
+        if notice is None:
+            chosen = "native"
+        elif backend == "native" or (not native.AVAILABLE and not _NOTICE_GIVEN):
+            _NOTICE_GIVEN.append(True)
+            warnings.warn(f"wmm: the native loop {notice}; running the Python loop",
+                          stacklevel=2)
+    run_meta["backend"] = chosen
+    recorder = _Recorder(robot, stack, steps + 1, measured=not sensor.exact,
+                         allocate=chosen == "python")
+    if notice is not None and backend != "python":
+        run_meta["backend_notice"] = f"the native loop {notice}"
     report = _progress_reporter(progress, steps)
     status, cause = "completed", None
     try:
-        if mode == "solve_ivp":
+        if chosen == "native":
+            status, cause = _run_native(robot, controller, plant, sensor, actuator, q, nu,
+                                        steps, dt, recorder, limits, report)
+        elif mode == "solve_ivp":
             _run_solve_ivp(robot, law, q, nu, steps, dt, recorder, rtol, atol, limits)
         else:
             _run_steps(robot, controller, law, plant, sensor, actuator, q, nu, steps, dt,
@@ -482,6 +529,45 @@ def _run_steps(robot: MobileManipulator, controller: object, law: Callable, plan
         report(k + 1)
 
 
+def _run_native(robot: MobileManipulator, controller, plant, sensor: Sensor,
+                actuator: Actuator, q: np.ndarray, nu: np.ndarray, steps: int, dt: float,
+                recorder: _Recorder, limits: DivergenceLimits,
+                report: Callable[[int | None], None]) -> tuple[str, BaseException | None]:
+    """Run the loop in C++ and put its record into ``recorder``.
+
+    Returns the status and cause: the exceptions the Python loop would have raised.
+    """
+    from wmm import native
+    from wmm.exceptions import Terminated
+
+    plant.reset(q, nu)
+    shared = sensor.exact and controller.robot is robot
+    out = native.run(robot, controller, plant, sensor, actuator, q, nu, steps, dt, limits,
+                     shared)
+    n = out["count"]
+    measured = not sensor.exact
+    recorder.adopt({"q_pin": out["q"], "q_measured": out["q_measured"] if measured else None,
+                    "nu_measured": out["nu_measured"] if measured else None,
+                    **{name: out[name] for name in ("t", "nu", "tau", "tau_commanded", "x",
+                                                    "xd", "error")}}, n)
+    series = {1: "integral_state", 2: "disturbance_estimate"}.get(
+        native.law_spec(controller)["kind"])
+    if series is not None and n:
+        recorder.observed[series] = out["law_series"]
+    report(steps if out["status"] == "completed" else None)
+    status, message = out["status"], out["message"]
+    if status == "completed":
+        return status, None
+    if status == "interrupted":
+        kind = Terminated if out["interrupt_type"] == "Terminated" else KeyboardInterrupt
+        return status, kind(message)
+    if status == "singular":
+        return status, SingularJacobianError(out["condition"], out["limit"], out["what"])
+    if status == "controller-error":
+        return status, np.linalg.LinAlgError(message)
+    return status, _Diverged(message)
+
+
 def _run_solve_ivp(robot: MobileManipulator, law: Callable, q: np.ndarray, nu: np.ndarray,
                    steps: int, dt: float, recorder: _Recorder, rtol: float, atol: float,
                    limits: DivergenceLimits) -> None:
@@ -530,4 +616,4 @@ def _progress_reporter(progress: bool | Callable[[int, int], None], steps: int
     return update
 
 
-__all__ = ["MODES", "DivergenceLimits", "simulate"]
+__all__ = ["BACKENDS", "MODES", "DivergenceLimits", "simulate"]

@@ -55,14 +55,14 @@ class ModelPlant(Plant):
         self.nv = robot.nv
         self._slopes = np.zeros((4, robot.nv + robot.nu_size))
         self._q = self._nu = np.zeros(0)
-        self.t = 0.0
+        self.t, self.steps = 0.0, 0
         self.max_lateral_velocity = 0.0
 
     def reset(self, q0: np.ndarray, nu0: np.ndarray) -> None:
         """Start at ``(q0, nu0)`` (validated) and time 0."""
         q, nu = self.robot.check_state(q0, nu0)
         self._set(np.array(q), np.array(nu))
-        self.t = 0.0
+        self.t, self.steps = 0.0, 0
         self.max_lateral_velocity = 0.0
 
     def _set(self, q: np.ndarray, nu: np.ndarray) -> None:
@@ -120,7 +120,8 @@ class ModelPlant(Plant):
         if lateral > self.max_lateral_velocity:
             self.max_lateral_velocity = lateral
         self._set(q_next, nu_next)
-        self.t = t + dt
+        self.steps += 1
+        self.t = self.steps * dt  # not a running sum: the same times as the loop's k dt
 
     def checks(self) -> dict:
         """The largest lateral velocity of P over a step [m/s]."""

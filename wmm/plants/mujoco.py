@@ -216,7 +216,7 @@ class MuJoCoPlant(Plant):
         self._geom_names = [self.model.geom(i).name for i in range(self.model.ngeom)]
         self._q = self._nu = np.zeros(0)
         self._warnings = 0
-        self.t = 0.0
+        self.t, self.steps = 0.0, 0
 
     # ------------------------------------------------------------------ building
     @staticmethod
@@ -358,7 +358,7 @@ class MuJoCoPlant(Plant):
             d.qvel[dadr] = v[self.robot.model.joints[j].idx_v]
         mujoco.mj_forward(m, d)
         self._warnings = self._bad_count()
-        self.t = 0.0
+        self.t, self.steps = 0.0, 0
         self._dt = None
         self._read()
 
@@ -386,7 +386,8 @@ class MuJoCoPlant(Plant):
                     f"{_WARNINGS[-1] if _WARNINGS else ''}")
         if not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
             raise FloatingPointError(f"MuJoCo's state is no longer finite at t = {d.time:.6g} s")
-        self.t += dt
+        self.steps += 1
+        self.t = self.steps * dt
         mujoco.mj_kinematics(m, d)  # mj_step leaves positions at the pre-step state
         mujoco.mj_comPos(m, d)
         self._read()

@@ -1,0 +1,42 @@
+# The native core of wmm (src/native): a nanobind extension, wmm._native, linked against the
+# explicit template instantiations of the pin wheel's libpinocchio.
+cmake_minimum_required(VERSION 3.18)
+project(wmm_native LANGUAGES CXX)
+
+option(WMM_NATIVE "Build the native core (off: the Python path serves everything)" ON)
+# The paper's robot goes into the wheel beside the package, native core or not.
+install(FILES urdf/wmm.urdf DESTINATION wmm/urdf)
+if(NOT WMM_NATIVE)
+  message(STATUS "wmm: the native core is off (WMM_NATIVE=OFF); the Python path serves all")
+  return()
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Python 3.10 REQUIRED COMPONENTS Interpreter Development.Module)
+# The headers and CMake configs of libpinocchio and its dependencies are in the cmeel
+# prefix of the environment (the build environment's, with libpinocchio[build]).
+execute_process(COMMAND "${Python_EXECUTABLE}" -m cmeel cmake
+                OUTPUT_VARIABLE WMM_CMEEL_PREFIX OUTPUT_STRIP_TRAILING_WHITESPACE
+                COMMAND_ERROR_IS_FATAL ANY)
+list(APPEND CMAKE_PREFIX_PATH "${WMM_CMEEL_PREFIX}")
+execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
+                OUTPUT_VARIABLE nanobind_ROOT OUTPUT_STRIP_TRAILING_WHITESPACE
+                COMMAND_ERROR_IS_FATAL ANY)
+find_package(nanobind CONFIG REQUIRED)
+find_package(pinocchio REQUIRED)
+
+# NOMINSIZE: nanobind builds for size (-Os) by default, 4 x slower here. No -march=native:
+# Eigen's alignment must match the wheel's.
+nanobind_add_module(_native NOMINSIZE src/native/core.cpp src/native/module.cpp)
+target_link_libraries(_native PRIVATE pinocchio::pinocchio_default)
+# At run time the extension finds libpinocchio in site-packages/cmeel.prefix/lib (wmm/ is
+# beside cmeel.prefix/ in site-packages).
+set_target_properties(_native PROPERTIES
+  INSTALL_RPATH "$ORIGIN/../cmeel.prefix/lib;$ORIGIN/../cmeel.prefix/lib64"
+  BUILD_WITH_INSTALL_RPATH ON)
+install(TARGETS _native LIBRARY DESTINATION wmm)

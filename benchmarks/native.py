@@ -1,0 +1,245 @@
+"""The native core against its floors: the same Pinocchio calls, timed inside C++ and from Python.
+
+Each native case is timed by the core's own clock (``inside``) over the states the Python
+cases use, and reported against the bare Pinocchio calls it makes, timed the same way
+(``cpp-floor/...``), and against the Python path and the Python floor of the same work. The
+forward-dynamics floor includes the Cholesky solve of a matrix of Hbar's size (the plant's
+own solver); the RK4 floor is four of them with the stage integrations; the run's floor is
+every period's control-step calls and RK4 floor along the run's recorded states.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import lapack
+
+import wmm
+from benchmarks.cases import controller, floor_call, robot, states
+from benchmarks.registry import REGISTRY, Check, Prepared
+from wmm import native
+
+PYTHON_FLOOR = "floor/control step (Pinocchio calls only)"
+PYTHON_FD_FLOOR = "floor/forward dynamics (Pinocchio calls only)"
+
+
+def _available() -> bool:
+    return native.AVAILABLE
+
+
+def register(name: str, baseline=None):
+    """Register a case only when the native core is built (the Python path serves otherwise)."""
+    def decorate(setup):
+        return REGISTRY.register(name, baseline)(setup) if _available() else setup
+    return decorate
+
+
+@functools.lru_cache(maxsize=2)
+def _step_engine():
+    """The native engine of the benchmark's computed-torque controller (the circle)."""
+    ctrl = controller()
+    return ctrl, native.NativeController(ctrl)
+
+
+def _arrays(quick: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rows = states(quick)
+    return tuple(np.ascontiguousarray([row[i] for row in rows]) for i in range(3))
+
+
+def _inside(timer, *arrays) -> Callable[[int], np.ndarray]:
+    """``inside(rounds)``: a native timing function's samples [us]."""
+    return lambda rounds: np.asarray(timer(*arrays, rounds)["samples_ns"]) * 1e-3
+
+
+# --------------------------------------------------------------------------- control step
+@register("cpp-floor/control step (timed in C++)")
+def _cpp_floor_step(quick: bool) -> Prepared:
+    """The Pinocchio calls of one control step (floor_call's), made and timed in C++."""
+    _, fast = _step_engine()
+    Q, NU, _ = _arrays(quick)
+    return Prepared(lambda: None, [()], inside=_inside(fast.engine.time_step_floor, Q, NU))
+
+
+@register("native/computed-torque step (timed in C++)",
+          baseline=("cpp-floor/control step (timed in C++)", PYTHON_FLOOR,
+                    "wmm/computed-torque step"))
+def _native_step(quick: bool) -> Prepared:
+    """The native computed-torque step (terms, reference, law, LU with its condition)."""
+    ctrl, fast = _step_engine()
+    Q, NU, _ = _arrays(quick)
+    r = ctrl.robot
+
+    def check() -> list[Check]:
+        t = 0.1
+        return [Check("native torque = Python torque", fast.torque(Q[1], NU[1], t),
+                      ctrl.compute(t, r.state(Q[1], NU[1])), atol=1e-11)]
+    return Prepared(lambda: None, [()], check, inside=_inside(fast.engine.time_step, Q, NU))
+
+
+@register("native/computed-torque step (called from Python)",
+          baseline=("wmm/computed-torque step", "cpp-floor/control step (timed in C++)"))
+def _native_step_python(quick: bool) -> Prepared:
+    """NativeController.torque from Python: the state validated, the step, the array back."""
+    _, fast = _step_engine()
+    args = [(q, nu, 0.1 * i) for i, (q, nu, _) in enumerate(states(quick))]
+    return Prepared(fast.torque, args)
+
+
+# --------------------------------------------------------------------------- plant
+@register("cpp-floor/forward dynamics (timed in C++)")
+def _cpp_floor_fd(quick: bool) -> Prepared:
+    """crba, nonLinearEffects and a Cholesky solve of a matrix of Hbar's size, in C++."""
+    _, fast = _step_engine()
+    Q, NU, _ = _arrays(quick)
+    return Prepared(lambda: None, [()],
+                    inside=_inside(fast.engine.time_forward_dynamics_floor, Q, NU))
+
+
+@register("native/forward dynamics (timed in C++)",
+          baseline=("cpp-floor/forward dynamics (timed in C++)", PYTHON_FD_FLOOR,
+                    "wmm/forward dynamics (reduced)"))
+def _native_fd(quick: bool) -> Prepared:
+    """The native reduced forward dynamics: crba, nle, S^T M S, the Cholesky solve."""
+    _, fast = _step_engine()
+    Q, NU, TAU = _arrays(quick)
+
+    def check() -> list[Check]:
+        dyn = robot().reduced_dynamics(Q[0], NU[0])
+        return [Check("Hbar nudot + Cbar nu + Gbar = tau",
+                      dyn.H @ fast.forward_dynamics(Q[0], NU[0], TAU[0]) + dyn.C @ NU[0]
+                      + dyn.G, TAU[0])]
+    return Prepared(lambda: None, [()], check,
+                    inside=_inside(fast.engine.time_forward_dynamics, Q, NU, TAU))
+
+
+@register("cpp-floor/RK4 step (timed in C++)")
+def _cpp_floor_rk4(quick: bool) -> Prepared:
+    """Four forward-dynamics floors, four integrations and a difference, in C++."""
+    _, fast = _step_engine()
+    Q, NU, _ = _arrays(quick)
+    return Prepared(lambda: None, [()], inside=_inside(fast.engine.time_rk4_floor, Q, NU))
+
+
+@register("native/RK4 step (timed in C++)",
+          baseline=("cpp-floor/RK4 step (timed in C++)",
+                    "wmm/RK4 step (4 evaluations, manifold chart)"))
+def _native_rk4(quick: bool) -> Prepared:
+    """One native RK4 step of the model plant on the manifold, torques held."""
+    _, fast = _step_engine()
+    Q, NU, TAU = _arrays(quick)
+
+    def check() -> list[Check]:
+        from wmm.plants import ModelPlant
+
+        plant = ModelPlant(robot())
+        plant.reset(Q[0], NU[0])
+        plant.step(TAU[0], 1e-3)
+        q, nu = fast.rk4_step(Q[0], NU[0], TAU[0], 1e-3)
+        return [Check("native step = ModelPlant step", np.concatenate((q, nu)),
+                      np.concatenate((plant.q, plant.nu)), atol=1e-14)]
+    return Prepared(lambda: None, [()], check, inside=_inside(fast.engine.time_rk4, Q, NU, TAU))
+
+
+# --------------------------------------------------------------------------- the paper run
+@functools.lru_cache(maxsize=2)
+def _paper_run(quick: bool):
+    """The paper scenario, its controller and the native run's recorded states."""
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup(robot())
+    ctrl = scenario.controller(setup=setup)
+    duration = 0.4 if quick else 40.0
+    result = wmm.simulate(setup.robot, ctrl, setup.q0, setup.nu0, duration, 1e-3,
+                          backend="native")
+    return setup, ctrl, duration, result
+
+
+def python_run_floor(r: wmm.MobileManipulator, Q: np.ndarray, NU: np.ndarray) -> None:
+    """The run's floor made from Python: per period the control step's Pinocchio calls and
+    four crba + nonLinearEffects + Cholesky solves with the RK4 integrations."""
+    m, d = r.model, r.data
+    step = floor_call(r)
+    S, n = r.S_matrix, r.nu_size
+    for k in range(len(Q)):
+        q, v = Q[k], S.dot(NU[k])
+        step(q, v)
+        if k + 1 == len(Q):
+            break
+        dq = v * 1e-3
+        for _ in range(4):
+            pin.crba(m, d, q)
+            nle = pin.nonLinearEffects(m, d, q, v)
+            factor = lapack.dpotrf(d.M[:n, :n])[0]
+            lapack.dpotrs(factor, nle[:n])
+            q_out = pin.integrate(m, q, dq)
+        pin.difference(m, q, q_out)
+
+
+@register("cpp-floor/paper run 40 s (timed in C++, seconds x 1e6)")
+def _cpp_floor_run(quick: bool) -> Prepared:
+    """Every period of the paper run: the control step's calls and the RK4 floor, in C++."""
+    setup, ctrl, _, result = _paper_run(quick)
+    engine = native._engine(ctrl, setup.robot)
+    Q, NU = np.ascontiguousarray(result.q_pin), np.ascontiguousarray(result.nu)
+    return Prepared(lambda: None, [()], repeat_once=True,
+                    inside=lambda rounds: np.array([engine.time_run_floor(Q, NU) * 1e6
+                                                    for _ in range(rounds)]))
+
+
+@register("floor/paper run 40 s (Pinocchio calls from Python, seconds x 1e6)",
+          baseline="cpp-floor/paper run 40 s (timed in C++, seconds x 1e6)")
+def _python_floor_run(quick: bool) -> Prepared:
+    """The same calls as the C++ run floor, made from Python along the same states."""
+    setup, _, _, result = _paper_run(quick)
+    Q, NU = result.q_pin, result.nu
+    return Prepared(lambda: python_run_floor(setup.robot, Q, NU), [()], repeat_once=True,
+                    rounds=5)
+
+
+@register("native/paper run 40 s, 1 kHz (seconds x 1e6)",
+          baseline=("cpp-floor/paper run 40 s (timed in C++, seconds x 1e6)",
+                    "floor/paper run 40 s (Pinocchio calls from Python, seconds x 1e6)",
+                    "run/paper scenario 40 s, 1 kHz (seconds x 1e6)"))
+def _native_run(quick: bool) -> Prepared:
+    """wmm.simulate(..., backend="native") of the paper scenario, recording included."""
+    setup, ctrl, duration, _ = _paper_run(quick)
+    r = setup.robot
+
+    def call() -> None:
+        wmm.simulate(r, ctrl, setup.q0, setup.nu0, duration, 1e-3, backend="native")
+
+    def check() -> list[Check]:
+        a = wmm.simulate(r, ctrl, setup.q0, setup.nu0, 0.4, 1e-3, backend="native")
+        b = wmm.simulate(r, ctrl, setup.q0, setup.nu0, 0.4, 1e-3, backend="python")
+        return [Check("native run = Python run (q over 0.4 s)", a.q_pin, b.q_pin, 1e-12),
+                Check("native run = Python run (tau over 0.4 s)", a.tau, b.tau, 1e-10)]
+    return Prepared(call, [()], check, repeat_once=True, rounds=15)
+
+
+# --------------------------------------------------------------------------- TIAGo
+@functools.lru_cache(maxsize=2)
+def _tiago(quick: bool):
+    scenario = wmm.scenarios.get("tiago-line")
+    setup = scenario.setup()
+    return setup, scenario.controller(setup=setup), 0.4 if quick else 10.0
+
+
+def _tiago_case(backend: str):
+    def setup_case(quick: bool) -> Prepared:
+        setup, ctrl, duration = _tiago(quick)
+
+        def call() -> None:
+            wmm.simulate(setup.robot, ctrl, setup.q0, setup.nu0, duration, 1e-3,
+                         backend=backend)
+        return Prepared(call, [()], repeat_once=True, rounds=3 if backend == "python" else 15)
+    setup_case.__doc__ = f"TIAGo's 10 s line at 1 kHz on the {backend} loop, recording included."
+    return setup_case
+
+
+REGISTRY.register("run/tiago line 10 s, 1 kHz (seconds x 1e6)")(_tiago_case("python"))
+register("native/tiago line 10 s, 1 kHz (seconds x 1e6)",
+         baseline="run/tiago line 10 s, 1 kHz (seconds x 1e6)")(_tiago_case("native"))
+
+__all__ = ["python_run_floor"]

@@ -1,0 +1,316 @@
+"""The native core against the Python path it mirrors: terms, laws, plant, loop, failures.
+
+Every native function is compared with the Python function it mirrors: terms and torques at
+random states to 1e-12, whole runs to 1e-10 over every sample, each perturbation, each
+failure status with its partial record.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import random_paper_state, shared
+
+import wmm
+from wmm import native, terms
+from wmm.disturbances import Wrench
+from wmm.mismatch import Mismatch, Payload
+from wmm.perturbations import Perturbations
+from wmm.plants import ModelPlant
+from wmm.tasks import FrameOrientation, FramePosition, JointPosture, PlanarPoint, TaskStack
+
+pytestmark = pytest.mark.skipif(not native.AVAILABLE, reason=native.REASON)
+PAPER = wmm.scenarios.get("paper-line")
+
+
+def close(a, b, atol):
+    np.testing.assert_allclose(a, b, rtol=0, atol=atol)
+
+
+@pytest.fixture(scope=shared("module"))
+def tiago_level():
+    scenario = wmm.scenarios.get("tiago-level")
+    return scenario, scenario.setup()
+
+
+def _paper_states(robot, rng, count):
+    for _ in range(count):
+        qp, nu = random_paper_state(rng)
+        yield robot.q_from_paper(qp, wheel_angles=rng.uniform(-3, 3, 2)), nu, rng.uniform(0, 40)
+
+
+def _compare_terms_and_torques(controller, states, atol, torque_rtol=None):
+    """Terms to ``atol``; torques to ``atol`` relative, or ``torque_rtol(H, J)`` relative."""
+    fast = native.NativeController(controller)
+    robot = controller.robot
+    for q, nu, t in states:
+        H, h, task = fast.control_terms(q, nu, t)
+        state = robot.state(q, nu)
+        reference = controller.tasks.compute(state, t)
+        close(H, terms.mass_matrix(state), atol)
+        close(h, terms.bias(state), atol)
+        for a, b in zip(task, reference, strict=True):
+            close(a, b, atol)
+        scale = max(1.0, np.abs(controller(t, q, nu)).max())
+        rtol = atol if torque_rtol is None else torque_rtol(H, reference.jacobian)
+        close(fast.torque(q, nu, t), controller(t, q, nu), rtol * scale)
+
+
+def test_terms_and_torques_at_100_random_states(robot, rng):
+    _compare_terms_and_torques(PAPER.controller(setup=PAPER.setup(robot)),
+                               list(_paper_states(robot, rng, 100)), 1e-12)
+
+
+def test_the_redundant_law_and_eight_rows_on_tiago(tiago_level, rng):
+    """TIAGo's 8-row stack (an orientation held level) and the null space with its posture."""
+    scenario, setup = tiago_level
+    controller = scenario.controller(setup=setup)
+    robot = setup.robot
+    states = []
+    for _ in range(100):  # around the scenario's posture, where J is well conditioned
+        q = pin.integrate(robot.model, setup.q0, rng.uniform(-0.4, 0.4, robot.nv))
+        states.append((q, rng.uniform(-1, 1, robot.nu_size), rng.uniform(0, 20)))
+    # The redundant law inverts Lambda^-1 = J Hbar^-1 J^T, whose condition number reaches
+    # 1e8 here (Hbar's is 5e6: the wheels are light). Two inverses of it agree to about
+    # eps cond(Lambda^-1); the torques are held to 1e-2 of that (observed up to 2.6e-3),
+    # the terms to 1e-12.
+    def torque_rtol(H, J):
+        return 1e-2 * np.finfo(float).eps * np.linalg.cond(J @ np.linalg.solve(H, J.T), 1)
+
+    _compare_terms_and_torques(controller, states, 1e-12, torque_rtol=torque_rtol)
+
+
+def test_postures_and_held_orientations(tiago_level, rng):
+    """TIAGo with every kind of task: position, an orientation held from the first call, C,
+    and a joint posture (10 rows: square)."""
+    from controllers import TaskSpaceComputedTorque
+
+    _, setup = tiago_level
+    robot = setup.robot
+    stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(robot.ee_frame),
+                       PlanarPoint(robot.c_frame),
+                       JointPosture(["arm_3_joint", "arm_7_joint"], [-1.0, 0.2])])
+    law = TaskSpaceComputedTorque(robot, setup.trajectory, tasks=stack)
+    fast = native.NativeController(law)
+    for _ in range(30):
+        q = pin.integrate(robot.model, setup.q0, rng.uniform(-0.4, 0.4, robot.nv))
+        nu, t = rng.uniform(-1, 1, robot.nu_size), rng.uniform(0, 20)
+        law.reset()
+        fast.reset()
+        reference = law.tasks.compute(robot.state(q, nu), t)
+        for a, b in zip(fast.control_terms(q, nu, t)[2], reference, strict=True):
+            close(a, b, 1e-12)
+        law.reset()
+        fast.reset()
+        scale = max(1.0, np.abs(law(t, q, nu)).max())
+        law.reset()
+        close(fast.torque(q, nu, t), law(t, q, nu), 1e-11 * scale)
+    moving = TaskStack([FramePosition(robot.ee_frame), PlanarPoint(robot.c_frame),
+                        FrameOrientation(robot.ee_frame, lambda t: (np.eye(3), np.zeros(3),
+                                                                    np.zeros(3)))])
+    with pytest.raises(native.Unsupported, match="has no task FrameOrientation"):
+        native.NativeController(TaskSpaceComputedTorque(robot, setup.trajectory, tasks=moving))
+
+
+def test_forward_dynamics_and_the_rk4_step(robot, rng):
+    fast = native.NativeController(PAPER.controller(setup=PAPER.setup(robot)))
+    python = ModelPlant(robot, [Wrench("ee", (1.0, -2.0, 3.0), (0.1, 0.0, 0.2), 0.0, 1.0)])
+    for q, nu, _ in _paper_states(robot, rng, 20):
+        tau = rng.uniform(-5, 5, 5)
+        close(fast.forward_dynamics(q, nu, tau),
+              terms.forward_dynamics(robot.state(q, nu), tau), 1e-12)
+        python.reset(q, nu)
+        python.t = 0.4
+        python.step(tau, 1e-3)
+        q1, nu1 = fast.rk4_step(q, nu, tau, 1e-3, 0.4, [w for w, _ in python.disturbances])
+        close(q1, python.q, 1e-13)
+        close(nu1, python.nu, 1e-12)
+
+
+# --------------------------------------------------------------------------- whole runs
+def _both(scenario, setup, controller="computed-torque", perturbations=None, duration=None,
+          **options):
+    runs = {backend: scenario.run(controller, perturbations, setup=setup, duration=duration,
+                                  backend=backend, **options) for backend in ("python", "native")}
+    assert runs["python"].meta["backend"] == "python"
+    assert runs["native"].meta["backend"] == "native", runs["native"].meta.get(
+        "backend_notice")
+    return runs["python"], runs["native"]
+
+
+def _same_run(python, fast, atol=1e-10):
+    assert python.status == fast.status and python.t.size == fast.t.size
+    for name in ("t", "q_pin", "nu", "x", "xd", "error"):
+        close(getattr(fast, name), getattr(python, name), atol)
+    scale = max(1.0, np.nanmax(np.abs(python.tau)))
+    for name in ("tau", "tau_commanded"):
+        close(getattr(fast, name)[:-1], getattr(python, name)[:-1], atol * scale)
+    assert sorted(fast.series) == sorted(python.series)
+    for name in fast.series:
+        close(fast.series[name][:-1], python.series[name][:-1], atol * scale)
+
+
+@pytest.fixture(scope=shared("module"))
+def paper_runs():
+    return _both(PAPER, PAPER.setup(), duration=40.0)
+
+
+def test_the_40_s_paper_run(paper_runs):
+    python, fast = paper_runs
+    _same_run(python, fast)  # observed 6e-13 over 40 001 samples
+    assert fast.meta["max_lateral_velocity"] == pytest.approx(
+        python.meta["max_lateral_velocity"], rel=1e-6)
+
+
+def test_tiago_s_line():
+    scenario = wmm.scenarios.get("tiago-line")
+    _same_run(*_both(scenario, scenario.setup(), duration=10.0))
+
+
+@pytest.mark.parametrize("name, perturbations, controller", [
+    ("payload", Perturbations(Mismatch(payload=Payload(0.25, (0.0, 0.0, 0.05)))), "observer"),
+    ("mass and wheels", Perturbations(Mismatch(mass_scale=1.1, wheel_radius_error=0.01)),
+     "integral"),
+    ("saturation", Perturbations(effort_limit=(3.0, 5.0, 2.0, 22.0, 6.0)), "integral"),
+    ("rate and lag", Perturbations(rate_limit=500.0, motor_lag=0.01), "computed-torque"),
+    ("delay", Perturbations(delay=7), "observer"),
+    ("noise", Perturbations(position_noise=1e-4, rate_noise=1e-3, seed=5), "computed-torque"),
+    ("push", Perturbations(disturbances=(Wrench("ee", (0, 0, -2.0), start=1.0, end=2.0),)),
+     "observer"),
+])
+def test_each_perturbation_runs_the_same(name, perturbations, controller):
+    setup = PAPER.setup()
+    _same_run(*_both(PAPER, setup, controller, perturbations, duration=4.0))
+
+
+def test_quantization_runs_the_same_up_to_one_encoder_count():
+    """Quantization is discontinuous: where a true angle lies within 1e-13 of a rounding
+    boundary the two loops may read one count apart. Until the first such sample they are
+    the same run; there the measured angles differ by exactly one count. (Between counts
+    the feedback does not see the rounding-level differences of the two integrations, so
+    they grow instead of decaying, as in open loop: 1e-10 after 2.2 s, 1e-8 after 3 s. The
+    state is compared over the first 1.5 s.)"""
+    step = 1e-4
+    python, fast = _both(PAPER, PAPER.setup(), "computed-torque",
+                         Perturbations(quantization=step), duration=4.0)
+    angles = np.abs(fast.q_measured - python.q_measured).max(axis=1) > 1e-9
+    rates = np.abs(fast.nu_measured - python.nu_measured).max(axis=1) > 1e-9
+    differs = angles | rates
+    first = int(np.argmax(differs)) if differs.any() else python.t.size
+    for name in ("q_measured", "nu_measured"):
+        close(getattr(fast, name)[:first], getattr(python, name)[:first], 1e-9)
+    for name in ("q_pin", "nu", "x"):
+        close(getattr(fast, name)[:min(first, 1500)], getattr(python, name)[:min(first, 1500)],
+              1e-10)
+    if differs.any():  # one count of an angle, or of a rate (step / dt)
+        counts = np.abs(fast.nu_measured[first] - python.nu_measured[first]) / (step / 1e-3)
+        robot = wmm.paper_robot()
+        arm = np.abs(robot.paper_from_configurations(fast.q_measured[first:first + 1])
+                     - robot.paper_from_configurations(python.q_measured[first:first + 1]))
+        assert np.allclose(np.round(counts), counts, atol=1e-6) and counts.max() <= 1 + 1e-6
+        assert arm[0, 3:].max() <= step + 1e-9
+    assert first > 500  # observed a flip at 2.2 s
+
+
+# --------------------------------------------------------------------------- failures
+def test_a_singular_run_ends_the_same():
+    """The arm stretched out of reach: singular, at the same sample, with the same cause."""
+    strict = wmm.paper_robot(max_condition=1e4)
+    setup = PAPER.setup(strict)
+    far = wmm.trajectories.PaperLine(ee_z=2.0)
+    from controllers import TaskSpaceComputedTorque
+
+    results = {b: wmm.simulate(strict, TaskSpaceComputedTorque(strict, far), setup.q0,
+                               setup.nu0, 10.0, backend=b, raise_on_failure=False)
+               for b in ("python", "native")}
+    assert results["native"].meta["backend"] == "native"
+    assert {r.status for r in results.values()} == {"singular"}
+    assert results["native"].meta["cause"] == results["python"].meta["cause"]
+    _same_run(results["python"], results["native"])
+
+
+def test_divergence_ends_the_same(robot):
+    setup = PAPER.setup(robot)
+    python, fast = _both(PAPER, setup, duration=2.0, gains={"kp": 1e6, "kd": 2e3})
+    assert python.status == fast.status == "diverged"
+    assert fast.meta["cause"] == python.meta["cause"]
+    _same_run(python, fast)
+    python, fast = _both(PAPER, setup, duration=2.0, dt=0.5)
+    assert python.status == fast.status == "diverged" and python.t.size == fast.t.size
+    assert fast.meta["cause"].split(";")[0] == python.meta["cause"].split(";")[0]
+
+
+# --------------------------------------------------------------------------- the seams
+def test_auto_takes_native_only_where_it_is_the_same(robot):
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+    assert wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1).meta["backend"] == "native"
+    continuous = wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, mode="continuous")
+    assert continuous.meta["backend"] == "python"
+    assert "mode 'zoh' only" in continuous.meta["backend_notice"]
+    plain = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), setup.q0, setup.nu0, 0.1)
+    assert plain.meta["backend"] == "python"
+    adaptive = PAPER.controller("adaptive", setup)
+    with pytest.warns(UserWarning, match="has no law adaptive"):
+        result = wmm.simulate(robot, adaptive, setup.q0, setup.nu0, 0.1, backend="native")
+    assert result.meta["backend"] == "python" and result.completed
+    with pytest.raises(wmm.InvalidArgumentError, match="backend: expected one of"):
+        wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, backend="fortran")
+
+
+def test_two_loops_in_two_threads(robot):
+    """The loop releases the interpreter's lock: two runs overlap, and both are right."""
+    setup = PAPER.setup(robot)
+    alone_start = time.perf_counter()
+    alone = PAPER.run(setup=setup, duration=20.0)
+    alone_time = time.perf_counter() - alone_start
+    results = [None, None]
+
+    def work(i):
+        own = PAPER.setup()
+        results[i] = PAPER.run(setup=own, duration=20.0)
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    start = time.perf_counter()
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    both = time.perf_counter() - start
+    for result in results:
+        assert result.meta["backend"] == "native"
+        close(result.q_pin, alone.q_pin, 0.0)
+    assert both < 1.8 * alone_time  # not serialized (2 x) by the lock
+
+
+@pytest.mark.parametrize("call, message", [
+    (lambda f, q, nu: f.control_terms(q[:-1], nu, 0.0), r"q: expected shape \(11,\)"),
+    (lambda f, q, nu: f.torque(q, nu[:3], 0.0), r"nu: expected shape \(5,\)"),
+    (lambda f, q, nu: f.torque(np.full(11, np.nan), nu, 0.0), "q: expected finite"),
+    (lambda f, q, nu: f.forward_dynamics(q, nu, np.zeros(4)), r"tau: expected shape \(5,\)"),
+    (lambda f, q, nu: f.forward_dynamics(q, nu, "x"), "tau: expected 5 real numbers"),
+    (lambda f, q, nu: f.rk4_step(q, nu, np.zeros((5, 1)), 1e-3), r"tau: expected shape"),
+    (lambda f, q, nu: f.torque(np.asarray(q, order="F")[None].T[:, 0] * 2, nu, 0.0),
+     "cos/sin pair"),
+])
+def test_bad_arrays_are_refused_as_in_python(robot, call, message):
+    setup = PAPER.setup(robot)
+    fast = native.NativeController(PAPER.controller(setup=setup))
+    with pytest.raises(wmm.InvalidArgumentError, match=message):
+        call(fast, setup.q0, setup.nu0)
+
+
+def test_any_layout_and_dtype_gives_the_same_numbers(robot):
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+    fast = native.NativeController(law)
+    q, nu = setup.q0, np.arange(5.0)
+    strided_q = np.repeat(q, 2)[::2]  # a view with a stride
+    assert not strided_q.flags.c_contiguous
+    close(fast.torque(strided_q, nu.astype(np.float32), 0.5), law(0.5, q, nu.astype(np.float32)),
+          1e-9)
+    close(fast.torque(q, [0, 1, 2, 3, 4], 0.5), law(0.5, q, nu), 1e-12)
