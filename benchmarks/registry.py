@@ -127,31 +127,46 @@ def clock_overhead(repeat: int = 20000) -> float:
     return float(np.median(times))
 
 
-def time_case(prepared: Prepared, quick: bool) -> Timing:
-    """Time a prepared case: warm-up, then every call timed on its own."""
-    call, args = prepared.call, list(prepared.args)
-    if prepared.repeat_once:
-        args = args[:1]
-    warmup, rounds = (1, 3) if quick else (1 if prepared.repeat_once else 3,
-                                           15 if prepared.repeat_once else 200)
-    if prepared.rounds is not None:
-        rounds = min(rounds, prepared.rounds) if quick else prepared.rounds
-    for _ in range(warmup):
-        for a in args:
-            call(*a)
-    if prepared.inside is not None:
-        return _statistics(np.asarray(prepared.inside(rounds), dtype=float))
-    overhead = clock_overhead(2000 if quick else 20000)
-    times = np.empty(rounds * len(args))
-    clock = time.perf_counter_ns
-    i = 0
-    for _ in range(rounds):
-        for a in args:
+class _Timer:
+    """One prepared case, timed a round at a time (a round: one call per state)."""
+
+    def __init__(self, prepared: Prepared, quick: bool) -> None:
+        self.prepared = prepared
+        self.args = list(prepared.args)[:1] if prepared.repeat_once else list(prepared.args)
+        warmup, rounds = (1, 3) if quick else (1 if prepared.repeat_once else 3,
+                                               15 if prepared.repeat_once else 200)
+        if prepared.rounds is not None:
+            rounds = min(rounds, prepared.rounds) if quick else prepared.rounds
+        self.rounds, self.samples = rounds, []
+        for _ in range(warmup):
+            for a in self.args:
+                prepared.call(*a)
+        self.overhead = 0.0 if prepared.inside else clock_overhead(2000 if quick else 20000)
+
+    def round(self) -> None:
+        """Time one more round."""
+        if self.prepared.inside is not None:
+            self.samples.append(np.asarray(self.prepared.inside(1), dtype=float))
+            return
+        call, clock = self.prepared.call, time.perf_counter_ns
+        times = np.empty(len(self.args))
+        for i, a in enumerate(self.args):
             start = clock()
             call(*a)
             times[i] = clock() - start
-            i += 1
-    return _statistics(np.maximum(times - overhead, 0.0) * 1e-3)
+        self.samples.append(np.maximum(times - self.overhead, 0.0) * 1e-3)
+
+    def timing(self) -> Timing:
+        """The statistics of every round so far."""
+        return _statistics(np.concatenate(self.samples))
+
+
+def time_case(prepared: Prepared, quick: bool) -> Timing:
+    """Time a prepared case on its own: warm-up, then every call timed on its own."""
+    timer = _Timer(prepared, quick)
+    for _ in range(timer.rounds):
+        timer.round()
+    return timer.timing()
 
 
 def _statistics(us: np.ndarray) -> Timing:
@@ -173,18 +188,31 @@ def run(cases: Sequence[Case], quick: bool = False, check: bool = True,
 
 
 def _run(cases: Sequence[Case], quick: bool, check: bool, echo: Callable[[str], None]) -> dict:
-    results: dict[str, dict] = {}
+    """Prepare and check every case, then time them round-robin, one round each in turn.
+
+    Interleaved, a case and its baselines sample the machine's load alike: a burst of
+    noise from a neighbour slows them all, not only whichever ran during it.
+    """
+    timers, results = {}, {}
     for case in cases:
         prepared = case.setup(quick)
         checks = prepared.check() if check else []
         mismatches = [c.label for c in checks
                       if not np.allclose(c.value, c.reference, rtol=0, atol=c.atol)]
-        timing = time_case(prepared, quick)
-        results[case.name] = {**timing._asdict(), "baselines": list(case.baselines),
+        timers[case.name] = _Timer(prepared, quick)
+        results[case.name] = {"baselines": list(case.baselines),
                               "timed": "inside" if prepared.inside else "python",
                               "description": case.description, "checks": len(checks),
                               "mismatches": mismatches}
-        echo(f"{case.name:<42} median {timing.median:10.2f} us  p5 {timing.p5:9.2f}  "
+    for r in range(max((t.rounds for t in timers.values()), default=0)):
+        for timer in timers.values():
+            if r < timer.rounds:
+                timer.round()
+    for name, timer in timers.items():
+        timing = timer.timing()
+        results[name].update(timing._asdict())
+        mismatches = results[name]["mismatches"]
+        echo(f"{name:<42} median {timing.median:10.2f} us  p5 {timing.p5:9.2f}  "
              f"p95 {timing.p95:9.2f}" + (f"  MISMATCH {mismatches}" if mismatches else ""))
     for result in results.values():
         result["ratios"] = {name: result["median"] / results[name]["median"]

@@ -309,3 +309,26 @@ def test_non_finite_torques_stop_the_run(robot):
         wmm.simulate(robot, nan_after, robot.q_from_paper(Q0), np.zeros(5), 1.0, 1e-3)
     assert info.value.time == pytest.approx(0.01)
     assert info.value.status == "diverged"
+
+
+def test_without_the_native_core_the_python_loop_runs_with_one_notice(robot, monkeypatch):
+    """What a build with ``-C cmake.define.WMM_NATIVE=OFF`` sees: the same run, the Python
+    loop, and a single one-line notice (not one per run)."""
+    import warnings
+
+    from wmm import loop, native
+
+    monkeypatch.setattr(native, "AVAILABLE", False)
+    monkeypatch.setattr(native, "REASON", "needs the native core, which is not built (test)")
+    monkeypatch.setattr(loop, "_NOTICE_GIVEN", [])
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    ctrl = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        first = wmm.simulate(robot, ctrl, q0, np.zeros(robot.nu_size), 0.05, 1e-3)
+        again = wmm.simulate(robot, ctrl, q0, np.zeros(robot.nu_size), 0.05, 1e-3)
+    notices = [str(w.message) for w in caught if "native" in str(w.message)]
+    assert notices == ["wmm: the native loop needs the native core, which is not built "
+                       "(test); running the Python loop"]
+    assert first.meta["backend"] == again.meta["backend"] == "python"
+    assert first.completed and np.array_equal(first.q_pin, again.q_pin)

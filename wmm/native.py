@@ -28,7 +28,7 @@ try:
     from wmm import _native
 except ImportError as exc:  # built with WMM_NATIVE=OFF, or no compiler at install
     _native = None
-    REASON = f"the native core is not built ({exc})"
+    REASON = f"needs the native core, which is not built ({exc})"
 else:
     REASON = ""
 #: Whether the native core is built and importable.
