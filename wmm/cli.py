@@ -1,4 +1,4 @@
-"""Command-line interface: ``wmm simulate | animate | view | info | scenarios``.
+"""Command-line interface: ``wmm simulate | animate | view | info | scenarios | sweep``.
 
 Bad input never shows a traceback: every option is checked, and a bad one ends with a
 one-line message and exit code 2. A run that stops early (Ctrl-C, SIGTERM, SIGHUP, a failing
@@ -535,3 +535,67 @@ def view(scenario: str, wait: bool) -> None:
         viewer.display(setup.q0)
         click.echo(f"viewer: {viewer.url}")
         _wait(wait)
+
+
+@main.command()
+@click.argument("spec", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path),
+              help="The study's directory (its Parquet rows; rerun into it to go on).")
+@click.option("--workers", default=None, type=click.IntRange(min=1),
+              help="Worker processes of the local Dask cluster [default: the cores].")
+@click.option("--scheduler", default=None,
+              help="Submit to a running Dask scheduler, e.g. tcp://host:8786.")
+@click.option("--retries", default=2, show_default=True, type=click.IntRange(min=0),
+              help="Reschedule a run whose worker dies this many times, then fail it.")
+@click.option("--progress/--no-progress", default=True, show_default=True)
+def sweep(spec: Path, out_dir: Path, workers: int | None, scheduler: str | None, retries: int,
+          progress: bool) -> None:
+    """Run a study (a TOML spec) on Dask; its rows go to a Parquet dataset in --out."""
+    import wmm
+    import wmm.sweep
+
+    if workers is not None and scheduler is not None:
+        raise click.BadParameter("--workers sizes the local cluster; a scheduler's cluster "
+                                 "has its own", param_hint="--workers/--scheduler")
+    try:
+        study = wmm.sweep.load_spec(spec)
+    except wmm.WmmError as exc:
+        raise click.BadParameter(str(exc), param_hint="SPEC") from exc
+    try:
+        path = wmm.sweep.run(study, out_dir, workers=workers, scheduler=scheduler,
+                             retries=retries, progress=progress, echo=click.echo,
+                             source=spec.read_text())
+    except (wmm.sweep.StudyMismatchError, wmm.sweep.StudyLockedError) as exc:
+        raise click.UsageError(str(exc)) from exc
+    except wmm.WmmError as exc:
+        raise click.BadParameter(str(exc)) from exc
+    except OSError as exc:  # e.g. a scheduler that cannot be reached
+        click.echo(f"error: {exc}", err=True)
+        raise SystemExit(1) from None
+    except KeyboardInterrupt as exc:
+        click.echo(f"error: interrupted ({exc or 'Ctrl-C'}); the finished runs are stored in "
+                   f"{out_dir}: rerun the same command to go on", err=True)
+        raise SystemExit(130) from None
+    frame = wmm.sweep.load(out_dir)
+    failed = int((frame["status"] != "completed").sum()) if len(frame) else 0
+    click.echo(f"wrote {path} ({len(frame)} rows, {failed} not completed); "
+               f"`wmm sweep-report {out_dir}` summarizes it")
+
+
+@main.command("sweep-report")
+@click.argument("study", type=click.Path(exists=True, file_okay=False, path_type=Path))
+@click.option("--metric", default="ee_error_max_after_transient", show_default=True,
+              help="The metric the tables and figures summarize.")
+@click.option("--no-plots", is_flag=True, help="Write the CSV tables only.")
+def sweep_report(study: Path, metric: str, no_plots: bool) -> None:
+    """Summarize a study: tables by axis and controller (CSV) and figures (PNG)."""
+    import wmm
+    from wmm.sweep import report
+
+    try:
+        written = report.write(study, metric=metric, plots=not no_plots)
+    except wmm.WmmError as exc:
+        raise click.BadParameter(str(exc), param_hint="STUDY/--metric") from exc
+    click.echo(report.text(study, metric=metric))
+    for path in written:
+        click.echo(f"wrote {path}")

@@ -1,0 +1,348 @@
+"""Studies on Dask: the spec refused whole and early, parallel equal to serial, seeds, a
+killed worker, an interrupted client resumed, the report.
+
+The serial reference calls ``wmm.simulate`` itself and computes the metrics from the
+result's arrays by hand, independently of :mod:`wmm.sweep.metrics`.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import wmm
+import wmm.sweep
+from wmm.mismatch import Mismatch, Payload
+from wmm.perturbations import Perturbations
+from wmm.sweep import report
+from wmm.sweep.spec import SpecError
+
+distributed = pytest.importorskip("distributed")
+
+EXAMPLE = """\
+[study]
+scenario = "paper-line"
+plant = "model"
+controllers = ["computed-torque", "integral"]
+duration = 10.0
+dt = 0.001
+
+[grid]
+payload = [0.0, 0.1, 0.2]
+"""
+
+SMALL = """\
+[study]
+scenario = "paper-line"
+controllers = ["computed-torque", "integral"]
+duration = 2.0
+transient = 1.0
+
+[grid]
+payload = [0.0, 0.1, 0.2]
+kp = [4.0, 9.0]
+"""
+
+METRIC_COLUMNS = ("ee_error_max_after_transient", "ee_error_rms_after_transient",
+                  "ee_error_final", "platform_error_max_after_transient",
+                  "platform_error_rms_after_transient", "platform_error_final", "torque_max",
+                  "torque_rms")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A LocalCluster of 2 worker processes, shared by the tests that do not kill workers."""
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as local, \
+            distributed.Client(local) as client:
+        yield client
+
+
+# --------------------------------------------------------------------------- the spec
+def test_the_issue_spec_means_six_runs_with_its_columns(tmp_path, cluster):
+    spec = wmm.sweep.load_spec(EXAMPLE)
+    runs = spec.runs()
+    assert len(runs) == 6
+    assert {(r.controller, r.parameters["payload"]) for r in runs} == {
+        (c, p) for c in ("computed-torque", "integral") for p in (0.0, 0.1, 0.2)}
+    path = wmm.sweep.run(EXAMPLE, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.sweep.load(tmp_path / "study")
+    assert path == tmp_path / "study" / "runs" and len(rows) == 6
+    for column in ("controller", "payload", "status", "ee_error_max_after_transient", "seed",
+                   "wall_time", "wmm_version", "cause", "run_id"):
+        assert column in rows.columns
+    assert (rows["status"] == "completed").all()
+    assert (rows["wmm_version"] == wmm.__version__).all()
+    # the unknown payload sags computed torque; the integral law removes the offset
+    late = rows.set_index(["controller", "payload"])["ee_error_max_after_transient"]
+    assert late["computed-torque", 0.2] > 0.3 > 2e-3 > late["integral", 0.2]
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("[study]\nscenario = 'paper-line'\nkp = 3\n", "line 3: study.kp: unknown key"),
+    ("[study]\ncontrollers = ['integral']\n", "study: missing 'scenario'"),
+    ("[study]\nscenario = 'nowhere'\n", "line 2: study.scenario: unknown 'nowhere'"),
+    ("[study]\nscenario = 'paper-line'\ndt = -1\n", "line 3: study.dt: expected a positive"),
+    ("[study]\nscenario = 'paper-line'\n[grid]\npayload = [0.1, -1]\n",
+     "line 4: grid.payload: expected >= 0, got -1 [kg]"),
+    ("[study]\nscenario = 'paper-line'\n[grid]\nstiffness = [1]\n",
+     "line 4: grid.stiffness: unknown axis"),
+    ("[study]\nscenario = 'paper-line'\n[grid]\nfriction = [0.5]\n",
+     "grid.friction: applies to the mujoco plant, not 'model'"),
+    ("[study]\nscenario = 'paper-line'\ncontrollers = ['pid']\n",
+     "study.controllers: unknown 'pid'"),
+    ("[study]\nscenario = 'paper-line'\n[random]\ncount = 3\npayload = { normal = [0, 1] }\n",
+     "random.payload: normal: unbounded draws"),
+    ("[study]\nscenario = 'paper-line'\n[random]\ncount = 0\npayload = { uniform = [0, 1] }\n",
+     "line 4: random.count: expected an integer >= 1"),
+    ("[study]\nscenario = 'paper-line'\n[grid]\ndelay = [1.5]\n",
+     "grid.delay: expected an integer"),
+    ("[study]\nscenario = 'paper-line'\nduration = 2\ntransient = 5\n",
+     "study.transient: expected 0 <= transient < duration"),
+    ("[study]\nscenario = 'paper-line'\n[grids]\nkp = [1]\n", "grids: unknown table"),
+    ("[study\n", "not valid TOML"),
+])
+def test_a_bad_spec_is_refused_naming_the_key_and_line(tmp_path, text, message):
+    out = tmp_path / "never"
+    with pytest.raises(SpecError, match=None) as info:
+        wmm.sweep.run(text, out, progress=False)
+    assert message in str(info.value)
+    assert not out.exists()  # refused before anything started
+
+
+def test_a_spec_file_error_names_the_file(tmp_path):
+    path = tmp_path / "study.toml"
+    path.write_text("[study]\nscenario = 'paper-line'\n\n[grid]\nkp = [4, 0]\n")
+    with pytest.raises(SpecError, match=rf"{path}, line 5: grid.kp: expected > 0"):
+        wmm.sweep.load_spec(path)
+
+
+def test_an_axis_a_controller_ignores_is_null_and_runs_once():
+    spec = wmm.sweep.load_spec("[study]\nscenario='paper-line'\n"
+                               "controllers=['computed-torque','integral']\n"
+                               "[grid]\nki=[1.0, 2.0, 5.0]\n")
+    runs = spec.runs()
+    assert [r.controller for r in runs] == ["computed-torque", "integral", "integral",
+                                            "integral"]
+    assert runs[0].parameters == {} and [r.parameters["ki"] for r in runs[1:]] == [1, 2, 5]
+    assert len({r.run_id for r in runs}) == 4
+
+
+def test_run_ids_depend_on_what_determines_the_run_only():
+    base = wmm.sweep.load_spec(SMALL)
+    renamed = wmm.sweep.load_spec(SMALL.replace("[study]", "[study]\nname = 'other'"))
+    longer = wmm.sweep.load_spec(SMALL.replace("duration = 2.0", "duration = 3.0"))
+    ids = [r.run_id for r in base.runs()]
+    assert len(set(ids)) == 12
+    assert ids == [r.run_id for r in renamed.runs()]
+    assert not set(ids) & {r.run_id for r in longer.runs()}
+
+
+# --------------------------------------------------------------------------- parallel = serial
+def _by_hand(result, transient: float) -> dict:
+    """The metrics from the result's arrays: the paper stack's rows are x_E, y_E, z_E, x_C, y_C."""
+    late = result.t >= transient
+    ee = np.linalg.norm(result.x[:, :3] - result.xd[:, :3], axis=1)
+    c = np.linalg.norm(result.x[:, 3:5] - result.xd[:, 3:5], axis=1)
+    return {"ee_error_max_after_transient": ee[late].max(),
+            "ee_error_rms_after_transient": np.sqrt(np.mean(ee[late] ** 2)),
+            "ee_error_final": ee[-1],
+            "platform_error_max_after_transient": c[late].max(),
+            "platform_error_rms_after_transient": np.sqrt(np.mean(c[late] ** 2)),
+            "platform_error_final": c[-1],
+            "torque_max": np.abs(result.tau).max(),
+            "torque_rms": np.sqrt(np.mean(result.tau ** 2))}
+
+
+def test_parallel_rows_equal_a_serial_loop_over_wmm_simulate(tmp_path, cluster):
+    wmm.sweep.run(SMALL, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.sweep.load(tmp_path / "study")
+    assert len(rows) == 12 and (rows["status"] == "completed").all()
+    assert rows["worker"].nunique() == 2  # both workers took runs
+    scenario = wmm.scenarios.get("paper-line")
+    for row in rows.itertuples():
+        setup = scenario.setup()
+        parts = Perturbations(Mismatch(payload=Payload(row.payload))).parts(setup.robot)
+        law = scenario.controller(row.controller, setup, kp=row.kp)
+        result = wmm.simulate(parts.truth, law, setup.q0, setup.nu0, 2.0, 1e-3,
+                              plant=parts.plant, raise_on_failure=False)
+        assert result.meta["backend"] == row.backend
+        for name, value in _by_hand(result, 1.0).items():
+            assert abs(getattr(row, name) - value) <= 1e-12 * max(1.0, abs(value)), name
+
+
+def test_random_draws_repeat_across_reruns_and_worker_counts(tmp_path, cluster):
+    text = ("[study]\nscenario='paper-line'\nduration=0.5\ntransient=0.2\n"
+            "[random]\ncount=6\nseed=11\npayload={uniform=[0.0, 0.2]}\n"
+            "position_noise={loguniform=[1e-5, 1e-3]}\ndelay={integers=[0, 2]}\n")
+    spec = wmm.sweep.load_spec(text)
+    draws = spec.draws()
+    assert draws == wmm.sweep.load_spec(text).draws()
+    assert len({d["seed"] for d in draws}) == 6 and {d["delay"] for d in draws} <= {0, 1, 2}
+    assert all(0 <= d["payload"] <= 0.2 and 1e-5 <= d["position_noise"] <= 1e-3
+               for d in draws)
+    other = wmm.sweep.load_spec(text.replace("seed=11", "seed=12")).draws()
+    assert [d["payload"] for d in other] != [d["payload"] for d in draws]
+    wmm.sweep.run(text, tmp_path / "two", client=cluster, progress=False)
+    wmm.sweep.run(text, tmp_path / "one", workers=1, progress=False)
+    two, one = wmm.sweep.load(tmp_path / "two"), wmm.sweep.load(tmp_path / "one")
+    columns = ["run_id", "payload", "position_noise", "delay", "seed", "status",
+               *METRIC_COLUMNS]
+    assert two[columns].equals(one[columns])
+    assert two["ee_error_final"].nunique() == 6  # the noise differs run to run
+
+
+# --------------------------------------------------------------------------- nothing lost
+def test_a_changed_spec_into_a_used_directory_is_refused(tmp_path, cluster):
+    out = tmp_path / "study"
+    small = (SMALL.replace("kp = [4.0, 9.0]", "kp = [4.0]")
+             .replace("duration = 2.0", "duration = 0.5").replace("transient = 1.0",
+                                                                  "transient = 0.2"))
+    wmm.sweep.run(small, out, client=cluster, progress=False)
+    before = sorted(p.name for p in (out / "runs").iterdir())
+    with pytest.raises(wmm.sweep.StudyMismatchError, match="differs in grid"):
+        wmm.sweep.run(small.replace("0.2]", "0.3]"), out, client=cluster, progress=False)
+    assert sorted(p.name for p in (out / "runs").iterdir()) == before
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    with pytest.raises(wmm.sweep.StudyMismatchError, match="not empty"):
+        wmm.sweep.run(small, tmp_path / "other", client=cluster, progress=False)
+
+
+def test_a_run_that_raises_is_a_row_with_its_cause(tmp_path, cluster):
+    # a payload offset far outside the arm folds it: the run ends early, with its cause
+    text = ("[study]\nscenario='paper-line'\nduration=3.0\ntransient=1.0\n"
+            "[grid]\npayload=[0.0, 2.0]\n")
+    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.sweep.load(tmp_path / "study").set_index("payload")
+    assert rows.loc[0.0, "status"] == "completed"
+    assert rows.loc[2.0, "status"] in ("singular", "diverged")
+    assert rows.loc[2.0, "cause"] and rows.loc[2.0, "t_end"] < 3.0
+
+
+class _KillOnRun(distributed.WorkerPlugin):
+    """On every worker (restarted ones too): the run ``run_id`` kills its worker process."""
+
+    def __init__(self, run_id: str) -> None:
+        self.run_id = run_id
+
+    def setup(self, worker) -> None:
+        import wmm.sweep.execute as execute_mod
+
+        original, run_id = execute_mod.execute, self.run_id
+
+        def execute(run, series_dir=None):
+            if run.run_id == run_id:
+                os.kill(os.getpid(), signal.SIGKILL)
+            return original(run, series_dir)
+
+        execute_mod.execute = execute
+
+
+def test_a_killed_worker_loses_no_row_and_its_run_is_retried(tmp_path):
+    text = ("[study]\nscenario='paper-line'\nbackend='python'\nduration=4.0\ntransient=1.0\n"
+            "[grid]\nkp=[2.0, 3.0, 4.0, 5.0, 6.0, 7.0]\n")
+    out = tmp_path / "study"
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as local, \
+            distributed.Client(local) as client:
+        pids = set(client.run(os.getpid).values())
+        thread = threading.Thread(target=wmm.sweep.run, args=(text, out),
+                                  kwargs={"client": client, "progress": False})
+        thread.start()
+        deadline = time.monotonic() + 60
+        while not any(client.processing().values()) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.3)  # mid-run
+        busy = next(addr for addr, keys in client.processing().items() if keys)
+        os.kill(client.run(os.getpid, workers=[busy])[busy], signal.SIGKILL)
+        thread.join(timeout=120)
+        assert not thread.is_alive()
+        after = set(client.run(os.getpid).values())
+    assert after != pids  # a worker really died and the nanny replaced it
+    rows = wmm.sweep.load(out)
+    assert len(rows) == 6 and rows["run_id"].is_unique
+    assert (rows["status"] == "completed").all()
+
+
+def test_a_run_that_always_kills_its_worker_is_failed_after_the_retries(tmp_path):
+    text = ("[study]\nscenario='paper-line'\nduration=0.5\ntransient=0.1\n"
+            "[grid]\nkp=[2.0, 3.0, 4.0]\n")
+    doomed = wmm.sweep.load_spec(text).runs()[1].run_id
+    import dask
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=":0") as local, \
+            distributed.Client(local) as client:
+        client.register_plugin(_KillOnRun(doomed))
+        wmm.sweep.run(text, tmp_path / "study", client=client, progress=False)
+    rows = wmm.sweep.load(tmp_path / "study").set_index("run_id")
+    assert len(rows) == 3
+    assert rows.loc[doomed, "status"] == "worker-lost"
+    assert "KilledWorker" in rows.loc[doomed, "cause"]
+    assert (rows.drop(doomed)["status"] == "completed").all()
+
+
+@pytest.mark.process
+def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
+    spec = tmp_path / "study.toml"
+    spec.write_text("[study]\nscenario='paper-line'\nbackend='python'\nduration=4.0\n"
+                    "transient=1.0\n[grid]\nkp=[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, "
+                    "11.0, 12.0, 13.0]\n")
+    out = tmp_path / "study"
+    command = [str(Path(sys.executable).with_name("wmm")), "sweep", str(spec), "--out",
+               str(out), "--workers", "1", "--no-progress"]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    while "dashboard" not in process.stdout.readline():
+        assert process.poll() is None
+    time.sleep(3.0)
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=120)
+    assert process.returncode == 130 and "Traceback" not in err, err
+    assert "rerun the same command to go on" in err
+    stored = wmm.sweep.load(out)
+    assert 0 < len(stored) < 12 and (stored["status"] == "completed").all()
+    assert not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert f"12 runs, {len(stored)} stored, {12 - len(stored)} to run" in again.stdout
+    rows = wmm.sweep.load(out)
+    assert len(rows) == 12 and rows["run_id"].is_unique
+    kept = rows.set_index("run_id").loc[stored["run_id"], "wall_time"]
+    assert np.array_equal(kept.to_numpy(), stored["wall_time"].to_numpy())  # not rerun
+
+
+# --------------------------------------------------------------------------- report
+def test_the_report_tables_and_figures(tmp_path, cluster):
+    text = ("[study]\nscenario='paper-line'\nduration=1.0\ntransient=0.5\n"
+            "controllers=['computed-torque','integral']\n"
+            "[grid]\npayload=[0.0, 0.1]\nkp=[4.0, 9.0]\n")
+    out = tmp_path / "study"
+    wmm.sweep.run(text, out, client=cluster, progress=False)
+    written = {p.name for p in report.write(out)}
+    assert {"by_controller.csv", "by_payload.csv", "by_kp.csv", "by_payload_kp.csv",
+            "heatmap_payload_kp_computed-torque.png", "heatmap_payload_kp_integral.png"
+            } <= written
+    rows = wmm.sweep.load(out)
+    import pandas as pd
+
+    table = pd.read_csv(out / "report" / "by_payload.csv")
+    ct = rows[(rows.controller == "computed-torque") & (rows.payload == 0.1)]
+    line = table[(table.controller == "computed-torque") & (table.payload == 0.1)].iloc[0]
+    values = ct["ee_error_max_after_transient"].to_numpy()
+    assert line.runs == 2 and line.failure_rate == 0
+    assert line["median"] == pytest.approx(np.median(values), rel=1e-12)
+    assert line["max"] == pytest.approx(values.max(), rel=1e-12)
+    assert "computed-torque" in report.text(out)
+    with pytest.raises(wmm.InvalidArgumentError, match="metric"):
+        report.write(out, metric="nothing")

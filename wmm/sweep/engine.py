@@ -1,0 +1,184 @@
+"""Running a study on Dask distributed: submit the runs, store the rows as they finish.
+
+With no client and no scheduler address, a :class:`distributed.LocalCluster` of worker
+processes (one thread each) runs the study and is closed at the end. With an address (or a
+client), the runs go to that cluster: the same code runs on dask-jobqueue or Kubernetes.
+
+The Dask scheduler reschedules the run of a worker that dies; after ``retries`` deaths
+(its ``distributed.scheduler.allowed-failures``) the run is recorded as failed with the
+cause. Finished rows are written in batches (:class:`~wmm.sweep.store.Store`); on Ctrl-C,
+or any error of the client, the rows in hand are written before it stops.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+from wmm.exceptions import InvalidArgumentError
+from wmm.sweep import spec as spec_mod
+from wmm.sweep.execute import execute
+from wmm.sweep.spec import Run, Spec
+from wmm.sweep.store import Store
+
+
+def run(spec: Spec | str | Path | dict, out: str | Path, client=None, *,
+        workers: int | None = None, scheduler: str | None = None, retries: int = 2,
+        batch_size: int = 16, flush_seconds: float = 5.0, progress: bool = True,
+        echo: Callable[[str], None] | None = None, source: str | None = None) -> Path:
+    """Run a study into ``out``; return the path of its Parquet dataset.
+
+    Runs already stored in ``out`` are skipped (their ids are deterministic), so an
+    interrupted study goes on where it stopped when run again.
+
+    Args:
+        spec: A :class:`~wmm.sweep.spec.Spec`, a TOML file's path or text, or a dict.
+        out: The study's directory.
+        client: A ``distributed.Client`` to submit to (its cluster is left running).
+        workers: Worker processes of the local cluster [-] (default: the cores).
+        scheduler: Address of a running Dask scheduler, e.g. ``tcp://host:8786``.
+        retries: Times a run is rescheduled when its worker dies, before it is failed.
+        batch_size: Rows per Parquet file, at most.
+        flush_seconds: Longest time a finished row waits to be written [s].
+        progress: Show a progress bar (runs done, failed, remaining; rate; ETA).
+        echo: Where the messages go (``print`` when None).
+        source: The spec's TOML text, kept as ``spec.toml`` (read from a path spec).
+
+    Raises:
+        SpecError: A spec that cannot run, before any run starts.
+        StudyMismatchError: ``out`` holds another study's rows.
+        KeyboardInterrupt: On Ctrl-C, after the finished rows are stored.
+    """
+    echo = echo or print
+    if (source is None and isinstance(spec, Path)) or (isinstance(spec, str) and "\n" not in spec
+                                  and "=" not in spec):
+        with contextlib.suppress(OSError):
+            source = Path(spec).read_text()
+    elif source is None and isinstance(spec, str):
+        source = spec
+    spec = spec if isinstance(spec, Spec) else spec_mod.load(spec)
+    _check_engine(client, workers, scheduler, retries, batch_size, flush_seconds)
+    runs = spec.runs()
+    store = Store(out, spec, source)
+    try:
+        todo = [r for r in runs if r.run_id not in store.stored]
+        echo(f"wmm sweep: {len(runs)} runs, {len(runs) - len(todo)} stored, {len(todo)} to run "
+             f"-> {store.runs_dir}")
+        if todo:
+            with _client(client, workers, scheduler, retries) as dask_client:
+                echo(f"wmm sweep: Dask dashboard at {dask_client.dashboard_link}")
+                _execute(dask_client, todo, store, batch_size, flush_seconds, progress, echo)
+    finally:
+        store.close()
+    return store.runs_dir
+
+
+def _check_engine(client, workers, scheduler, retries, batch_size, flush_seconds) -> None:
+    if client is not None and scheduler is not None:
+        raise InvalidArgumentError("scheduler: give a client or a scheduler address, not both")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise InvalidArgumentError(f"workers: expected an integer >= 1, got {workers!r}")
+    if workers is not None and (client is not None or scheduler is not None):
+        raise InvalidArgumentError("workers: sets the local cluster's size; an existing "
+                                   "cluster has its own")
+    if scheduler is not None and not (isinstance(scheduler, str) and "://" in scheduler):
+        raise InvalidArgumentError(f"scheduler: expected an address like tcp://host:8786, "
+                                   f"got {scheduler!r}")
+    for name, value, low in (("retries", retries, 0), ("batch_size", batch_size, 1)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise InvalidArgumentError(f"{name}: expected an integer >= {low}, got {value!r}")
+    if not (isinstance(flush_seconds, (int, float)) and flush_seconds > 0):
+        raise InvalidArgumentError(f"flush_seconds: expected a positive time [s], got "
+                                   f"{flush_seconds!r}")
+
+
+@contextlib.contextmanager
+def _client(client, workers: int | None, scheduler: str | None, retries: int) -> Iterator:
+    """The client to submit to: the one given, one to ``scheduler``, or a local cluster's."""
+    import dask
+    from distributed import Client, LocalCluster
+
+    if client is not None:
+        yield client
+        return
+    if scheduler is not None:
+        with Client(scheduler, timeout="20s") as remote:
+            yield remote
+        return
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
+                               processes=True, dashboard_address=":0")
+        try:
+            with Client(cluster) as local:
+                yield local
+        finally:
+            cluster.close()
+
+
+def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_seconds: float,
+             progress: bool, echo: Callable[[str], None]) -> None:
+    from distributed import as_completed
+    from tqdm.auto import tqdm
+
+    series = str(store.series_dir.absolute()) if store.spec.save_series else None
+    futures = {client.submit(execute, r, series, key=f"wmm-run-{r.run_id}", pure=False): r
+               for r in todo}
+    buffer: list[dict] = []
+    failed = done = 0
+    last_flush = time.monotonic()
+    bar = tqdm(total=len(todo), unit="run", disable=not progress, dynamic_ncols=True)
+    try:
+        for future in as_completed(futures):
+            run_ = futures[future]
+            row = _row(run_, future)
+            done += 1
+            failed += row["status"] != "completed"
+            buffer.append(row)
+            bar.set_postfix(done=done - failed, failed=failed, remaining=len(todo) - done,
+                            refresh=False)
+            bar.update(1)
+            if len(buffer) >= batch_size or time.monotonic() - last_flush >= flush_seconds:
+                store.append(buffer)
+                buffer, last_flush = [], time.monotonic()
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+    finally:
+        store.append(buffer)
+        bar.close()
+        if done < len(todo):
+            echo(f"wmm sweep: stopped with {done} of {len(todo)} runs done and stored; run "
+                 "the same command again to go on")
+    echo(f"wmm sweep: {done - failed} completed, {failed} failed or stopped early")
+
+
+def _row(run_: Run, future) -> dict:
+    """The row of a finished future: its result, or the failed run and its cause."""
+    from distributed import KilledWorker
+
+    try:
+        row = future.result()
+    except KilledWorker as exc:
+        row = _failed(run_, "worker-lost", f"the worker running it died too often "
+                                           f"(KilledWorker: {exc})")
+    except Exception as exc:
+        row = _failed(run_, "error", f"{type(exc).__name__}: {exc}")
+    return {**_identity(run_), **row}
+
+
+def _failed(run_: Run, status: str, cause: str) -> dict:
+    return {"status": status, "cause": cause, "backend": "", "t_end": math.nan,
+            "wall_time": math.nan, "worker": "",
+            **{name: math.nan for name in run_.metrics}}
+
+
+def _identity(run_: Run) -> dict:
+    return {"run_id": run_.run_id, "index": run_.index, "scenario": run_.scenario,
+            "plant": run_.plant, "controller": run_.controller, **run_.parameters,
+            "seed": run_.seed, "duration": run_.duration, "dt": run_.dt,
+            "transient": run_.transient}

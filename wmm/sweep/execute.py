@@ -1,0 +1,100 @@
+"""One run of a study, where it executes (a Dask worker, or this process).
+
+A process builds each scenario's robot once (:func:`setup`) and reuses it for every run it
+is given; only the :class:`~wmm.sweep.spec.Run` comes in and a row of numbers goes out. A
+run that raises becomes a row with status ``error`` and its cause: nothing escapes.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+import socket
+import time
+import traceback
+from pathlib import Path
+
+import numpy as np
+
+from wmm.sweep.axes import AXES
+from wmm.sweep.metrics import compute
+from wmm.sweep.spec import Run
+
+
+@functools.lru_cache(maxsize=8)
+def setup(scenario: str):
+    """The scenario's setup (its robot, state, trajectory, stack), built once per process."""
+    from wmm import scenarios
+
+    return scenarios.get(scenario).setup()
+
+
+def arguments(run: Run) -> tuple[object, dict, dict]:
+    """Return the run's ``(Perturbations, gains, plant options)`` from its parameters."""
+    from wmm.disturbances import Wrench
+    from wmm.mismatch import Mismatch, Payload
+    from wmm.perturbations import Perturbations
+
+    by_target: dict[str, dict] = {}
+    for name, value in run.parameters.items():
+        axis = AXES[name]
+        by_target.setdefault(axis.target, {})[axis.keyword] = value
+    mismatch = dict(by_target.get("mismatch", {}))
+    payload = by_target.get("payload")
+    if payload:
+        mismatch["payload"] = Payload(payload.get("mass", 0.0),
+                                      tuple(payload.get(f"payload_{a}", 0.0) for a in "xyz"))
+    disturbances = ()
+    push = by_target.get("disturbance")
+    if push and any(push.get(f"ee_force_{a}", 0.0) for a in "xyz"):
+        disturbances = (Wrench("ee", tuple(push.get(f"ee_force_{a}", 0.0) for a in "xyz"),
+                               (0.0, 0.0, 0.0), push.get("disturbance_start", 0.0),
+                               push.get("disturbance_end", math.inf)),)
+    perturbations = Perturbations(Mismatch(**mismatch), **by_target.get("perturbation", {}),
+                                  seed=run.seed, disturbances=disturbances)
+    return perturbations, by_target.get("gain", {}), by_target.get("plant", {})
+
+
+def execute(run: Run, series_dir: str | None = None) -> dict:
+    """Run ``run`` and return its row: status, cause, metrics, wall time, where it ran.
+
+    Args:
+        run: The run.
+        series_dir: Where its arrays go as ``<run_id>.npz`` when the study keeps them.
+    """
+    import wmm
+
+    start = time.perf_counter()
+    row: dict = {"status": "error", "cause": "", "backend": "", "t_end": math.nan}
+    try:
+        perturbations, gains, plant_options = arguments(run)
+        scenario = wmm.scenarios.get(run.scenario)
+        result = scenario.run(run.controller, perturbations, run.plant, plant_options or None,
+                              run.duration, run.dt, gains, setup=setup(run.scenario),
+                              backend=run.backend, progress=False)
+        row.update(status=result.status, cause=result.meta.get("cause") or "",
+                   backend=result.meta.get("backend", ""),
+                   t_end=float(result.t[-1]) if result.t.size else math.nan)
+        row.update(compute(result, run.transient, run.metrics))
+        if series_dir is not None:
+            _save_series(Path(series_dir) / f"{run.run_id}.npz", result)
+    except Exception as exc:  # a row with its cause, never a lost run
+        last = traceback.extract_tb(exc.__traceback__)[-1:]
+        where = f" (at {Path(last[0].filename).name}:{last[0].lineno})" if last else ""
+        row.update(status="error", cause=f"{type(exc).__name__}: {exc}{where}")
+    for name in run.metrics:
+        row.setdefault(name, math.nan)
+    row["wall_time"] = time.perf_counter() - start
+    row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
+    return row
+
+
+def _save_series(path: Path, result) -> None:
+    from wmm._io import atomic_write
+
+    arrays = {"t": result.t, "q": result.q, "nu": result.nu, "tau": result.tau, "x": result.x,
+              "xd": result.xd, "error": result.error,
+              "labels": np.array(result.labels, dtype=str)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda f: np.savez_compressed(f, **arrays))

@@ -1,0 +1,229 @@
+"""A study's directory: its spec, and its rows as a Parquet dataset, appended in batches.
+
+.. code-block:: text
+
+    DIR/study.json        the normalized spec, its fingerprint, the wmm version
+    DIR/spec.toml         the spec as written
+    DIR/runs/part-*.parquet   one file per batch of finished runs
+    DIR/series/<run_id>.npz   the runs' arrays, when the study keeps them
+
+Every file is written under a hidden temporary name and renamed into place, so a reader
+(or a rerun after a crash) sees whole batches only. One client at a time holds the
+directory's lock.
+"""
+
+from __future__ import annotations
+
+import errno
+import fcntl
+import json
+import os
+import uuid
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from wmm.exceptions import InvalidArgumentError, WmmError
+from wmm.sweep.axes import AXES
+from wmm.sweep.spec import Spec
+
+STORE_FORMAT = "wmm-sweep/1"
+
+
+class StudyMismatchError(InvalidArgumentError):
+    """The directory holds the rows of another study."""
+
+
+class StudyLockedError(WmmError, RuntimeError):
+    """Another client is writing the study's directory."""
+
+
+def schema(spec: Spec) -> pa.Schema:
+    """The table's columns: identity, parameters, status, metrics, provenance."""
+    fields = [("run_id", pa.string()), ("index", pa.int64()), ("study", pa.string()),
+              ("scenario", pa.string()), ("plant", pa.string()), ("controller", pa.string())]
+    values = _values(spec)
+    for name in spec.axes:
+        if name == "seed":
+            continue
+        kind = AXES[name].kind
+        if kind == "limit" and "urdf" in values.get(name, ()):
+            fields.append((name, pa.string()))
+        else:
+            fields.append((name, pa.int64() if kind == "int" else pa.float64()))
+    fields += [("seed", pa.int64()), ("duration", pa.float64()), ("dt", pa.float64()),
+               ("transient", pa.float64()), ("backend", pa.string()), ("status", pa.string()),
+               ("cause", pa.string()), ("t_end", pa.float64())]
+    fields += [(name, pa.float64()) for name in spec.metrics]
+    fields += [("wall_time", pa.float64()), ("worker", pa.string()),
+               ("wmm_version", pa.string())]
+    return pa.schema(fields)
+
+
+def _values(spec: Spec) -> dict[str, list]:
+    values = {name: list(v) for name, v in spec.grid.items()}
+    for name, value in spec.fixed.items():
+        values[name] = [value]
+    for name, (distribution, parameters) in spec.random.get("axes", {}).items():
+        values[name] = list(parameters) if distribution == "choice" else []
+    return values
+
+
+class Store:
+    """A study's directory, opened for writing by one client.
+
+    Args:
+        out: The directory (created if missing).
+        spec: The study; a directory holding another study's rows is refused.
+
+    Raises:
+        StudyMismatchError: The directory holds another study, or is not a study's.
+        StudyLockedError: Another client holds it.
+    """
+
+    def __init__(self, out: str | Path, spec: Spec, source: str | None = None) -> None:
+        import wmm
+
+        self.path = Path(out)
+        self.spec, self.schema = spec, schema(spec)
+        self.version = wmm.__version__
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InvalidArgumentError(f"out: cannot create {str(self.path)!r}: "
+                                       f"{exc.strerror or exc}") from None
+        self._lock = self._acquire()
+        try:
+            self._open(source)
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def runs_dir(self) -> Path:
+        """The Parquet dataset's directory."""
+        return self.path / "runs"
+
+    @property
+    def series_dir(self) -> Path:
+        """Where the runs' arrays go."""
+        return self.path / "series"
+
+    def _acquire(self) -> int:
+        fd = os.open(self.path / ".lock", os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno not in (errno.EAGAIN, errno.EACCES):
+                raise
+            raise StudyLockedError(f"out: another wmm sweep is writing {str(self.path)!r}; "
+                                   "wait for it to end") from None
+        return fd
+
+    def _open(self, source: str | None) -> None:
+        study = self.path / "study.json"
+        if study.exists():
+            try:
+                stored = json.loads(study.read_text())
+                fingerprint = stored["fingerprint"]
+            except (OSError, ValueError, KeyError, TypeError):
+                raise StudyMismatchError(f"out: {study} is unreadable; not a wmm study "
+                                         "directory") from None
+            if fingerprint != self.spec.fingerprint:
+                changed = _changes(stored.get("spec", {}), self.spec.normalized())
+                raise StudyMismatchError(
+                    f"out: {str(self.path)!r} holds the rows of another study (it differs in "
+                    f"{', '.join(changed) or 'its fingerprint'}); give the changed study its "
+                    "own --out, or rerun the original spec there to finish it")
+        else:
+            others = [p.name for p in self.path.iterdir() if p.name != ".lock"]
+            if others:
+                raise StudyMismatchError(f"out: {str(self.path)!r} is not empty and holds no "
+                                         f"study.json ({', '.join(sorted(others)[:3])}); "
+                                         "choose a new or empty directory")
+            self._write(study, json.dumps({"format": STORE_FORMAT,
+                                           "fingerprint": self.spec.fingerprint,
+                                           "wmm_version": self.version,
+                                           "spec": self.spec.normalized()}, indent=2).encode())
+            if source is not None:
+                self._write(self.path / "spec.toml", source.encode())
+        self.runs_dir.mkdir(exist_ok=True)
+        self.stored = stored_ids(self.path)
+
+    def _write(self, path: Path, data: bytes) -> None:
+        tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:8]}.tmp"
+        try:
+            with open(tmp, "wb") as f:
+                f.write(data)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+
+    def append(self, rows: list[dict]) -> Path | None:
+        """Write ``rows`` as one new Parquet file of the dataset, whole or not at all."""
+        if not rows:
+            return None
+        full = [{name: row.get(name) for name in self.schema.names} for row in rows]
+        for row in full:
+            row["study"], row["wmm_version"] = self.spec.fingerprint, self.version
+        table = pa.Table.from_pylist(full, schema=self.schema)
+        first = min(row["index"] for row in full)
+        path = self.runs_dir / f"part-{first:06d}-{uuid.uuid4().hex[:8]}.parquet"
+        tmp = self.runs_dir / f".{path.name}.tmp"
+        try:
+            pq.write_table(table, tmp, compression="zstd")
+            with open(tmp, "rb") as f:
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        self.stored.update(row["run_id"] for row in full)
+        return path
+
+    def close(self) -> None:
+        """Release the directory's lock."""
+        if self._lock is not None:
+            os.close(self._lock)
+            self._lock = None
+
+
+def _changes(old: dict, new: dict) -> list[str]:
+    return [key for key in sorted(set(old) | set(new)) if old.get(key) != new.get(key)]
+
+
+def _parts(out: Path) -> list[Path]:
+    return sorted(p for p in (out / "runs").glob("part-*.parquet"))
+
+
+def stored_ids(out: str | Path) -> set[str]:
+    """The ids of the runs already stored in study directory ``out``."""
+    ids: set[str] = set()
+    for part in _parts(Path(out)):
+        ids.update(pq.read_table(part, columns=["run_id"]).column("run_id").to_pylist())
+    return ids
+
+
+def load(out: str | Path):
+    """Return the study's rows as a pandas DataFrame, in the study's order.
+
+    Raises:
+        InvalidArgumentError: If ``out`` holds no study.
+    """
+    import pandas as pd
+
+    out = Path(out)
+    if not (out / "study.json").exists():
+        raise InvalidArgumentError(f"out: {str(out)!r} holds no wmm study (no study.json)")
+    parts = _parts(out)
+    if not parts:
+        return pd.DataFrame()
+    table = pa.concat_tables([pq.read_table(p) for p in parts], promote_options="default")
+    frame = table.to_pandas()
+    frame = frame.drop_duplicates("run_id", keep="last").sort_values("index")
+    return frame.reset_index(drop=True)
