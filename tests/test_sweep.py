@@ -346,3 +346,55 @@ def test_the_report_tables_and_figures(tmp_path, cluster):
     assert "computed-torque" in report.text(out)
     with pytest.raises(wmm.InvalidArgumentError, match="metric"):
         report.write(out, metric="nothing")
+
+
+# --------------------------------------------------------------------------- review findings
+@pytest.mark.parametrize(("text", "message"), [
+    ("[study]\nscenario='paper-line'\nmetrics=['torque_max', 'torque_max']\n",
+     "study.metrics: expected a list of distinct names"),
+    ("[study]\nscenario='paper-line'\nmetrics=[['x']]\n", "study.metrics"),
+    ("[study]\nscenario='paper-line'\n[grid]\nki=[1.0, 2.0]\n",
+     "grid.ki: no controller of the study uses it"),
+    ("[study]\nscenario='paper-line'\n[grid]\npayload=[1, 1.0]\n", "a value listed twice"),
+    ("[study]\nscenario='paper-line'\n[fixed]\nee_force_x=3.0\ndisturbance_start=5.0\n"
+     "disturbance_end=2.0\n", "run 0 (computed-torque"),
+    ("[study]\nscenario='paper-line'\n[random]\ncount=2\n\n[random.payload]\nnormal=[0, 1]\n",
+     "line 6: random.payload"),
+])
+def test_combinations_are_refused_before_the_study(text, message):
+    with pytest.raises(SpecError) as info:
+        wmm.sweep.load_spec(text)
+    assert message in str(info.value)
+
+
+def test_the_fingerprint_follows_the_axis_order_and_one_spelling_per_value():
+    a = ("[study]\nscenario='paper-line'\n[random]\ncount=3\n"
+         "payload={uniform=[0.0, 0.2]}\ndelay={integers=[0, 2]}\n")
+    b = ("[study]\nscenario='paper-line'\n[random]\ncount=3\n"
+         "delay={integers=[0, 2]}\npayload={uniform=[0.0, 0.2]}\n")
+    assert wmm.sweep.load_spec(a).fingerprint != wmm.sweep.load_spec(b).fingerprint
+    zero = wmm.sweep.load_spec("[study]\nscenario='paper-line'\n[grid]\nhalf_track_error=[0]\n")
+    minus = wmm.sweep.load_spec(
+        "[study]\nscenario='paper-line'\n[grid]\nhalf_track_error=[-0.0]\n")
+    assert zero.fingerprint == minus.fingerprint
+    assert zero.runs()[0].run_id == minus.runs()[0].run_id
+
+
+def test_urdf_limits_beside_numbers_are_stored_and_read_back(tmp_path, cluster):
+    text = ("[study]\nscenario='paper-line'\nduration=0.3\ntransient=0.1\n"
+            "[grid]\neffort_limit=[50, 'urdf']\n")
+    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.sweep.load(tmp_path / "study")
+    assert sorted(rows["effort_limit"]) == ["50.0", "urdf"]
+    assert (rows["status"] == "completed").all()
+    assert report.write(tmp_path / "study")
+
+
+def test_rows_are_written_on_time_while_runs_go_on(tmp_path, cluster):
+    text = ("[study]\nscenario='paper-line'\nbackend='python'\nduration=2.0\ntransient=1.0\n"
+            "[grid]\nkp=[2.0, 3.0, 4.0, 5.0]\n")
+    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=False, batch_size=100,
+                  flush_seconds=0.1)
+    parts = list((tmp_path / "study" / "runs").glob("part-*.parquet"))
+    assert len(parts) >= 2  # not one batch at the end
+    assert len(wmm.sweep.load(tmp_path / "study")) == 4

@@ -15,7 +15,10 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import queue
+import threading
 import time
+import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -122,20 +125,47 @@ def _client(client, workers: int | None, scheduler: str | None, retries: int) ->
 
 def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_seconds: float,
              progress: bool, echo: Callable[[str], None]) -> None:
+    """Submit ``todo`` and store the rows as they come, at least every ``flush_seconds``.
+
+    The futures finish in a feeder thread (``as_completed``) that hands them over a queue,
+    so the main thread can write a batch on time even while every run is still going, and
+    Ctrl-C lands in the main thread.
+    """
     from distributed import as_completed
     from tqdm.auto import tqdm
 
     series = str(store.series_dir.absolute()) if store.spec.save_series else None
-    futures = {client.submit(execute, r, series, key=f"wmm-run-{r.run_id}", pure=False): r
-               for r in todo}
+    token = uuid.uuid4().hex[:8]  # a key of this submission only, never an older result
+    futures = {client.submit(execute, r, series, key=f"wmm-run-{r.run_id}-{token}",
+                             pure=False): r for r in todo}
+    finished: queue.Queue = queue.Queue()
+    feeder = threading.Thread(target=_feed, args=(as_completed(futures), finished),
+                              daemon=True)
+    feeder.start()
     buffer: list[dict] = []
     failed = done = 0
     last_flush = time.monotonic()
     bar = tqdm(total=len(todo), unit="run", disable=not progress, dynamic_ncols=True)
+
+    def flush() -> None:
+        nonlocal buffer, last_flush
+        store.append([r for r in buffer if r["run_id"] not in store.stored])
+        buffer, last_flush = [], time.monotonic()
+
     try:
-        for future in as_completed(futures):
-            run_ = futures[future]
-            row = _row(run_, future)
+        while True:
+            wait = max(0.05, flush_seconds - (time.monotonic() - last_flush))
+            try:
+                future = finished.get(timeout=wait)
+            except queue.Empty:
+                if buffer:
+                    flush()
+                continue
+            if future is None:
+                break
+            if future.cancelled():  # the scheduler went away: not a result, not stored
+                continue
+            row = _row(futures[future], future)
             done += 1
             failed += row["status"] != "completed"
             buffer.append(row)
@@ -143,18 +173,25 @@ def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_secon
                             refresh=False)
             bar.update(1)
             if len(buffer) >= batch_size or time.monotonic() - last_flush >= flush_seconds:
-                store.append(buffer)
-                buffer, last_flush = [], time.monotonic()
+                flush()
     except BaseException:
         client.cancel(list(futures))
         raise
     finally:
-        store.append(buffer)
+        flush()
         bar.close()
         if done < len(todo):
             echo(f"wmm sweep: stopped with {done} of {len(todo)} runs done and stored; run "
                  "the same command again to go on")
     echo(f"wmm sweep: {done - failed} completed, {failed} failed or stopped early")
+
+
+def _feed(futures, finished: queue.Queue) -> None:
+    try:
+        for future in futures:
+            finished.put(future)
+    finally:
+        finished.put(None)
 
 
 def _row(run_: Run, future) -> dict:

@@ -83,8 +83,8 @@ def write(out: str | Path, metric: str = "ee_error_max_after_transient",
     report = out / "report"
     report.mkdir(exist_ok=True)
     written = [_csv(report / "by_controller.csv", summarize(frame, ["controller"], metric))]
-    grid = list(spec.get("grid", {}))
-    drawn = list(spec.get("random", {}).get("axes", {}))
+    grid = [name for name, _ in spec.get("grid", [])]
+    drawn = [name for name, *_ in spec.get("random", {}).get("axes", [])]
     for axis in grid + [a for a in spec.get("fixed", {}) if a in frame.columns]:
         if axis in frame.columns:
             written.append(_csv(report / f"by_{axis}.csv",
@@ -110,6 +110,10 @@ def _png(path: Path, figure) -> Path:
     return atomic_write(path, lambda f: f.write(buffer.getvalue()))
 
 
+def _label(value: object) -> str:
+    return f"{value:g}" if isinstance(value, (int, float)) else str(value)
+
+
 def _figures(frame, report: Path, grid: list[str], drawn: list[str], metric: str
              ) -> list[Path]:
     import matplotlib
@@ -121,13 +125,15 @@ def _figures(frame, report: Path, grid: list[str], drawn: list[str], metric: str
     written = []
     if len(grid) == 2:
         for controller, group in frame.groupby("controller"):
+            if group[grid].isna().any(axis=None):
+                continue  # a controller that does not use an axis of the grid
             table = summarize(group, grid, metric).pivot(index=grid[0], columns=grid[1],
                                                          values="median")
             figure, ax = plt.subplots(figsize=(6, 4.5))
             image = ax.imshow(table.to_numpy(dtype=float), origin="lower", aspect="auto",
                               cmap="viridis")
-            ax.set_xticks(range(table.shape[1]), [f"{v:g}" for v in table.columns])
-            ax.set_yticks(range(table.shape[0]), [f"{v:g}" for v in table.index])
+            ax.set_xticks(range(table.shape[1]), [_label(v) for v in table.columns])
+            ax.set_yticks(range(table.shape[0]), [_label(v) for v in table.index])
             ax.set_xlabel(grid[1])
             ax.set_ylabel(grid[0])
             ax.set_title(f"{controller}: median {metric}")

@@ -136,11 +136,12 @@ class Spec:
                 "dt": self.dt, "transient": self.transient, "backend": self.backend,
                 "metrics": list(self.metrics), "seed": self.seed,
                 "save_series": self.save_series,
-                "grid": {k: list(v) for k, v in self.grid.items()},
+                # in the spec's order: it sets the runs' order and the draws
+                "grid": [[k, list(v)] for k, v in self.grid.items()],
                 "random": {"count": self.random.get("count", 0),
                            "seed": self.random.get("seed", 0),
-                           "axes": {k: [d, list(p)] for k, (d, p) in
-                                    self.random.get("axes", {}).items()}},
+                           "axes": [[k, d, list(p)] for k, (d, p) in
+                                    self.random.get("axes", {}).items()]},
                 "fixed": dict(self.fixed)}
 
     @property
@@ -272,9 +273,14 @@ class _Reader:
         lines = self.text.splitlines()
         header = re.compile(rf"^\s*\[\s*{re.escape(table)}\s*\]")
         start = next((i for i, ln in enumerate(lines) if header.match(ln)), None)
+        if key is not None:
+            sub = re.compile(rf"^\s*\[\s*{re.escape(table)}\.{re.escape(key)}\s*\]")
+            found = next((i for i, ln in enumerate(lines) if sub.match(ln)), None)
+            if found is not None:
+                return found + 1
         if key is None or start is None:
             return None if start is None else start + 1
-        entry = re.compile(rf"^\s*\"?{re.escape(key)}\"?\s*=")
+        entry = re.compile(rf"^\s*\"?{re.escape(key)}\"?\s*[=.]")
         for i in range(start + 1, len(lines)):
             if re.match(r"^\s*\[", lines[i]):
                 break
@@ -322,10 +328,11 @@ class _Reader:
             raise self.fail("study", "transient", f"expected 0 <= transient < duration "
                                                   f"({duration:g} s), got {transient!r}")
         metrics = study.get("metrics", list(METRICS))
-        if not isinstance(metrics, list) or not metrics or any(m not in METRICS
-                                                               for m in metrics):
-            raise self.fail("study", "metrics", f"expected a list of {', '.join(METRICS)}; "
-                                                f"got {metrics!r}")
+        if (not isinstance(metrics, list) or not metrics
+                or any(not isinstance(m, str) or m not in METRICS for m in metrics)
+                or len(set(metrics)) != len(metrics)):
+            raise self.fail("study", "metrics", f"expected a list of distinct names among "
+                                                f"{', '.join(METRICS)}; got {metrics!r}")
         seed = study.get("seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise self.fail("study", "seed", f"expected an integer >= 0, got {seed!r}")
@@ -343,11 +350,31 @@ class _Reader:
             for key in keys:
                 if key in grid or (table == "random" and key in fixed):
                     raise self.fail(table, key, "set twice (in [grid], [random] or [fixed])")
-        return Spec(scenario=name, controllers=controllers, duration=float(duration),
+        for table, keys in (("grid", grid), ("random", random.get("axes", {})),
+                            ("fixed", fixed)):
+            for key in keys:
+                if not any(AXES[key].applies(c) for c in controllers):
+                    raise self.fail(table, key, f"no controller of the study uses it (it "
+                                                f"applies to {', '.join(AXES[key].controllers)})")
+        spec = Spec(scenario=name, controllers=controllers, duration=float(duration),
                     dt=float(dt), transient=float(transient),
                     name=str(study.get("name", "")), plant=plant, backend=backend,
                     metrics=tuple(metrics), seed=seed, save_series=save_series, grid=grid,
                     random=random, fixed=fixed)
+        self.check_runs(spec)
+        return spec
+
+    def check_runs(self, spec: Spec) -> None:
+        """Build every run's perturbations: combinations refused here, not mid-study."""
+        from wmm.exceptions import WmmError
+        from wmm.sweep.execute import arguments
+
+        for run in spec.runs():
+            try:
+                arguments(run)
+            except WmmError as exc:
+                raise SpecError(f"{self.where}: run {run.index} ({run.controller}, "
+                                f"{run.parameters}): {exc}") from None
 
     # ----------------------------------------------------------------- values
     def choice(self, key: str, value: object, options: tuple[str, ...]) -> str:
@@ -394,9 +421,10 @@ class _Reader:
             problem = axis.check(value)
             if problem:
                 raise self.fail(table, key, f"{problem} [{axis.units}]")
+        values = [_canonical(axis, v) for v in values]
         if len({json.dumps(v) for v in values}) != len(values):
             raise self.fail(table, key, f"a value listed twice: {values!r}")
-        return [float(v) if axis.kind == "float" else v for v in values]
+        return values
 
     def random(self, table: dict | None, plant: str) -> dict:
         if table is None:
@@ -437,7 +465,7 @@ class _Reader:
                 problem = axis.check(value)
                 if problem:
                     raise self.fail("random", key, f"choice: {problem} [{axis.units}]")
-            return list(parameters)
+            return [_canonical(axis, v) for v in parameters]
         if not all(_number(p) for p in parameters):
             raise self.fail("random", key, f"{distribution}: expected numbers, got "
                                            f"{parameters!r}")
@@ -465,6 +493,13 @@ class _Reader:
             if problem:
                 raise self.fail("random", key, f"{distribution}: {problem} [{axis.units}]")
         return [a, b] if distribution == "integers" else [float(a), float(b)]
+
+
+def _canonical(axis: Axis, value: object) -> object:
+    """One spelling per value: floats for real axes and numeric limits, no ``-0.0``."""
+    if axis.kind == "int" or value == "urdf":
+        return value
+    return float(value) + 0.0
 
 
 def _number(value: object) -> bool:

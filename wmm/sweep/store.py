@@ -49,7 +49,7 @@ def schema(spec: Spec) -> pa.Schema:
             continue
         kind = AXES[name].kind
         if kind == "limit" and "urdf" in values.get(name, ()):
-            fields.append((name, pa.string()))
+            fields.append((name, pa.string()))  # "urdf", or the number as text
         else:
             fields.append((name, pa.int64() if kind == "int" else pa.float64()))
     fields += [("seed", pa.int64()), ("duration", pa.float64()), ("dt", pa.float64()),
@@ -168,9 +168,13 @@ class Store:
         """Write ``rows`` as one new Parquet file of the dataset, whole or not at all."""
         if not rows:
             return None
+        text = [f.name for f in self.schema if f.type == pa.string()]
         full = [{name: row.get(name) for name in self.schema.names} for row in rows]
         for row in full:
             row["study"], row["wmm_version"] = self.spec.fingerprint, self.version
+            for name in text:  # a limit column holding "urdf" and numbers: "20.0", "urdf"
+                if row[name] is not None and not isinstance(row[name], str):
+                    row[name] = repr(row[name])
         table = pa.Table.from_pylist(full, schema=self.schema)
         first = min(row["index"] for row in full)
         path = self.runs_dir / f"part-{first:06d}-{uuid.uuid4().hex[:8]}.parquet"
