@@ -46,3 +46,13 @@ def random_paper_state(rng: np.random.Generator, regular: bool = True):
         qp[5] = rng.choice([-1.0, 1.0]) * rng.uniform(0.4, 2.5)
     nu = rng.uniform(-3.0, 3.0, 5)
     return qp, nu
+
+
+def default_signals() -> None:
+    """``preexec_fn`` of the processes the tests signal: SIGINT, SIGTERM and SIGHUP take their
+    default actions in the child, whatever the suite inherited (a shell's background job
+    ignores SIGINT, ``nohup`` SIGHUP)."""
+    import signal
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_DFL)

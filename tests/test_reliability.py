@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from conftest import default_signals
 
 import wmm
 from controllers import TaskSpaceComputedTorque
@@ -33,7 +34,7 @@ def leftovers(directory: Path) -> list[str]:
 
 def start(*args: str, **kwargs) -> subprocess.Popen:
     return subprocess.Popen([WMM, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, **kwargs)
+                            text=True, preexec_fn=default_signals, **kwargs)
 
 
 def wait_for(process: subprocess.Popen, text: str, timeout: float = 60.0) -> list[str]:
@@ -76,6 +77,28 @@ def test_a_signal_mid_run_saves_the_partial_run(tmp_path, sig):
     assert result.status == "interrupted" and 100 < result.t.size < 400_001
     assert np.all(np.isfinite(result.q_pin))
     assert leftovers(tmp_path) == []
+
+
+def _ignore_hangups() -> None:
+    default_signals()
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)  # as under nohup
+
+
+@pytest.mark.process
+def test_under_nohup_a_hangup_does_not_stop_the_run(tmp_path):
+    out = tmp_path / "run"
+    process = subprocess.Popen([WMM, "simulate", "--duration", "400", "--no-plots",
+                                "--no-progress", "--out", str(out)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, preexec_fn=_ignore_hangups)
+    wait_for(process, "computed-torque:")
+    time.sleep(0.5)
+    process.send_signal(signal.SIGHUP)
+    time.sleep(1.0)
+    assert process.poll() is None  # still running
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 1 and "SIGTERM" in err and "SIGHUP" not in err, err
+    assert consistent(out).status == "interrupted"
 
 
 @pytest.mark.process

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import default_signals
 
 import wmm
 import wmm.sweep
@@ -302,7 +303,7 @@ def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
     command = [str(Path(sys.executable).with_name("wmm")), "sweep", str(spec), "--out",
                str(out), "--workers", "1", "--no-progress"]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
+                               text=True, preexec_fn=default_signals)
     while "dashboard" not in process.stdout.readline():
         assert process.poll() is None
     time.sleep(3.0)

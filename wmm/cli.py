@@ -29,9 +29,11 @@ def _on_signal(signum: int, frame: object) -> None:
 
 
 def _install_signal_handlers() -> None:
+    """SIGTERM and SIGHUP stop a run as Ctrl-C does, unless ignored (``nohup`` ignores HUP)."""
     for sig in (signal.SIGTERM, signal.SIGHUP):
         with contextlib.suppress(ValueError, OSError):  # not the main thread
-            signal.signal(sig, _on_signal)
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                signal.signal(sig, _on_signal)
 
 
 class Gains(click.ParamType):

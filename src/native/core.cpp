@@ -1222,31 +1222,38 @@ struct RK4Floor {
     difference(model, q, q_out, tangent);
   }
 };
+
+// One state of the timing arrays: row i of Q and NU, and v = S nu.
+struct Row {
+  Vector q, nu, v;
+
+  void load(const RowMatrix& Q, const RowMatrix& NU, Eigen::Index i, const NullSpace& S) {
+    q = Q.row(i).transpose();
+    nu = NU.row(i).transpose();
+    S.velocity(nu, v);
+  }
+};
 }  // namespace
 
 Timing Engine::time_step(const RowMatrix& Q, const RowMatrix& NU, int rounds) {
   auto& m = *impl_;
-  Vector q, nu, v;
+  Row s;
   volatile double sink = 0.0;  // keeps the torque observable
   return time_calls(static_cast<int>(Q.rows()), rounds, [&](int i) {
-    q = Q.row(i).transpose();
-    nu = NU.row(i).transpose();
-    m.controller.S.velocity(nu, v);
-    m.kin.pass(q, v);
-    m.stack.compute(m.kin, q, nu, 0.1 * i, m.terms);
-    sink += m.law.compute(0.1 * i, q, nu, m.terms, m.dyn, v)[0];
+    s.load(Q, NU, i, m.controller.S);
+    m.kin.pass(s.q, s.v);
+    m.stack.compute(m.kin, s.q, s.nu, 0.1 * i, m.terms);
+    sink += m.law.compute(0.1 * i, s.q, s.nu, m.terms, m.dyn, s.v)[0];
   });
 }
 
 Timing Engine::time_step_floor(const RowMatrix& Q, const RowMatrix& NU, int rounds) {
   auto& m = *impl_;
   StepFloor floor(m.controller.model, m.kin.data, m.stack.tasks);
-  Vector q, nu, v;
+  Row s;
   return time_calls(static_cast<int>(Q.rows()), rounds, [&](int i) {
-    q = Q.row(i).transpose();
-    nu = NU.row(i).transpose();
-    m.controller.S.velocity(nu, v);
-    floor(q, v);
+    s.load(Q, NU, i, m.controller.S);
+    floor(s.q, s.v);
   });
 }
 
@@ -1254,13 +1261,12 @@ Timing Engine::time_forward_dynamics(const RowMatrix& Q, const RowMatrix& NU,
                                      const RowMatrix& TAU, int rounds) {
   auto& m = *impl_;
   m.plant.disturbances.clear();
-  Vector q, nu, tau, v, out(m.plant_robot.nu);
+  Row s;
+  Vector tau, out(m.plant_robot.nu);
   return time_calls(static_cast<int>(Q.rows()), rounds, [&](int i) {
-    q = Q.row(i).transpose();
-    nu = NU.row(i).transpose();
+    s.load(Q, NU, i, m.plant_robot.S);
     tau = TAU.row(i).transpose();
-    m.plant_robot.S.velocity(nu, v);
-    m.plant.acceleration(q, tau, v, 0.0, out);
+    m.plant.acceleration(s.q, tau, s.v, 0.0, out);
   });
 }
 
@@ -1268,12 +1274,10 @@ Timing Engine::time_forward_dynamics(const RowMatrix& Q, const RowMatrix& NU,
 Timing Engine::time_forward_dynamics_floor(const RowMatrix& Q, const RowMatrix& NU, int rounds) {
   auto& m = *impl_;
   ForwardDynamicsFloor floor{m.plant_robot.model, m.plant.data, m.plant_robot.nu, {}, {}, {}};
-  Vector q, nu, v;
+  Row s;
   return time_calls(static_cast<int>(Q.rows()), rounds, [&](int i) {
-    q = Q.row(i).transpose();
-    nu = NU.row(i).transpose();
-    m.plant_robot.S.velocity(nu, v);
-    floor(q, v);
+    s.load(Q, NU, i, m.plant_robot.S);
+    floor(s.q, s.v);
   });
 }
 
@@ -1294,12 +1298,10 @@ Timing Engine::time_rk4_floor(const RowMatrix& Q, const RowMatrix& NU, int round
   auto& m = *impl_;
   const auto& model = m.plant_robot.model;
   RK4Floor floor(model, m.plant.data, m.plant_robot.nu);
-  Vector q, nu, v;
+  Row s;
   return time_calls(static_cast<int>(Q.rows()), rounds, [&](int i) {
-    q = Q.row(i).transpose();
-    nu = NU.row(i).transpose();
-    m.plant_robot.S.velocity(nu, v);
-    floor(q, v);
+    s.load(Q, NU, i, m.plant_robot.S);
+    floor(s.q, s.v);
   });
 }
 
@@ -1310,14 +1312,12 @@ double Engine::time_run_floor(const RowMatrix& Q, const RowMatrix& NU) {
   const auto& model = m.plant_robot.model;
   StepFloor step(m.controller.model, m.kin.data, m.stack.tasks);
   RK4Floor rk4(model, m.plant.data, m.plant_robot.nu);
-  Vector q, nu, v;
+  Row s;
   const auto start = std::chrono::steady_clock::now();
   for (Eigen::Index k = 0; k < Q.rows(); ++k) {
-    q = Q.row(k).transpose();
-    nu = NU.row(k).transpose();
-    m.controller.S.velocity(nu, v);
-    step(q, v);
-    if (k + 1 < Q.rows()) rk4(q, v);
+    s.load(Q, NU, k, m.controller.S);
+    step(s.q, s.v);
+    if (k + 1 < Q.rows()) rk4(s.q, s.v);
   }
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
