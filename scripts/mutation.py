@@ -35,6 +35,21 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
 }
 
 
+#: A pytest plugin loaded first in the mutation runs. An editable install by scikit-build-core
+#: puts a finder on ``sys.meta_path`` that sends ``import wmm`` to the checkout, ahead of
+#: ``sys.path``: the tests would then run the checkout's code, never the mutants. The plugin
+#: takes that finder out, so ``wmm`` and ``controllers`` come from the mutants (and the Python
+#: path serves: the mutants have no native core).
+ISOLATION = '''"""Import wmm and controllers from the mutants, not from the editable install."""
+import sys
+
+sys.meta_path[:] = [f for f in sys.meta_path
+                    if type(f).__name__ != "ScikitBuildRedirectingFinder"]
+for _name in [m for m in sys.modules if m.split(".")[0] in ("wmm", "controllers")]:
+    del sys.modules[_name]
+'''
+
+
 def prepare(group: str, workdir: Path) -> Path:
     """Copy the tracked files into ``workdir/group`` and write that group's mutmut config."""
     target = workdir / group
@@ -46,6 +61,7 @@ def prepare(group: str, workdir: Path) -> Path:
                                  or destination.read_bytes() != source.read_bytes()):
             destination.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, destination)
+    (target / "mutation_isolation.py").write_text(ISOLATION)
     modules, tests = GROUPS[group]
     text = (ROOT / "pyproject.toml").read_text()
     head, _, _ = text.partition("[tool.mutmut]")
@@ -53,8 +69,9 @@ def prepare(group: str, workdir: Path) -> Path:
         "[tool.mutmut]",
         'source_paths = ["wmm", "controllers"]',
         f"only_mutate = {json.dumps(modules)}",
-        'also_copy = ["urdf", "examples", "benchmarks"]',
-        'pytest_add_cli_args = ["-p", "no:cacheprovider", "-q", "-m", "not process"]',
+        'also_copy = ["urdf", "examples", "benchmarks", "mutation_isolation.py"]',
+        'pytest_add_cli_args = ["-p", "mutation_isolation", "-p", "no:cacheprovider", "-q", '
+        '"-m", "not process"]',
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
         "timeout_multiplier = 3.0", ""])
     (target / "pyproject.toml").write_text(head + config)

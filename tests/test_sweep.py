@@ -399,3 +399,16 @@ def test_rows_are_written_on_time_while_runs_go_on(tmp_path, cluster):
     parts = list((tmp_path / "study" / "runs").glob("part-*.parquet"))
     assert len(parts) >= 2  # not one batch at the end
     assert len(wmm.sweep.load(tmp_path / "study")) == 4
+
+
+def test_a_study_keeps_each_runs_arrays_when_asked(tmp_path, cluster):
+    text = ("[study]\nscenario='paper-line'\nduration=0.5\ntransient=0.2\nsave_series=true\n"
+            "[grid]\npayload=[0.0, 0.1]\n")
+    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.sweep.load(tmp_path / "study")
+    for row in rows.itertuples():
+        with np.load(tmp_path / "study" / "series" / f"{row.run_id}.npz") as arrays:
+            assert arrays["t"].shape == (501,) and list(arrays["labels"])[:3] == [
+                "x_E", "y_E", "z_E"]
+            ee = np.linalg.norm(arrays["x"][:, :3] - arrays["xd"][:, :3], axis=1)
+            assert ee[-1] == pytest.approx(row.ee_error_final, rel=1e-12)
