@@ -89,6 +89,37 @@ def test_the_limit_report_by_hand(robot):
     assert table.count("VIOLATED") == 2 and "1.200" in table
 
 
+def test_the_limit_report_edges():
+    """Every independent joint, in nu's order; asymmetric, one-sided and missing limits; a
+    column of non-finite torques; the table's exact layout."""
+    robot = wmm.paper_robot()  # its own model: the limits below are changed
+    model = robot.model
+    j2 = model.joints[model.getJointId("joint2")]
+    j3 = model.joints[model.getJointId("joint3")]
+    model.lowerPositionLimit[j2.idx_q], model.upperPositionLimit[j2.idx_q] = 0.0, 2.0
+    model.lowerPositionLimit[j3.idx_q] = -np.inf  # one-sided: no position ratio
+    model.velocityLimit[j2.idx_v] = np.inf  # no velocity limit
+    model.effortLimit[j3.idx_v] = 0.0  # no effort limit
+    n = 2
+    q_pin = np.tile(robot.q_from_paper([0, 0, 0, 0.0, 1.5, 0.3]), (n, 1))
+    tau = np.ones((n, 5))
+    tau[:, 2] = np.nan  # joint1 never had a finite torque
+    usage = limit_usage(robot, hand_result(robot, np.zeros((n, 5)), np.arange(n) * 1.0,
+                                           tau=tau, q_pin=q_pin))
+    order = sorted(list(model.names)[2:], key=lambda name: list(robot.independent_v).index(
+        model.joints[model.getJointId(name)].idx_v))
+    assert [row.joint for row in usage] == order and len(usage) == robot.nu_size
+    by = {row.joint: row for row in usage}
+    assert by["joint2"].position == pytest.approx(0.5)  # |1.5 - 1| / 1
+    assert math.isnan(by["joint3"].position) and math.isnan(by["joint2"].velocity)
+    assert math.isnan(by["joint3"].effort) and math.isnan(by["joint1"].effort)
+    table = limits_table([by["joint2"]]).splitlines()
+    assert table[0] == (f"{'joint':<20}{'position':>10}{'velocity':>10}{'effort':>10}"
+                        "  (1.0 = at the limit)")
+    effort = by["joint2"].effort
+    assert table[1] == f"{'joint2':<20}{'0.500':>10}{'-':>10}{effort:>10.3f}  "
+
+
 def test_the_lateral_velocity_check_sees_slip(robot):
     """A plant whose S lets P slide sideways at 0.05 m/s per rad/s of the right wheel: the
     check reports it; the true model's stays at integration error."""
