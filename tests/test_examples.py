@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import wmm.sweep
+
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 
@@ -21,7 +23,7 @@ def load(name: str):
 
 def test_every_example_is_tested():
     tested = {"paper_reproduction", "tiago_level_gripper", "custom_controller", "live_viewer",
-              "compare_plants", "robustness"}
+              "compare_plants", "robustness", "monte_carlo_study"}
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
     assert [p.name for p in EXAMPLES.glob("*.ipynb")] == ["viewer.ipynb"]  # run by nbmake
 
@@ -83,3 +85,15 @@ def test_robustness_report(tmp_path):
     assert by[("payload [kg]", 2.0, "observer")]["status"] == "completed"
     assert (tmp_path / "robustness.png").stat().st_size > 10_000
     assert (tmp_path / "robustness.csv").read_text().count("\n") == len(rows) + 1
+
+
+def test_monte_carlo_study(tmp_path, capsys):
+    out = load("monte_carlo_study").main(["--quick", "--workers", "2",
+                                          "--out", str(tmp_path / "study")])
+    rows = wmm.sweep.load(out)
+    assert len(rows) == 12 and rows["seed"].nunique() == 4  # 4 draws x 3 laws
+    assert (rows["status"] == "completed").all()
+    text = capsys.readouterr().out
+    assert "integral" in text and (out / "report" / "distribution.png").is_file()
+    late = rows.set_index("controller")["ee_error_max_after_transient"]
+    assert late["integral"].max() < late["computed-torque"].max()  # the payload sag removed
