@@ -3,6 +3,7 @@ from __future__ import annotations
 import numpy as np
 from click.testing import CliRunner
 
+import wmm
 from wmm.cli import main
 
 
@@ -43,3 +44,24 @@ def test_simulate_reports_bad_arguments(tmp_path):
 def test_info_prints_the_terms():
     result = CliRunner().invoke(main, ["info"])
     assert result.exit_code == 0 and "Hbar" in result.output and "det J" in result.output
+
+
+def test_simulate_runs_the_backend_asked_for(tmp_path):
+    runs = {}
+    for backend in ("python", "native", "auto"):
+        out = tmp_path / backend
+        result = CliRunner().invoke(main, ["simulate", "--duration", "1", "--no-plots",
+                                           "--no-progress", "--backend", backend, "--out",
+                                           str(out)])
+        assert result.exit_code == 0, result.output
+        runs[backend] = wmm.Result.load(out)
+    assert runs["python"].meta["backend"] == "python"
+    assert runs["native"].meta["backend"] == runs["auto"].meta["backend"] == "native"
+    assert np.abs(runs["python"].q_pin - runs["native"].q_pin).max() < 1e-12
+    result = CliRunner().invoke(main, ["simulate", "--duration", "0.05", "--no-plots",
+                                       "--no-progress", "--backend", "native", "--plant",
+                                       "mujoco", "--out", str(tmp_path / "mujoco")])
+    assert result.exit_code == 0, result.output
+    assert ("note: wmm: the native loop has no plant MuJoCoPlant (the model plant only); "
+            "running the Python loop") in result.output
+    assert "(python loop)" in result.output

@@ -12,6 +12,7 @@ import contextlib
 import math
 import signal
 import time
+import warnings
 from pathlib import Path
 
 import click
@@ -284,6 +285,9 @@ def perturbations_from_options(payload, mass_scale, wheel_radius_error, effort_l
               type=click.Choice(["zoh", "continuous", "solve_ivp"]),
               help="Zero-order hold (digital control), continuous-time control in RK4, "
               "or solve_ivp.")
+@click.option("--backend", default="auto", show_default=True,
+              type=click.Choice(["auto", "python", "native"]),
+              help="The loop: native (C++) when it serves the run, or the Python reference.")
 @click.option("--plant", "plant_name", default="model", show_default=True,
               type=click.Choice(["model", "mujoco"]),
               help="The reduced model (what the law was derived from) or MuJoCo (a free "
@@ -333,7 +337,7 @@ def perturbations_from_options(payload, mass_scale, wheel_radius_error, effort_l
               help="With --viz, keep the viewer open until Ctrl-C.")
 def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
              duration: float | None, dt: float | None, kp, kd, pd_kp, pd_kd, rate_gain,
-             velocity_gain, ki, controller_names: tuple[str, ...], mode: str,
+             velocity_gain, ki, controller_names: tuple[str, ...], mode: str, backend: str,
              plant_name: str, friction: float | None, wheel_mass: float | None, payload,
              mass_scale, wheel_radius_error, effort_limit, rate_limit, motor_lag, noise,
              quantization, delay, seed, disturbance, max_torque: float,
@@ -369,7 +373,7 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
         raise click.BadParameter(str(exc), param_hint="--out") from exc
     try:
         with result_lock(out_dir):
-            _simulate(chosen, names, duration, dt, mode, (plant_name, plant_options),
+            _simulate(chosen, names, duration, dt, (mode, backend), (plant_name, plant_options),
                       perturbations, max_torque, out_dir, no_plots, transient, progress, viz,
                       speed, wait, limit_usage, limits_table,
                       dict(kp=kp, kd=kd, ki=ki, pd_kp=pd_kp, pd_kd=pd_kd, rate_gain=rate_gain,
@@ -412,6 +416,7 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
     setup = chosen.setup()
     robot = setup.robot
     plant_name, plant_options = plant_choice
+    mode, backend = mode
     for name in names:  # every option checked before the first run starts
         try:
             chosen.controller(name, setup, **_gains(name, **gains))
@@ -433,11 +438,16 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
         start = time.perf_counter()
         _check_mujoco(plant_name)
         try:
-            result = chosen.run(name, perturbations, plant_name, plant_options, duration, dt,
-                                _gains(name, **gains), setup, mode=mode, progress=progress,
-                                divergence=wmm.DivergenceLimits(max_torque=max_torque))
+            with warnings.catch_warnings(record=True) as notices:
+                warnings.simplefilter("always")
+                result = chosen.run(name, perturbations, plant_name, plant_options, duration,
+                                    dt, _gains(name, **gains), setup, mode=mode,
+                                    backend=backend, progress=progress,
+                                    divergence=wmm.DivergenceLimits(max_torque=max_torque))
         except wmm.InvalidArgumentError as exc:
             raise click.UsageError(str(exc)) from exc
+        for notice in notices:  # e.g. the native loop lacks this plant: one line, no path
+            click.echo(f"note: {notice.message}", err=True)
         elapsed = time.perf_counter() - start
         result.save(out, plots=not no_plots, transient=transient)
         results[name] = result
@@ -453,7 +463,8 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
         if "slip_lateral" in result.series:
             click.echo(slip_table(result, transient))
         click.echo(effort_line(result))
-        click.echo(f"run time {elapsed:.2f} s; wrote {out}/results.npz, summary.json"
+        click.echo(f"run time {elapsed:.2f} s ({result.meta.get('backend', 'python')} loop); "
+                   f"wrote {out}/results.npz, summary.json"
                    + ("" if no_plots else " and the figures"))
         if not result.completed:
             failed = (name, result)
