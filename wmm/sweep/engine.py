@@ -57,12 +57,8 @@ def run(spec: Spec | str | Path | dict, out: str | Path, client=None, *,
         KeyboardInterrupt: On Ctrl-C, after the finished rows are stored.
     """
     echo = echo or print
-    if (source is None and isinstance(spec, Path)) or (isinstance(spec, str) and "\n" not in spec
-                                  and "=" not in spec):
-        with contextlib.suppress(OSError):
-            source = Path(spec).read_text()
-    elif source is None and isinstance(spec, str):
-        source = spec
+    if source is None and isinstance(spec, (str, Path)):
+        source = spec_mod.read(spec)[0]
     spec = spec if isinstance(spec, Spec) else spec_mod.load(spec)
     _check_engine(client, workers, scheduler, retries, batch_size, flush_seconds)
     runs = spec.runs()

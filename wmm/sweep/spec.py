@@ -228,22 +228,7 @@ def load(source: str | Path | dict) -> Spec:
         SpecError: For an unknown key, a bad value or a missing scenario, naming the key
             and, from TOML, its line.
     """
-    text = None
-    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source
-                                    and "=" not in source):
-        path = Path(source)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise SpecError(f"spec: cannot read {path}: {exc.strerror or exc}") from None
-        where = str(path)
-    elif isinstance(source, str):
-        text, where = source, "spec"
-    elif isinstance(source, dict):
-        where = "spec"
-    else:
-        raise SpecError(f"spec: expected a TOML path, TOML text or a dict, got "
-                        f"{type(source).__name__}")
+    text, where = read(source)
     if text is not None:
         try:
             data = tomllib.loads(text)
@@ -252,6 +237,26 @@ def load(source: str | Path | dict) -> Spec:
     else:
         data = source
     return _Reader(data, text, where).spec()
+
+
+def read(source: str | Path | dict) -> tuple[str | None, str]:
+    """Return ``(TOML text or None for a dict, where it came from)`` of a spec source.
+
+    A string without a newline or an ``=`` is a path; any other string is TOML text.
+    """
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source
+                                    and "=" not in source):
+        path = Path(source)
+        try:
+            return path.read_text(), str(path)
+        except OSError as exc:
+            raise SpecError(f"spec: cannot read {path}: {exc.strerror or exc}") from None
+    if isinstance(source, str):
+        return source, "spec"
+    if isinstance(source, dict):
+        return None, "spec"
+    raise SpecError(f"spec: expected a TOML path, TOML text or a dict, got "
+                    f"{type(source).__name__}")
 
 
 class _Reader:
