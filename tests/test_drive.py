@@ -123,3 +123,31 @@ def test_wheels_off_one_axle_are_refused(tmp_path):
                              r"independent constraints, 3 on the platform.*one horizontal axle"):
         wmm.MobileManipulator.from_urdf(path, ee_frame="ee_link", d=0.3, wheel_radius=0.1,
                                         wheels=("wheel_left_joint", "wheel_right_joint"))
+
+
+def test_the_drive_names_its_velocities_and_its_lateral_rows(robot):
+    """nu's entries are [wheel_right, wheel_left, joint1..3] in v; the one constraint row
+    without a wheel rate is the platform's no-sideslip row (v_y = 0 at P)."""
+    model, drive = robot.model, robot._drive
+    names = ["wheel_right_joint", "wheel_left_joint", "joint1", "joint2", "joint3"]
+    assert list(drive.independent_v) == [model.joints[model.getJointId(n)].idx_v for n in names]
+    assert list(drive.lateral_rows) == [r for r in range(3)
+                                        if np.all(drive.A[r, drive.independent_v[:2]] == 0)]
+    assert drive.lateral_rows.size == 1
+    lateral = drive.A[drive.lateral_rows[0]]
+    np.testing.assert_allclose(lateral[:3] / np.abs(lateral[:3]).max(), [0, 1, 0], atol=1e-12)
+
+
+def test_a_tighter_rank_tolerance_keeps_the_same_drive(robot):
+    """The rank tests do not hinge on numpy's default tolerance: S is the same at 1e-10 and
+    1e-6, and a tolerance above the rows' scale refuses the drive."""
+    from wmm.drive import derive_drive
+    from wmm.exceptions import RobotDescriptionError
+
+    wheels = robot._wheels
+    q = robot.q_neutral()
+    tight = derive_drive(robot.model, robot.model.createData(), q, wheels, 1e-10)
+    loose = derive_drive(robot.model, robot.model.createData(), q, wheels, 1e-6)
+    np.testing.assert_array_equal(tight.S, loose.S)
+    with pytest.raises(RobotDescriptionError, match="3 and 3"):
+        derive_drive(robot.model, robot.model.createData(), q, wheels, 10.0)
