@@ -204,7 +204,10 @@ class NativeController:
 
     def torque(self, q: np.ndarray, nu: np.ndarray, t: float) -> np.ndarray:
         """Return the law's torques at ``(q, nu)`` and ``t`` (stateful laws: call reset)."""
-        return self._checked(self.engine.torque, self.robot, q, nu, float(t))
+        try:  # the direct call first: the wrapper costs a tenth of the step
+            return self.engine.torque(q, nu, t)
+        except (TypeError, InvalidArgumentError):
+            return self._checked(self.engine.torque, self.robot, q, nu, float(t))
 
     def reset(self) -> None:
         """Reset the law's state (an integrator, an observer)."""
