@@ -119,6 +119,19 @@ def test_a_bad_spec_is_refused_naming_the_key_and_line(tmp_path, text, message):
     assert not out.exists()  # refused before anything started
 
 
+def test_bad_engine_arguments_are_refused_by_name(tmp_path):
+    for kwargs, message in (({"workers": 0}, "workers: expected an integer >= 1"),
+                            ({"scheduler": "head:8786"}, "scheduler: expected an address"),
+                            ({"retries": -1}, "retries: expected an integer >= 0"),
+                            ({"batch_size": 0}, "batch_size: expected an integer >= 1"),
+                            ({"flush_seconds": 0}, "flush_seconds: expected a positive")):
+        with pytest.raises(wmm.InvalidArgumentError, match=message):
+            wmm.sweep.run(EXAMPLE, tmp_path / "never", progress=False, **kwargs)
+    with pytest.raises(wmm.InvalidArgumentError, match="out: expected a directory path"):
+        wmm.sweep.run(EXAMPLE, 42, progress=False)
+    assert not (tmp_path / "never").exists()
+
+
 def test_a_spec_file_error_names_the_file(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text("[study]\nscenario = 'paper-line'\n\n[grid]\nkp = [4, 0]\n")

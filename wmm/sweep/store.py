@@ -85,6 +85,9 @@ class Store:
     def __init__(self, out: str | Path, spec: Spec, source: str | None = None) -> None:
         import wmm
 
+        if not isinstance(out, (str, os.PathLike)):
+            raise InvalidArgumentError(f"out: expected a directory path, got "
+                                       f"{type(out).__name__}")
         self.path = Path(out)
         self.spec, self.schema = spec, schema(spec)
         self.version = wmm.__version__
