@@ -70,7 +70,7 @@ def prepare(group: str, workdir: Path) -> Path:
         "[tool.mutmut]",
         'source_paths = ["wmm", "controllers"]',
         f"only_mutate = {json.dumps(modules)}",
-        'also_copy = ["urdf", "examples", "benchmarks", "mutation_isolation.py"]',
+        'also_copy = ["urdf", "examples", "benchmarks", "docs", "mutation_isolation.py"]',
         'pytest_add_cli_args = ["-p", "mutation_isolation", "-p", "no:cacheprovider", "-q", '
         '"-m", "not process"]',
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
