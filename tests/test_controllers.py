@@ -136,3 +136,33 @@ def test_redundant_chain_keeps_the_linear_error_acceleration(rng):
         # The null-space part is really there: a different damping changes the torque.
         other = TaskSpaceComputedTorque(chain, TRAJ, kp=9.0, kd=6.0, null_damping=0.5)
         assert np.abs(other(t, q, nu) - tau).max() > 1e-6
+
+
+def test_torque_replay_holds_each_sample_and_refuses_bad_recordings():
+    from controllers import TorqueReplay
+    from wmm.exceptions import InvalidArgumentError
+
+    t = np.array([0.0, 0.1, 0.2])
+    tau = np.arange(6, dtype=np.int64).reshape(3, 2)  # integers: replayed as floats
+    replay = TorqueReplay(t, tau)
+    assert replay.tau.dtype == float and replay.t.dtype == float
+    np.testing.assert_array_equal(replay(0.0, None, None), [0.0, 1.0])
+    np.testing.assert_array_equal(replay(0.1 - 1e-12, None, None), [2.0, 3.0])  # jitter
+    np.testing.assert_array_equal(replay(0.15, None, None), [2.0, 3.0])
+    np.testing.assert_array_equal(replay(5.0, None, None), [4.0, 5.0])  # the last, held
+    with pytest.raises(InvalidArgumentError, match=r"t: -0.5 is before the recording "
+                                                   r"starts \(0.0\)"):
+        replay(-0.5, None, None)
+    late = TorqueReplay(np.array([1e6, 1e6 + 0.1]), np.array([[0.0, 0.0], [1.0, 1.0]]))
+    np.testing.assert_array_equal(late(1e6 + 0.1 - 1e-5, None, None), [1.0, 1.0])  # scaled
+    assert late._tolerance == pytest.approx(1e-3)
+    one = TorqueReplay(np.array([0.0]), np.ones((1, 2)))  # a single sample is a recording
+    np.testing.assert_array_equal(one(3.0, None, None), [1.0, 1.0])
+    for times, torques in ((t, np.zeros((2, 2))), (t[:, None], np.zeros((3, 2))),
+                           (t, np.zeros(3))):
+        with pytest.raises(InvalidArgumentError, match=r"tau: expected shape \(\d+, nu_size\)"):
+            TorqueReplay(times, torques)
+    for times in (np.array([0.0, 0.1, 0.1]), np.array([0.0, 0.2, 0.1]), np.array([])):
+        with pytest.raises(InvalidArgumentError, match="^t: expected increasing sample "
+                                                       "times$"):
+            TorqueReplay(times, np.zeros((times.size, 2)))
