@@ -163,6 +163,6 @@ def test_torque_replay_holds_each_sample_and_refuses_bad_recordings():
         with pytest.raises(InvalidArgumentError, match=r"tau: expected shape \(\d+, nu_size\)"):
             TorqueReplay(times, torques)
     for times in (np.array([0.0, 0.1, 0.1]), np.array([0.0, 0.2, 0.1]), np.array([])):
-        with pytest.raises(InvalidArgumentError, match="^t: expected increasing sample "
-                                                       "times$"):
+        with pytest.raises(InvalidArgumentError, match=r"^t: expected increasing sample "
+                                                       r"times$"):
             TorqueReplay(times, np.zeros((times.size, 2)))
