@@ -53,3 +53,24 @@ def test_margins_are_those_the_documentation_states(law):
     assert float(cells[2]) == pytest.approx(found.phase_margin, abs=0.05)
     assert float(cells[3]) == pytest.approx(found.delay_margin, rel=5e-3)
     assert float(cells[4].split()[0]) == pytest.approx(found.gain_margin, rel=5e-3)
+
+
+def test_computed_torque_margins_without_delay_in_closed_form():
+    """L = (Kd s + Kp) / s^2: |L(j w)| = 1 at w^2 = (Kd^2 + sqrt(Kd^4 + 4 Kp^2)) / 2, the phase
+    margin is atan(Kd w / Kp), and with no delay no gain crosses -180 deg."""
+    for kp, kd in ((4.0, 4.0), (9.0, 6.0), (1.0, 0.5)):
+        w = math.sqrt((kd ** 2 + math.sqrt(kd ** 4 + 4 * kp ** 2)) / 2)
+        m = margins(kp, kd)  # ki = 0, delay = 0 by default
+        assert m.crossover == pytest.approx(w, rel=1e-12)
+        assert m.phase_margin == pytest.approx(math.degrees(math.atan(kd * w / kp)), rel=1e-12)
+        assert m.delay_margin == pytest.approx(math.atan(kd * w / kp) / w, rel=1e-12)
+        assert m.gain_margin == m.phase_crossover == math.inf
+        assert abs(loop_transfer(np.array([w]), kp, kd)[0]) == pytest.approx(1.0, rel=1e-12)
+    # with a delay T the phase crosses -180 deg where atan(Kd w / Kp) = w T, and the gain
+    # margin is 1 / |L| there
+    kp, kd, delay = 4.0, 4.0, 0.05
+    m = margins(kp, kd, delay=delay)
+    w180 = m.phase_crossover
+    assert math.atan(kd * w180 / kp) == pytest.approx(w180 * delay, rel=1e-9)
+    assert m.gain_margin == pytest.approx(w180 ** 2 / math.hypot(kd * w180, kp), rel=1e-9)
+    assert m.delay_margin == pytest.approx(margins(kp, kd).delay_margin - delay, rel=1e-12)
