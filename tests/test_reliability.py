@@ -211,6 +211,21 @@ def test_files_get_the_umask_s_modes(robot, tmp_path):
         assert (tmp_path / "m" / name).stat().st_mode & 0o777 == 0o640
 
 
+def test_single_files_get_the_umask_s_modes_too(tmp_path):
+    """The shared writer (figures' HTML, benchmark reports, a study's table and report) gives
+    the umask's mode, not its temporary file's 0600."""
+    from wmm._io import atomic_write
+
+    previous = os.umask(0o027)
+    try:
+        atomic_write(tmp_path / "a.txt", lambda f: f.write(b"x"))
+        atomic_write(tmp_path / "a.txt", lambda f: f.write(b"y"))  # replacing one too
+    finally:
+        os.umask(previous)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o640
+    assert (tmp_path / "a.txt").read_bytes() == b"y" and leftovers(tmp_path) == []
+
+
 def test_summary_json_is_strict(robot, tmp_path):
     """A run shorter than the transient has no after-transient errors: null, not NaN."""
     _run(robot, 0.2).save(tmp_path / "s", plots=False, transient=10.0)

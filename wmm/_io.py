@@ -9,11 +9,19 @@ from pathlib import Path
 from typing import BinaryIO
 
 
+def umask() -> int:
+    """The process's umask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | Path, write: Callable[[BinaryIO], object]) -> Path:
     """Write ``path`` through a temporary file in the same directory, then rename it.
 
     An existing file is replaced whole or not at all; on an error the temporary file is
-    removed and the old file stays.
+    removed and the old file stays. The file is synced before the rename and gets the mode
+    the umask gives a normal file (not the temporary file's 0600).
 
     Args:
         path: Destination.
@@ -27,6 +35,9 @@ def atomic_write(path: str | Path, write: Callable[[BinaryIO], object]) -> Path:
     try:
         with os.fdopen(fd, "wb") as f:
             write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~umask())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wmm._io import umask
 from wmm.exceptions import InvalidArgumentError, WmmError
 
 #: The arrays every result has, in order.
@@ -260,12 +261,6 @@ def strict_json(value: object) -> str:
     return json.dumps(clean(value), indent=2, allow_nan=False)
 
 
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
 _HELD: dict[Path, int] = {}
 
 
@@ -334,7 +329,7 @@ def staging(out: Path) -> Iterator[Path]:
     stage = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp"))
     try:
         yield stage
-        mask = _umask()
+        mask = umask()
         os.chmod(stage, 0o777 & ~mask)
         for item in stage.rglob("*"):
             os.chmod(item, (0o777 if item.is_dir() else 0o666) & ~mask)

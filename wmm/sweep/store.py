@@ -24,6 +24,7 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from wmm._io import atomic_write
 from wmm.exceptions import InvalidArgumentError, WmmError
 from wmm.sweep.axes import AXES
 from wmm.sweep.spec import Spec
@@ -82,7 +83,7 @@ class Store:
         StudyLockedError: Another client holds it.
     """
 
-    def __init__(self, out: str | Path, spec: Spec, source: str | None = None) -> None:
+    def __init__(self, out: str | Path, spec: Spec) -> None:
         import wmm
 
         if not isinstance(out, (str, os.PathLike)):
@@ -98,7 +99,7 @@ class Store:
                                        f"{exc.strerror or exc}") from None
         self._lock = self._acquire()
         try:
-            self._open(source)
+            self._open()
         except BaseException:
             self.close()
             raise
@@ -125,7 +126,7 @@ class Store:
                                    "wait for it to end") from None
         return fd
 
-    def _open(self, source: str | None) -> None:
+    def _open(self) -> None:
         study = self.path / "study.json"
         if study.exists():
             try:
@@ -146,26 +147,15 @@ class Store:
                 raise StudyMismatchError(f"out: {str(self.path)!r} is not empty and holds no "
                                          f"study.json ({', '.join(sorted(others)[:3])}); "
                                          "choose a new or empty directory")
-            self._write(study, json.dumps({"format": STORE_FORMAT,
-                                           "fingerprint": self.spec.fingerprint,
-                                           "wmm_version": self.version,
-                                           "spec": self.spec.normalized()}, indent=2).encode())
-            if source is not None:
-                self._write(self.path / "spec.toml", source.encode())
+            text = json.dumps({"format": STORE_FORMAT, "fingerprint": self.spec.fingerprint,
+                               "wmm_version": self.version, "spec": self.spec.normalized()},
+                              indent=2)
+            atomic_write(study, lambda f: f.write(text.encode()))
+            if self.spec.source is not None:
+                atomic_write(self.path / "spec.toml",
+                             lambda f: f.write(self.spec.source.encode()))
         self.runs_dir.mkdir(exist_ok=True)
         self.stored = stored_ids(self.path)
-
-    def _write(self, path: Path, data: bytes) -> None:
-        tmp = path.parent / f".{path.name}.{uuid.uuid4().hex[:8]}.tmp"
-        try:
-            with open(tmp, "wb") as f:
-                f.write(data)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
 
     def append(self, rows: list[dict]) -> Path | None:
         """Write ``rows`` as one new Parquet file of the dataset, whole or not at all."""
@@ -181,15 +171,7 @@ class Store:
         table = pa.Table.from_pylist(full, schema=self.schema)
         first = min(row["index"] for row in full)
         path = self.runs_dir / f"part-{first:06d}-{uuid.uuid4().hex[:8]}.parquet"
-        tmp = self.runs_dir / f".{path.name}.tmp"
-        try:
-            pq.write_table(table, tmp, compression="zstd")
-            with open(tmp, "rb") as f:
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
+        atomic_write(path, lambda f: pq.write_table(table, f, compression="zstd"))
         self.stored.update(row["run_id"] for row in full)
         return path
 
