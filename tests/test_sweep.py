@@ -132,6 +132,28 @@ def test_bad_engine_arguments_are_refused_by_name(tmp_path):
     assert not (tmp_path / "never").exists()
 
 
+def test_a_study_directory_is_written_with_the_umask_s_modes(tmp_path):
+    from wmm.sweep.execute import blank_row
+    from wmm.sweep.store import Store
+
+    path = tmp_path / "study.toml"
+    path.write_text(EXAMPLE)
+    spec = wmm.sweep.load_spec(path)
+    previous = os.umask(0o027)
+    try:
+        store = Store(tmp_path / "study", spec)
+        store.append([blank_row(spec.runs()[0], "error", "by hand")])
+        store.close()
+    finally:
+        os.umask(previous)
+    out = tmp_path / "study"
+    assert (out / "spec.toml").read_text() == EXAMPLE  # the spec as written
+    files = [out / "study.json", out / "spec.toml", *(out / "runs").glob("part-*.parquet")]
+    assert len(files) == 3 and {p.stat().st_mode & 0o777 for p in files} == {0o640}
+    row = wmm.sweep.load(out).iloc[0]
+    assert row["status"] == "error" and row["cause"] == "by hand" and np.isnan(row["t_end"])
+
+
 def test_a_spec_file_error_names_the_file(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text("[study]\nscenario = 'paper-line'\n\n[grid]\nkp = [4, 0]\n")

@@ -567,17 +567,13 @@ def sweep(spec: Path, out_dir: Path, workers: int | None, scheduler: str | None,
     import wmm
     import wmm.sweep
 
-    if workers is not None and scheduler is not None:
-        raise click.BadParameter("--workers sizes the local cluster; a scheduler's cluster "
-                                 "has its own", param_hint="--workers/--scheduler")
     try:
         study = wmm.sweep.load_spec(spec)
     except wmm.WmmError as exc:
         raise click.BadParameter(str(exc), param_hint="SPEC") from exc
     try:
         path = wmm.sweep.run(study, out_dir, workers=workers, scheduler=scheduler,
-                             retries=retries, progress=progress, echo=click.echo,
-                             source=spec.read_text())
+                             retries=retries, progress=progress, echo=click.echo)
     except (wmm.sweep.StudyMismatchError, wmm.sweep.StudyLockedError) as exc:
         raise click.UsageError(str(exc)) from exc
     except wmm.WmmError as exc:

@@ -13,7 +13,6 @@ or any error of the client, the rows in hand are written before it stops.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
 import queue
 import threading
@@ -24,7 +23,7 @@ from pathlib import Path
 
 from wmm.exceptions import InvalidArgumentError
 from wmm.sweep import spec as spec_mod
-from wmm.sweep.execute import execute
+from wmm.sweep.execute import blank_row, execute
 from wmm.sweep.spec import Run, Spec
 from wmm.sweep.store import Store
 
@@ -32,7 +31,7 @@ from wmm.sweep.store import Store
 def run(spec: Spec | str | Path | dict, out: str | Path, client=None, *,
         workers: int | None = None, scheduler: str | None = None, retries: int = 2,
         batch_size: int = 16, flush_seconds: float = 5.0, progress: bool = True,
-        echo: Callable[[str], None] | None = None, source: str | None = None) -> Path:
+        echo: Callable[[str], None] | None = None) -> Path:
     """Run a study into ``out``; return the path of its Parquet dataset.
 
     Runs already stored in ``out`` are skipped (their ids are deterministic), so an
@@ -49,7 +48,6 @@ def run(spec: Spec | str | Path | dict, out: str | Path, client=None, *,
         flush_seconds: Longest time a finished row waits to be written [s].
         progress: Show a progress bar (runs done, failed, remaining; rate; ETA).
         echo: Where the messages go (``print`` when None).
-        source: The spec's TOML text, kept as ``spec.toml`` (read from a path spec).
 
     Raises:
         SpecError: A spec that cannot run, before any run starts.
@@ -57,12 +55,10 @@ def run(spec: Spec | str | Path | dict, out: str | Path, client=None, *,
         KeyboardInterrupt: On Ctrl-C, after the finished rows are stored.
     """
     echo = echo or print
-    if source is None and isinstance(spec, (str, Path)):
-        source = spec_mod.read(spec)[0]
     spec = spec if isinstance(spec, Spec) else spec_mod.load(spec)
     _check_engine(client, workers, scheduler, retries, batch_size, flush_seconds)
     runs = spec.runs()
-    store = Store(out, spec, source)
+    store = Store(out, spec)
     try:
         todo = [r for r in runs if r.run_id not in store.stored]
         echo(f"wmm sweep: {len(runs)} runs, {len(runs) - len(todo)} stored, {len(todo)} to run "
@@ -195,23 +191,9 @@ def _row(run_: Run, future) -> dict:
     from distributed import KilledWorker
 
     try:
-        row = future.result()
+        return future.result()
     except KilledWorker as exc:
-        row = _failed(run_, "worker-lost", f"the worker running it died too often "
-                                           f"(KilledWorker: {exc})")
+        return blank_row(run_, "worker-lost", f"the worker running it died too often "
+                                              f"(KilledWorker: {exc})")
     except Exception as exc:
-        row = _failed(run_, "error", f"{type(exc).__name__}: {exc}")
-    return {**_identity(run_), **row}
-
-
-def _failed(run_: Run, status: str, cause: str) -> dict:
-    return {"status": status, "cause": cause, "backend": "", "t_end": math.nan,
-            "wall_time": math.nan, "worker": "",
-            **{name: math.nan for name in run_.metrics}}
-
-
-def _identity(run_: Run) -> dict:
-    return {"run_id": run_.run_id, "index": run_.index, "scenario": run_.scenario,
-            "plant": run_.plant, "controller": run_.controller, **run_.parameters,
-            "seed": run_.seed, "duration": run_.duration, "dt": run_.dt,
-            "transient": run_.transient}
+        return blank_row(run_, "error", f"{type(exc).__name__}: {exc}")

@@ -56,6 +56,16 @@ def arguments(run: Run) -> tuple[object, dict, dict]:
     return perturbations, by_target.get("gain", {}), by_target.get("plant", {})
 
 
+def blank_row(run: Run, status: str, cause: str = "") -> dict:
+    """The row of ``run`` with nothing measured yet: its identity, a status and a cause."""
+    return {"run_id": run.run_id, "index": run.index, "scenario": run.scenario,
+            "plant": run.plant, "controller": run.controller, **run.parameters,
+            "seed": run.seed, "duration": run.duration, "dt": run.dt,
+            "transient": run.transient, "status": status, "cause": cause, "backend": "",
+            "t_end": math.nan, "wall_time": math.nan, "worker": "",
+            **{name: math.nan for name in run.metrics}}
+
+
 def execute(run: Run, series_dir: str | None = None) -> dict:
     """Run ``run`` and return its row: status, cause, metrics, wall time, where it ran.
 
@@ -66,7 +76,7 @@ def execute(run: Run, series_dir: str | None = None) -> dict:
     import wmm
 
     start = time.perf_counter()
-    row: dict = {"status": "error", "cause": "", "backend": "", "t_end": math.nan}
+    row = blank_row(run, "error")
     try:
         perturbations, gains, plant_options = arguments(run)
         scenario = wmm.scenarios.get(run.scenario)
@@ -83,8 +93,6 @@ def execute(run: Run, series_dir: str | None = None) -> dict:
         last = traceback.extract_tb(exc.__traceback__)[-1:]
         where = f" (at {Path(last[0].filename).name}:{last[0].lineno})" if last else ""
         row.update(status="error", cause=f"{type(exc).__name__}: {exc}{where}")
-    for name in run.metrics:
-        row.setdefault(name, math.nan)
     row["wall_time"] = time.perf_counter() - start
     row["worker"] = f"{socket.gethostname()}:{os.getpid()}"
     return row

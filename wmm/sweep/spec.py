@@ -111,6 +111,7 @@ class Spec:
         grid: Axis name -> values.
         random: ``{"count": n, "seed": s, "axes": {name: (distribution, parameters)}}``.
         fixed: Axis name -> one value.
+        source: The TOML text it was read from (None from a dict); not part of its identity.
     """
 
     scenario: str
@@ -127,6 +128,7 @@ class Spec:
     grid: dict = field(default_factory=dict)
     random: dict = field(default_factory=dict)
     fixed: dict = field(default_factory=dict)
+    source: str | None = field(default=None, compare=False, repr=False)
 
     # ----------------------------------------------------------------- identity
     def normalized(self) -> dict:
@@ -365,7 +367,7 @@ class _Reader:
                     dt=float(dt), transient=float(transient),
                     name=str(study.get("name", "")), plant=plant, backend=backend,
                     metrics=tuple(metrics), seed=seed, save_series=save_series, grid=grid,
-                    random=random, fixed=fixed)
+                    random=random, fixed=fixed, source=self.text)
         self.check_runs(spec)
         return spec
 
