@@ -327,22 +327,21 @@ def simulate(
     stack.reset()
     if backend not in BACKENDS:
         raise InvalidArgumentError(f"backend: expected one of {BACKENDS}, got {backend!r}")
-    chosen, notice = "python", None
+    chosen = "python"
     if backend != "python":
         from wmm import native
 
-        notice = native.unsupported(controller, robot, plant, sensor, actuator, mode)
-        if notice is None:
+        why = native.unsupported(controller, robot, plant, sensor, actuator, mode)
+        if why is None:
             chosen = "native"
-        elif backend == "native" or (not native.AVAILABLE and not _NOTICE_GIVEN):
-            _NOTICE_GIVEN.append(True)
-            warnings.warn(f"wmm: the native loop {notice}; running the Python loop",
-                          stacklevel=2)
+        else:
+            notice = run_meta["backend_notice"] = f"the native loop {why}"
+            if backend == "native" or (not native.AVAILABLE and not _NOTICE_GIVEN):
+                _NOTICE_GIVEN.append(True)
+                warnings.warn(f"wmm: {notice}; running the Python loop", stacklevel=2)
     run_meta["backend"] = chosen
     recorder = _Recorder(robot, stack, steps + 1, measured=not sensor.exact,
                          allocate=chosen == "python")
-    if notice is not None and backend != "python":
-        run_meta["backend_notice"] = f"the native loop {notice}"
     report = _progress_reporter(progress, steps)
     status, cause = "completed", None
     try:
@@ -370,8 +369,9 @@ def simulate(
         report(None)
     run_meta.update(plant.checks())
     for part in (sensor, actuator):
-        if part.checks():
-            run_meta[type(part).__name__.lower()] = part.checks()
+        checks = part.checks()
+        if checks:
+            run_meta[type(part).__name__.lower()] = checks
     if status == "completed":
         return recorder.result({**run_meta, "status": status}, has_reference)
     message = _describe(status, cause, recorder)
