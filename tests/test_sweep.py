@@ -338,11 +338,11 @@ def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
     command = [str(Path(sys.executable).with_name("wmm")), "sweep", str(spec), "--out",
                str(out), "--workers", "1", "--no-progress"]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, preexec_fn=default_signals)
+                               text=True, preexec_fn=default_signals, start_new_session=True)
     while "dashboard" not in process.stdout.readline():
         assert process.poll() is None
     time.sleep(3.0)
-    process.send_signal(signal.SIGINT)
+    os.killpg(process.pid, signal.SIGINT)  # as Ctrl-C in a terminal: workers get it too
     _, err = process.communicate(timeout=120)
     assert process.returncode == 130 and "Traceback" not in err, err
     assert "rerun the same command to go on" in err

@@ -582,7 +582,7 @@ def sweep(spec: Path, out_dir: Path, workers: int | None, scheduler: str | None,
         click.echo(f"error: {exc}", err=True)
         raise SystemExit(1) from None
     except KeyboardInterrupt as exc:
-        click.echo(f"error: interrupted ({exc or 'Ctrl-C'}); the finished runs are stored in "
+        click.echo(f"error: interrupted ({str(exc) or 'Ctrl-C'}); the finished runs are stored in "
                    f"{out_dir}: rerun the same command to go on", err=True)
         raise SystemExit(130) from None
     frame = wmm.sweep.load(out_dir)

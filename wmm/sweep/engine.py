@@ -15,11 +15,14 @@ from __future__ import annotations
 import contextlib
 import os
 import queue
+import signal
 import threading
 import time
 import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
+
+from distributed import WorkerPlugin
 
 from wmm.exceptions import InvalidArgumentError
 from wmm.sweep import spec as spec_mod
@@ -110,9 +113,22 @@ def _client(client, workers: int | None, scheduler: str | None, retries: int) ->
                                processes=True, dashboard_address=":0")
         try:
             with Client(cluster) as local:
+                local.register_plugin(IgnoreInterrupts(), name="wmm-ignore-interrupts")
                 yield local
         finally:
             cluster.close()
+
+
+class IgnoreInterrupts(WorkerPlugin):
+    """The local cluster's workers ignore SIGINT; the client handles it.
+
+    Ctrl-C reaches the terminal's whole process group, and the client stores the rows and
+    closes the cluster. Registered as a plugin, it holds for workers the nanny restarts too.
+    """
+
+    def setup(self, worker) -> None:
+        """Ignore SIGINT in this worker process."""
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_seconds: float,
