@@ -1,13 +1,20 @@
 """Mutation testing of the core modules with mutmut: which deliberate bugs the tests catch.
 
     python scripts/mutation.py [GROUP ...] [--workdir DIR] [--report FILE]
+                               [--sample N] [--seed S]
 
 Each group mutates some core modules and runs the tests that cover them (mutmut picks, for
 every mutant, the tests that executed the mutated function). A group runs in its own copy of
 the repository under ``--workdir`` (default ``/tmp/wmm-mutation``), so the checkout is never
-touched, and a rerun resumes where it stopped. The report gives, per group, the mutants
-killed (a test failed), timed out (the tests hung: counted as caught), survived, not
+touched, and a rerun resumes where it stopped. The copy holds the installed native core, so
+the tests run as the suite does (native where ``backend="auto"`` takes it). The report gives,
+per group, the mutants killed (a test failed), timed out (the tests ran past a CPU limit of
+six times their measured time plus a margin for fixtures: counted as caught), survived, not
 covered by any test (counted as not caught), and the score ``caught / mutants``.
+
+``--sample N`` tests a random sample of N mutants per group (drawn with ``--seed``, the same
+sample on every rerun) instead of all: the report then gives the sample's score with its 95 %
+Wilson interval, an estimate of the whole group's.
 
 Groups: drive, terms, tasks, controllers, loop, limits. Requires ``pip install mutmut``.
 """
@@ -16,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -29,9 +37,11 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
     "terms": (["wmm/terms.py"], ["tests/test_dynamics.py", "tests/test_controllers.py"]),
     "tasks": (["wmm/tasks.py"], ["tests/test_tasks.py"]),
     "controllers": (["controllers/*"], ["tests/test_controllers.py", "tests/test_tasks.py",
-                                        "tests/test_laws.py", "tests/test_robustness.py"]),
+                                        "tests/test_laws.py", "tests/test_robustness.py",
+                                        "tests/test_native.py"]),
     "loop": (["wmm/loop.py", "wmm/plants/model.py"],
-             ["tests/test_simulation.py", "tests/test_reliability.py", "tests/test_views.py"]),
+             ["tests/test_simulation.py", "tests/test_reliability.py", "tests/test_views.py",
+              "tests/test_native.py"]),
     "limits": (["wmm/limits.py"], ["tests/test_views.py"]),
 }
 
@@ -39,8 +49,8 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
 #: A pytest plugin loaded first in the mutation runs. An editable install by scikit-build-core
 #: puts a finder on ``sys.meta_path`` that sends ``import wmm`` to the checkout, ahead of
 #: ``sys.path``: the tests would then run the checkout's code, never the mutants. The plugin
-#: takes that finder out, so ``wmm`` and ``controllers`` come from the mutants (and the Python
-#: path serves: the mutants have no native core).
+#: takes that finder out, so ``wmm`` and ``controllers`` come from the mutants (with the native
+#: core copied beside them by :func:`prepare`).
 ISOLATION = '''"""Import wmm and controllers from the mutants, not from the editable install."""
 import sys
 
@@ -63,6 +73,10 @@ def prepare(group: str, workdir: Path) -> Path:
             destination.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(source, destination)
     (target / "mutation_isolation.py").write_text(ISOLATION)
+    also_copy = ["urdf", "examples", "benchmarks", "docs", "mutation_isolation.py"]
+    for extension in native_extensions():
+        shutil.copy2(extension, target / "wmm" / extension.name)
+        also_copy.append(f"wmm/{extension.name}")
     modules, tests = GROUPS[group]
     text = (ROOT / "pyproject.toml").read_text()
     head, _, _ = text.partition("[tool.mutmut]")
@@ -70,25 +84,54 @@ def prepare(group: str, workdir: Path) -> Path:
         "[tool.mutmut]",
         'source_paths = ["wmm", "controllers"]',
         f"only_mutate = {json.dumps(modules)}",
-        'also_copy = ["urdf", "examples", "benchmarks", "docs", "mutation_isolation.py"]',
+        f"also_copy = {json.dumps(also_copy)}",
         'pytest_add_cli_args = ["-p", "mutation_isolation", "-p", "no:cacheprovider", "-q", '
         '"-m", "not process"]',
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
-        "timeout_multiplier = 3.0", ""])
+        # mutmut times a test's call, not its fixtures' setup (a closed-loop run shared by a
+        # few tests): the constant [s] covers the longest setup, so no timeout is spurious
+        "timeout_multiplier = 3.0", "timeout_constant = 15.0", ""])
     (target / "pyproject.toml").write_text(head + config)
     return target
 
 
-def tally(target: Path) -> Counter:
-    """Count the outcomes mutmut recorded in the ``.meta`` files of a group's copy."""
+def native_extensions() -> list[Path]:
+    """The installed native core's files (none when it was not built)."""
+    try:
+        import wmm._native as native
+    except ImportError:
+        return []
+    return [Path(native.__file__)]
+
+
+def _exit_codes(target: Path) -> dict[str, int | None]:
+    codes: dict[str, int | None] = {}
+    for meta in (target / "mutants").rglob("*.py.meta"):
+        codes.update(json.loads(meta.read_text())["exit_code_by_key"])
+    return codes
+
+
+def tally(target: Path, names: list[str] | None = None) -> Counter:
+    """Count the outcomes mutmut recorded in a group's copy (of ``names`` only, if given)."""
     from mutmut.stats import status_by_exit_code
 
-    outcomes: Counter = Counter()
-    for meta in (target / "mutants").rglob("*.py.meta"):
-        data = json.loads(meta.read_text())
-        for code in data["exit_code_by_key"].values():
-            outcomes[status_by_exit_code[code]] += 1
-    return outcomes
+    codes = _exit_codes(target)
+    return Counter(status_by_exit_code[codes[name]] for name in (names or codes))
+
+
+def sample(target: Path, size: int, seed: int) -> list[str]:
+    """A seeded random sample of ``size`` of the group's mutant names (sorted)."""
+    import random
+
+    names = sorted(_exit_codes(target))
+    return sorted(random.Random(seed).sample(names, min(size, len(names))))
+
+
+def wilson(caught: int, total: int, z: float = 1.96) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a proportion ``caught / total``."""
+    p, n = caught / total, total
+    centre, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    return (centre - half) / (1 + z * z / n), (centre + half) / (1 + z * z / n)
 
 
 #: Outcomes in which the tests caught the mutant (a timeout is a hang the suite exposed).
@@ -97,13 +140,10 @@ CAUGHT = ("killed", "timeout", "segfault", "caught by type check")
 UNCOUNTED = ("not checked", "skipped", "check was interrupted by user")
 
 
-def survivors(target: Path) -> list[str]:
+def survivors(target: Path, names: list[str] | None = None) -> list[str]:
     """Names of the surviving mutants (``mutmut show NAME`` prints one)."""
-    names = []
-    for meta in (target / "mutants").rglob("*.py.meta"):
-        data = json.loads(meta.read_text())
-        names += [key for key, code in data["exit_code_by_key"].items() if code == 0]
-    return sorted(names)
+    codes = _exit_codes(target)
+    return sorted(name for name in (names or codes) if codes[name] == 0)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -112,28 +152,48 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("groups", nargs="*", help=f"any of {', '.join(GROUPS)} (all by default)")
     parser.add_argument("--workdir", type=Path, default=Path("/tmp/wmm-mutation"))
     parser.add_argument("--report", type=Path, default=None, help="write the report as JSON")
+    parser.add_argument("--sample", type=int, default=None,
+                        help="test a seeded random sample of this many mutants per group")
+    parser.add_argument("--seed", type=int, default=0, help="the sample's seed")
     args = parser.parse_args(argv)
     mutmut = shutil.which("mutmut") or str(Path(sys.executable).with_name("mutmut"))
     report = {}
     unknown = [group for group in args.groups if group not in GROUPS]
     if unknown:
         parser.error(f"unknown groups {unknown}; expected some of {list(GROUPS)}")
+    # one BLAS thread: mutmut's timeouts are CPU-time limits, which spinning threads would
+    # spend at twice the wall time; the native core finds Pinocchio's libraries by name
+    env = {**os.environ, "WMM_MUTATION": "1", "OPENBLAS_NUM_THREADS": "1",
+           "OMP_NUM_THREADS": "1", "LD_LIBRARY_PATH": os.pathsep.join(
+               [str(Path(sys.prefix) / "lib" / f"python{sys.version_info.major}."
+                    f"{sys.version_info.minor}" / "site-packages" / "cmeel.prefix" / "lib"),
+                os.environ.get("LD_LIBRARY_PATH", "")])}
     for group in args.groups or list(GROUPS):
         target = prepare(group, args.workdir)
         print(f"== {group}: mutating {GROUPS[group][0]}, tests {GROUPS[group][1]}", flush=True)
-        env = {**os.environ, "WMM_MUTATION": "1"}  # fixtures per test: see tests/conftest.py
-        subprocess.run([mutmut, "run"], cwd=target, check=False, env=env)
-        outcomes = tally(target)
+        chosen = None
+        if args.sample:
+            if not (target / "mutants").exists():  # mutmut generates the mutants first
+                subprocess.run([mutmut, "run", "none-such-mutant"], cwd=target, check=False,
+                               env=env, capture_output=True)
+            chosen = sample(target, args.sample, args.seed)
+        subprocess.run([mutmut, "run", *(chosen or [])], cwd=target, check=False, env=env)
+        outcomes = tally(target, chosen)
         total = sum(n for status, n in outcomes.items() if status not in UNCOUNTED)
         caught = sum(outcomes[status] for status in CAUGHT)
         report[group] = {**outcomes, "total": total, "caught": caught,
                          "score": caught / total if total else None,
-                         "survivors": survivors(target)}
+                         "interval": wilson(caught, total) if chosen and total else None,
+                         "sampled": len(chosen) if chosen else None,
+                         "survivors": survivors(target, chosen)}
         print(f"{group}: {dict(outcomes)}; score {caught}/{total}", flush=True)
     print(f"{'group':<12}{'mutants':>8}{'killed':>8}{'timeout':>8}{'survived':>9}"
           f"{'no tests':>9}{'score':>8}")
     for group, row in report.items():
         score = "-" if row["score"] is None else f"{100 * row['score']:.1f}%"
+        if row["interval"]:
+            low, high = row["interval"]
+            score += f" (95% {100 * low:.0f}-{100 * high:.0f}%)"
         print(f"{group:<12}{row['total']:>8}{row.get('killed', 0):>8}{row.get('timeout', 0):>8}"
               f"{row.get('survived', 0):>9}{row.get('no tests', 0):>9}{score:>8}")
     caught = sum(row["caught"] for row in report.values())
