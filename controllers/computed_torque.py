@@ -67,8 +67,8 @@ class TaskSpaceComputedTorque(TaskSpaceController):
         self.kd = as_positive_gains("kd", kd, self.dim)
         self.null_damping = check_positive("null_damping", null_damping)
         self.redundant = robot.nu_size > self.dim
-        self.posture = (None if posture is None
-                        else as_vector("posture", posture, robot.paper_size - 3))
+        self.posture = (None if posture is None  # a copy: the caller's array stays theirs
+                        else as_vector("posture", posture, robot.paper_size - 3).copy())
         self.posture_gain = check_positive("posture_gain", posture_gain)
 
     def acceleration_command(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import random_paper_state, shared
+from conftest import random_paper_state
 from test_simulation import analytic_error
 
 import wmm
@@ -184,17 +184,13 @@ def departure_of(result, stack, kp, kd):
     return np.abs(result.error - expected).max(axis=1)
 
 
-@pytest.fixture(scope=shared("module"))
-def tiago_level():
+def test_tiago_tracks_eight_rows_with_the_linear_error_ode():
+    """The 8-row stack (gripper position, gripper held level, C) on TIAGo, continuous control:
+    every row's error follows eddot + Kd edot + Kp e = 0, and the gripper ends level."""
     scenario = wmm.scenarios.get("tiago-level")
     setup = scenario.setup()
     ctrl = scenario.controller(setup=setup)
     result = wmm.simulate(setup.robot, ctrl, setup.q0, setup.nu0, 12.0, 1e-3, mode="continuous")
-    return setup, ctrl, result
-
-
-def test_tiago_tracks_eight_rows_with_the_linear_error_ode(tiago_level):
-    _, ctrl, result = tiago_level
     assert result.error.shape == (result.t.size, 8) and result.completed
     assert result.meta["labels"] == ["x_E", "y_E", "z_E", "rx_E", "ry_E", "rz_E", "x_C", "y_C"]
     assert result.meta["units"][3:6] == ["rad"] * 3
@@ -205,16 +201,11 @@ def test_tiago_tracks_eight_rows_with_the_linear_error_ode(tiago_level):
     late = result.t >= 10.0
     assert np.abs(result.error[late, 3:6]).max() < 1e-6  # observed 7.1e-9 rad
     assert np.abs(result.error[late]).max() < 1e-7
-
-
-def test_the_level_gripper_is_level(tiago_level):
-    setup, _, result = tiago_level
-    state = setup.robot.state(result.q_pin[-1], result.nu[-1])
-    R = state.frame_placement(setup.robot.model.getFrameId(setup.robot.ee_frame))[0]
-    assert abs(R[2, 0]) < 1e-6  # the tool's x axis is horizontal
-    start = setup.robot.state(result.q_pin[0], result.nu[0]).frame_placement(
-        setup.robot.model.getFrameId(setup.robot.ee_frame))[0]
-    assert abs(start[2, 0]) > 0.1  # and it was not at the start
+    # The level gripper is level: the tool's x axis ends horizontal, and was not at the start.
+    ee = setup.robot.model.getFrameId(setup.robot.ee_frame)
+    end = setup.robot.state(result.q_pin[-1], result.nu[-1]).frame_placement(ee)[0]
+    start = setup.robot.state(result.q_pin[0], result.nu[0]).frame_placement(ee)[0]
+    assert abs(end[2, 0]) < 1e-6 and abs(start[2, 0]) > 0.1
 
 
 @pytest.mark.parametrize("cls", [TaskSpacePDGravity, ResolvedRate])
@@ -244,20 +235,27 @@ def test_the_redundant_resolved_rate_branch_is_the_least_norm_solution(robot, rn
 
 
 # --------------------------------------------------------------------------- the refactor
+@pytest.mark.parametrize("backend", ["python", "native"])
 @pytest.mark.parametrize("name, duration, atol", [("paper", 40.0, 1e-12), ("tiago", 5.0, 1e-10)])
-def test_numbers_unchanged_by_the_refactor(name, duration, atol):
-    """Against samples saved from main before the architecture refactor (commit 9d23fcb).
+def test_numbers_unchanged_by_the_refactor(name, duration, atol, backend):
+    """Against samples saved from main before the architecture refactor (commit 9d23fcb), on
+    the Python loop and on the native one.
 
     The paper's run is bitwise equal (xdd_d = 0 keeps the law's arithmetic in its old order);
     TIAGo's ramped start sums the reference acceleration in another order: observed 1e-12.
     """
+    from wmm import native
+
+    if backend == "native" and not native.AVAILABLE:
+        pytest.skip(native.REASON)
     from pathlib import Path
 
     saved = np.load(Path(__file__).parent / "data" / f"{name}_line_before_refactor.npz")
     scenario = wmm.scenarios.get(f"{name}-line")
     setup = scenario.setup()
     result = wmm.simulate(setup.robot, scenario.controller(setup=setup), setup.q0, setup.nu0,
-                          duration, 1e-3)
+                          duration, 1e-3, backend=backend)
+    assert result.meta["backend"] == backend
     index = saved["index"]
     for array in ("t", "q", "nu", "tau", "x", "xd", "q_pin"):
         np.testing.assert_allclose(getattr(result, array)[index], saved[array], rtol=0,
@@ -302,6 +300,11 @@ def test_more_rows_than_velocities_is_refused(robot):
     (lambda: FramePosition("ee_link", axes="xx"), "FramePosition.axes"),
     (lambda: FrameOrientation("ee_link", np.eye(3) * 2), "rotation matrix"),
     (lambda: FrameOrientation("ee_link", np.eye(2)), r"\(3, 3\)"),
+    (lambda: FramePosition("ee_link", axes=3), "FramePosition.axes"),
+    (lambda: FrameOrientation("ee_link", "level"),
+     "FrameOrientation.target: expected a rotation matrix, got 'level'"),
+    (lambda: FrameOrientation("ee_link", np.eye(3) * (1 + 1e-6)), r"R\^T R = I"),
+    (lambda: FrameOrientation("ee_link", np.diag([1.0, 1.0, -1.0])), "det 1"),
     (lambda: JointPosture("joint1", [0.0]), "list of joint names"),
     (lambda: JointPosture(["joint1"], [0.0, 1.0]), "JointPosture.target"),
     (lambda: TaskStack([]), "at least one task"),
@@ -374,3 +377,154 @@ def test_a_custom_task_is_a_small_subclass(robot):
         robot, _line_rows(slice(0, 3)))
     terms = stack.compute(robot.state(robot.q_neutral(), np.ones(5)), 0.0)
     assert terms.error.shape == (4,) and terms.error[3] == 0.0
+
+
+# --------------------------------------------------------------------------- names and rows
+def test_the_paper_stack_s_names_rows_and_description(robot):
+    stack = paper_stack(robot)
+    assert [(task.name, task.title) for task in stack] == [("E", "end effector"),
+                                                          ("C", "platform")]
+    assert stack.labels == ("x_E", "y_E", "z_E", "x_C", "y_C")
+    assert stack.describe() == [
+        {"kind": "FramePosition", "name": "E", "title": "end effector",
+         "labels": ["x_E", "y_E", "z_E"], "units": "m", "frame": robot.ee_frame, "axes": "xyz",
+         "rows": [0, 1, 2], "slug": "end_effector"},
+        {"kind": "PlanarPoint", "name": "C", "title": "platform", "labels": ["x_C", "y_C"],
+         "units": "m", "frame": robot.c_frame, "axes": "xy", "rows": [3, 4],
+         "slug": "platform"}]
+    assert repr(stack) == f"TaskStack([FramePosition({robot.ee_frame!r}, axes='xyz'), " \
+                          f"PlanarPoint({robot.c_frame!r})])"
+    assert len(stack) == 2 and list(stack) == list(stack.tasks)
+
+
+@pytest.mark.parametrize("title, slug", [("Gripper (tool) #1", "Gripper_tool_1"),
+                                         ("--arm--", "arm"), ("ÉÉ", "task")])
+def test_a_task_s_figure_name_is_a_slug_of_its_title(title, slug):
+    """The slug names the task's figure files (``errors_<slug>.png``): letters and digits
+    kept, each run of anything else one ``_``, none at the ends, ``task`` when empty."""
+    (entry,) = TaskStack([FramePosition("ee_link", title=title)]).describe()
+    assert entry["slug"] == slug
+
+
+def test_a_posture_task_s_names(robot):
+    posture = JointPosture(["joint2", "joint3"], [0.1, 0.2])
+    assert (posture.name, posture.title, posture.labels) == ("posture", "posture",
+                                                             ("joint2", "joint3"))
+    titled = JointPosture(["joint2"], [0.1], name="hold", title="elbow held")
+    assert (titled.name, titled.title) == ("hold", "elbow held")
+    assert titled.describe() == {"kind": "JointPosture", "name": "hold", "title": "elbow held",
+                                 "labels": ["joint2"], "units": "rad", "joints": ["joint2"]}
+
+
+def test_a_continuous_joint_s_posture_error_is_wrapped(tmp_path):
+    """``e = theta - theta_d`` is wrapped to (-pi, pi] on a continuous joint (cos/sin in q),
+    not on a revolute one: targets of pi - 0.1 at positions -pi + 0.1 give +0.2 rad and
+    -2 pi + 0.2 rad."""
+    from test_robot import URDF
+    path = tmp_path / "continuous.urdf"
+    path.write_text(URDF.read_text().replace('name="joint1" type="revolute"',
+                                             'name="joint1" type="continuous"'))
+    robot = wmm.MobileManipulator.from_urdf(path, ee_frame="ee_link", d=0.3, wheel_radius=0.1,
+                                            wheels=("wheel_left_joint", "wheel_right_joint"))
+    assert robot.model.joints[robot.model.getJointId("joint1")].nq == 2
+    stack = TaskStack([JointPosture(["joint1", "joint2"], [np.pi - 0.1, np.pi - 0.1])]).bind(
+        robot)
+    qp = np.array([0.0, 0.0, 0.0, -np.pi + 0.1, -np.pi + 0.1, 0.0])
+    terms = stack.compute(robot.state(robot.q_from_paper(qp), np.zeros(robot.nu_size)), 0.0)
+    np.testing.assert_allclose(terms.error, [0.2, -2 * np.pi + 0.2], atol=1e-12)
+
+
+def test_an_orientation_task_s_names_and_description():
+    task = FrameOrientation("ee_link", np.eye(3))
+    assert task.labels == ("rx_ee_link", "ry_ee_link", "rz_ee_link") and task.units == "rad"
+    assert repr(task) == "FrameOrientation('ee_link')"
+    assert FrameOrientation("ee_link", title="gripper").title == "gripper"
+    assert PlanarPoint("C", name="P", title="base").labels == ("x_P", "y_P")
+    assert PlanarPoint("C", name="P", title="base").title == "base"
+    assert TaskStack([FramePosition("ee_link", "z"), task]).describe()[1] == {
+        "kind": "FrameOrientation", "name": "ee_link", "title": "ee_link",
+        "labels": ["rx_ee_link", "ry_ee_link", "rz_ee_link"], "units": "rad",
+        "frame": "ee_link", "rows": [1, 2, 3], "slug": "ee_link"}
+
+
+def test_the_public_api_block_of_the_architecture_issue():
+    """As the README and issue 9 write it: TIAGo, the gripper's position and held orientation
+    and C (8 rows), the trajectory feeding 3 + 2 rows, 10 s at 1 kHz.
+
+    With the torque held over each 1 ms period (the default), the held orientation departs by
+    O(dt): 4.6e-4 rad at 10 s, 2.4e-4 rad at dt = 0.5 ms (measured); with continuous control
+    the rows follow the linear error ODE and the orientation stays held to rounding.
+    """
+    robot = wmm.tiago()
+    setup = wmm.scenarios.get("tiago-line").setup(robot)
+    stack = TaskStack([FramePosition("arm_tool_link"), FrameOrientation("arm_tool_link"),
+                       PlanarPoint(robot.c_frame)])
+    ctrl = TaskSpaceComputedTorque(robot, setup.trajectory, kp=4.0, kd=4.0, tasks=stack)
+    res = wmm.simulate(robot, ctrl, setup.q0, setup.nu0, duration=10.0, dt=1e-3)
+    assert res.completed and res.error.shape == (10001, 8)
+    assert res.meta["labels"] == [f"{axis}_{frame}" for frame, axes in (
+        ("arm_tool_link", ("x", "y", "z", "rx", "ry", "rz")), (robot.c_frame, ("x", "y")))
+        for axis in axes]
+    assert np.abs(res.error[-1, 3:6]).max() < 1e-3  # observed 4.6e-4 rad: the hold's O(dt)
+    continuous = wmm.simulate(robot, ctrl, setup.q0, setup.nu0, duration=10.0, dt=1e-3,
+                              mode="continuous")
+    assert np.abs(continuous.error[continuous.t >= 10.0 - 1e-9, 3:6]).max() < 1e-12  # 2e-15
+    assert np.abs(continuous.error[-1]).max() < 1e-7  # observed 1.6e-9 m
+
+
+def test_jlog3_s_coefficients_against_their_closed_forms_in_high_precision():
+    """``beta = 1/theta^2 - cot(theta/2) / (2 theta)`` and ``gamma = beta' / theta``, evaluated
+    with 50 digits, against the series (theta < 0.5) and the closed forms (theta >= 0.5).
+    Observed: beta within 3.9e-14 relative (the series' truncation just below 0.5), gamma within
+    1.5e-12 (the closed form's cancellation just above); bounds 2.5 and 3 times that."""
+    import mpmath
+
+    from wmm.tasks import _beta_gamma
+
+    mpmath.mp.dps = 50
+    beta = lambda x: 1 / x ** 2 - mpmath.cot(x / 2) / (2 * x)  # noqa: E731
+    for theta in (1e-6, 1e-3, 0.1, 0.3, 0.45, 0.4999, 0.5, 0.7, 1.5, 2.5, 3.1):
+        x = mpmath.mpf(theta)
+        got_beta, got_gamma = _beta_gamma(theta)
+        assert got_beta == pytest.approx(float(beta(x)), rel=1e-13, abs=0), theta
+        assert got_gamma == pytest.approx(float(mpmath.diff(beta, x) / x), rel=5e-12, abs=0), \
+            theta
+
+
+def test_a_moving_orientation_target_that_goes_bad_is_named():
+    task = TaskStack([FrameOrientation("ee_link", lambda t: (np.eye(3) * 2, np.zeros(3),
+                                                             np.zeros(3)))])
+    robot = wmm.paper_robot()
+    state = robot.state(robot.q_neutral(), np.zeros(5))
+    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target"
+                       r"\(t=0\.5\): expected a rotation matrix"):
+        task.bind(robot).compute(state, 0.5)
+    task = TaskStack([FrameOrientation("ee_link", lambda t: (np.eye(3), np.zeros(3),
+                                                             np.zeros(2)))])
+    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target "
+                       "omegadot_d"):
+        task.bind(robot).compute(state, 0.5)
+
+
+def test_a_stack_s_terms_are_cached_per_state_and_time(robot):
+    """One kinematics pass per state: the same (stack, t) on a state returns the same terms;
+    another time or another stack computes its own."""
+    stack = paper_stack(robot).bind(robot, wmm.trajectories.paper_line())
+    other = paper_stack(robot).bind(robot, wmm.trajectories.circle())
+    state = robot.state(robot.q_from_paper(wmm.scenarios.PAPER_QP0), np.ones(5))
+    first = stack.compute(state, 1.0)
+    assert stack.compute(state, 1.0) is first
+    later = stack.compute(state, 2.0)
+    np.testing.assert_array_equal(later.value, first.value)  # the same state
+    assert np.abs(later.target - first.target).max() > 1e-3  # its own reference
+    circle = other.compute(state, 1.0)
+    assert np.abs(circle.target - first.target).max() > 1e-3
+
+
+def test_targets_given_as_arrays_are_copied(robot):
+    target, posture = np.array([0.1, 0.2]), np.array([0.3, 0.4, 0.5])
+    task = JointPosture(["joint2", "joint3"], target)
+    ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line(), posture=posture)
+    target[:] = posture[:] = 9.0  # the caller reuses its arrays
+    np.testing.assert_array_equal(task.target, [0.1, 0.2])
+    np.testing.assert_array_equal(ctrl.posture, [0.3, 0.4, 0.5])

@@ -167,6 +167,7 @@ class FramePosition(Task):
     """
 
     units = "m"
+    _frame_index: int  # set when bound
 
     def __init__(self, frame: str, axes: str = "xyz", name: str | None = None,
                  title: str | None = None) -> None:
@@ -182,7 +183,6 @@ class FramePosition(Task):
         self.rows = slice(rows[0], rows[0] + len(rows)) if contiguous else np.array(rows)
         self.dim = self.reference_dim = len(axes)
         self.labels = tuple(f"{a}_{self.name}" for a in axes)
-        self._frame_index = -1
 
     def _resolve(self, robot: MobileManipulator) -> None:
         self._frame_index = self._frame_id(robot, self.frame)
@@ -269,6 +269,7 @@ class FrameOrientation(Task):
     """
 
     units = "rad"
+    _frame_index: int  # set when bound
 
     def __init__(self, frame: str, target: np.ndarray | OrientationReference | None = None,
                  name: str | None = None, title: str | None = None) -> None:
@@ -280,7 +281,6 @@ class FrameOrientation(Task):
             target = _rotation("FrameOrientation.target", target)
         self.target = target
         self._held: np.ndarray | None = None
-        self._frame_index = -1
 
     def _resolve(self, robot: MobileManipulator) -> None:
         self._frame_index = self._frame_id(robot, self.frame)
@@ -372,6 +372,9 @@ class JointPosture(Task):
     """
 
     units = "rad"
+    _ids: list[int]  # set when bound, with the two below
+    _columns: np.ndarray
+    _wrap: np.ndarray
 
     def __init__(self, joints: Sequence[str], target: object, name: str = "posture",
                  title: str | None = None) -> None:
@@ -382,11 +385,8 @@ class JointPosture(Task):
         self.joints = tuple(joints)
         self.dim = len(self.joints)
         self.labels = tuple(self.joints)
-        self.target = target if callable(target) else as_vector("JointPosture.target", target,
-                                                                self.dim)
-        self._ids: list[int] = []
-        self._columns = np.zeros(0, dtype=int)
-        self._wrap = np.zeros(0, dtype=bool)
+        self.target = target if callable(target) else as_vector(  # a copy, not the caller's
+            "JointPosture.target", target, self.dim).copy()
 
     def _resolve(self, robot: MobileManipulator) -> None:
         model = robot.model
