@@ -166,3 +166,33 @@ def test_torque_replay_holds_each_sample_and_refuses_bad_recordings():
         with pytest.raises(InvalidArgumentError, match=r"^t: expected increasing sample "
                                                        r"times$"):
             TorqueReplay(times, np.zeros((times.size, 2)))
+
+
+def test_the_redundant_resolved_rate_limits_the_condition_of_j_j_t(rng):
+    """With more velocities than rows, resolved rate inverts ``J J^T``, whose condition is
+    about the square of J's: it is accepted up to ``max_condition ** 2`` and refused past it,
+    by that name."""
+    robot = wmm.paper_robot()
+    stack = wmm.tasks.TaskStack([wmm.tasks.FramePosition(robot.ee_frame)])
+    position = lambda t: tuple(row[:3] for row in TRAJ(t))  # noqa: E731
+    q = robot.q_from_paper([0.0, 0.0, 0.0, 0.3, 0.05, 0.0])  # near the stretched arm
+    J = stack.bind(robot, position).compute(robot.state(q, np.zeros(5)), 0.0).jacobian
+    JJt = J @ J.T
+    condition = np.linalg.norm(JJt, 1) * np.linalg.norm(np.linalg.inv(JJt), 1)
+    assert condition > 100.0  # ill-conditioned enough that a square and a double differ
+    robot.max_condition = 1.01 * np.sqrt(condition)
+    ResolvedRate(robot, position, tasks=stack)(0.0, q, np.zeros(5))  # accepted
+    robot.max_condition = 0.99 * np.sqrt(condition)
+    with pytest.raises(wmm.SingularJacobianError, match=r"^J J\^T is singular") as info:
+        ResolvedRate(robot, position, tasks=stack)(0.0, q, np.zeros(5))
+    assert info.value.condition_number == pytest.approx(condition, rel=1e-9)
+
+
+def test_a_law_s_reference_is_its_trajectory_checked(robot):
+    ctrl = TaskSpaceComputedTorque(robot, TRAJ)
+    for got, expected in zip(ctrl.reference(3.0), TRAJ(3.0), strict=True):
+        np.testing.assert_array_equal(got, expected)
+    bad = TaskSpaceComputedTorque(robot, TRAJ)
+    bad.trajectory = lambda t: (np.zeros(4), np.zeros(5), np.zeros(5))
+    with pytest.raises(wmm.InvalidArgumentError, match=r"xd has shape \(4,\), expected \(5,\)"):
+        bad.reference(0.0)
