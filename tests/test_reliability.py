@@ -378,3 +378,119 @@ def test_animate_refuses_what_is_not_a_whole_result(robot, tmp_path):
         assert result.exit_code == 2, (name, result.output)
         assert expected[name] in result.output, (name, result.output)
         assert "Traceback" not in result.output
+
+
+# --------------------------------------------------------------------------- what a failure says
+def test_solve_ivp_records_each_sample_s_time_state_and_torque(robot):
+    """The adaptive integrator's samples at k dt: t, the state, and the law's torque there."""
+    ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    result = wmm.simulate(robot, ctrl, q0, np.zeros(5), 0.05, 1e-2, mode="solve_ivp")
+    np.testing.assert_allclose(result.t, np.arange(6) * 1e-2, rtol=0, atol=1e-15)
+    for k in (0, 3, 5):
+        tau = ctrl(result.t[k], result.q_pin[k], result.nu[k])
+        np.testing.assert_array_equal(result.tau[k], tau)
+        np.testing.assert_array_equal(result.tau_commanded[k], tau)
+        np.testing.assert_allclose(result.x[k], robot.task(result.q_pin[k], result.nu[k]).x,
+                                   atol=1e-15)
+
+
+def test_a_singular_solve_ivp_start_keeps_its_task_rows_at_t_0(robot):
+    q0 = robot.q_from_paper([0.0, 0.0, 0.0, 0.3, 0.2, 1e-9])  # stretched: J singular
+    line = wmm.trajectories.paper_line()
+    result = wmm.simulate(robot, TaskSpaceComputedTorque(robot, line), q0, np.zeros(5), 1.0,
+                          mode="solve_ivp", raise_on_failure=False)
+    assert result.t.tolist() == [0.0]
+    np.testing.assert_allclose(result.x[0], robot.task(q0, np.zeros(5)).x, atol=1e-15)
+    np.testing.assert_allclose(result.error[0], result.x[0] - line(0.0)[0], atol=1e-15)
+
+
+def _stopping(exc):
+    def law(t, q, nu):
+        if t >= 0.01:
+            raise exc
+        return np.zeros(5)
+    return law
+
+
+@pytest.mark.parametrize("exc, status, cause", [
+    (KeyboardInterrupt(), "interrupted", "interrupted (Ctrl-C)"),
+    (wmm.exceptions.Terminated("SIGTERM"), "interrupted", "interrupted by SIGTERM"),
+    (ValueError(), "controller-error", "ValueError: ValueError"),
+    (ValueError("bad gains"), "controller-error", "ValueError: bad gains"),
+])
+def test_the_cause_names_what_stopped_the_run(robot, exc, status, cause):
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    result = wmm.simulate(robot, _stopping(exc), q0, np.zeros(5), 0.05, raise_on_failure=False)
+    assert (result.status, result.meta["cause"]) == (status, cause)
+    assert result.t[-1] == pytest.approx(0.01)
+
+
+def test_a_failing_plant_is_an_error_named_by_its_type(robot):
+    class Broken(wmm.plants.ModelPlant):
+        def step(self, tau, dt):
+            raise RuntimeError("the floor gave way")
+
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    result = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), q0, np.zeros(5), 0.05,
+                          plant=Broken(robot), raise_on_failure=False)
+    assert (result.status, result.meta["cause"]) == ("error", "RuntimeError: the floor gave way")
+    assert result.t.tolist() == [0.0]
+
+
+def test_a_singular_stop_gives_the_configuration_it_stopped_at(tmp_path):
+    robot = wmm.paper_robot(max_condition=1e4)
+    xd_high = lambda t: (np.array([*wmm.trajectories.paper_line()(t)[0][:2], 2.0,  # noqa: E731
+                                   *wmm.trajectories.paper_line()(t)[0][3:]]),
+                         *wmm.trajectories.paper_line()(t)[1:])
+    result = wmm.simulate(robot, TaskSpaceComputedTorque(robot, xd_high),
+                          robot.q_from_paper(wmm.scenarios.PAPER_QP0), np.zeros(5), 10.0,
+                          raise_on_failure=False)
+    assert result.status == "singular"
+    qp = np.array2string(result.q[-1], precision=5)
+    assert result.meta["cause"].endswith(f" at qp = {qp}")
+
+
+def test_a_divergence_states_the_condition_number_where_it_stopped(robot):
+    """Divergence, not singularity, is blamed; the cause adds J's condition number at the last
+    sample, flagged as near a singularity past 1e4."""
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line(), kp=1e6, kd=2e3)
+    result = wmm.simulate(robot, ctrl, q0, np.zeros(5), 2.0, raise_on_failure=False)
+    assert result.status == "diverged"
+    J = robot.task(result.q_pin[-1], result.nu[-1]).J
+    condition = np.linalg.cond(J)
+    expected = f"; the task Jacobian's condition number there is {condition:.3g}"
+    assert condition < 1e4 and result.meta["cause"].endswith(expected)
+    setup = wmm.scenarios.get("paper-line").setup(robot)
+    near = wmm.simulate(robot, wmm.scenarios.get("paper-line").controller(setup=setup),
+                        robot.q_from_paper([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, 1e-7]),
+                        setup.nu0, 5.0, raise_on_failure=False)
+    assert near.status == "diverged" and near.meta["cause"].endswith(" (near a singularity)")
+    assert 1e4 < np.linalg.cond(robot.task(near.q_pin[-1], near.nu[-1]).J) < 1e8
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+@pytest.mark.parametrize("limits, reach, stop", [
+    (dict(max_distance=1.5), lambda r: np.abs(r.q_pin[:, :2]).max(axis=1), 9.0),
+    (dict(max_rate=0.2), lambda r: np.abs(r.nu).max(axis=1), 0.003)])
+def test_the_state_leaving_its_envelope_ends_the_run_as_diverged(robot, limits, reach, stop,
+                                                                 backend):
+    """The paper's run drives P past 1.5 m from the origin (at 9 s) and its rates past 0.2 (at
+    3 ms): each envelope stops the run at the first state outside it, on either loop; the
+    samples before it are kept, all inside."""
+    from wmm import native
+
+    if backend == "native" and not native.AVAILABLE:
+        pytest.skip(native.REASON)
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup(robot)
+    result = wmm.simulate(robot, scenario.controller(setup=setup), setup.q0, setup.nu0, 40.0,
+                          divergence=wmm.DivergenceLimits(**limits), raise_on_failure=False,
+                          backend=backend)
+    (name, limit), = limits.items()
+    assert result.status == "diverged"
+    assert f"the state left its envelope at t = {stop:g} s" in result.meta["cause"]
+    assert f"({name} {limit:.3g})" in result.meta["cause"]
+    assert result.t[-1] == pytest.approx(stop - 1e-3) and reach(result).max() <= limit
+    assert reach(result)[-1] == reach(result).max()  # on its way out
