@@ -447,3 +447,59 @@ def test_a_study_keeps_each_runs_arrays_when_asked(tmp_path, cluster):
                 "x_E", "y_E", "z_E"]
             ee = np.linalg.norm(arrays["x"][:, :3] - arrays["xd"][:, :3], axis=1)
             assert ee[-1] == pytest.approx(row.ee_error_final, rel=1e-12)
+
+
+def test_a_process_builds_each_plant_once_and_a_reused_plant_changes_nothing(monkeypatch):
+    """Runs on one worker share its plants (one per true robot, options and disturbances);
+    a plant reused from an earlier run gives the very row a fresh one gives."""
+    from wmm.plants.mujoco import MuJoCoPlant
+    from wmm.sweep import execute as execute_mod
+    from wmm.sweep.spec import load
+
+    built = []
+    original = MuJoCoPlant.__init__
+    monkeypatch.setattr(MuJoCoPlant, "__init__",
+                        lambda self, *a, **k: (built.append(1), original(self, *a, **k))[1])
+    monkeypatch.setattr(execute_mod, "PLANTS", {})
+    runs = load("[study]\nscenario='paper-line'\nplant='mujoco'\nduration=0.3\ntransient=0.1\n"
+                "controllers=['computed-torque', 'observer']\n[grid]\npayload=[0.0, 0.1]\n"
+                ).runs()
+    rows = [execute_mod.execute(run) for run in runs + runs]
+    assert len(built) == 2  # one plant per payload, for both laws and both passes
+    for first, again in zip(rows[:4], rows[4:], strict=True):
+        assert first["status"] == "completed"
+        for name in runs[0].metrics:
+            assert again[name] == first[name], name
+    fresh = execute_mod.PLANTS.clear() or execute_mod.execute(runs[-1])
+    assert fresh["ee_error_max_after_transient"] == rows[-1]["ee_error_max_after_transient"]
+
+
+def test_an_exception_in_a_run_is_a_row_with_its_type_and_place(monkeypatch):
+    from wmm.sweep import execute as execute_mod
+    from wmm.sweep.spec import load
+
+    (run,) = load("[study]\nscenario='paper-line'\nduration=0.1\n").runs()
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the floor gave way")
+
+    monkeypatch.setattr(wmm.scenarios.Scenario, "run", broken)
+    row = execute_mod.execute(run)
+    assert row["status"] == "error" and row["run_id"] == run.run_id
+    assert row["cause"].startswith("RuntimeError: the floor gave way (at test_sweep.py:")
+    assert row["wall_time"] >= 0 and np.isnan(row["ee_error_max_after_transient"])
+
+
+def test_the_progress_bar_counts_done_failed_and_remaining(tmp_path, cluster, capsys):
+    text = ("[study]\nscenario='paper-line'\nduration=0.2\ntransient=0.1\n"
+            "[grid]\npayload=[0.0, 0.1, 3.0]\n")
+    lines: list[str] = []
+    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=True, echo=lines.append)
+    bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
+    last = [line for line in bar if "3/3" in line][-1]
+    assert "run/s" in last or "s/run" in last  # the rate
+    assert "<00:00" in last  # the ETA, reached
+    rows = wmm.sweep.load(tmp_path / "study")
+    failed = int((rows["status"] != "completed").sum())
+    assert f"done={3 - failed}, failed={failed}, remaining=0" in last
+    assert any(line.startswith("wmm sweep: Dask dashboard at http") for line in lines)

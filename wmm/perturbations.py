@@ -97,26 +97,42 @@ class Perturbations:
         return bool(self.position_noise or self.rate_noise or self.quantization or self.delay)
 
     def parts(self, robot: MobileManipulator, plant: str = "model",
-              plant_options: dict | None = None) -> Parts:
+              plant_options: dict | None = None, plants: dict | None = None) -> Parts:
         """Return the true robot, plant, sensor and actuator for the nominal ``robot``.
+
+        Args:
+            robot: The nominal robot (the controller's).
+            plant: ``"model"`` or ``"mujoco"``.
+            plant_options: Options of the MuJoCo plant.
+            plants: A cache of plants (and their true robots) to reuse across runs, keyed by
+                the robot, plant, options, mismatch and disturbances; a plant restarts from
+                scratch at each run's ``reset``. None builds a new one.
 
         Raises:
             InvalidArgumentError: A bad plant name or option, naming it.
         """
         if plant not in PLANTS:
             raise InvalidArgumentError(f"plant: expected one of {PLANTS}, got {plant!r}")
-        truth = self.mismatch.apply(robot)
-        if plant == "mujoco":
-            from wmm.plants.mujoco import MuJoCoPlant
+        if plant == "model" and plant_options:
+            raise InvalidArgumentError(f"plant_options: the model plant takes none, got "
+                                       f"{sorted(plant_options)}")
+        key = (id(robot), plant, repr(sorted((plant_options or {}).items())),
+               repr(self.mismatch.describe()), self.disturbances)
+        physics = plants.get(key) if plants is not None else None
+        if physics is None:
+            truth = self.mismatch.apply(robot)
+            if plant == "mujoco":
+                from wmm.plants.mujoco import MuJoCoPlant
 
-            physics = MuJoCoPlant(truth, disturbances=self.disturbances, **(plant_options or {}))
-        else:
-            if plant_options:
-                raise InvalidArgumentError(f"plant_options: the model plant takes none, got "
-                                           f"{sorted(plant_options)}")
-            from wmm.plants import ModelPlant
+                physics = MuJoCoPlant(truth, disturbances=self.disturbances,
+                                      **(plant_options or {}))
+            else:
+                from wmm.plants import ModelPlant
 
-            physics = ModelPlant(truth, self.disturbances)
+                physics = ModelPlant(truth, self.disturbances)
+            if plants is not None:
+                plants[key] = physics
+        truth = physics.robot
         sensor = (RobotSensor(truth, self.position_noise, self.rate_noise, self.quantization,
                               self.delay, self.seed) if self.sensed else ExactSensor())
         actuator = (Motors(truth, self.effort_limit, self.rate_limit, self.motor_lag)

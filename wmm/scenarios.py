@@ -127,8 +127,8 @@ class Scenario:
     def run(self, controller: str = "computed-torque", perturbations: Perturbations | None = None,
             plant: str = "model", plant_options: dict | None = None,
             duration: float | None = None, dt: float | None = None,
-            gains: dict | None = None, setup: Setup | None = None, **simulate_options: object
-            ) -> Result:
+            gains: dict | None = None, setup: Setup | None = None, plants: dict | None = None,
+            **simulate_options: object) -> Result:
         """Run this scenario with a controller on a perturbed plant; return the result.
 
         The controller keeps the scenario's nominal robot; the plant simulates the true one
@@ -146,6 +146,7 @@ class Scenario:
             dt: Control period [s]; the scenario's when None.
             gains: Keyword arguments of the controller (its gains).
             setup: The scenario's setup, when already built (its robot is reused).
+            plants: A cache of plants to reuse across runs (see ``Perturbations.parts``).
             **simulate_options: Further arguments of ``wmm.simulate``.
         """
         from wmm.loop import simulate
@@ -156,7 +157,7 @@ class Scenario:
         if controller in LIMIT_AWARE and perturbations.effort_limit is not None:
             options.setdefault("effort_limit", perturbations.effort_limit)
         law = self.controller(controller, setup, **options)
-        parts = perturbations.parts(setup.robot, plant, plant_options)
+        parts = perturbations.parts(setup.robot, plant, plant_options, plants)
         simulate_options.setdefault("raise_on_failure", False)
         meta = {**self.meta(), "perturbations": perturbations.describe(),
                 **simulate_options.pop("meta", {})}

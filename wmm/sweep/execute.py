@@ -1,8 +1,9 @@
 """One run of a study, where it executes (a Dask worker, or this process).
 
-A process builds each scenario's robot once (:func:`setup`) and reuses it for every run it
-is given; only the :class:`~wmm.sweep.spec.Run` comes in and a row of numbers goes out. A
-run that raises becomes a row with status ``error`` and its cause: nothing escapes.
+A process builds each scenario's robot once (:func:`setup`), and each plant once per true
+robot, plant options and disturbances (:data:`PLANTS`), and reuses them for every run it is
+given; only the :class:`~wmm.sweep.spec.Run` comes in and a row of numbers goes out. A run
+that raises becomes a row with status ``error`` and its cause: nothing escapes.
 """
 
 from __future__ import annotations
@@ -28,6 +29,12 @@ def setup(scenario: str):
     from wmm import scenarios
 
     return scenarios.get(scenario).setup()
+
+
+#: The plants this process built, reused across its runs (a plant restarts at each reset).
+PLANTS: dict = {}
+#: How many plants :data:`PLANTS` keeps (a grid over a mismatch makes one per value).
+MAX_PLANTS = 64
 
 
 def arguments(run: Run) -> tuple[object, dict, dict]:
@@ -80,9 +87,11 @@ def execute(run: Run, series_dir: str | None = None) -> dict:
     try:
         perturbations, gains, plant_options = arguments(run)
         scenario = wmm.scenarios.get(run.scenario)
+        if len(PLANTS) >= MAX_PLANTS:
+            PLANTS.clear()
         result = scenario.run(run.controller, perturbations, run.plant, plant_options or None,
                               run.duration, run.dt, gains, setup=setup(run.scenario),
-                              backend=run.backend, progress=False)
+                              plants=PLANTS, backend=run.backend, progress=False)
         row.update(status=result.status, cause=result.meta.get("cause") or "",
                    backend=result.meta.get("backend", ""),
                    t_end=float(result.t[-1]) if result.t.size else math.nan)
