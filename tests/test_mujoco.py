@@ -66,10 +66,11 @@ def paper_on_mujoco():
     scenario = wmm.scenarios.get("paper-line")
     setup = scenario.setup()
     runs = {}
-    for name, options in (("sphere", {}), ("wide", {"wheel_width": 0.04})):
+    # the whole 40 s scenario on one-point wheels; 12 s are enough to see the scrub
+    for name, options, duration in (("sphere", {}, 40.0), ("wide", {"wheel_width": 0.04}, 12.0)):
         runs[name] = wmm.simulate(setup.robot, scenario.controller(setup=setup), setup.q0,
-                                  setup.nu0, 12.0, 1e-3, plant=MuJoCoPlant(setup.robot,
-                                                                            **options))
+                                  setup.nu0, duration, 1e-3, plant=MuJoCoPlant(setup.robot,
+                                                                                **options))
     return runs
 
 
@@ -97,9 +98,9 @@ def result_model_inertias():
 def test_a_wide_wheel_scrubs_and_the_platform_error_grows(paper_on_mujoco):
     """Two contact points 40 mm apart add yaw friction the model does not have."""
     narrow, wide = paper_on_mujoco["sphere"], paper_on_mujoco["wide"]
-    late = narrow.t >= 10.0
-    c_narrow = np.abs(narrow.error[late, 3:]).max()
-    c_wide = np.abs(wide.error[late, 3:]).max()
+    window = lambda result: (result.t >= 10.0) & (result.t <= 12.0)  # noqa: E731 - the same
+    c_narrow = np.abs(narrow.error[window(narrow), 3:]).max()
+    c_wide = np.abs(wide.error[window(wide), 3:]).max()
     assert c_wide > 1e-2  # observed 5.7e-2 m: centimetres off the line
     assert c_wide > 300 * c_narrow
 
@@ -179,3 +180,22 @@ def test_without_mujoco_the_cli_names_the_extra(tmp_path, monkeypatch):
     result = CliRunner().invoke(main, ["simulate", "--plant", "mujoco", "--duration", "0.1",
                                        "--out", str(tmp_path / "x")])
     assert result.exit_code == 2 and "pip install 'wmm[mujoco]'" in result.output
+
+
+def test_the_cli_runs_tiago_on_mujoco_with_its_wheel_mass(tmp_path):
+    result = CliRunner().invoke(main, ["simulate", "--robot", "tiago", "--plant", "mujoco",
+                                       "--wheel-mass", "1.5", "--duration", "0.5", "--no-plots",
+                                       "--no-progress", "--out", str(tmp_path / "t")])
+    assert result.exit_code == 0, result.output
+    assert "plant mujoco" in result.output and "lateral of P" in result.output
+    loaded = wmm.Result.load(tmp_path / "t")
+    assert loaded.meta["scenario"] == "tiago-line" and loaded.meta["mujoco"]["wheel_mass"] == 1.5
+    assert loaded.contact_normal.shape == (501, 6) and loaded.status == "completed"
+
+
+def test_a_wheel_without_a_radius_is_named(monkeypatch):
+    """Loading refuses such a wheel first; the plant checks again, naming the joint."""
+    robot = wmm.paper_robot()
+    monkeypatch.setattr(robot, "wheel_radius", (0.1, float("nan")))
+    with pytest.raises(wmm.RobotDescriptionError, match="'wheel_right_joint' has no radius"):
+        MuJoCoPlant(robot)

@@ -194,9 +194,11 @@ class MuJoCoPlant(Plant):
         self.parameters = params = base
         self.robot = robot
         self.disturbances = [(w, w.frame_id(robot)) for w in disturbances]
-        for name, radius in zip(("left", "right"), robot.wheel_radius, strict=True):
+        for joint, radius in zip(robot.wheel_ids, robot.wheel_radius, strict=True):
             if not (math.isfinite(radius) and radius > 0):
-                raise RobotDescriptionError(f"wheels: the {name} wheel joint has no radius")
+                raise RobotDescriptionError(
+                    f"wheels: the wheel joint {robot.model.names[joint]!r} has no radius to "
+                    f"read (got {radius!r} m); give wheel_radius when loading the robot")
         self.truth, self.mismatch = self._truth_model(robot, params)
         mujoco.set_mju_user_warning(_collect_warning)
         spec = self._spec(mujoco, robot, params)
