@@ -29,6 +29,16 @@ def test_every_case_ran_and_matches_its_reference(report):
                      "closed-form/control terms (one fused CSE function)",
                      "closed-form/computed-torque step", "mujoco/mass matrix + bias forces"):
         assert required in names
+    from wmm import native
+
+    if native.AVAILABLE:  # the C++ cases and their floors, timed in C++, do not vanish
+        for required in ("cpp-floor/control step (timed in C++)",
+                         "native/computed-torque step (timed in C++)",
+                         "native/computed-torque step (called from Python)",
+                         "cpp-floor/forward dynamics (timed in C++)",
+                         "native/forward dynamics (timed in C++)",
+                         "cpp-floor/RK4 step (timed in C++)", "native/RK4 step (timed in C++)"):
+            assert required in names
     checked = [name for name, case in report["cases"].items() if case["checks"]]
     assert len(checked) >= 10
     assert {name: case["mismatches"] for name, case in report["cases"].items()

@@ -182,7 +182,7 @@ def test_J_is_singular_everywhere_when_d_is_zero(rng):
 
 def test_J_is_regular_on_the_paper_scenario(robot):
     p = wmm.PaperParameters()
-    qp0 = np.array([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3])
+    qp0 = np.array(wmm.scenarios.PAPER_QP0)
     # Initial state, and the steady state on the line: E 0.5 m left of C and 0.5 m above l1.
     steady_arm = _steady_arm(p)
     for qp in (qp0, np.array([1.0, 0.5, 0.0, *steady_arm])):

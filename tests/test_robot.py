@@ -158,7 +158,9 @@ def _edited(tmp_path, old, new, count=1):
      "not perpendicular to the direction of travel"),
     ('<mass value="50.0"/>', '<mass value="-50.0"/>', 1, "mass -50.0 kg"),
     ('izz="0.036"/>', 'izz="1.0"/>', 1, "breaks the triangle inequality"),
-], ids=["vertical-wheels", "wheels-along-travel", "negative-mass", "impossible-inertia"])
+    ('izz="0.036"/>', 'izz="-0.036"/>', 1, "not positive semi-definite"),
+], ids=["vertical-wheels", "wheels-along-travel", "negative-mass", "impossible-inertia",
+        "negative-moment"])
 def test_malformed_urdfs_are_refused_at_load(tmp_path, old, new, count, message):
     path = _edited(tmp_path, old, new, count)
     with pytest.raises(wmm.RobotDescriptionError, match=message):

@@ -100,7 +100,8 @@ def test_a_two_kilogram_payload_within_effort_limits(setup):
     sagging = SCENARIO.run("computed-torque", heavy, setup=setup, duration=22.0)
     assert sagging.status != "completed" or late_error(sagging) > 0.1
     result = SCENARIO.run("observer", heavy, setup=setup, duration=22.0)
-    assert result.completed and late_error(result) < 1e-2  # observed 6e-10 m
+    assert result.completed and late_error(result) < 1e-2  # the issue's bound
+    assert late_error(result) < 1e-8  # observed 6e-10 m: a margin of 16
     assert np.abs(result.tau).max() <= 50.0
 
 
@@ -244,10 +245,13 @@ def test_the_sensor_delays_quantizes_and_draws_noise_from_its_seed(robot, rng):
     assert 1e-4 < np.abs(draws[0][1] - truths[0][1]).max() < 5e-2
 
 
-def test_a_wrench_enters_the_model_plant_as_J_transpose_f(robot, rng):
-    wrench = Wrench("ee", (1.0, -2.0, 3.0), (0.1, 0.2, -0.3), start=0.5, end=1.0)
+@pytest.mark.parametrize("target", ["ee", "platform"])
+def test_a_wrench_enters_the_model_plant_as_J_transpose_f(robot, rng, target):
+    """On the end effector or on the platform (at C, world-aligned): the plant adds J^T w
+    inside the window, nothing outside it."""
+    wrench = Wrench(target, (1.0, -2.0, 3.0), (0.1, 0.2, -0.3), start=0.5, end=1.0)
     plant = ModelPlant(robot, [wrench])
-    frame = robot.model.getFrameId(robot.ee_frame)
+    frame = robot.model.getFrameId(robot.ee_frame if target == "ee" else robot.c_frame)
     qp, nu = random_paper_state(rng)
     q = robot.q_from_paper(qp)
     tau = rng.uniform(-1, 1, 5)

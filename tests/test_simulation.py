@@ -16,7 +16,7 @@ from wmm import trajectories
 from wmm.coordinates import planar_dexp_inv
 from wmm.result import ARRAYS
 
-Q0 = np.array([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3])
+Q0 = np.array(wmm.scenarios.PAPER_QP0)  # the paper's initial pose, written once
 
 
 def analytic_error(t: np.ndarray, e0: np.ndarray, edot0: np.ndarray, kp: float, kd: float):
@@ -71,8 +71,10 @@ def test_the_paper_bounds_hold_after_the_transient(paper, mode):
     result = runs[mode]
     late = result.t >= 10.0
     error = np.abs(result.error)
-    assert error[late, 3:].max() < 1e-3  # platform: 1 mm
-    assert error[late, :3].max() < 2e-2  # end effector: 2 cm
+    assert error[late, 3:].max() < 1e-3  # platform: the paper's 1 mm
+    assert error[late, :3].max() < 2e-2  # end effector: the paper's 2 cm
+    # what the run reaches: continuous control 5e-10 m; ZOH at 1 kHz 8.8e-8 m (E), 2.1e-8 m (C)
+    assert error[late, :3].max() < 2e-7 and error[late, 3:].max() < 5e-8
     assert np.linalg.norm(result.error[-1, :3]) < 1e-6
     assert np.linalg.norm(result.error[-1, 3:]) < 1e-6
     assert result.t[-1] == 40.0

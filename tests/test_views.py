@@ -62,6 +62,22 @@ def test_the_comparison_table_reports_each_task(robot):
     assert a[:3] == ["a", "2.500e-01", "1.250e-01"] and a[-1] == "completed"
     assert b[:3] == ["b", "0.000e+00", "0.000e+00"]
     assert float(a[3]) == pytest.approx(math.sqrt((0.0625 + 0.015625) / 15), rel=1e-3)
+    assert a[4:6] == ["0", "0s"]  # no torque, no motors
+
+
+def test_the_comparison_table_s_peak_torque_and_saturation_time(robot):
+    t = np.array([0.0, 1.0, 2.0])
+    tau = np.zeros((3, 5))
+    tau[1, 2], tau[2, 4] = -37.5, 12.0
+    tau_nan = tau.copy()
+    tau_nan[2] = np.nan  # a failed last sample: not counted in the peak
+    saturated = hand_result(robot, np.zeros((3, 5)), t, tau=tau)
+    saturated.meta["motors"] = {"saturation_time": 0.25}
+    table = comparison_table({"a": saturated, "b": hand_result(robot, np.zeros((3, 5)), t,
+                                                               tau=tau_nan)}, 1.5)
+    a, b = table.splitlines()[1].split(), table.splitlines()[2].split()
+    assert table.splitlines()[0].split()[-4:] == ["peak", "tau", "saturated", "status"]
+    assert a[4:6] == ["37.5", "0.25s"] and b[4:6] == ["37.5", "0s"]
 
 
 def test_the_limit_report_by_hand(robot):

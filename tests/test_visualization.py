@@ -19,7 +19,7 @@ from controllers import TaskSpaceComputedTorque
 from wmm.cli import main
 from wmm.visualization import Viewer, export_html, frame_indices
 
-Q0 = np.array([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, np.pi / 3])
+Q0 = np.array(wmm.scenarios.PAPER_QP0)
 CHROMIUM = shutil.which("chromium")
 FLAGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--use-angle=swiftshader",
          "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
