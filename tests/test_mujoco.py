@@ -199,3 +199,25 @@ def test_a_wheel_without_a_radius_is_named(monkeypatch):
     monkeypatch.setattr(robot, "wheel_radius", (0.1, float("nan")))
     with pytest.raises(wmm.RobotDescriptionError, match="'wheel_right_joint' has no radius"):
         MuJoCoPlant(robot)
+
+
+def test_perturbations_act_on_the_mujoco_plant_as_on_the_model():
+    """An unknown 0.25 kg payload, 20 N m motors and position noise, on MuJoCo: computed
+    torque sags about 0.49 m as on the model plant, the observer holds E, and the motors
+    never give more than their limit."""
+    from wmm.mismatch import Mismatch, Payload
+    from wmm.perturbations import Perturbations
+
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup()
+    perturbed = Perturbations(Mismatch(payload=Payload(0.25)), effort_limit=20.0,
+                              position_noise=1e-5, seed=3)
+    runs = {law: scenario.run(law, perturbed, "mujoco", None, 8.0, setup=setup)
+            for law in ("computed-torque", "observer")}
+    late = {law: np.abs(r.error[r.t >= 6.0, :3]).max() for law, r in runs.items()}
+    assert 0.45 < late["computed-torque"] < 0.53  # observed 0.49 m, as on the model plant
+    assert late["observer"] < 2e-4  # observed 4.3e-5 m
+    for result in runs.values():
+        assert result.completed and result.meta["plant"] == "MuJoCoPlant"
+        assert np.abs(result.tau).max() <= 20.0 and result.meta["motors"]["saturation_time"] > 0
+        assert result.meta["perturbations"]["mismatch"]["payload"]["mass"] == 0.25
