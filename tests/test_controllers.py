@@ -196,3 +196,30 @@ def test_a_law_s_reference_is_its_trajectory_checked(robot):
     bad.trajectory = lambda t: (np.zeros(4), np.zeros(5), np.zeros(5))
     with pytest.raises(wmm.InvalidArgumentError, match=r"xd has shape \(4,\), expected \(5,\)"):
         bad.reference(0.0)
+
+
+def test_the_integral_law_holds_its_integrator_in_a_saturated_period(robot):
+    """Conditional integration, by hand: two calls within the limits build a non-zero
+    integrator; at a third whose torque would exceed them, the law gives the torque of the
+    integrator held at its last value, which an unlimited law gives when asked again at the
+    same time (its integrator holds then too)."""
+    from controllers import ComputedTorqueIntegral
+
+    x = robot.task(robot.q_from_paper(wmm.scenarios.PAPER_QP0), np.zeros(5)).x
+    hold = lambda t: (x, np.zeros(5), np.zeros(5))  # noqa: E731 - a fixed target
+    near = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    states = [(near, np.full(5, 0.01)), (near, np.full(5, 0.02)), (near, np.full(5, 10.0))]
+    limited = ComputedTorqueIntegral(robot, hold, ki=5.0, effort_limit=40.0)
+    free = ComputedTorqueIntegral(robot, hold, ki=5.0)
+    for t, (q, nu) in zip((0.0, 1e-3), states[:2], strict=True):
+        np.testing.assert_array_equal(limited(t, q, nu), free(t, q, nu))
+    held = free.xi.copy()
+    assert np.abs(held).max() > 1e-6 and np.abs(free(1e-3, *states[1])).max() < 40.0
+    tau = limited(2e-3, *states[2])
+    assert limited.held_steps == 1
+    np.testing.assert_array_equal(limited.xi, held)
+    np.testing.assert_allclose(tau, free(1e-3, *states[2]), rtol=1e-12, atol=1e-12)
+    integrating = ComputedTorqueIntegral(robot, hold, ki=5.0)  # no limits: it integrates
+    for t, (q, nu) in zip((0.0, 1e-3, 2e-3), states, strict=True):
+        unsaturated = integrating(t, q, nu)
+    assert np.abs(unsaturated - tau).max() > 1e-3

@@ -74,3 +74,12 @@ def test_computed_torque_margins_without_delay_in_closed_form():
     assert math.atan(kd * w180 / kp) == pytest.approx(w180 * delay, rel=1e-9)
     assert m.gain_margin == pytest.approx(w180 ** 2 / math.hypot(kd * w180, kp), rel=1e-9)
     assert m.delay_margin == pytest.approx(margins(kp, kd).delay_margin - delay, rel=1e-12)
+
+
+def test_the_loop_transfers_by_hand():
+    """At w = 1 rad/s: L_CT = (Kd j + Kp) / j^2, no delay unless asked; L_I's numerator adds
+    Ki; a delay T turns the phase by -w T and keeps the gain."""
+    assert loop_transfer(1.0, 4.0, 4.0) == pytest.approx((4j + 4) / -1)
+    assert loop_transfer(1.0, 4.0, 4.0, 5.0) == pytest.approx((9 * -1 + 24j + 20) / -1j)
+    delayed = loop_transfer(1.0, 4.0, 4.0, delay=0.25)
+    assert delayed == pytest.approx((4j + 4) / -1 * np.exp(-0.25j))
