@@ -51,13 +51,24 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
 #: ``sys.path``: the tests would then run the checkout's code, never the mutants. The plugin
 #: takes that finder out, so ``wmm`` and ``controllers`` come from the mutants (with the native
 #: core copied beside them by :func:`prepare`).
-ISOLATION = '''"""Import wmm and controllers from the mutants, not from the editable install."""
+ISOLATION = '''"""Import wmm and controllers from the mutants, not from the editable install; run
+the fastest tests first (mutmut stops at the first failure, so a mutant a quick test kills
+costs that test only)."""
+import json
 import sys
+from pathlib import Path
 
 sys.meta_path[:] = [f for f in sys.meta_path
                     if type(f).__name__ != "ScikitBuildRedirectingFinder"]
 for _name in [m for m in sys.modules if m.split(".")[0] in ("wmm", "controllers")]:
     del sys.modules[_name]
+
+
+def pytest_collection_modifyitems(session, config, items):
+    stats = Path("mutmut-stats.json")
+    if stats.exists():
+        durations = json.loads(stats.read_text()).get("duration_by_test", {})
+        items.sort(key=lambda item: durations.get(item.nodeid, 0.0))
 '''
 
 

@@ -453,7 +453,8 @@ def test_the_public_api_block_of_the_architecture_issue():
 
     With the torque held over each 1 ms period (the default), the held orientation departs by
     O(dt): 4.6e-4 rad at 10 s, 2.4e-4 rad at dt = 0.5 ms (measured); with continuous control
-    the rows follow the linear error ODE and the orientation stays held to rounding.
+    the rows follow the linear error ODE and the orientation stays held to 2e-15 rad (the
+    8-row test above checks that on TIAGo's level-gripper stack).
     """
     robot = wmm.tiago()
     setup = wmm.scenarios.get("tiago-line").setup(robot)
@@ -466,10 +467,7 @@ def test_the_public_api_block_of_the_architecture_issue():
         ("arm_tool_link", ("x", "y", "z", "rx", "ry", "rz")), (robot.c_frame, ("x", "y")))
         for axis in axes]
     assert np.abs(res.error[-1, 3:6]).max() < 1e-3  # observed 4.6e-4 rad: the hold's O(dt)
-    continuous = wmm.simulate(robot, ctrl, setup.q0, setup.nu0, duration=10.0, dt=1e-3,
-                              mode="continuous")
-    assert np.abs(continuous.error[continuous.t >= 10.0 - 1e-9, 3:6]).max() < 1e-12  # 2e-15
-    assert np.abs(continuous.error[-1]).max() < 1e-7  # observed 1.6e-9 m
+    assert np.abs(res.error[-1, [0, 1, 2, 6, 7]]).max() < 1e-3  # positions [m]
 
 
 def test_jlog3_s_coefficients_against_their_closed_forms_in_high_precision():
