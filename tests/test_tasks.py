@@ -398,7 +398,8 @@ def test_the_paper_stack_s_names_rows_and_description(robot):
 
 
 @pytest.mark.parametrize("title, slug", [("Gripper (tool) #1", "Gripper_tool_1"),
-                                         ("--arm--", "arm"), ("ÉÉ", "task")])
+                                         ("--arm--", "arm"), ("ÉÉ", "task"),
+                                         ("X-ray _", "X_ray")])
 def test_a_task_s_figure_name_is_a_slug_of_its_title(title, slug):
     """The slug names the task's figure files (``errors_<slug>.png``): letters and digits
     kept, each run of anything else one ``_``, none at the ends, ``task`` when empty."""
@@ -441,6 +442,11 @@ def test_an_orientation_task_s_names_and_description():
     assert FrameOrientation("ee_link", title="gripper").title == "gripper"
     assert PlanarPoint("C", name="P", title="base").labels == ("x_P", "y_P")
     assert PlanarPoint("C", name="P", title="base").title == "base"
+    assert FramePosition("ee_link", "yz").rows == slice(1, 3)  # a view of the position
+    np.testing.assert_array_equal(FramePosition("ee_link", "zx").rows, [2, 0])
+    three = TaskStack([FramePosition("ee_link", "z"), PlanarPoint("C"), JointPosture(
+        ["joint2"], [0.0])]).describe()
+    assert [entry["rows"] for entry in three] == [[0], [1, 2], [3]]
     assert TaskStack([FramePosition("ee_link", "z"), task]).describe()[1] == {
         "kind": "FrameOrientation", "name": "ee_link", "title": "ee_link",
         "labels": ["rx_ee_link", "ry_ee_link", "rz_ee_link"], "units": "rad",
@@ -496,6 +502,15 @@ def test_a_moving_orientation_target_that_goes_bad_is_named():
     state = robot.state(robot.q_neutral(), np.zeros(5))
     with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target"
                        r"\(t=0\.5\): expected a rotation matrix"):
+        task.bind(robot).compute(state, 0.5)
+    task = TaskStack([FrameOrientation("ee_link", lambda t: (np.eye(3), np.zeros(2),
+                                                             np.zeros(3)))])
+    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target "
+                       "omega_d"):
+        task.bind(robot).compute(state, 0.5)
+    task = TaskStack([FrameOrientation("ee_link", lambda t: None)])  # not a triple
+    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target: "
+                       r"expected t -> \(R_d, omega_d, omegadot_d\), got an error at t = 0.5"):
         task.bind(robot).compute(state, 0.5)
     task = TaskStack([FrameOrientation("ee_link", lambda t: (np.eye(3), np.zeros(3),
                                                              np.zeros(2)))])

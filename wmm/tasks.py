@@ -270,6 +270,7 @@ class FrameOrientation(Task):
 
     units = "rad"
     _frame_index: int  # set when bound
+    _held: np.ndarray | None  # the held orientation; None until the first call after reset
 
     def __init__(self, frame: str, target: np.ndarray | OrientationReference | None = None,
                  name: str | None = None, title: str | None = None) -> None:
@@ -280,7 +281,6 @@ class FrameOrientation(Task):
         if target is not None and not callable(target):
             target = _rotation("FrameOrientation.target", target)
         self.target = target
-        self._held: np.ndarray | None = None
 
     def _resolve(self, robot: MobileManipulator) -> None:
         self._frame_index = self._frame_id(robot, self.frame)
