@@ -34,7 +34,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 GROUPS: dict[str, tuple[list[str], list[str]]] = {
     "drive": (["wmm/drive.py"], ["tests/test_drive.py", "tests/test_robot.py"]),
-    "terms": (["wmm/terms.py"], ["tests/test_dynamics.py", "tests/test_controllers.py"]),
+    "terms": (["wmm/terms.py"], ["tests/test_dynamics.py", "tests/test_controllers.py",
+                                 "tests/test_native.py"]),
     "tasks": (["wmm/tasks.py"], ["tests/test_tasks.py"]),
     "controllers": (["controllers/*"], ["tests/test_controllers.py", "tests/test_tasks.py",
                                         "tests/test_laws.py", "tests/test_robustness.py",
