@@ -1,7 +1,7 @@
 """Mutation testing of the core modules with mutmut: which deliberate bugs the tests catch.
 
     python scripts/mutation.py [GROUP ...] [--workdir DIR] [--report FILE]
-                               [--sample N] [--seed S]
+                               [--sample N] [--seed S] [--again]
 
 Each group mutates some core modules and runs the tests that cover them (mutmut picks, for
 every mutant, the tests that executed the mutated function). A group runs in its own copy of
@@ -14,7 +14,8 @@ covered by any test (counted as not caught), and the score ``caught / mutants``.
 
 ``--sample N`` tests a random sample of N mutants per group (drawn with ``--seed``, the same
 sample on every rerun) instead of all: the report then gives the sample's score with its 95 %
-Wilson interval, an estimate of the whole group's.
+Wilson interval, an estimate of the whole group's. ``--again`` tests only the mutants that
+survived, had no test or were not checked (after tests were added), keeping the others'.
 
 Groups: drive, terms, tasks, controllers, loop, limits. Requires ``pip install mutmut``.
 """
@@ -167,6 +168,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sample", type=int, default=None,
                         help="test a seeded random sample of this many mutants per group")
     parser.add_argument("--seed", type=int, default=0, help="the sample's seed")
+    parser.add_argument("--again", action="store_true",
+                        help="test again the mutants that survived, had no test or were not "
+                             "checked (after new tests), keeping the others' outcomes")
     args = parser.parse_args(argv)
     mutmut = shutil.which("mutmut") or str(Path(sys.executable).with_name("mutmut"))
     report = {}
@@ -184,12 +188,18 @@ def main(argv: list[str] | None = None) -> int:
         target = prepare(group, args.workdir)
         print(f"== {group}: mutating {GROUPS[group][0]}, tests {GROUPS[group][1]}", flush=True)
         chosen = None
+        if args.sample or args.again:
+            # mutmut generates the mutants (again, for changed functions) before it matches
+            subprocess.run([mutmut, "run", "none-such-mutant"], cwd=target, check=False,
+                           env=env, capture_output=True)
         if args.sample:
-            if not (target / "mutants").exists():  # mutmut generates the mutants first
-                subprocess.run([mutmut, "run", "none-such-mutant"], cwd=target, check=False,
-                               env=env, capture_output=True)
             chosen = sample(target, args.sample, args.seed)
-        subprocess.run([mutmut, "run", *(chosen or [])], cwd=target, check=False, env=env)
+        names = chosen
+        if args.again:
+            codes = _exit_codes(target)
+            names = [name for name in (chosen or sorted(codes)) if codes[name] in (None, 0, 33)]
+        if names != []:
+            subprocess.run([mutmut, "run", *(names or [])], cwd=target, check=False, env=env)
         outcomes = tally(target, chosen)
         total = sum(n for status, n in outcomes.items() if status not in UNCOUNTED)
         caught = sum(outcomes[status] for status in CAUGHT)
