@@ -284,32 +284,44 @@ def test_a_stack_and_trajectory_that_do_not_match(robot):
         TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line(), tasks=stack)
     with pytest.raises(wmm.InvalidArgumentError, match="takes 2 rows from a trajectory"):
         stack.bind(robot)
-    with pytest.raises(wmm.InvalidArgumentError, match="holds its own targets"):
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^trajectory: the stack holds its own "
+                       r"targets and takes no trajectory rows; pass trajectory=None$"):
         TaskStack([FrameOrientation(robot.ee_frame)]).bind(robot, wmm.trajectories.paper_line())
 
 
 def test_more_rows_than_velocities_is_refused(robot):
     stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(robot.ee_frame)])
-    with pytest.raises(wmm.InvalidArgumentError, match=r"6 task rows .* exceed the 5 "
-                       "independent velocities"):
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^tasks: 6 task rows \(FramePosition"
+                       r"\('ee_link', axes='xyz'\), FrameOrientation\('ee_link'\)\) exceed the 5 "
+                       "independent velocities of wmm_paper$"):
         TaskSpaceComputedTorque(robot, _line_rows(slice(0, 3)), tasks=stack)
 
 
 @pytest.mark.parametrize("make, message", [
-    (lambda: FramePosition("ee_link", axes="xw"), "FramePosition.axes"),
-    (lambda: FramePosition("ee_link", axes="xx"), "FramePosition.axes"),
+    (lambda: FramePosition("ee_link", axes="xw"),
+     "^FramePosition.axes: expected distinct letters of 'xyz', got 'xw'$"),
+    (lambda: FramePosition("ee_link", axes="xx"), "^FramePosition.axes: .* got 'xx'$"),
+    (lambda: FramePosition("ee_link", axes=3), "^FramePosition.axes: .* got 3$"),
+    (lambda: FramePosition("ee_link", name=""),
+     "^FramePosition.name: expected a non-empty string, got ''$"),
+    (lambda: FramePosition("ee_link", name=3), "^FramePosition.name: .* got 3$"),
     (lambda: FrameOrientation("ee_link", np.eye(3) * 2), "rotation matrix"),
-    (lambda: FrameOrientation("ee_link", np.eye(2)), r"\(3, 3\)"),
-    (lambda: FramePosition("ee_link", axes=3), "FramePosition.axes"),
+    (lambda: FrameOrientation("ee_link", np.eye(2)),
+     r"^FrameOrientation.target: expected a finite \(3, 3\) rotation matrix, got shape "
+     r"\(2, 2\)$"),
     (lambda: FrameOrientation("ee_link", "level"),
-     "FrameOrientation.target: expected a rotation matrix, got 'level'"),
-    (lambda: FrameOrientation("ee_link", np.eye(3) * (1 + 1e-6)), r"R\^T R = I"),
+     "^FrameOrientation.target: expected a rotation matrix, got 'level'$"),
+    (lambda: FrameOrientation("ee_link", np.eye(3) * (1 + 1e-6)),
+     r"^FrameOrientation.target: expected a rotation matrix \(R\^T R = I, det 1\)$"),
     (lambda: FrameOrientation("ee_link", np.diag([1.0, 1.0, -1.0])), "det 1"),
-    (lambda: JointPosture("joint1", [0.0]), "list of joint names"),
-    (lambda: JointPosture(["joint1"], [0.0, 1.0]), "JointPosture.target"),
-    (lambda: TaskStack([]), "at least one task"),
-    (lambda: TaskStack(["ee_link"]), "expected Task objects"),
-    (lambda: TaskStack([FramePosition("ee_link"), FramePosition("ee_link")]), "labels repeat"),
+    (lambda: JointPosture("joint1", [0.0]),
+     "^JointPosture.joints: expected a list of joint names, got 'joint1'$"),
+    (lambda: JointPosture(["joint1"], [0.0, 1.0]),
+     r"^JointPosture.target: expected shape \(1,\), got shape \(2,\)$"),
+    (lambda: TaskStack([]), "^TaskStack.tasks: expected at least one task$"),
+    (lambda: TaskStack(["ee_link"]), "^TaskStack.tasks: expected Task objects, got 'ee_link'$"),
+    (lambda: TaskStack([FramePosition("ee_link"), FramePosition("ee_link")]),
+     r"^TaskStack: row labels repeat \(\['x_ee_link', .*\]\); give the tasks distinct names$"),
 ])
 def test_malformed_tasks(make, message):
     with pytest.raises(wmm.InvalidArgumentError, match=message):
@@ -317,7 +329,8 @@ def test_malformed_tasks(make, message):
 
 
 def test_an_unbound_stack_says_so(robot):
-    with pytest.raises(wmm.InvalidArgumentError, match="bind it to a robot first"):
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^TaskStack: bind it to a robot first, "
+                       r"stack\.bind\(robot, trajectory\)$"):
         paper_stack(robot).compute(robot.state(robot.q_neutral(), np.zeros(5)), 0.0)
 
 
@@ -541,3 +554,22 @@ def test_targets_given_as_arrays_are_copied(robot):
     target[:] = posture[:] = 9.0  # the caller reuses its arrays
     np.testing.assert_array_equal(task.target, [0.1, 0.2])
     np.testing.assert_array_equal(ctrl.posture, [0.3, 0.4, 0.5])
+
+
+def test_a_trajectory_is_checked_at_t_0_when_a_stack_is_bound(robot):
+    good = wmm.trajectories.paper_line()
+    bad_at_start = lambda t: good(t) if t > 0 else (np.zeros(4), *good(t)[1:])  # noqa: E731
+    with pytest.raises(wmm.InvalidArgumentError, match=r"xd has shape \(4,\), expected \(5,\)"):
+        paper_stack(robot).bind(robot, bad_at_start)
+
+
+def test_an_unknown_frame_s_message_lists_the_robot_s_frames(robot):
+    with pytest.raises(wmm.RobotDescriptionError, match=r"FramePosition\('hand', axes='xyz'\): no "
+                       r"frame named 'hand' in wmm_paper; frames include \[.*'ee_link'.*\]"):
+        TaskStack([FramePosition("hand")]).bind(robot, _line_rows(slice(0, 3)))
+    tiago = wmm.tiago()
+    frames = [frame.name for frame in tiago.model.frames]
+    assert len(frames) > 40
+    with pytest.raises(wmm.RobotDescriptionError) as info:
+        TaskStack([FrameOrientation("hand")]).bind(tiago)
+    assert repr(frames[:40])[1:-1] in str(info.value) and repr(frames[40]) not in str(info.value)

@@ -97,7 +97,6 @@ class Task(abc.ABC):
                                        f"string, got {name!r}")
         self.name = name
         self.title = title if title is not None else name
-        self._robot: MobileManipulator | None = None
 
     def bind(self, robot: MobileManipulator) -> Task:
         """Return a copy of the task resolved on ``robot``.
@@ -107,7 +106,6 @@ class Task(abc.ABC):
                 naming the task.
         """
         bound = copy.copy(self)
-        bound._robot = robot
         bound._resolve(robot)
         bound.reset()
         return bound
