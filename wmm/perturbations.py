@@ -116,7 +116,8 @@ class Perturbations:
         if plant == "model" and plant_options:
             raise InvalidArgumentError(f"plant_options: the model plant takes none, got "
                                        f"{sorted(plant_options)}")
-        key = (id(robot), plant, repr(sorted((plant_options or {}).items())),
+        # the robot itself (kept alive by the cache), not its id, which a new robot may reuse
+        key = (robot, plant, repr(sorted((plant_options or {}).items())),
                repr(self.mismatch.describe()), self.disturbances)
         physics = plants.get(key) if plants is not None else None
         if physics is None:
