@@ -503,3 +503,13 @@ def test_the_progress_bar_counts_done_failed_and_remaining(tmp_path, cluster, ca
     failed = int((rows["status"] != "completed").sum())
     assert f"done={3 - failed}, failed={failed}, remaining=0" in last
     assert any(line.startswith("wmm sweep: Dask dashboard at http") for line in lines)
+
+
+def test_a_spec_path_with_an_equals_sign_is_a_path(tmp_path):
+    folder = tmp_path / "kp=4"
+    folder.mkdir()
+    (folder / "study.toml").write_text("[study]\nscenario = 'paper-line'\nduration = 0.1\n")
+    spec = wmm.sweep.load_spec(str(folder / "study.toml"))
+    assert spec.runs()[0].duration == 0.1
+    one_line = wmm.sweep.load_spec("study.scenario = 'paper-line'")  # TOML text, one line
+    assert one_line.runs()[0].scenario == "paper-line"

@@ -244,10 +244,11 @@ def load(source: str | Path | dict) -> Spec:
 def read(source: str | Path | dict) -> tuple[str | None, str]:
     """Return ``(TOML text or None for a dict, where it came from)`` of a spec source.
 
-    A string without a newline or an ``=`` is a path; any other string is TOML text.
+    A one-line string that names a file, or has no ``=``, is a path; any other string is
+    TOML text.
     """
-    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source
-                                    and "=" not in source):
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and (
+            "=" not in source or Path(source).is_file())):
         path = Path(source)
         try:
             return path.read_text(), str(path)
