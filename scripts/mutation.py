@@ -15,7 +15,8 @@ covered by any test (counted as not caught), and the score ``caught / mutants``.
 ``--sample N`` tests a random sample of N mutants per group (drawn with ``--seed``, the same
 sample on every rerun) instead of all: the report then gives the sample's score with its 95 %
 Wilson interval, an estimate of the whole group's. ``--again`` tests only the mutants that
-survived, had no test or were not checked (after tests were added), keeping the others'.
+survived, had no test or were not checked (after tests were added), keeping the others';
+``--timeouts`` those that timed out, under a limit ten times longer.
 
 Groups: drive, terms, tasks, controllers, loop, limits. Requires ``pip install mutmut``.
 """
@@ -74,8 +75,11 @@ def pytest_collection_modifyitems(session, config, items):
 '''
 
 
-def prepare(group: str, workdir: Path) -> Path:
-    """Copy the tracked files into ``workdir/group`` and write that group's mutmut config."""
+def prepare(group: str, workdir: Path, multiplier: float = 3.0) -> Path:
+    """Copy the tracked files into ``workdir/group`` and write that group's mutmut config.
+
+    ``multiplier`` scales the tests' measured time in mutmut's CPU-time limit.
+    """
     target = workdir / group
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, check=True, capture_output=True,
                            text=True).stdout.split()
@@ -103,7 +107,7 @@ def prepare(group: str, workdir: Path) -> Path:
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
         # mutmut times a test's call, not its fixtures' setup (a closed-loop run shared by a
         # few tests): the constant [s] covers the longest setup, so no timeout is spurious
-        "timeout_multiplier = 3.0", "timeout_constant = 15.0", ""])
+        f"timeout_multiplier = {multiplier}", "timeout_constant = 15.0", ""])
     (target / "pyproject.toml").write_text(head + config)
     return target
 
@@ -130,6 +134,13 @@ def tally(target: Path, names: list[str] | None = None) -> Counter:
 
     codes = _exit_codes(target)
     return Counter(status_by_exit_code[codes[name]] for name in (names or codes))
+
+
+def status_of(code: int) -> str:
+    """Return the outcome mutmut names by an exit code (``killed``, ``timeout``...)."""
+    from mutmut.stats import status_by_exit_code
+
+    return status_by_exit_code[code]
 
 
 def sample(target: Path, size: int, seed: int) -> list[str]:
@@ -168,6 +179,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sample", type=int, default=None,
                         help="test a seeded random sample of this many mutants per group")
     parser.add_argument("--seed", type=int, default=0, help="the sample's seed")
+    parser.add_argument("--timeouts", action="store_true",
+                        help="test again the mutants that timed out, with a CPU-time limit ten "
+                             "times longer: a mutant whose tests merely ran long (fixtures mutmut "
+                             "does not time, threads) survives or is killed then")
     parser.add_argument("--again", action="store_true",
                         help="test again the mutants that survived, had no test or were not "
                              "checked (after new tests), keeping the others' outcomes")
@@ -185,19 +200,22 @@ def main(argv: list[str] | None = None) -> int:
                     f"{sys.version_info.minor}" / "site-packages" / "cmeel.prefix" / "lib"),
                 os.environ.get("LD_LIBRARY_PATH", "")])}
     for group in args.groups or list(GROUPS):
-        target = prepare(group, args.workdir)
+        target = prepare(group, args.workdir, 30.0 if args.timeouts else 3.0)
         print(f"== {group}: mutating {GROUPS[group][0]}, tests {GROUPS[group][1]}", flush=True)
         chosen = None
-        if args.sample or args.again:
+        if args.sample or args.again or args.timeouts:
             # mutmut generates the mutants (again, for changed functions) before it matches
             subprocess.run([mutmut, "run", "none-such-mutant"], cwd=target, check=False,
                            env=env, capture_output=True)
         if args.sample:
             chosen = sample(target, args.sample, args.seed)
         names = chosen
-        if args.again:
+        if args.again or args.timeouts:
             codes = _exit_codes(target)
-            names = [name for name in (chosen or sorted(codes)) if codes[name] in (None, 0, 33)]
+            again = (None, 0, 33) if args.again else ()
+            names = [name for name in (chosen or sorted(codes)) if codes[name] in again
+                     or (args.timeouts and codes[name] is not None
+                         and status_of(codes[name]) == "timeout")]
         if names != []:
             subprocess.run([mutmut, "run", *(names or [])], cwd=target, check=False, env=env)
         outcomes = tally(target, chosen)
