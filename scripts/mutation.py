@@ -203,6 +203,10 @@ def main(argv: list[str] | None = None) -> int:
         target = prepare(group, args.workdir, 30.0 if args.timeouts else 3.0)
         print(f"== {group}: mutating {GROUPS[group][0]}, tests {GROUPS[group][1]}", flush=True)
         chosen = None
+        # the timed-out mutants, read before mutmut sees the longer limit and forgets them
+        timed_out = {name for name, code in _exit_codes(target).items()
+                     if code is not None and status_of(code) == "timeout"} \
+            if args.timeouts and (target / "mutants").exists() else set()
         if args.sample or args.again or args.timeouts:
             # mutmut generates the mutants (again, for changed functions) before it matches
             subprocess.run([mutmut, "run", "none-such-mutant"], cwd=target, check=False,
@@ -213,9 +217,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.again or args.timeouts:
             codes = _exit_codes(target)
             again = (None, 0, 33) if args.again else ()
-            names = [name for name in (chosen or sorted(codes)) if codes[name] in again
-                     or (args.timeouts and codes[name] is not None
-                         and status_of(codes[name]) == "timeout")]
+            names = [name for name in (chosen or sorted(codes))
+                     if codes[name] in again or name in timed_out]
         if names != []:
             subprocess.run([mutmut, "run", *(names or [])], cwd=target, check=False, env=env)
         outcomes = tally(target, chosen)
