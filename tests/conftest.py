@@ -32,6 +32,15 @@ def closed_form():
     return cf.derive()
 
 
+@pytest.fixture(autouse=True)
+def _seeded_pinocchio() -> None:
+    """Seed Pinocchio's own generator (``pin.randomConfiguration``) before every test: each
+    test draws the same states whatever ran before it, on every run."""
+    import pinocchio as pin
+
+    pin.seed(20261214)
+
+
 @pytest.fixture()
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
