@@ -349,3 +349,23 @@ def test_the_cli_runs_every_perturbation(tmp_path):
     assert loaded.q_measured.shape == loaded.q_pin.shape
     assert np.abs(loaded.tau).max() <= 40.0
     assert np.abs(loaded.tau - loaded.tau_commanded).max() > 0  # lag and rate limit act
+
+
+@pytest.mark.parametrize("law, series, told, untold", [
+    ("observer", "disturbance_estimate", 5e-5, 1.0),  # observed 1.0e-5 and 1.49 N m
+    ("adaptive", "payload_estimate", 2e-5, 1.0),  # observed 4.4e-6 and 1.29 kg
+])
+def test_laws_that_estimate_see_the_torque_the_motors_give(setup, law, series, told, untold):
+    """Exact model, 20 N m motors, saturated for 43 ms at the start: a law told the limits
+    feeds its estimator the clipped torque and estimates nothing; one not told them reads
+    the saturation as a disturbance (or a payload)."""
+    parts = Perturbations(effort_limit=20.0).parts(setup.robot)
+    estimates = []
+    for limits in (20.0, None):
+        ctrl = SCENARIO.controller(law, setup, effort_limit=limits)
+        result = wmm.simulate(parts.truth, ctrl, setup.q0, setup.nu0, 2.0, plant=parts.plant,
+                              actuator=parts.actuator, raise_on_failure=False,
+                              backend="python")  # the reference (tests/test_native: the same)
+        assert result.completed and result.meta["motors"]["saturation_time"] > 0.02
+        estimates.append(np.abs(getattr(result, series)).max())
+    assert estimates[0] < told and estimates[1] > untold
