@@ -508,28 +508,18 @@ def test_jlog3_s_coefficients_against_their_closed_forms_in_high_precision():
             theta
 
 
-def test_a_moving_orientation_target_that_goes_bad_is_named():
-    task = TaskStack([FrameOrientation("ee_link", lambda t: (np.eye(3) * 2, np.zeros(3),
-                                                             np.zeros(3)))])
-    robot = wmm.paper_robot()
-    state = robot.state(robot.q_neutral(), np.zeros(5))
-    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target"
-                       r"\(t=0\.5\): expected a rotation matrix"):
-        task.bind(robot).compute(state, 0.5)
-    task = TaskStack([FrameOrientation("ee_link", lambda t: (np.eye(3), np.zeros(2),
-                                                             np.zeros(3)))])
-    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target "
-                       "omega_d"):
-        task.bind(robot).compute(state, 0.5)
-    task = TaskStack([FrameOrientation("ee_link", lambda t: None)])  # not a triple
-    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target: "
-                       r"expected t -> \(R_d, omega_d, omegadot_d\), got an error at t = 0.5"):
-        task.bind(robot).compute(state, 0.5)
-    task = TaskStack([FrameOrientation("ee_link", lambda t: (np.eye(3), np.zeros(3),
-                                                             np.zeros(2)))])
-    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)\.target "
-                       "omegadot_d"):
-        task.bind(robot).compute(state, 0.5)
+@pytest.mark.parametrize("target, message", [
+    (lambda t: (np.eye(3) * 2, np.zeros(3), np.zeros(3)),
+     r"\.target\(t=0\.5\): expected a rotation matrix"),
+    (lambda t: (np.eye(3), np.zeros(2), np.zeros(3)), r"\.target omega_d"),
+    (lambda t: None,  # not a triple
+     r"\.target: expected t -> \(R_d, omega_d, omegadot_d\), got an error at t = 0.5"),
+    (lambda t: (np.eye(3), np.zeros(3), np.zeros(2)), r"\.target omegadot_d"),
+], ids=["not-a-rotation", "bad-omega", "not-a-triple", "bad-omegadot"])
+def test_a_moving_orientation_target_that_goes_bad_is_named(robot, target, message):
+    task = TaskStack([FrameOrientation("ee_link", target)]).bind(robot)
+    with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)" + message):
+        task.compute(robot.state(robot.q_neutral(), np.zeros(5)), 0.5)
 
 
 def test_a_stack_s_terms_are_cached_per_state_and_time(robot):
