@@ -9,8 +9,10 @@ the repository under ``--workdir`` (default ``/tmp/wmm-mutation``), so the check
 touched, and a rerun resumes where it stopped. The copy holds the installed native core, so
 the tests run as the suite does (native where ``backend="auto"`` takes it). The report gives,
 per group, the mutants killed (a test failed), timed out (the tests ran past a CPU limit of
-six times their measured time plus a margin for fixtures: counted as caught), survived, not
-covered by any test (counted as not caught), and the score ``caught / mutants``.
+six times their measured time plus a margin for fixtures), survived, not covered by any test,
+and the score ``caught / mutants``. A timeout is not counted as caught: mutmut's limit leaves
+out fixtures' setup and counts every thread, so long tests look like hangs (``--timeouts``
+classifies them).
 
 ``--sample N`` tests a random sample of N mutants per group (drawn with ``--seed``, the same
 sample on every rerun) instead of all: the report then gives the sample's score with its 95 %
@@ -130,10 +132,8 @@ def _exit_codes(target: Path) -> dict[str, int | None]:
 
 def tally(target: Path, names: list[str] | None = None) -> Counter:
     """Count the outcomes mutmut recorded in a group's copy (of ``names`` only, if given)."""
-    from mutmut.stats import status_by_exit_code
-
     codes = _exit_codes(target)
-    return Counter(status_by_exit_code[codes[name]] for name in (names or codes))
+    return Counter(status_of(codes[name]) for name in (names or codes))
 
 
 def status_of(code: int) -> str:
@@ -158,8 +158,8 @@ def wilson(caught: int, total: int, z: float = 1.96) -> tuple[float, float]:
     return (centre - half) / (1 + z * z / n), (centre + half) / (1 + z * z / n)
 
 
-#: Outcomes in which the tests caught the mutant (a timeout is a hang the suite exposed).
-CAUGHT = ("killed", "timeout", "segfault", "caught by type check")
+#: Outcomes in which the tests caught the mutant (not a timeout: see the module's doc).
+CAUGHT = ("killed", "segfault", "caught by type check")
 #: Outcomes that do not count either way.
 UNCOUNTED = ("not checked", "skipped", "check was interrupted by user")
 
