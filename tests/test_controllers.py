@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from conftest import random_paper_state
@@ -223,3 +225,171 @@ def test_the_integral_law_holds_its_integrator_in_a_saturated_period(robot):
     for t, (q, nu) in zip((0.0, 1e-3, 2e-3), states, strict=True):
         unsaturated = integrating(t, q, nu)
     assert np.abs(unsaturated - tau).max() > 1e-3
+
+
+@pytest.mark.parametrize("posture", [None, "random"])
+def test_the_redundant_law_is_its_formula(rng, posture):
+    """tau = J^T Lambda (a - J Hbar^-1 tau0) + h + tau0, tau0 = -Hbar (K_null nu + K_posture
+    (theta - theta_ref)) on the joints, written again with explicit inverses."""
+    chain = wmm.paper_robot(links=6)
+    reference = None if posture is None else rng.uniform(-1, 1, chain.paper_size - 3)
+    ctrl = TaskSpaceComputedTorque(chain, TRAJ, kp=9.0, kd=6.0, null_damping=3.0,
+                                   posture=reference, posture_gain=2.5)
+    for _ in range(5):
+        qp = np.concatenate((rng.uniform(-1, 1, 3), rng.uniform(-1.0, 1.0, chain.paper_size - 3)))
+        nu = rng.uniform(-1, 1, chain.nu_size)
+        q, t = chain.q_from_paper(qp), rng.uniform(0, 40)
+        reduced, task = chain.reduced_dynamics(q, nu), chain.task(q, nu)
+        H, h = reduced.H, reduced.C @ nu + reduced.G
+        xd, xd_dot, xd_ddot = TRAJ(t)
+        a = xd_ddot - 6.0 * (task.J @ nu - xd_dot) - 9.0 * (task.x - xd) - task.Jdot_nu
+        acceleration0 = -3.0 * nu
+        if reference is not None:
+            acceleration0[2:] -= 2.5 * (qp[3:] - reference)
+        tau0 = H @ acceleration0
+        H_inv = np.linalg.inv(H)
+        Lambda = np.linalg.inv(task.J @ H_inv @ task.J.T)
+        expected = task.J.T @ Lambda @ (a - task.J @ H_inv @ tau0) + h + tau0
+        np.testing.assert_allclose(ctrl(t, q, nu), expected, rtol=1e-10, atol=1e-10)
+
+
+def test_the_payload_regressor_is_the_difference_of_two_models(rng):
+    """sum theta_i (Hbar_i, Cbar_i, Gbar_i) equals the terms of the robot with a payload of
+    parameters theta (mass, first moment, no inertia about the joint) minus the robot's own:
+    Pinocchio's inertia from dynamic parameters, an independent construction."""
+    import pinocchio as pin
+
+    from controllers.adaptive import PayloadRegressor
+
+    robot = wmm.paper_robot()
+    joint = robot.model.frames[robot.model.getFrameId(robot.ee_frame)].parentJoint
+    regressor = PayloadRegressor(robot, joint)
+    loaded = robot.model.copy()
+    theta = np.array([0.7, 0.21, -0.14, 0.35])  # [kg, kg m]
+    loaded.inertias[joint] = loaded.inertias[joint] + pin.Inertia.FromDynamicParameters(
+        np.concatenate((theta, np.zeros(6))))
+    data = loaded.createData()
+    S, ST = robot.S_matrix, robot.ST_matrix
+    for _ in range(5):
+        qp, nu = random_paper_state(rng)
+        state = robot.state(robot.q_from_paper(qp), nu)
+        H_i, C_i, G_i = regressor.terms(state)
+        reduced = robot.reduced_dynamics(state.q, nu)
+        np.testing.assert_allclose(np.tensordot(theta, H_i, 1),
+                                   ST @ pin.crba(loaded, data, state.q) @ S - reduced.H,
+                                   atol=1e-12)
+        np.testing.assert_allclose(
+            np.tensordot(theta, C_i, 1),
+            ST @ pin.computeCoriolisMatrix(loaded, data, state.q, state.v) @ S - reduced.C,
+            atol=1e-12)
+        np.testing.assert_allclose(
+            np.tensordot(theta, G_i, 1),
+            ST @ pin.computeGeneralizedGravity(loaded, data, state.q) - reduced.G, atol=1e-12)
+
+
+def test_recursive_least_squares_with_forgetting_is_weighted_batch_least_squares(rng):
+    """After samples (W_k, r_k) with forgetting lambda, the estimate minimizes
+    sum_k lambda^(n-k) |r_k - W_k theta|^2 + lambda^n theta^T P_0^-1 theta."""
+    from controllers.adaptive import AdaptivePayload
+
+    ctrl = AdaptivePayload(wmm.paper_robot(), TRAJ, initial_covariance=0.5)
+    forgetting, samples = 0.9, [(rng.normal(size=(7, 4)), rng.normal(size=7)) for _ in range(6)]
+    normal, right = forgetting ** len(samples) * np.eye(4) / 0.5, np.zeros(4)
+    for k, (W, r) in enumerate(samples):
+        ctrl._least_squares(W, r, forgetting)
+        weight = forgetting ** (len(samples) - 1 - k)
+        normal, right = normal + weight * W.T @ W, right + weight * W.T @ r
+    assert np.trace(ctrl.covariance) < 4 * 0.5  # the cap did not act
+    np.testing.assert_allclose(ctrl.theta, np.linalg.solve(normal, right), rtol=1e-10)
+    np.testing.assert_allclose(ctrl.covariance, np.linalg.inv(normal), rtol=1e-9, atol=1e-12)
+
+
+def test_the_adaptive_law_forgets_at_exp_of_minus_dt_over_t_f(robot, monkeypatch):
+    from controllers.adaptive import AdaptivePayload
+
+    ctrl = AdaptivePayload(robot, TRAJ, forgetting_time=5.0)
+    factors = []
+    monkeypatch.setattr(ctrl, "_least_squares", lambda W, r, forgetting: factors.append(
+        forgetting))
+    q, nu = robot.q_from_paper(np.array([0.0, 0.0, 0.0, 0.3, 0.5, 0.4])), np.full(
+        robot.nu_size, 0.1)
+    for t in (0.0, 0.002, 0.002, 0.005):
+        ctrl(t, q, nu)
+    assert factors == pytest.approx([np.exp(-0.002 / 5.0), np.exp(-0.003 / 5.0)], rel=1e-14)
+
+
+#: The default gains docs/laws.md states, per law (the baselines' from their docstrings).
+DOCUMENTED_DEFAULTS = {
+    "computed-torque": dict(kp=4.0, kd=4.0),
+    "integral": dict(kp=4.0, kd=4.0, ki=5.0),
+    "observer": dict(kp=4.0, kd=4.0, observer_gain=20.0),
+    "adaptive": dict(kp=4.0, kd=4.0, forgetting_time=5.0, initial_covariance=1.0,
+                     observer_gain=20.0),
+    "pd-gravity": dict(kp=400.0, kd=200.0),
+    "kinematic": dict(kp=2.0, kd=20.0),
+}
+
+
+@pytest.mark.parametrize("name", list(CONTROLLERS))
+def test_each_law_s_defaults_are_the_documented_ones(robot, name):
+    ctrl = CONTROLLERS[name](robot, TRAJ)
+    for parameter, value in DOCUMENTED_DEFAULTS[name].items():
+        np.testing.assert_array_equal(getattr(ctrl, parameter), value, err_msg=parameter)
+    text = (Path(__file__).parent.parent / "docs" / "laws.md").read_text()
+    assert "Defaults `Kp = 4 [1/s^2]`, `Kd = 4 [1/s]`" in text
+    assert "Default `Ki = 5 [1/s]`" in text and "Default `K_O = 20 [1/s]`" in text
+    assert "Defaults `T_f = 5 s`, `p_0 = 1 kg^2`, `K_O = 20 1/s`" in text
+
+
+@pytest.mark.parametrize("name", ["integral", "observer", "adaptive"])
+def test_the_stateful_laws_take_a_task_stack_and_a_redundant_robot(name, rng):
+    """Given a stack (the paper's rows in the other order), they use it; on the 6-link chain
+    (redundant) their first torque, before any estimate moves, is computed torque's on it."""
+    from wmm.tasks import FramePosition, PlanarPoint, TaskStack
+
+    chain = wmm.paper_robot(links=6)
+
+    def swapped():
+        return TaskStack([PlanarPoint(chain.c_frame), FramePosition(chain.ee_frame)])
+
+    def trajectory(t):
+        return tuple(np.roll(part, 2) for part in TRAJ(t))
+
+    ctrl = CONTROLLERS[name](chain, trajectory, tasks=swapped(), null_damping=3.0)
+    reference = TaskSpaceComputedTorque(chain, trajectory, tasks=swapped(), null_damping=3.0)
+    assert ctrl.redundant
+    qp = np.concatenate((rng.uniform(-1, 1, 3), rng.uniform(-1.0, 1.0, chain.paper_size - 3)))
+    q, nu = chain.q_from_paper(qp), rng.uniform(-1, 1, chain.nu_size)
+    np.testing.assert_allclose(ctrl(0.5, q, nu), reference(0.5, q, nu), rtol=1e-12, atol=1e-12)
+
+
+def test_an_invalid_integral_gain_is_named(robot):
+    from controllers import ComputedTorqueIntegral
+
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^ki: expected positive"):
+        ComputedTorqueIntegral(robot, TRAJ, ki=-1.0)
+
+
+def test_the_observer_s_estimate_is_zero_before_its_first_sample(robot):
+    from controllers import DisturbanceObserver
+
+    observed = DisturbanceObserver(robot, TRAJ).observe()["disturbance_estimate"]
+    np.testing.assert_array_equal(observed, np.zeros(robot.nu_size))
+
+
+def test_the_covariance_s_trace_is_capped_at_its_initial_value(rng):
+    """With no excitation (W = 0) forgetting inflates P by 1 / lambda per sample; the cap
+    scales it back to trace 4 p_0, so P stays p_0 I. An excited P keeps its shape when capped."""
+    from controllers.adaptive import AdaptivePayload
+
+    ctrl = AdaptivePayload(wmm.paper_robot(), TRAJ, initial_covariance=0.5)
+    for _ in range(10):
+        ctrl._least_squares(np.zeros((7, 4)), rng.normal(size=7), 0.9)
+    np.testing.assert_allclose(ctrl.covariance, 0.5 * np.eye(4), rtol=1e-14)
+    np.testing.assert_array_equal(ctrl.theta, np.zeros(4))
+    W = np.zeros((7, 4))
+    W[0, 0] = 3.0  # only the mass is excited: its variance falls, the others' grow
+    ctrl._least_squares(W, rng.normal(size=7), 0.5)
+    P = ctrl.covariance
+    assert np.trace(P) == pytest.approx(2.0, rel=1e-14)
+    assert P[1, 1] == P[2, 2] == P[3, 3] and P[0, 0] < 0.1 * P[1, 1]

@@ -83,3 +83,11 @@ def test_the_loop_transfers_by_hand():
     assert loop_transfer(1.0, 4.0, 4.0, 5.0) == pytest.approx((9 * -1 + 24j + 20) / -1j)
     delayed = loop_transfer(1.0, 4.0, 4.0, delay=0.25)
     assert delayed == pytest.approx((4j + 4) / -1 * np.exp(-0.25j))
+
+
+def test_the_integral_loop_transfer_with_a_unit_integral_gain():
+    """Ki = 1 at w = 2: L_I = ((Kd + Ki) s^2 + (Kp + Kd Ki) s + Kp Ki) / s^3, not computed
+    torque's."""
+    s = 2j
+    assert loop_transfer(2.0, 4.0, 4.0, 1.0) == pytest.approx(
+        (5 * s * s + 8 * s + 4) / s ** 3, rel=1e-14)
