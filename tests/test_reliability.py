@@ -7,6 +7,7 @@ and modes.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -494,3 +495,78 @@ def test_the_state_leaving_its_envelope_ends_the_run_as_diverged(robot, limits, 
     assert f"({name} {limit:.3g})" in result.meta["cause"]
     assert result.t[-1] == pytest.approx(stop - 1e-3) and reach(result).max() <= limit
     assert reach(result)[-1] == reach(result).max()  # on its way out
+
+
+def test_a_solver_that_stops_early_keeps_its_samples_and_names_its_message(robot, monkeypatch):
+    """DOP853 giving up (status -1) at t = 0.02 of 0.05: the samples it reached are the run,
+    its status ``diverged`` and its cause the solver's message."""
+    import scipy.integrate
+
+    import wmm.plants.model as model_plant
+
+    def gives_up(fun, span, y0, t_eval, **options):
+        solution = scipy.integrate.solve_ivp(fun, (span[0], 0.02), y0,
+                                             t_eval=t_eval[t_eval <= 0.02 + 1e-12], **options)
+        solution.status, solution.message = -1, "Required step size is less than spacing."
+        return solution
+
+    monkeypatch.setattr(model_plant, "solve_ivp", gives_up)
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    result = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), q0, np.zeros(5), 0.05, 1e-2,
+                          mode="solve_ivp", raise_on_failure=False)
+    assert result.status == "diverged"
+    assert result.meta["cause"].endswith("solve_ivp: Required step size is less than spacing.")
+    np.testing.assert_allclose(result.t, [0.0, 0.01, 0.02], atol=1e-15)
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_the_envelope_bounds_y_as_it_bounds_x(robot, backend):
+    """Heading +y at 0.5 m/s under the paper's law: P leaves |y| <= 0.01 m at 0.02 s while x
+    stays near 0, and the run stops there."""
+    from wmm import native
+
+    if backend == "native" and not native.AVAILABLE:
+        pytest.skip(native.REASON)
+    q0 = robot.q_from_paper([0.0, 0.3, np.pi / 2, 0.3, 0.2, 0.4])  # P at the origin
+    nu0 = np.zeros(5)
+    nu0[:2] = 0.5 / robot.wheel_radius[0]  # both wheels: straight ahead at 0.5 m/s
+    law = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
+    result = wmm.simulate(robot, law, q0, nu0, 0.05,
+                          divergence=wmm.DivergenceLimits(max_distance=0.01),
+                          raise_on_failure=False, backend=backend)
+    assert result.status == "diverged" and "max_distance 0.01" in result.meta["cause"]
+    assert 0.015 < result.t[-1] < 0.025 and np.abs(result.q_pin[:, 0]).max() < 1e-3
+
+
+def test_available_memory_is_mem_available_of_proc_meminfo(monkeypatch, tmp_path):
+    """2048 kB of MemAvailable are 2 MiB; without the file (not Linux) the memory is unknown."""
+    import builtins
+
+    from wmm import loop
+
+    fake = tmp_path / "meminfo"
+    fake.write_text("MemTotal:       4096 kB\nMemFree:        1024 kB\n"
+                    "MemAvailable:   2048 kB\n")
+    real_open = builtins.open
+    monkeypatch.setattr(builtins, "open", lambda path, *args, **kwargs: real_open(
+        fake if path == "/proc/meminfo" else path, *args, **kwargs))
+    assert loop._available_memory() == 2048 * 1024
+    fake.unlink()
+    assert loop._available_memory() == math.inf
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+def test_a_progress_callback_hears_every_percent_and_the_end(robot, backend):
+    """1005 steps: (10, 1005), (20, 1005), ... every 1 % (10 steps) and the last step from
+    the Python loop; the last step only from the native loop (its run takes 10 ms)."""
+    from wmm import native
+
+    if backend == "native" and not native.AVAILABLE:
+        pytest.skip(native.REASON)
+    heard = []
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    law = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
+    wmm.simulate(robot, law, q0, np.zeros(5), 1.005, backend=backend,
+                 progress=lambda step, total: heard.append((step, total)))
+    expected = [(k, 1005) for k in range(10, 1001, 10)] + [(1005, 1005)]
+    assert heard == (expected if backend == "python" else expected[-1:])

@@ -266,7 +266,9 @@ def simulate(
         plant: The physics; a :class:`~wmm.plants.ModelPlant` of ``robot`` when None.
         sensor: What the controller sees; exact when None.
         actuator: What the plant receives; exact when None.
-        progress: Show a progress bar (True), or a callback ``progress(step, steps)``.
+        progress: Show a progress bar (True), or a callback ``progress(step, steps)``: about
+            every 1 % on the Python loop, at the end only on the native one (a whole run
+            there takes well under a second).
         rtol: Relative tolerance of ``solve_ivp``.
         atol: Absolute tolerance of ``solve_ivp``.
         divergence: Where the run is declared diverged (defaults of
