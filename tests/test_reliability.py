@@ -570,3 +570,45 @@ def test_a_progress_callback_hears_every_percent_and_the_end(robot, backend):
                  progress=lambda step, total: heard.append((step, total)))
     expected = [(k, 1005) for k in range(10, 1001, 10)] + [(1005, 1005)]
     assert heard == (expected if backend == "python" else expected[-1:])
+
+
+@pytest.mark.parametrize("backend", ["python", "native"])
+@pytest.mark.parametrize("sig, kind, cause", [
+    (signal.SIGINT, KeyboardInterrupt, "interrupted (Ctrl-C)"),
+    (signal.SIGTERM, wmm.exceptions.Terminated, "interrupted by SIGTERM")])
+def test_a_signal_in_process_ends_either_loop_as_interrupted(robot, backend, sig, kind, cause):
+    """A signal mid-run (from the progress callback at 1 % of 40 s on the Python loop, 0.3 s
+    into a 400 s run of 3 s on the native one): Ctrl-C's KeyboardInterrupt or the CLI's SIGTERM
+    handler's Terminated stops it as SimulationInterrupted from that cause, with the samples
+    kept."""
+    import threading
+
+    from wmm import native
+    from wmm.cli import _on_signal
+
+    if backend == "native" and not native.AVAILABLE:
+        pytest.skip(native.REASON)
+    scenario = wmm.scenarios.get("paper-line")
+    setup = scenario.setup(robot)
+    law = scenario.controller(setup=setup)
+
+    def send(step, steps):
+        if step == steps // 100:  # the first report, 1 % in
+            os.kill(os.getpid(), sig)
+
+    previous = signal.signal(signal.SIGTERM, _on_signal)
+    duration = 400.0 if backend == "native" else 40.0
+    try:
+        timer = threading.Timer(0.3, os.kill, (os.getpid(), sig))
+        if backend == "native":
+            timer.start()
+        with pytest.raises(wmm.SimulationInterrupted) as caught:
+            wmm.simulate(robot, law, setup.q0, setup.nu0, duration, backend=backend,
+                         progress=send)
+        timer.join() if backend == "native" else None
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    result = caught.value.result
+    assert type(caught.value.__cause__) is kind
+    assert (result.status, result.meta["cause"]) == ("interrupted", cause)
+    assert 100 < result.t.size < 1000 * duration and np.all(np.isfinite(result.q_pin))
