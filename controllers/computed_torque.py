@@ -46,13 +46,16 @@ class TaskSpaceComputedTorque(TaskSpaceController):
         kp: Proportional gains [1/s^2], a scalar or one per task row.
         kd: Derivative gains [1/s], a scalar or one per task row.
         tasks: The task stack; the paper's ``[FramePosition(E), PlanarPoint(C)]`` when None.
-        null_damping: Null-space damping K_null [1/s] of a redundant robot.
+        null_damping: Null-space damping K_null [1/s] of a redundant robot (default 2).
         posture: Joint positions ``theta_ref`` (the paper coordinates after ``phi``) the
             null space pulls towards [rad, m]; None for damping only.
-        posture_gain: K_posture [1/s^2].
+        posture_gain: K_posture [1/s^2] (default 1).
 
     Raises:
         InvalidArgumentError: If a gain is not positive and finite or has the wrong size.
+        SingularJacobianError: (when called) If the 1-norm condition number of J, or of
+            ``J Hbar^-1 J^T`` on a redundant robot, exceeds ``robot.max_condition`` (its
+            square for ``J Hbar^-1 J^T``, whose condition is about J's squared).
     """
 
     name = "computed-torque"

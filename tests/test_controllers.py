@@ -200,23 +200,26 @@ def test_a_law_s_reference_is_its_trajectory_checked(robot):
         bad.reference(0.0)
 
 
-def test_the_integral_law_holds_its_integrator_in_a_saturated_period(robot):
+@pytest.mark.parametrize("links, limit", [(3, 40.0), (6, 80.0)])
+def test_the_integral_law_holds_its_integrator_in_a_saturated_period(links, limit):
     """Conditional integration, by hand: two calls within the limits build a non-zero
     integrator; at a third whose torque would exceed them, the law gives the torque of the
     integrator held at its last value, which an unlimited law gives when asked again at the
-    same time (its integrator holds then too)."""
+    same time (its integrator holds then too). On the paper's robot and on the redundant
+    6-link chain."""
     from controllers import ComputedTorqueIntegral
 
-    x = robot.task(robot.q_from_paper(wmm.scenarios.PAPER_QP0), np.zeros(5)).x
+    robot = wmm.paper_robot(links=links)
+    near = robot.q_from_paper([*wmm.scenarios.PAPER_QP0, *[0.3] * (links - 3)])
+    x, n = robot.task(near, np.zeros(robot.nu_size)).x, robot.nu_size
     hold = lambda t: (x, np.zeros(5), np.zeros(5))  # noqa: E731 - a fixed target
-    near = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
-    states = [(near, np.full(5, 0.01)), (near, np.full(5, 0.02)), (near, np.full(5, 10.0))]
-    limited = ComputedTorqueIntegral(robot, hold, ki=5.0, effort_limit=40.0)
+    states = [(near, np.full(n, 0.01)), (near, np.full(n, 0.02)), (near, np.full(n, 10.0))]
+    limited = ComputedTorqueIntegral(robot, hold, ki=5.0, effort_limit=limit)
     free = ComputedTorqueIntegral(robot, hold, ki=5.0)
     for t, (q, nu) in zip((0.0, 1e-3), states[:2], strict=True):
         np.testing.assert_array_equal(limited(t, q, nu), free(t, q, nu))
     held = free.xi.copy()
-    assert np.abs(held).max() > 1e-6 and np.abs(free(1e-3, *states[1])).max() < 40.0
+    assert np.abs(held).max() > 1e-6 and np.abs(free(1e-3, *states[1])).max() < limit
     tau = limited(2e-3, *states[2])
     assert limited.held_steps == 1
     np.testing.assert_array_equal(limited.xi, held)
@@ -318,9 +321,10 @@ def test_the_adaptive_law_forgets_at_exp_of_minus_dt_over_t_f(robot, monkeypatch
     assert factors == pytest.approx([np.exp(-0.002 / 5.0), np.exp(-0.003 / 5.0)], rel=1e-14)
 
 
-#: The default gains docs/laws.md states, per law (the baselines' from their docstrings).
+#: The default gains docs/laws.md states, per law (the baselines' and the null space's from
+#: their docstrings).
 DOCUMENTED_DEFAULTS = {
-    "computed-torque": dict(kp=4.0, kd=4.0),
+    "computed-torque": dict(kp=4.0, kd=4.0, null_damping=2.0, posture_gain=1.0),
     "integral": dict(kp=4.0, kd=4.0, ki=5.0),
     "observer": dict(kp=4.0, kd=4.0, observer_gain=20.0),
     "adaptive": dict(kp=4.0, kd=4.0, forgetting_time=5.0, initial_covariance=1.0,
@@ -393,3 +397,45 @@ def test_the_covariance_s_trace_is_capped_at_its_initial_value(rng):
     P = ctrl.covariance
     assert np.trace(P) == pytest.approx(2.0, rel=1e-14)
     assert P[1, 1] == P[2, 2] == P[3, 3] and P[0, 0] < 0.1 * P[1, 1]
+
+
+@pytest.mark.parametrize("name, parameter", [
+    ("computed-torque", "null_damping"), ("computed-torque", "posture_gain"),
+    ("observer", "observer_gain"), ("adaptive", "observer_gain"),
+    ("adaptive", "forgetting_time"), ("adaptive", "initial_covariance")])
+def test_a_law_s_invalid_parameter_is_named(robot, name, parameter):
+    with pytest.raises(wmm.InvalidArgumentError,
+                       match=rf"^{parameter}: expected a positive finite number, got -1.0"):
+        CONTROLLERS[name](robot, TRAJ, **{parameter: -1.0})
+
+
+def test_a_list_of_tasks_is_a_stack(robot, rng):
+    from wmm.tasks import FramePosition, PlanarPoint
+
+    listed = TaskSpaceComputedTorque(robot, TRAJ, tasks=[FramePosition(robot.ee_frame),
+                                                         PlanarPoint(robot.c_frame)])
+    default = TaskSpaceComputedTorque(robot, TRAJ)
+    qp, nu = random_paper_state(rng)
+    q = robot.q_from_paper(qp)
+    assert listed.dim == 5
+    np.testing.assert_array_equal(listed(1.0, q, nu), default(1.0, q, nu))
+
+
+def test_the_redundant_law_refuses_j_hbar_inv_j_t_beyond_max_condition_squared(rng):
+    """At a state where cond_1(J Hbar^-1 J^T) = c: a robot with max_condition = 1.05 sqrt(c)
+    accepts it, one with 0.95 sqrt(c) refuses it, naming the matrix."""
+    chain = wmm.paper_robot(links=6)
+    qp = np.concatenate((rng.uniform(-1, 1, 3), rng.uniform(-1.0, 1.0, 6)))
+    q, nu = chain.q_from_paper(qp), rng.uniform(-1, 1, chain.nu_size)
+    J, H = chain.task(q, nu).J, chain.reduced_dynamics(q, nu).H
+    c = np.linalg.cond(J @ np.linalg.solve(H, J.T), 1)
+    assert c > 20  # far from 1: the square of the limit, not twice it, is what matters
+    for factor, refused in ((1.05, False), (0.95, True)):
+        robot = wmm.paper_robot(links=6, max_condition=factor * np.sqrt(c))
+        ctrl = TaskSpaceComputedTorque(robot, TRAJ)
+        if refused:
+            with pytest.raises(wmm.SingularJacobianError,
+                               match=r"^J Hbar\^-1 J\^T is singular: condition number"):
+                ctrl(1.0, q, nu)
+        else:
+            ctrl(1.0, q, nu)
