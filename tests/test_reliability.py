@@ -596,7 +596,9 @@ def test_a_signal_in_process_ends_either_loop_as_interrupted(robot, backend, sig
         if step == steps // 100:  # the first report, 1 % in
             os.kill(os.getpid(), sig)
 
-    previous = signal.signal(signal.SIGTERM, _on_signal)
+    # Python's own Ctrl-C handler and the CLI's SIGTERM one (a test runner may have its own)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler), signal.signal(
+        signal.SIGTERM, _on_signal)
     duration = 400.0 if backend == "native" else 40.0
     try:
         timer = threading.Timer(0.3, os.kill, (os.getpid(), sig))
@@ -607,7 +609,8 @@ def test_a_signal_in_process_ends_either_loop_as_interrupted(robot, backend, sig
                          progress=send)
         timer.join() if backend == "native" else None
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous[0])
+        signal.signal(signal.SIGTERM, previous[1])
     result = caught.value.result
     assert type(caught.value.__cause__) is kind
     assert (result.status, result.meta["cause"]) == ("interrupted", cause)
