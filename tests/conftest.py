@@ -9,14 +9,16 @@ import wmm
 
 
 def shared(default: str):
-    """A fixture scope: ``default``, but one fixture per test under mutation testing.
+    """A fixture scope: ``default``, but one fixture per test while mutmut collects its stats.
 
-    ``scripts/mutation.py`` sets ``WMM_MUTATION``; mutmut picks, for each mutant, the tests
-    that ran the mutated function, and a fixture built once for many tests would hide that
-    they all depend on it.
+    mutmut records, once, which functions each test runs, and later runs for each mutant the
+    tests that ran the mutated function: a fixture built once for many tests would hide from
+    that record that they all depend on it. Its stats run sets ``MUTANT_UNDER_TEST=stats``;
+    the mutants' runs then share the fixture again (built with the mutant in place), which
+    keeps each mutant's run as short as the suite's.
     """
     def scope(fixture_name: str, config: object) -> str:
-        return "function" if os.environ.get("WMM_MUTATION") else default
+        return "function" if os.environ.get("MUTANT_UNDER_TEST") == "stats" else default
     return scope
 
 
