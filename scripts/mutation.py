@@ -7,9 +7,11 @@ Each group mutates some core modules and runs the tests that cover them (mutmut 
 every mutant, the tests that executed the mutated function). A group runs in its own copy of
 the repository under ``--workdir`` (default ``/tmp/wmm-mutation``), so the checkout is never
 touched, and a rerun resumes where it stopped. The copy holds the installed native core, so
-the tests run as the suite does (native where ``backend="auto"`` takes it). The report gives,
+the tests run as the suite does (native where ``backend="auto"`` takes it). Each mutant's
+tests run cheapest first, by their cost with fixtures of their own (measured while mutmut
+collects its stats), and stop at the first failure. The report gives,
 per group, the mutants killed (a test failed), timed out (the tests ran past a CPU limit of
-six times their measured time plus a margin for fixtures), survived, not covered by any test,
+three times their measured time plus a margin for fixtures), survived, not covered by any test,
 and the score ``caught / mutants``. A timeout is not counted as caught: mutmut's limit leaves
 out fixtures' setup and counts every thread, so long tests look like hangs (``--timeouts``
 classifies them).
@@ -57,9 +59,16 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
 #: takes that finder out, so ``wmm`` and ``controllers`` come from the mutants (with the native
 #: core copied beside them by :func:`prepare`).
 ISOLATION = '''"""Import wmm and controllers from the mutants, not from the editable install; run
-the fastest tests first (mutmut stops at the first failure, so a mutant a quick test kills
-costs that test only)."""
+the cheapest tests first (mutmut stops at the first failure, so a mutant a quick test kills
+costs that test only).
+
+A test's cost is its setup, call and teardown with fixtures of its own, as measured while
+mutmut collects its stats (``MUTANT_UNDER_TEST=stats``, when the suite's fixtures are per
+test): a test that needs a long closed-loop run in a fixture is expensive, however short its
+call, which is all mutmut times.
+"""
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -68,12 +77,27 @@ sys.meta_path[:] = [f for f in sys.meta_path
 for _name in [m for m in sys.modules if m.split(".")[0] in ("wmm", "controllers")]:
     del sys.modules[_name]
 
+COSTS = Path("mutation-costs.json")
+_measured = {}
+
 
 def pytest_collection_modifyitems(session, config, items):
     stats = Path("mutmut-stats.json")
-    if stats.exists():
-        durations = json.loads(stats.read_text()).get("duration_by_test", {})
-        items.sort(key=lambda item: durations.get(item.nodeid, 0.0))
+    durations = json.loads(stats.read_text()).get("duration_by_test", {}) \\
+        if stats.exists() else {}
+    costs = json.loads(COSTS.read_text()) if COSTS.exists() else {}
+    items.sort(key=lambda item: costs.get(item.nodeid, durations.get(item.nodeid, 0.0)))
+
+
+def pytest_runtest_logreport(report):
+    if os.environ.get("MUTANT_UNDER_TEST") == "stats":
+        _measured[report.nodeid] = _measured.get(report.nodeid, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session):
+    if os.environ.get("MUTANT_UNDER_TEST") == "stats" and _measured:
+        costs = json.loads(COSTS.read_text()) if COSTS.exists() else {}
+        COSTS.write_text(json.dumps({**costs, **_measured}))
 '''
 
 
