@@ -335,3 +335,41 @@ def test_without_the_native_core_the_python_loop_runs_with_one_notice(robot, mon
                        "(test); running the Python loop"]
     assert first.meta["backend"] == again.meta["backend"] == "python"
     assert first.completed and np.array_equal(first.q_pin, again.q_pin)
+
+
+def test_the_loop_hands_the_actuator_each_period_s_index(robot):
+    """An actuator of the user's own gets k = 0, 1, ..., steps with the command of sample k."""
+    from wmm.actuators import Actuator
+
+    class Recording(Actuator):
+        def __init__(self):
+            self.calls = []
+
+        def apply(self, k, tau):
+            self.calls.append((k, tau.copy()))
+            return 0.5 * tau
+
+    actuator = Recording()
+    law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    result = wmm.simulate(robot, law, q0, np.zeros(5), 0.01, actuator=actuator,
+                          backend="python")
+    assert [k for k, _ in actuator.calls] == list(range(11))
+    np.testing.assert_array_equal(np.array([tau for _, tau in actuator.calls]),
+                                  result.tau_commanded)
+    np.testing.assert_array_equal(result.tau, 0.5 * result.tau_commanded)
+
+
+@pytest.mark.parametrize("noisy", [False, True])
+def test_one_state_per_sample_serves_the_record_and_the_law(robot, monkeypatch, noisy):
+    """With an exact sensor the law gets the recorded state, so each sample runs one
+    kinematics pass (11 states for 10 steps); a sensor's measurement needs a second."""
+    built = []
+    state = robot.state
+    monkeypatch.setattr(robot, "state", lambda q, nu: built.append(1) or state(q, nu))
+    law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    sensor = wmm.sensors.RobotSensor(robot, position_noise=1e-6) if noisy else None
+    wmm.simulate(robot, law, q0, np.zeros(5), 0.01, backend="python",
+                 **({"sensor": sensor} if noisy else {}))
+    assert len(built) == (22 if noisy else 11) + 1  # and one for the initial rank check
