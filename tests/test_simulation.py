@@ -373,3 +373,52 @@ def test_one_state_per_sample_serves_the_record_and_the_law(robot, monkeypatch, 
     wmm.simulate(robot, law, q0, np.zeros(5), 0.01, backend="python",
                  **({"sensor": sensor} if noisy else {}))
     assert len(built) == (22 if noisy else 11) + 1  # and one for the initial rank check
+
+
+def test_a_law_may_return_a_list_but_not_a_wrong_shape(robot):
+    """A plain function's list of torques is taken as the array; three torques for five
+    velocities end the run as a controller error naming the shapes and the time."""
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    listed = wmm.simulate(robot, lambda t, q, nu: [0.0, 0.0, 1.0, 0.0, 0.0], q0, np.zeros(5),
+                          0.01)
+    assert listed.status == "completed"
+    np.testing.assert_array_equal(listed.tau, np.tile([0.0, 0.0, 1.0, 0.0, 0.0], (11, 1)))
+    short = wmm.simulate(robot, lambda t, q, nu: np.zeros(3), q0, np.zeros(5), 0.01,
+                         raise_on_failure=False)
+    assert short.status == "controller-error"
+    assert short.meta["cause"].endswith("controller: returned torques of shape (3,) at t = 0 "
+                                        "s, expected (5,)")
+
+
+def test_a_result_names_each_task_row_s_label_and_unit(robot):
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    result = wmm.simulate(robot, law, q0, np.zeros(5), 0.002)
+    assert result.meta["units"] == ["m"] * 5 and len(result.meta["labels"]) == 5
+
+
+def test_the_progress_bar_moves_every_percent_and_closes(robot, monkeypatch):
+    """progress=True: a tqdm bar in steps, set to 10, 20, ... 1000 and 1005 of 1005 steps,
+    then closed."""
+    import tqdm
+
+    bars = []
+
+    class Bar:
+        def __init__(self, **options):
+            self.options, self.seen, self.closed, self.n = options, [], False, 0
+            bars.append(self)
+
+        def refresh(self):
+            self.seen.append(self.n)
+
+        def close(self):
+            self.closed = True
+
+    monkeypatch.setattr(tqdm, "tqdm", Bar)
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    wmm.simulate(robot, law, q0, np.zeros(5), 1.005, progress=True, backend="python")
+    (bar,) = bars
+    assert bar.options["total"] == 1005 and bar.options["unit"] == "step"
+    assert bar.seen == [*range(10, 1001, 10), 1005] and bar.closed
