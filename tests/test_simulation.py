@@ -422,3 +422,48 @@ def test_the_progress_bar_moves_every_percent_and_closes(robot, monkeypatch):
     (bar,) = bars
     assert bar.options["total"] == 1005 and bar.options["unit"] == "step"
     assert bar.seen == [*range(10, 1001, 10), 1005] and bar.closed
+
+
+def test_the_record_follows_the_law_s_own_stack_given_its_own_trajectory(robot):
+    """trajectory= the law's own: the record is the law's stack (here C's rows first), not
+    the paper's."""
+    from wmm.tasks import FramePosition, PlanarPoint
+
+    line = trajectories.paper_line()
+
+    def swapped(t):
+        return tuple(np.roll(part, 2) for part in line(t))
+
+    law = TaskSpaceComputedTorque(robot, swapped, tasks=[PlanarPoint(robot.c_frame),
+                                                          FramePosition(robot.ee_frame)])
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    result = wmm.simulate(robot, law, q0, np.zeros(5), 0.002, trajectory=swapped)
+    np.testing.assert_array_equal(result.x[0], np.roll(robot.task(q0, np.zeros(5)).x, 2))
+    assert result.meta["labels"][:2] == list(law.tasks.labels)[:2]
+
+
+def test_a_run_outside_its_envelope_from_the_start_keeps_no_sample(robot):
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)  # P 1 m from the origin
+    result = wmm.simulate(robot, TaskSpaceComputedTorque(robot, trajectories.paper_line()),
+                          q0, np.zeros(5), 0.01, raise_on_failure=False,
+                          divergence=wmm.DivergenceLimits(max_distance=0.5))
+    assert result.status == "diverged" and result.t.size == 0
+    assert result.meta["failed_at"] == 0.0 and result.meta["samples"] == 0
+
+
+def test_a_run_larger_than_the_memory_is_refused_with_both_sizes(robot, monkeypatch,
+                                                                 tmp_path):
+    """1e8 samples of 42 numbers need 31.29 GiB; MemAvailable says 2 GiB."""
+    import builtins
+
+    fake = tmp_path / "meminfo"
+    fake.write_text(f"MemAvailable:   {2 * 2 ** 20} kB\n")
+    real_open = builtins.open
+    monkeypatch.setattr(builtins, "open", lambda path, *args, **kwargs: real_open(
+        fake if path == "/proc/meminfo" else path, *args, **kwargs))
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    with pytest.raises(wmm.InvalidArgumentError,
+                       match=r"^duration: recording 100000001 samples needs 31\.29 GiB, more "
+                             r"than the 2\.00 GiB of memory available"):
+        wmm.simulate(robot, TaskSpaceComputedTorque(robot, trajectories.paper_line()), q0,
+                     np.zeros(5), 1e5)
