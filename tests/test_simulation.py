@@ -442,10 +442,11 @@ def test_the_record_follows_the_law_s_own_stack_given_its_own_trajectory(robot):
     assert result.meta["labels"][:2] == list(law.tasks.labels)[:2]
 
 
-def test_a_run_outside_its_envelope_from_the_start_keeps_no_sample(robot):
+@pytest.mark.parametrize("backend", ["python", "auto"])
+def test_a_run_outside_its_envelope_from_the_start_keeps_no_sample(robot, backend):
     q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)  # P 1 m from the origin
     result = wmm.simulate(robot, TaskSpaceComputedTorque(robot, trajectories.paper_line()),
-                          q0, np.zeros(5), 0.01, raise_on_failure=False,
+                          q0, np.zeros(5), 0.01, raise_on_failure=False, backend=backend,
                           divergence=wmm.DivergenceLimits(max_distance=0.5))
     assert result.status == "diverged" and result.t.size == 0
     assert result.meta["failed_at"] == 0.0 and result.meta["samples"] == 0
