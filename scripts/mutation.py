@@ -48,7 +48,7 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
                                         "tests/test_native.py"]),
     "loop": (["wmm/loop.py", "wmm/plants/model.py"],
              ["tests/test_simulation.py", "tests/test_reliability.py", "tests/test_views.py",
-              "tests/test_native.py"]),
+              "tests/test_native.py", "tests/test_robot.py"]),
     "limits": (["wmm/limits.py"], ["tests/test_views.py"]),
 }
 
