@@ -468,3 +468,37 @@ def test_a_run_larger_than_the_memory_is_refused_with_both_sizes(robot, monkeypa
                              r"than the 2\.00 GiB of memory available"):
         wmm.simulate(robot, TaskSpaceComputedTorque(robot, trajectories.paper_line()), q0,
                      np.zeros(5), 1e5)
+
+
+def test_each_bad_argument_of_simulate_is_named(robot):
+    """One wrong argument at a time, and the start of the message each gets."""
+    from wmm.plants import ModelPlant
+
+    chain = wmm.paper_robot(links=4)
+    noisy = wmm.sensors.RobotSensor(robot, position_noise=1e-6)
+    cases = [
+        (dict(dt=-1e-3), r"^dt: expected a positive finite number, got -0\.001"),
+        (dict(duration=0.0), r"^duration: expected a positive finite number, got 0\.0"),
+        (dict(duration=1e-9), r"^dt: 0\.001 s does not divide duration 1e-09 s"),
+        (dict(mode="euler"), r"^mode: expected one of \('zoh', 'continuous', 'solve_ivp'\), "
+                             r"got 'euler'"),
+        (dict(plant="mujoco"), r"^plant: expected a wmm\.plants\.Plant, got 'mujoco'"),
+        (dict(sensor="exact"), r"^sensor: expected a wmm\.sensors\.Sensor, got 'exact'"),
+        (dict(actuator=1), r"^actuator: expected a wmm\.actuators\.Actuator, got 1"),
+        (dict(plant=ModelPlant(chain)), rf"^plant: its robot {chain.name!r} does not have the "
+                                        rf"coordinates of {robot.name!r}"),
+        (dict(mode="continuous", sensor=noisy), r"^mode: 'continuous' runs the model plant "
+                                                r"with an exact sensor and actuator; use "
+                                                r"mode='zoh'"),
+        (dict(mode="solve_ivp", controller="observer"),
+         r"^mode: 'solve_ivp' evaluates the controller inside the integrator; observer keeps "
+         r"state between calls and needs mode='zoh'"),
+        (dict(backend="gpu"), r"^backend: expected one of"),
+    ]
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    for arguments, message in cases:
+        arguments = dict(arguments)
+        law = CONTROLLERS[arguments.pop("controller", "computed-torque")](
+            robot, trajectories.paper_line())
+        with pytest.raises(wmm.InvalidArgumentError, match=message):
+            wmm.simulate(robot, law, q0, np.zeros(5), **{"duration": 0.01, **arguments})
