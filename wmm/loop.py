@@ -86,7 +86,7 @@ class _Diverged(Exception):
 
 
 class _ControllerFailed(Exception):
-    """An exception raised by the controller (internal; it is the chained cause)."""
+    """An exception raised by the controller (internal; the cause is chained)."""
 
 
 def _step_count(duration: float, dt: float) -> int:
@@ -465,13 +465,13 @@ def _checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
         except (KeyboardInterrupt, SingularJacobianError):
             raise
         except Exception as exc:
-            raise _ControllerFailed from exc
+            raise _ControllerFailed(str(exc)) from exc
         if tau.__class__ is not np.ndarray or tau.shape != (size,):
             tau = np.asarray(tau, dtype=float)
             if tau.shape != (size,):
-                raise _ControllerFailed from InvalidArgumentError(
-                    f"controller: returned torques of shape {tau.shape} at t = {t:.6g} s, "
-                    f"expected ({size},)")
+                raise _ControllerFailed(f"returned torques of shape {tau.shape}") from \
+                    InvalidArgumentError(f"controller: returned torques of shape {tau.shape} "
+                                         f"at t = {t:.6g} s, expected ({size},)")
         peak = abs(tau).max()
         if not peak <= max_torque:  # also NaN
             what = "non-finite torques" if not math.isfinite(peak) else (
@@ -519,7 +519,7 @@ def _run_steps(robot: MobileManipulator, controller: object, law: Callable, plan
             if estimates is not None:
                 recorder.record_series(k, estimates())
         except Exception as exc:
-            raise _ControllerFailed from exc
+            raise _ControllerFailed(str(exc)) from exc
         tau = actuator.apply(k, tau_commanded)
         recorder.tau_commanded[k], recorder.tau[k] = tau_commanded, tau
         if k == steps:
