@@ -502,3 +502,17 @@ def test_each_bad_argument_of_simulate_is_named(robot):
             robot, trajectories.paper_line())
         with pytest.raises(wmm.InvalidArgumentError, match=message):
             wmm.simulate(robot, law, q0, np.zeros(5), **{"duration": 0.01, **arguments})
+
+
+def test_a_result_s_metadata_names_the_run(robot):
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    meta = wmm.simulate(robot, law, q0, np.zeros(5), 0.004, 2e-3, backend="python").meta
+    assert {key: meta[key] for key in ("robot", "mode", "dt", "duration", "controller",
+                                        "plant", "sensor", "actuator", "backend", "status",
+                                        "samples")} == {
+        "robot": robot.name, "mode": "zoh", "dt": 2e-3, "duration": 0.004,
+        "controller": "computed-torque", "plant": "ModelPlant", "sensor": "ExactSensor",
+        "actuator": "ExactActuator", "backend": "python", "status": "completed", "samples": 3}
+    plain = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), q0, np.zeros(5), 0.002)
+    assert plain.meta["controller"] == "function"
