@@ -231,6 +231,17 @@ def test_a_singular_run_ends_the_same():
     assert {r.status for r in results.values()} == {"singular"}
     assert results["native"].meta["cause"] == results["python"].meta["cause"]
     _same_run(results["python"], results["native"])
+    # raised, both loops give SimulationError from the same SingularJacobianError
+    causes = {}
+    for backend in ("python", "native"):
+        with pytest.raises(wmm.SimulationError) as caught:
+            wmm.simulate(strict, TaskSpaceComputedTorque(strict, far), setup.q0, setup.nu0,
+                         10.0, backend=backend)
+        causes[backend] = caught.value.__cause__
+    assert {type(cause) for cause in causes.values()} == {wmm.SingularJacobianError}
+    assert causes["native"].limit == causes["python"].limit == 1e4
+    assert causes["native"].condition_number == pytest.approx(causes["python"].condition_number,
+                                                              rel=1e-6)
 
 
 def test_divergence_ends_the_same(robot):
