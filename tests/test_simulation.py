@@ -516,3 +516,17 @@ def test_a_result_s_metadata_names_the_run(robot):
         "actuator": "ExactActuator", "backend": "python", "status": "completed", "samples": 3}
     plain = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), q0, np.zeros(5), 0.002)
     assert plain.meta["controller"] == "function"
+
+
+@pytest.mark.parametrize("backend", ["python", "auto"])
+def test_the_motors_report_their_saturation_in_the_metadata(robot, backend):
+    """Limits of 5 N m: the time in saturation is dt per sample whose command exceeds them."""
+    from wmm.actuators import Motors
+
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    result = wmm.simulate(robot, law, q0, np.zeros(5), 0.01, actuator=Motors(robot, 5.0),
+                          backend=backend)
+    over = int((np.abs(result.series["tau_commanded"]) > 5.0).any(axis=1).sum())
+    assert over > 0 and result.meta["motors"] == {"saturation_time": pytest.approx(over * 1e-3),
+                                                  "effort_limits": [5.0] * 5}
