@@ -218,7 +218,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown groups {unknown}; expected some of {list(GROUPS)}")
     # one BLAS thread: mutmut's timeouts are CPU-time limits, which spinning threads would
     # spend at twice the wall time; the native core finds Pinocchio's libraries by name
-    env = {**os.environ, "WMM_MUTATION": "1", "OPENBLAS_NUM_THREADS": "1",
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1",
            "OMP_NUM_THREADS": "1", "LD_LIBRARY_PATH": os.pathsep.join(
                [str(Path(sys.prefix) / "lib" / f"python{sys.version_info.major}."
                     f"{sys.version_info.minor}" / "site-packages" / "cmeel.prefix" / "lib"),

@@ -44,6 +44,19 @@ def _seeded_pinocchio() -> None:
 
 
 @pytest.fixture()
+def meminfo(monkeypatch: pytest.MonkeyPatch, tmp_path):
+    """A stand-in for ``/proc/meminfo``: the path of a file that ``open("/proc/meminfo")``
+    reads instead (write it, or delete it to have no such file)."""
+    import builtins
+
+    fake = tmp_path / "meminfo"
+    real_open = builtins.open
+    monkeypatch.setattr(builtins, "open", lambda path, *args, **kwargs: real_open(
+        fake if path == "/proc/meminfo" else path, *args, **kwargs))
+    return fake
+
+
+@pytest.fixture()
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261214)
 

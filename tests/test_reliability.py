@@ -538,20 +538,14 @@ def test_the_envelope_bounds_y_as_it_bounds_x(robot, backend):
     assert 0.015 < result.t[-1] < 0.025 and np.abs(result.q_pin[:, 0]).max() < 1e-3
 
 
-def test_available_memory_is_mem_available_of_proc_meminfo(monkeypatch, tmp_path):
+def test_available_memory_is_mem_available_of_proc_meminfo(meminfo):
     """2048 kB of MemAvailable are 2 MiB; without the file (not Linux) the memory is unknown."""
-    import builtins
-
     from wmm import loop
 
-    fake = tmp_path / "meminfo"
-    fake.write_text("MemTotal:       4096 kB\nMemFree:        1024 kB\n"
-                    "MemAvailable:   2048 kB\n")
-    real_open = builtins.open
-    monkeypatch.setattr(builtins, "open", lambda path, *args, **kwargs: real_open(
-        fake if path == "/proc/meminfo" else path, *args, **kwargs))
+    meminfo.write_text("MemTotal:       4096 kB\nMemFree:        1024 kB\n"
+                       "MemAvailable:   2048 kB\n")
     assert loop._available_memory() == 2048 * 1024
-    fake.unlink()
+    meminfo.unlink()
     assert loop._available_memory() == math.inf
 
 
@@ -607,7 +601,8 @@ def test_a_signal_in_process_ends_either_loop_as_interrupted(robot, backend, sig
         with pytest.raises(wmm.SimulationInterrupted) as caught:
             wmm.simulate(robot, law, setup.q0, setup.nu0, duration, backend=backend,
                          progress=send)
-        timer.join() if backend == "native" else None
+        if backend == "native":
+            timer.join()
     finally:
         signal.signal(signal.SIGINT, previous[0])
         signal.signal(signal.SIGTERM, previous[1])

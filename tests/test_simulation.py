@@ -452,16 +452,9 @@ def test_a_run_outside_its_envelope_from_the_start_keeps_no_sample(robot, backen
     assert result.meta["failed_at"] == 0.0 and result.meta["samples"] == 0
 
 
-def test_a_run_larger_than_the_memory_is_refused_with_both_sizes(robot, monkeypatch,
-                                                                 tmp_path):
+def test_a_run_larger_than_the_memory_is_refused_with_both_sizes(robot, meminfo):
     """1e8 samples of 42 numbers need 31.29 GiB; MemAvailable says 2 GiB."""
-    import builtins
-
-    fake = tmp_path / "meminfo"
-    fake.write_text(f"MemAvailable:   {2 * 2 ** 20} kB\n")
-    real_open = builtins.open
-    monkeypatch.setattr(builtins, "open", lambda path, *args, **kwargs: real_open(
-        fake if path == "/proc/meminfo" else path, *args, **kwargs))
+    meminfo.write_text(f"MemAvailable:   {2 * 2 ** 20} kB\n")
     q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
     with pytest.raises(wmm.InvalidArgumentError,
                        match=r"^duration: recording 100000001 samples needs 31\.29 GiB, more "
