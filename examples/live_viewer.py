@@ -2,9 +2,10 @@
 
 Runs a short paper scenario, opens a meshcat viewer (its server is a child process that
 ends with the viewer), draws the executed and desired paths, and plays the animation. Open
-the printed address in a browser; Ctrl-C closes the viewer.
+the printed address in a browser; Ctrl-C closes the viewer. The viewer listens on 127.0.0.1
+(this machine only); ``--host 0.0.0.0`` lets other machines watch.
 
-    python examples/live_viewer.py [--duration 10] [--speed 2] [--no-wait]
+    python examples/live_viewer.py [--duration 10] [--speed 2] [--host 127.0.0.1] [--no-wait]
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ def main(argv: list[str] | None = None) -> str:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=10.0)
     parser.add_argument("--speed", type=float, default=2.0)
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address the viewer listens on (0.0.0.0: every interface)")
     parser.add_argument("--no-wait", action="store_true", help="close at once (for tests)")
     args = parser.parse_args(argv)
 
@@ -28,7 +31,7 @@ def main(argv: list[str] | None = None) -> str:
     setup = scenario.setup()
     result = wmm.simulate(setup.robot, scenario.controller(setup=setup), setup.q0, setup.nu0,
                           duration=args.duration)
-    with Viewer(setup.robot) as viewer:
+    with Viewer(setup.robot, host=args.host) as viewer:
         frames = viewer.play(result, speed=args.speed)
         print(f"open {viewer.url}: {frames} frames at {args.speed:g} x real time")
         if not args.no_wait:

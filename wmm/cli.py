@@ -68,6 +68,21 @@ def _non_negative(ctx, param, value):
     return value
 
 
+def _viewer_host(ctx, param, value):
+    from wmm.exceptions import InvalidArgumentError
+    from wmm.visualization import check_host
+
+    try:
+        check_host(value)
+    except InvalidArgumentError as exc:
+        raise click.BadParameter(str(exc)) from exc
+    return value
+
+
+_HOST_HELP = ("Address the viewer's web page listens on: 127.0.0.1 is this machine only, "
+              "0.0.0.0 every interface (then anyone who reaches it can watch).")
+
+
 def load_robot(name: str):
     """The robot of a recorded run by its name: the paper's robot or TIAGo."""
     import wmm
@@ -335,6 +350,8 @@ def perturbations_from_options(payload, mass_scale, wheel_radius_error, effort_l
               help="Playback speed with --viz.")
 @click.option("--wait/--no-wait", default=True, show_default=True,
               help="With --viz, keep the viewer open until Ctrl-C.")
+@click.option("--host", default="127.0.0.1", show_default=True, callback=_viewer_host,
+              help=_HOST_HELP)
 def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
              duration: float | None, dt: float | None, kp, kd, pd_kp, pd_kd, rate_gain,
              velocity_gain, ki, controller_names: tuple[str, ...], mode: str, backend: str,
@@ -342,7 +359,7 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
              mass_scale, wheel_radius_error, effort_limit, rate_limit, motor_lag, noise,
              quantization, delay, seed, disturbance, max_torque: float,
              out_dir: Path, no_plots: bool, transient: float | None, progress: bool, viz: bool,
-             speed: float, wait: bool) -> None:
+             speed: float, wait: bool, host: str) -> None:
     """Run a scenario in closed loop (the paper's section 4 by default); write the results."""
     import wmm
     from wmm.limits import limit_usage, limits_table
@@ -375,7 +392,7 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
         with result_lock(out_dir):
             _simulate(chosen, names, duration, dt, (mode, backend), (plant_name, plant_options),
                       perturbations, max_torque, out_dir, no_plots, transient, progress, viz,
-                      speed, wait, limit_usage, limits_table,
+                      speed, wait, host, limit_usage, limits_table,
                       dict(kp=kp, kd=kd, ki=ki, pd_kp=pd_kp, pd_kd=pd_kd, rate_gain=rate_gain,
                            velocity_gain=velocity_gain))
     except ResultExistsError as exc:
@@ -409,7 +426,7 @@ def effort_line(result) -> str:
 
 
 def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, max_torque,
-              out_dir, no_plots, transient, progress, viz, speed, wait, limit_usage,
+              out_dir, no_plots, transient, progress, viz, speed, wait, host, limit_usage,
               limits_table, gains) -> None:
     import wmm
 
@@ -476,15 +493,15 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
         click.echo("\ncomparison")
         click.echo(comparison_table(results, transient))
     if viz and results and failed is None:
-        _show(robot, results[names[-1]], speed, wait)
+        _show(robot, results[names[-1]], speed, wait, host)
     if failed is not None:
         raise SystemExit(1)
 
 
-def _show(robot, result, speed: float, wait: bool) -> None:
+def _show(robot, result, speed: float, wait: bool, host: str) -> None:
     from wmm.visualization import Viewer
 
-    with Viewer(robot) as viewer:
+    with Viewer(robot, host=host) as viewer:
         frames = viewer.play(result, speed=speed)
         click.echo(f"viewer: {viewer.url} ({frames} frames at {speed:g} x real time)")
         _wait(wait)
@@ -511,7 +528,10 @@ def _wait(wait: bool) -> None:
               help="Animation frames per second.")
 @click.option("--wait/--no-wait", default=True, show_default=True,
               help="Without --html, keep the viewer open until Ctrl-C.")
-def animate(results: Path, html_path: Path | None, speed: float, fps: float, wait: bool) -> None:
+@click.option("--host", default="127.0.0.1", show_default=True, callback=_viewer_host,
+              help=_HOST_HELP)
+def animate(results: Path, html_path: Path | None, speed: float, fps: float, wait: bool,
+            host: str) -> None:
     """Animate a recorded run (results.npz or its directory) in meshcat, or export HTML."""
     import wmm
     from wmm.visualization import Viewer, export_html
@@ -528,7 +548,7 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
         frames = export_html(robot, result, html_path, speed=speed, fps=fps)
         click.echo(f"wrote {html_path} ({frames} frames, self-contained)")
         return
-    with Viewer(robot) as viewer:
+    with Viewer(robot, host=host) as viewer:
         frames = viewer.play(result, speed=speed, fps=fps)
         click.echo(f"viewer: {viewer.url} ({frames} frames)")
         _wait(wait)
@@ -539,12 +559,14 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
               type=click.Choice(scenarios_mod.names()))
 @click.option("--wait/--no-wait", default=True, show_default=True,
               help="Keep the viewer open until Ctrl-C.")
-def view(scenario: str, wait: bool) -> None:
+@click.option("--host", default="127.0.0.1", show_default=True, callback=_viewer_host,
+              help=_HOST_HELP)
+def view(scenario: str, wait: bool, host: str) -> None:
     """Show a scenario's robot at its initial configuration and print the viewer URL."""
     from wmm.visualization import Viewer
 
     setup = scenarios_mod.get(scenario).setup()
-    with Viewer(setup.robot) as viewer:
+    with Viewer(setup.robot, host=host) as viewer:
         viewer.display(setup.q0)
         click.echo(f"viewer: {viewer.url}")
         _wait(wait)
