@@ -17,7 +17,8 @@ from PIL import Image
 import wmm
 from controllers import TaskSpaceComputedTorque
 from wmm.cli import main
-from wmm.visualization import Viewer, export_html, frame_indices
+from wmm.exceptions import InvalidArgumentError
+from wmm.visualization import MAX_FRAMES, Viewer, export_html, frame_count, frame_indices
 
 Q0 = np.array(wmm.scenarios.PAPER_QP0)
 CHROMIUM = shutil.which("chromium")
@@ -134,3 +135,48 @@ def test_cli_animate_view_and_simulate_viz(run, tmp_path):
     assert "viewer: http://" in result.output and "16 frames" in result.output
     result = runner.invoke(main, ["animate", str(tmp_path / "missing.npz"), "--html", "x.html"])
     assert result.exit_code == 2
+
+
+@pytest.mark.parametrize(("speed", "fps", "count"), [(1e-9, 30.0, "9e+10"),
+                                                     (1.0, 1e12, "3e+12"),
+                                                     (1e-300, 1e300, "inf"),
+                                                     (1e-4, 30.0, "9e+05")])
+def test_too_many_frames_are_refused_before_anything_is_allocated(run, speed, fps, count):
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        with pytest.raises(InvalidArgumentError, match=rf"^speed, fps: .* makes {re.escape(count)} "
+                           rf"frames, more than the {MAX_FRAMES}"):
+            frame_indices(run, speed, fps)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 1_000_000  # [B]; 9e5 frame times alone would be 7.2 MB
+
+
+def test_the_frame_limit_is_inclusive(run):
+    span = run.t[-1] - run.t[0]
+    step = span / (MAX_FRAMES - 0.5)  # speed / fps [s] giving MAX_FRAMES frames
+    slots = np.arange(run.t[0], run.t[-1] + 1e-12, step)
+    assert frame_count(run, step, 1.0) == len(slots) == MAX_FRAMES
+    with pytest.raises(InvalidArgumentError):
+        frame_count(run, span / (MAX_FRAMES + 0.5), 1.0)  # MAX_FRAMES + 1 frames
+
+
+def test_cli_refuses_too_many_frames_in_one_line(run, tmp_path):
+    run.save(tmp_path / "run", plots=False)
+    runner = CliRunner()
+    for options in (["--speed", "1e-9", "--no-wait"], ["--fps", "1e12", "--html",
+                                                      str(tmp_path / "x.html")]):
+        result = runner.invoke(main, ["animate", str(tmp_path / "run"), *options])
+        assert result.exit_code == 2, result.output
+        assert "Invalid value for --speed/--fps" in result.output
+        assert f"frames, more than the {MAX_FRAMES}" in result.output
+        assert "Traceback" not in result.output and not (tmp_path / "x.html").exists()
+    result = runner.invoke(main, ["simulate", "--duration", "0.5", "--viz", "--speed", "1e-9",
+                                  "--no-wait", "--no-plots", "--no-progress", "--out",
+                                  str(tmp_path / "s")])
+    assert result.exit_code == 2, result.output
+    assert "Invalid value for --speed" in result.output and "1.5e+10 frames" in result.output
+    assert "the run is saved" in result.output and (tmp_path / "s" / "results.npz").exists()

@@ -499,8 +499,14 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
 
 
 def _show(robot, result, speed: float, wait: bool, host: str) -> None:
-    from wmm.visualization import Viewer
+    from wmm.exceptions import InvalidArgumentError
+    from wmm.visualization import Viewer, frame_count
 
+    try:
+        frame_count(result, speed)
+    except InvalidArgumentError as exc:
+        raise click.BadParameter(f"{exc} (the run is saved; no viewer opened)",
+                                 param_hint="--speed") from exc
     with Viewer(robot, host=host) as viewer:
         frames = viewer.play(result, speed=speed)
         click.echo(f"viewer: {viewer.url} ({frames} frames at {speed:g} x real time)")
@@ -534,7 +540,7 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
             host: str) -> None:
     """Animate a recorded run (results.npz or its directory) in meshcat, or export HTML."""
     import wmm
-    from wmm.visualization import Viewer, export_html
+    from wmm.visualization import Viewer, export_html, frame_count
 
     try:
         result = wmm.Result.load(results)
@@ -544,6 +550,10 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
     if result.q_pin.shape[1] != robot.nq:
         raise click.BadParameter(f"configurations have {result.q_pin.shape[1]} entries; "
                                  f"{robot.name} has nq = {robot.nq}", param_hint="RESULTS")
+    try:
+        frame_count(result, speed, fps)
+    except wmm.InvalidArgumentError as exc:
+        raise click.BadParameter(str(exc), param_hint="--speed/--fps") from exc
     if html_path is not None:
         frames = export_html(robot, result, html_path, speed=speed, fps=fps)
         click.echo(f"wrote {html_path} ({frames} frames, self-contained)")

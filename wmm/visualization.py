@@ -45,6 +45,11 @@ PATH_COLORS = ((0xF07010, 0x222222), (0x1E50D8, 0x555555), (0x10A040, 0x333333))
 #: Address the viewer's web server listens on by default: this machine only.
 DEFAULT_HOST = "127.0.0.1"
 
+#: Most frames an animation may have (about 17 minutes at 30 frames per second; each frame
+#: takes some 8 ms and 3 kB to build, 1 kB of HTML); more is refused before anything is
+#: allocated.
+MAX_FRAMES = 30_000
+
 #: Longest wait for a starting meshcat server to say where it listens [s].
 SERVER_START_TIMEOUT = 120.0
 
@@ -309,6 +314,7 @@ class Viewer:
     def play(self, result: Result, speed: float = 1.0, fps: float = 30.0,
              repetitions: int = 1) -> int:
         """Show a recorded run: paths, start pose, animation. Returns the number of frames."""
+        frame_count(result, speed, fps)  # a bad speed or fps is refused before any drawing
         self.draw_paths(result)
         self.display(result.q_pin[0])
         anim = self.animation(result, speed, fps)
@@ -400,10 +406,38 @@ def _on_ground(xy: np.ndarray) -> np.ndarray:
     return np.column_stack((xy, np.zeros(len(xy))))
 
 
-def frame_indices(result: Result, speed: float = 1.0, fps: float = 30.0) -> np.ndarray:
-    """Indices of the samples shown by an animation at ``speed`` x real time and ``fps``."""
+def frame_count(result: Result, speed: float = 1.0, fps: float = 30.0) -> int:
+    """Number of frames of an animation of ``result`` at ``speed`` x real time and ``fps``.
+
+    Args:
+        result: The recorded run.
+        speed: Playback speed relative to real time.
+        fps: Frames per second of the animation [1/s].
+
+    Raises:
+        InvalidArgumentError: ``speed`` or ``fps`` is not a positive number, or the
+            animation would have more than :data:`MAX_FRAMES` frames.
+    """
     if not (np.isfinite(speed) and speed > 0 and np.isfinite(fps) and fps > 0):
         raise InvalidArgumentError(f"speed, fps: expected positive numbers, got {speed}, {fps}")
+    span = float(result.t[-1] - result.t[0])
+    with np.errstate(all="ignore"):  # what np.arange(t0, t1 + 1e-12, speed / fps) counts
+        slots = np.float64(result.t[-1] + 1e-12 - result.t[0]) / np.float64(speed / fps)
+    if not slots <= MAX_FRAMES:
+        raise InvalidArgumentError(
+            f"speed, fps: a {span:.6g} s run at speed {speed:g} x real time and {fps:g} "
+            f"frames per second makes {slots:.3g} frames, more than the {MAX_FRAMES} an "
+            "animation may have; raise the speed or lower the fps")
+    return max(1, int(np.ceil(slots)))
+
+
+def frame_indices(result: Result, speed: float = 1.0, fps: float = 30.0) -> np.ndarray:
+    """Indices of the samples shown by an animation at ``speed`` x real time and ``fps``.
+
+    Raises:
+        InvalidArgumentError: As :func:`frame_count`, before anything is allocated.
+    """
+    frame_count(result, speed, fps)
     times = np.arange(result.t[0], result.t[-1] + 1e-12, speed / fps)
     return np.unique(np.clip(np.searchsorted(result.t, times - 1e-9), 0, len(result.t) - 1))
 
@@ -411,6 +445,7 @@ def frame_indices(result: Result, speed: float = 1.0, fps: float = 30.0) -> np.n
 def export_html(robot: MobileManipulator, result: Result, path: str | Path, speed: float = 1.0,
                 fps: float = 30.0) -> int:
     """Write a self-contained HTML animation of ``result``; returns the number of frames."""
+    frame_count(result, speed, fps)  # refused before a server starts
     with Viewer(robot) as viewer:
         frames = viewer.play(result, speed, fps)
         viewer.save_html(path)
