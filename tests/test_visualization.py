@@ -160,6 +160,7 @@ def test_the_frame_limit_is_inclusive(run):
     step = span / (MAX_FRAMES - 0.5)  # speed / fps [s] giving MAX_FRAMES frames
     slots = np.arange(run.t[0], run.t[-1] + 1e-12, step)
     assert frame_count(run, step, 1.0) == len(slots) == MAX_FRAMES
+    assert len(frame_indices(run, step, 1.0)) == MAX_FRAMES
     with pytest.raises(InvalidArgumentError):
         frame_count(run, span / (MAX_FRAMES + 0.5), 1.0)  # MAX_FRAMES + 1 frames
 
@@ -180,3 +181,17 @@ def test_cli_refuses_too_many_frames_in_one_line(run, tmp_path):
     assert result.exit_code == 2, result.output
     assert "Invalid value for --speed" in result.output and "1.5e+10 frames" in result.output
     assert "the run is saved" in result.output and (tmp_path / "s" / "results.npz").exists()
+
+
+@pytest.mark.parametrize(("every", "speed"), [(50, 1.0), (1, 0.01)])
+def test_slow_motion_and_coarse_recordings_keep_their_speed(run, every, speed):
+    from types import SimpleNamespace
+
+    recorded = SimpleNamespace(t=run.t[::every])  # every 50th: a sample each 0.05 s
+    indices = frame_indices(recorded, speed, 30.0)
+    span = recorded.t[-1] - recorded.t[0]
+    assert (len(indices) - 1) / 30.0 == pytest.approx(span / speed)  # [s] of playback
+    for k in range(0, len(indices), max(1, len(indices) // 200)):
+        frame_time = recorded.t[0] + k * speed / 30.0
+        expected = next(i for i, t in enumerate(recorded.t) if t >= frame_time - 1e-9)
+        assert indices[k] == expected

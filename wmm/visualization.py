@@ -434,12 +434,16 @@ def frame_count(result: Result, speed: float = 1.0, fps: float = 30.0) -> int:
 def frame_indices(result: Result, speed: float = 1.0, fps: float = 30.0) -> np.ndarray:
     """Indices of the samples shown by an animation at ``speed`` x real time and ``fps``.
 
+    One per frame, the first sample at or after the frame's time: a sample is repeated when
+    frames come faster than samples (slow motion, a coarse recording), so that the animation
+    keeps its speed.
+
     Raises:
         InvalidArgumentError: As :func:`frame_count`, before anything is allocated.
     """
     frame_count(result, speed, fps)
     times = np.arange(result.t[0], result.t[-1] + 1e-12, speed / fps)
-    return np.unique(np.clip(np.searchsorted(result.t, times - 1e-9), 0, len(result.t) - 1))
+    return np.clip(np.searchsorted(result.t, times - 1e-9), 0, len(result.t) - 1)
 
 
 def export_html(robot: MobileManipulator, result: Result, path: str | Path, speed: float = 1.0,
