@@ -13,6 +13,10 @@ the extension is absent, :data:`AVAILABLE` is False, and the Python path serves 
 
 from __future__ import annotations
 
+import contextlib
+import threading
+from collections.abc import Iterator
+
 import numpy as np
 
 from wmm._validation import as_vector
@@ -140,15 +144,75 @@ def law_spec(controller) -> dict:
     return spec
 
 
-def _engine(controller, plant_robot):
-    cache = controller.__dict__.setdefault("_native_engines", {})
+#: Guards every controller's pools of engines (taken and given back by concurrent runs).
+_LOCK = threading.Lock()
+
+
+class _Engines:
+    """The native engines of one controller on one plant robot, lent to one run at a time.
+
+    An engine holds the law's state, its stacks' and its plant's, which a run changes with the
+    interpreter's lock released: two runs of one controller in two threads must not share
+    one. A run borrows an idle engine (:func:`_borrowed`), or a new one when every engine is
+    busy, and gives it back; a single thread reuses one engine run after run. The
+    descriptions are built once, with the first engine.
+    """
+
+    def __init__(self, controller, plant_robot) -> None:
+        self.plant_robot = plant_robot
+        self.specs = (model_spec(controller.robot), model_spec(plant_robot),
+                      task_specs(controller.tasks), trajectory_spec(controller.tasks.trajectory),
+                      law_spec(controller))
+        self.idle: list = []
+        self.built = 0
+
+    def take(self):
+        """Return an idle engine, or a new one."""
+        with _LOCK:
+            if self.idle:
+                return self.idle.pop()
+        engine = _native.Engine(*self.specs)
+        with _LOCK:
+            self.built += 1
+        return engine
+
+    def give_back(self, engine) -> None:
+        """Make ``engine`` idle again."""
+        with _LOCK:
+            self.idle.append(engine)
+
+
+def _engines(controller, plant_robot) -> _Engines:
+    """The pool of ``controller``'s engines on ``plant_robot`` (kept on the controller)."""
     key = id(plant_robot)
-    engine = cache.get(key)
-    if engine is None or engine[0] is not plant_robot:
-        engine = cache[key] = (plant_robot, _native.Engine(
-            model_spec(controller.robot), model_spec(plant_robot), task_specs(controller.tasks),
-            trajectory_spec(controller.tasks.trajectory), law_spec(controller)))
-    return engine[1]
+    with _LOCK:
+        cache = controller.__dict__.setdefault("_native_engines", {})
+        pool = cache.get(key)
+        if pool is not None and pool.plant_robot is plant_robot:
+            return pool
+    pool = _Engines(controller, plant_robot)  # Unsupported, outside the lock
+    with _LOCK:
+        current = cache.get(key)
+        if current is not None and current.plant_robot is plant_robot:
+            return current  # another thread's, built meanwhile
+        cache[key] = pool
+    return pool
+
+
+def _engine(controller, plant_robot):
+    """Return an engine of ``controller`` on ``plant_robot`` for the caller's use alone."""
+    return _engines(controller, plant_robot).take()
+
+
+@contextlib.contextmanager
+def _borrowed(controller, plant_robot) -> Iterator:
+    """Lend an engine of ``controller`` on ``plant_robot`` for one run."""
+    pool = _engines(controller, plant_robot)
+    engine = pool.take()
+    try:
+        yield engine
+    finally:
+        pool.give_back(engine)
 
 
 def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actuator,
@@ -167,7 +231,9 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
     if getattr(controller, "tasks", None) is None or getattr(controller, "robot", None) is None:
         return "runs task-space laws only, not a plain function"
     try:
-        _engine(controller, robot)
+        pool = _engines(controller, robot)
+        if not pool.built:  # the first engine, built now (an unsupported part refused here)
+            pool.give_back(pool.take())
     except Unsupported as exc:
         return str(exc)
     return None
@@ -192,7 +258,7 @@ class NativeController:
         self.controller = controller
         self.robot = controller.robot
         self.plant_robot = plant_robot if plant_robot is not None else controller.robot
-        self.engine = _engine(controller, self.plant_robot)
+        self.engine = _engine(controller, self.plant_robot)  # its own: no run shares it
 
     def control_terms(self, q: np.ndarray, nu: np.ndarray, t: float):
         """Return ``(Hbar, Cbar nu + Gbar, TaskTerms)`` at ``(q, nu)`` and time ``t``."""
@@ -274,7 +340,8 @@ def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator
             spec["limits"] = np.where(np.isfinite(actuator.limits), actuator.limits, 1e300)
         spec["rate_limit"] = actuator.rate_limit or 0.0
         spec["lag"] = actuator.time_constant or 0.0
-    out = _engine(controller, robot).run(spec)
+    with _borrowed(controller, robot) as engine:
+        out = engine.run(spec)
     plant.max_lateral_velocity = out["max_lateral_velocity"]
     if isinstance(actuator, Motors):
         actuator.saturated_steps = out["saturated_steps"]
