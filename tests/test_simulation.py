@@ -443,13 +443,19 @@ def test_the_record_follows_the_law_s_own_stack_given_its_own_trajectory(robot):
 
 
 @pytest.mark.parametrize("backend", ["python", "auto"])
-def test_a_run_outside_its_envelope_from_the_start_keeps_no_sample(robot, backend):
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)  # P 1 m from the origin
-    result = wmm.simulate(robot, TaskSpaceComputedTorque(robot, trajectories.paper_line()),
-                          q0, np.zeros(5), 0.01, raise_on_failure=False, backend=backend,
-                          divergence=wmm.DivergenceLimits(max_distance=0.5))
-    assert result.status == "diverged" and result.t.size == 0
-    assert result.meta["failed_at"] == 0.0 and result.meta["samples"] == 0
+def test_a_run_outside_its_envelope_from_the_start_is_refused_before_it_starts(robot,
+                                                                               backend):
+    """It would keep no sample: the initial state is refused, naming the limit."""
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)  # P 1.3 m from the origin along y
+    law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^q0: P starts 1.3 m from the origin "
+                       r"along x or y, outside the divergence envelope \(max_distance 0\.5 m\)"):
+        wmm.simulate(robot, law, q0, np.zeros(5), 0.01, raise_on_failure=False,
+                     backend=backend, divergence=wmm.DivergenceLimits(max_distance=0.5))
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^nu0: \|nu\| starts at 3, outside "
+                       r"the divergence envelope \(max_rate 2\)"):
+        wmm.simulate(robot, law, q0, np.full(5, 3.0), 0.01, raise_on_failure=False,
+                     backend=backend, divergence=wmm.DivergenceLimits(max_rate=2.0))
 
 
 def test_a_run_larger_than_the_memory_is_refused_with_both_sizes(robot, meminfo):

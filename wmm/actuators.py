@@ -17,6 +17,15 @@ class Actuator(abc.ABC):
     def reset(self, steps: int, dt: float) -> None:  # noqa: B027 - optional hook
         """Prepare for a run of ``steps`` control periods of ``dt`` [s]."""
 
+    def validate(self, steps: int, dt: float) -> None:  # noqa: B027 - optional hook
+        """Refuse settings a run of ``steps`` periods of ``dt`` [s] cannot take.
+
+        The loop calls it once before either loop starts.
+
+        Raises:
+            InvalidArgumentError: Naming the setting and its range.
+        """
+
     @abc.abstractmethod
     def apply(self, k: int, tau: np.ndarray) -> np.ndarray:
         """Return the torques applied over period ``k`` for the command ``tau`` [N m]."""
@@ -108,6 +117,25 @@ class Motors(Actuator):
         self.saturated_steps = 0
         self._previous: np.ndarray | None = None
         self._dt = 0.0
+
+    def validate(self, steps: int, dt: float) -> None:
+        """Refuse limits, a rate limit or a lag changed out of range since construction.
+
+        Raises:
+            InvalidArgumentError: Naming the setting.
+        """
+        from wmm._validation import check_positive
+        from wmm.exceptions import InvalidArgumentError
+
+        limits = np.asarray(self.limits, dtype=float)
+        if limits.shape != (self.size,) or not (np.all(limits > 0) and (
+                np.all(np.isfinite(limits)) or np.all(np.isinf(limits)))):
+            raise InvalidArgumentError(f"effort_limit: expected {self.size} positive finite "
+                                       f"limits (or none), got {self.limits!r}")
+        for name, value in (("rate_limit", self.rate_limit),
+                            ("time_constant", self.time_constant)):
+            if value is not None:
+                check_positive(name, value)
 
     def reset(self, steps: int, dt: float) -> None:
         """Start from zero torque, with the period ``dt``."""

@@ -89,10 +89,18 @@ class _ControllerFailed(Exception):
     """An exception raised by the controller (internal; the cause is chained)."""
 
 
+#: The most steps a run takes (its samples, one more, fit the native loop's 32-bit counts).
+MAX_STEPS = 2 ** 31 - 2
+
+
 def _step_count(duration: float, dt: float) -> int:
     duration = check_positive("duration", duration)
     dt = check_positive("dt", dt)
     steps = duration / dt
+    if not steps <= MAX_STEPS:  # also an overflow to inf
+        raise InvalidArgumentError(
+            f"dt: {dt!r} s makes {steps:.3g} steps of duration {duration!r} s, more than the "
+            f"{MAX_STEPS} a run can take")
     n = round(steps)
     if n < 1 or abs(steps - n) > 1e-9 * max(1.0, steps):
         raise InvalidArgumentError(
@@ -318,6 +326,9 @@ def simulate(
                                        "keeps state between calls and needs mode='zoh'")
     stack, has_reference = _recording_stack(robot, controller, trajectory)
     _check_initial_rank(controller, q, nu)
+    _check_start(q, nu, limits)
+    sensor.validate(steps, dt)  # every range, once, before either loop
+    actuator.validate(steps, dt)
     run_meta = {"robot": robot.name, "mode": mode, "dt": dt, "duration": duration,
                 "controller": getattr(controller, "name", type(controller).__name__),
                 "plant": type(plant).__name__, "sensor": type(sensor).__name__,
@@ -400,6 +411,19 @@ def _check_initial_rank(controller: object, q: np.ndarray, nu: np.ndarray) -> No
             f"({', '.join(tasks.labels)}) at the initial state; no law reaches every row from "
             "here (for a differential drive, C must be ahead of the axle: d > 0; and the arm "
             "away from its singularities)")
+
+
+def _check_start(q: np.ndarray, nu: np.ndarray, limits: DivergenceLimits) -> None:
+    """Refuse an initial state outside the divergence envelope: that run would keep nothing."""
+    distance, rate = max(abs(q[0]), abs(q[1])), float(abs(nu).max())
+    if not distance <= limits.max_distance:
+        raise InvalidArgumentError(
+            f"q0: P starts {distance:.3g} m from the origin along x or y, outside the "
+            f"divergence envelope (max_distance {limits.max_distance:.3g} m)")
+    if not rate <= limits.max_rate:
+        raise InvalidArgumentError(
+            f"nu0: |nu| starts at {rate:.3g}, outside the divergence envelope (max_rate "
+            f"{limits.max_rate:.3g})")
 
 
 def _conditioning(controller: object, recorder: _Recorder) -> str:

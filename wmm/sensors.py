@@ -18,6 +18,15 @@ class Sensor(abc.ABC):
     def reset(self, steps: int, dt: float) -> None:  # noqa: B027 - optional hook
         """Prepare for a run of ``steps`` control periods of ``dt`` [s]."""
 
+    def validate(self, steps: int, dt: float) -> None:  # noqa: B027 - optional hook
+        """Refuse settings a run of ``steps`` periods of ``dt`` [s] cannot take.
+
+        The loop calls it once before either loop starts.
+
+        Raises:
+            InvalidArgumentError: Naming the setting and its range.
+        """
+
     @abc.abstractmethod
     def measure(self, k: int, q: np.ndarray, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return the measured ``(q, nu)`` at sample ``k`` from the true ones."""
@@ -64,28 +73,33 @@ class RobotSensor(Sensor):
 
     Args:
         robot: The robot whose coordinates are measured.
-        position_noise: sigma_q [m, rad].
-        rate_noise: sigma_nu [rad/s, m/s].
-        quantization: Encoder resolution Q [rad]; 0 for none.
-        delay: Measurement delay in control periods (an integer >= 0).
+        position_noise: sigma_q [m, rad], in ``[0, 1e300]`` (larger draws overflow).
+        rate_noise: sigma_nu [rad/s, m/s], in ``[0, 1e300]``.
+        quantization: Encoder resolution Q [rad]; 0 for none, else in ``[1e-12, 2 pi]``
+            (at least one count per turn; finer ones overflow the count of an angle).
+        delay: Measurement delay in control periods (an integer >= 0, at most the run's
+            number of periods, checked when the run starts).
         seed: Seed of the noise.
+
+    Raises:
+        InvalidArgumentError: For a setting out of its range, naming it.
     """
+
+    #: The largest noise level [m, rad, rad/s, m/s]: its draws stay finite.
+    MAX_NOISE = 1e300
+    #: The range of the encoder resolution [rad].
+    QUANTIZATION_RANGE = (1e-12, 2 * np.pi)
 
     def __init__(self, robot, position_noise: float = 0.0, rate_noise: float = 0.0,
                  quantization: float = 0.0, delay: int = 0, seed: int = 0) -> None:
         from wmm.exceptions import InvalidArgumentError
 
-        for name, value in (("position_noise", position_noise), ("rate_noise", rate_noise),
-                            ("quantization", quantization)):
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-                raise InvalidArgumentError(f"{name}: expected a finite number >= 0, got "
-                                           f"{value!r}")
-        if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or delay < 0:
-            raise InvalidArgumentError(f"delay: expected a whole number of control periods "
-                                       f">= 0, got {delay!r}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
             raise InvalidArgumentError(f"seed: expected an integer, got {seed!r}")
         self.robot = robot
+        self.position_noise, self.rate_noise = position_noise, rate_noise
+        self.quantization, self.delay = quantization, delay
+        self._check()
         self.position_noise, self.rate_noise = float(position_noise), float(rate_noise)
         self.quantization, self.delay, self.seed = float(quantization), int(delay), int(seed)
         self._joints = [(robot.model.joints[j].idx_q, robot.model.joints[j].nq)
@@ -94,6 +108,44 @@ class RobotSensor(Sensor):
         self.noise_q = np.zeros((0, robot.nv))
         self.noise_nu = np.zeros((0, robot.nu_size))
         self._dt = 0.0
+
+    def _check(self) -> None:
+        from wmm.exceptions import InvalidArgumentError
+
+        for name in ("position_noise", "rate_noise"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float, np.integer, np.floating))
+                    and not isinstance(value, bool) and 0 <= value <= self.MAX_NOISE):
+                raise InvalidArgumentError(f"{name}: expected a finite number in [0, "
+                                           f"{self.MAX_NOISE:g}], got {value!r}")
+        value = self.quantization
+        low, high = self.QUANTIZATION_RANGE
+        if not (isinstance(value, (int, float, np.integer, np.floating))
+                and not isinstance(value, bool) and (value == 0 or low <= value <= high)):
+            raise InvalidArgumentError(f"quantization: expected 0 (none) or an encoder "
+                                       f"resolution in [{low:g}, {high:.6g}] rad, got "
+                                       f"{value!r}")
+        delay = self.delay
+        if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or delay < 0:
+            raise InvalidArgumentError(f"delay: expected a whole number of control periods "
+                                       f">= 0, got {delay!r}")
+
+    def validate(self, steps: int, dt: float) -> None:
+        """Refuse a delay longer than the run (and any setting changed out of its range).
+
+        Raises:
+            InvalidArgumentError: Naming the setting.
+        """
+        from wmm.exceptions import InvalidArgumentError
+
+        self._check()
+        if self.delay > steps:
+            raise InvalidArgumentError(
+                f"delay: {self.delay} control periods is longer than the run ({steps} periods "
+                f"of {dt:g} s); expected at most {steps}")
+        if self.quantization and not np.isfinite(self.quantization / dt):
+            raise InvalidArgumentError(f"quantization: {self.quantization:g} rad over dt = "
+                                       f"{dt:g} s overflows the rate resolution")
 
     def reset(self, steps: int, dt: float) -> None:
         """Draw the run's noise from the seed and empty the delay line."""

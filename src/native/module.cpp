@@ -8,20 +8,37 @@
 
 #include "core.hpp"
 
+#include <type_traits>
+
 namespace nb = nanobind;
 using namespace wmm_native;
 
 namespace {
 
+// d[key] as a T; a value that is not one (a number past the range of a C++ int, a wrong
+// type) is refused naming the key, never as a bare std::bad_cast.
+template <class T>
+T cast(const nb::dict& d, const char* key) {
+  try {
+    return nb::cast<T>(d[key]);
+  } catch (const nb::cast_error&) {
+  } catch (const nb::python_error&) {
+  }
+  throw nb::value_error((std::string("native spec: '") + key + "' cannot be taken as " +
+                         (std::is_same_v<T, int> ? "a 32-bit integer" : "the expected type") +
+                         ", got " + nb::cast<std::string>(nb::repr(d[key])))
+                            .c_str());
+}
+
 template <class T>
 T get(const nb::dict& d, const char* key) {
   if (!d.contains(key)) throw nb::value_error((std::string("native spec: missing '") + key + "'").c_str());
-  return nb::cast<T>(d[key]);
+  return cast<T>(d, key);
 }
 
 template <class T>
 T get_or(const nb::dict& d, const char* key, T fallback) {
-  return d.contains(key) ? nb::cast<T>(d[key]) : fallback;
+  return d.contains(key) ? cast<T>(d, key) : fallback;
 }
 
 ModelSpec model_spec(const nb::dict& d) {
