@@ -267,7 +267,11 @@ def test_a_run_into_a_singularity_stops_with_its_time_and_keeps_the_samples(tmp_
     assert partial.t[-1] == pytest.approx(error.time)
     assert partial.status == "singular" and not partial.completed
     assert partial.meta["failed_at"] == pytest.approx(error.time)
-    assert np.all(np.isfinite(partial.tau[:-1])) and np.all(np.isnan(partial.tau[-1]))
+    # the sample it stopped at is whole: its task values at the state, the torques held
+    for name in ("tau", "x", "xd", "error"):
+        assert np.all(np.isfinite(getattr(partial, name))), name
+    np.testing.assert_array_equal(partial.tau[-1], partial.tau[-2])
+    assert all(np.isfinite(row.final) for row in partial.summary())
     assert abs(partial.q[-1, 5]) < 0.2  # theta3 near 0: stretched
     partial.save(tmp_path, plots=True)
     assert wmm.Result.load(tmp_path).t.size == partial.t.size
@@ -300,8 +304,13 @@ def test_a_trajectory_that_goes_bad_mid_run(robot):
     message = r"stopped at t = 0\.501 s \(controller-error\): .*xd_ddot has shape"
     with pytest.raises(wmm.SimulationError, match=message) as info:
         wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 2.0, 1e-3)
-    assert info.value.result.t.size == 502
-    assert info.value.result.status == "controller-error"
+    # the sample at 0.501 s has no task values (its reference is the broken one): the
+    # partial run is the 501 whole samples before it, and says where it stopped
+    partial = info.value.result
+    assert partial.t.size == 501 and partial.t[-1] == pytest.approx(0.5)
+    assert partial.status == "controller-error"
+    assert partial.meta["failed_at"] == pytest.approx(0.501)
+    assert np.all(np.isfinite(partial.error)) and np.all(np.isfinite(partial.tau))
 
 
 def test_non_finite_torques_stop_the_run(robot):

@@ -15,12 +15,19 @@ controller inside every RK4 stage of the model plant (continuous-time control, a
 paper's MATLAB setting). ``"solve_ivp"`` integrates continuous-time control on the model
 adaptively (DOP853), for reference accuracy.
 
-A run that stops early keeps every sample recorded until then. Its status says why:
-``interrupted`` (Ctrl-C, SIGTERM in the CLI), ``controller-error`` (an exception in the
-controller or its reference), ``diverged`` (a non-finite or exploding state or torque, a
-torque over the ceiling, a failing plant), ``singular`` (a task matrix too ill-conditioned to
-invert), with the time and the cause. Divergence is checked before the controller runs, so it
-is never reported as a singularity.
+A run that stops early keeps every sample recorded until then, each whole. Its status says
+why: ``interrupted`` (Ctrl-C, SIGTERM in the CLI), ``controller-error`` (an exception in the
+controller or its reference, or torques that are not ``nu_size`` real numbers), ``diverged``
+(a non-finite or exploding state or torque, a torque over the ceiling, a failing plant),
+``singular`` (a task matrix too ill-conditioned to invert), ``error`` (a failing sensor,
+actuator or plant of one's own, or a progress callback that raised), with the time and the
+cause. Divergence is checked before the controller runs, so it is never reported as a
+singularity. The sample a run stops in keeps its true state and its task values there, and
+the torques the plant was receiving (held from the sample before; zero at the start); when
+its task values cannot be evaluated (a broken reference) it is left out, except the initial
+one: a run that starts keeps at least its initial state. Both loops stop a run at the same
+sample with the same status. Ranges a run cannot take (a delay longer than the run, noise
+whose draws overflow, more steps than a run can count) are refused before either loop.
 """
 
 from __future__ import annotations
@@ -153,7 +160,15 @@ def _available_memory() -> float:
 class _Recorder:
     """Preallocated arrays of a run; a partial result keeps the samples recorded so far.
 
-    ``allocate=False`` leaves the arrays to :meth:`adopt` (the native loop's own).
+    A sample counts once it is whole (its state, task values and torques): :attr:`count`
+    moves in :meth:`record_torques`. A run that stops inside a sample completes it with
+    :meth:`complete`. ``allocate=False`` leaves the arrays to :meth:`adopt` (the native
+    loop's own).
+
+    Attributes:
+        count: Whole samples recorded.
+        recorded: Samples whose true state is recorded (``count`` or ``count + 1``).
+        time: Time of the last recorded state [s] (where a run that stops stopped).
     """
 
     def __init__(self, robot: MobileManipulator, stack: TaskStack, n: int,
@@ -171,9 +186,13 @@ class _Recorder:
                 "lengthen dt")
         self.observed: dict[str, np.ndarray] = {}
         self.n = n
-        self.count = 0
+        self.count = self.recorded = 0
         self.time = 0.0
-        rows = n if allocate else 0
+        self.measured = measured
+        self._allocate(n if allocate else 0)
+
+    def _allocate(self, rows: int) -> None:
+        robot, stack, measured = self.robot, self.stack, self.measured
         self.t = np.full(rows, np.nan)
         self.q_pin = np.full((rows, robot.nq), np.nan)
         self.nu = np.full((rows, robot.nu_size), np.nan)
@@ -190,14 +209,54 @@ class _Recorder:
         for name in ("t", "q_pin", "nu", "tau", "tau_commanded", "x", "xd", "error",
                      "q_measured", "nu_measured"):
             setattr(self, name, arrays[name])
-        self.count, self.time = count, (float(self.t[count - 1]) if count else 0.0)
+        self.count = self.recorded = count
+        self.time = float(self.t[count - 1]) if count else 0.0
 
     def record(self, k: int, t: float, state, observed: dict) -> None:
-        """Record sample ``k``'s true state (its task terms follow, :meth:`record_tasks`)."""
+        """Record sample ``k``'s true state (its task terms and torques follow)."""
         self.t[k] = t
         self.q_pin[k], self.nu[k] = state.q, state.nu
         self.record_series(k, observed)
-        self.count, self.time = k + 1, t
+        self.recorded, self.time = k + 1, t
+
+    def record_torques(self, k: int, commanded: np.ndarray, applied: np.ndarray) -> None:
+        """Record sample ``k``'s commanded and applied torques: the sample is whole."""
+        self.tau_commanded[k], self.tau[k] = commanded, applied
+        self.count = k + 1
+
+    def complete(self, robot: MobileManipulator, q0: np.ndarray, nu0: np.ndarray,
+                 estimates: Callable[[], dict] | None) -> None:
+        """Make the sample a stopped run stopped in whole, or record the initial state.
+
+        The sample keeps its true state and gets its task values there; its torques are the
+        ones the plant was receiving, held from the sample before (zero at the start: the
+        plant at rest before the first command), and the law's estimates are those it holds.
+        A sample whose task values cannot be evaluated is left out, unless it is the initial
+        one: a run always keeps at least its initial state.
+        """
+        if self.recorded == self.count == 0:  # stopped before its first state was recorded
+            if len(self.t) == 0:
+                self._allocate(1)
+            self.record(0, 0.0, robot.state(q0, nu0), {})
+        if self.recorded == self.count:
+            return
+        k = self.count
+        try:
+            self.record_tasks(k, self.time, robot.state(self.q_pin[k], self.nu[k]))
+        except Exception:
+            if k > 0:
+                return
+        with contextlib.suppress(Exception):
+            if estimates is not None:
+                self.record_series(k, estimates())
+        if self.q_measured is not None and k > 0 and np.isnan(self.q_measured[k]).any():
+            # the sensor stopped the run: the controller's last measurement stands
+            self.q_measured[k] = self.q_measured[k - 1]
+            self.nu_measured[k] = self.nu_measured[k - 1]
+        held = k - 1 if k > 0 else None
+        zero = np.zeros(self.tau.shape[1])
+        self.record_torques(k, zero if held is None else self.tau_commanded[held],
+                            zero if held is None else self.tau[held])
 
     def record_series(self, k: int, values: dict) -> None:
         """Record named values (a plant's truth, a law's estimates) at sample ``k``."""
@@ -276,7 +335,9 @@ def simulate(
         actuator: What the plant receives; exact when None.
         progress: Show a progress bar (True), or a callback ``progress(step, steps)``: about
             every 1 % on the Python loop, at the end only on the native one (a whole run
-            there takes well under a second).
+            there takes well under a second). A callback that raises an Exception is not
+            called again and does not stop the run, which ends as ``error`` with that
+            exception as its cause (on either loop, at its last sample); Ctrl-C stops it.
         rtol: Relative tolerance of ``solve_ivp``.
         atol: Absolute tolerance of ``solve_ivp``.
         divergence: Where the run is declared diverged (defaults of
@@ -355,7 +416,7 @@ def simulate(
     run_meta["backend"] = chosen
     recorder = _Recorder(robot, stack, steps + 1, measured=not sensor.exact,
                          allocate=chosen == "python")
-    report = _progress_reporter(progress, steps)
+    report = _Progress(progress, steps)
     status, cause = "completed", None
     try:
         if chosen == "native":
@@ -379,7 +440,12 @@ def simulate(
     except Exception as exc:  # a failing plant, sensor or actuator: keep the record
         status, cause = "error", exc
     finally:
-        report(None)
+        report.close()
+    failed = status != "completed"
+    if not failed and report.error is not None:
+        status, cause = "error", report.error
+    recorder.complete(robot, q, nu, controller.observe if chosen == "python" and isinstance(
+        controller, Controller) else None)
     run_meta.update(plant.checks())
     for part in (sensor, actuator):
         checks = part.checks()
@@ -387,9 +453,10 @@ def simulate(
             run_meta[type(part).__name__.lower()] = checks
     if status == "completed":
         return recorder.result({**run_meta, "status": status}, has_reference)
-    message = _describe(status, cause, recorder)
+    message = _describe(status, cause, recorder) if failed else ""
     if status == "diverged":
         message += _conditioning(controller, recorder)
+    message = report.describe(message, failed)
     result = recorder.result({**run_meta, "status": status, "cause": message,
                               "failed_at": recorder.time}, has_reference)
     if not raise_on_failure:
@@ -490,12 +557,8 @@ def _checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
             raise
         except Exception as exc:
             raise _ControllerFailed(str(exc)) from exc
-        if tau.__class__ is not np.ndarray or tau.shape != (size,):
-            tau = np.asarray(tau, dtype=float)
-            if tau.shape != (size,):
-                raise _ControllerFailed(f"returned torques of shape {tau.shape}") from \
-                    InvalidArgumentError(f"controller: returned torques of shape {tau.shape} "
-                                         f"at t = {t:.6g} s, expected ({size},)")
+        if tau.__class__ is not np.ndarray or tau.dtype != np.float64 or tau.shape != (size,):
+            tau = _as_torques(tau, size, t)
         peak = abs(tau).max()
         if not peak <= max_torque:  # also NaN
             what = "non-finite torques" if not math.isfinite(peak) else (
@@ -503,6 +566,27 @@ def _checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
             raise _Diverged(f"the controller returned {what} at t = {t:.6g} s")
         return tau
     return torque
+
+
+def _as_torques(tau: object, size: int, t: float) -> np.ndarray:
+    """Return a law's output as ``size`` real torques, or raise naming what it returned."""
+    what = None
+    if np.iscomplexobj(tau):  # refused, not truncated to its real part
+        what, expected = f"complex torques (dtype {np.asarray(tau).dtype})", "real numbers"
+    else:
+        try:
+            array = np.asarray(tau, dtype=float)
+        except (TypeError, ValueError):
+            text = repr(tau)
+            text = text if len(text) <= 40 else text[:37] + "..."
+            what, expected = f"{text} (a {type(tau).__name__})", f"{size} real torques"
+        else:
+            if array.shape != (size,):
+                what, expected = f"torques of shape {array.shape}", f"({size},)"
+    if what is None:
+        return array
+    message = f"controller: returned {what} at t = {t:.6g} s, expected {expected}"
+    raise _ControllerFailed(message) from InvalidArgumentError(message)
 
 
 def _check_envelope(q: np.ndarray, nu: np.ndarray, limits: DivergenceLimits, t: float) -> None:
@@ -517,7 +601,7 @@ def _check_envelope(q: np.ndarray, nu: np.ndarray, limits: DivergenceLimits, t: 
 def _run_steps(robot: MobileManipulator, controller: object, law: Callable, plant: Plant,
                sensor: Sensor, actuator: Actuator, q: np.ndarray, nu: np.ndarray, steps: int,
                dt: float, recorder: _Recorder, limits: DivergenceLimits, continuous: bool,
-               report: Callable[[int | None], None]) -> None:
+               report: _Progress) -> None:
     torque = _checked(law, robot.nu_size, limits)
     plant.reset(q, nu)
     sensor.reset(steps, dt)
@@ -545,7 +629,7 @@ def _run_steps(robot: MobileManipulator, controller: object, law: Callable, plan
         except Exception as exc:
             raise _ControllerFailed(str(exc)) from exc
         tau = actuator.apply(k, tau_commanded)
-        recorder.tau_commanded[k], recorder.tau[k] = tau_commanded, tau
+        recorder.record_torques(k, tau_commanded, tau)
         if k == steps:
             break
         if continuous:
@@ -558,7 +642,7 @@ def _run_steps(robot: MobileManipulator, controller: object, law: Callable, plan
 def _run_native(robot: MobileManipulator, controller, plant, sensor: Sensor,
                 actuator: Actuator, q: np.ndarray, nu: np.ndarray, steps: int, dt: float,
                 recorder: _Recorder, limits: DivergenceLimits,
-                report: Callable[[int | None], None]) -> tuple[str, BaseException | None]:
+                report: _Progress) -> tuple[str, BaseException | None]:
     """Run the loop in C++ and put its record into ``recorder``.
 
     Returns the status and cause: the exceptions the Python loop would have raised.
@@ -580,7 +664,8 @@ def _run_native(robot: MobileManipulator, controller, plant, sensor: Sensor,
         native.law_spec(controller)["kind"])
     if series is not None and n:
         recorder.observed[series] = out["law_series"]
-    report(steps if out["status"] == "completed" else None)
+    if out["status"] == "completed":
+        report(steps)
     status, message = out["status"], out["message"]
     if status == "completed":
         return status, None
@@ -600,46 +685,66 @@ def _run_solve_ivp(robot: MobileManipulator, law: Callable, q: np.ndarray, nu: n
     """Continuous-time control integrated adaptively; the samples at ``k dt`` recorded."""
     torque = _checked(law, robot.nu_size, limits)
     t_eval = np.arange(steps + 1) * dt
-    try:
-        times, configurations, velocities, failure = solve_ivp_run(
-            robot, lambda t, qs, nus: torque(t, qs, nus), q, nu, t_eval, rtol, atol)
-    except BaseException:
-        state = robot.state(q, nu)  # the run failed at its start: keep its initial state
-        recorder.record(0, 0.0, state, {})
-        with contextlib.suppress(Exception):
-            recorder.record_tasks(0, 0.0, state)
-        raise
+    times, configurations, velocities, failure = solve_ivp_run(
+        robot, lambda t, qs, nus: torque(t, qs, nus), q, nu, t_eval, rtol, atol)
     for k, (t, qk, nuk) in enumerate(zip(times, configurations, velocities, strict=True)):
         state = robot.state(qk, nuk)
         recorder.record(k, float(t), state, {})
-        recorder.tau[k] = recorder.tau_commanded[k] = torque(float(t), qk, nuk, state)
+        tau = torque(float(t), qk, nuk, state)
         recorder.record_tasks(k, float(t), state)
+        recorder.record_torques(k, tau, tau)
     if failure is not None:
         raise _Diverged(failure)
 
 
-def _progress_reporter(progress: bool | Callable[[int, int], None], steps: int
-                       ) -> Callable[[int | None], None]:
-    """Return ``report(step)``; ``report(None)`` closes. Updates about every 1 %."""
-    if progress is False:
-        return lambda step: None
-    every = max(1, steps // 100)
-    if callable(progress):
-        def callback(step: int | None) -> None:
-            if step is not None and (step % every == 0 or step == steps):
-                progress(step, steps)
-        return callback
-    from tqdm import tqdm
+class _Progress:
+    """``report(step)`` about every 1 % of the steps (``report.close()`` at the end).
 
-    bar = tqdm(total=steps, unit="step", desc="simulating", leave=False, disable=None)
+    A report that raises an Exception (a callback's bug) does not stop the run, which owes
+    nothing to it: reports stop, and :attr:`error` keeps the exception for the run's status.
+    Ctrl-C and SIGTERM (BaseExceptions) stop the run as anywhere else.
+    """
 
-    def update(step: int | None) -> None:
-        if step is None:
-            bar.close()
-        elif step % every == 0 or step == steps:
-            bar.n = step
-            bar.refresh()
-    return update
+    def __init__(self, progress: bool | Callable[[int, int], None], steps: int) -> None:
+        self.steps, self.every = steps, max(1, steps // 100)
+        self.error: Exception | None = None
+        self._bar = None
+        self._callback: Callable[[int, int], None] | None = None
+        if callable(progress):
+            self._callback = progress
+        elif progress is not False:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=steps, unit="step", desc="simulating", leave=False,
+                             disable=None)
+        self.silent = self._bar is None and self._callback is None
+
+    def __call__(self, step: int) -> None:
+        if self.silent or not (step % self.every == 0 or step == self.steps):
+            return
+        try:
+            if self._callback is not None:
+                self._callback(step, self.steps)
+            else:
+                self._bar.n = step
+                self._bar.refresh()
+        except Exception as exc:
+            self.error, self.silent = exc, True
+
+    def close(self) -> None:
+        """Close the bar."""
+        if self._bar is not None:
+            with contextlib.suppress(Exception):
+                self._bar.close()
+
+    def describe(self, message: str, failed: bool) -> str:
+        """``message`` with what the report raised, if it did."""
+        if self.error is None:
+            return message
+        what = "progress callback" if self._callback is not None else "progress bar"
+        note = f"the {what} raised {type(self.error).__name__}: {self.error}"
+        return f"{message}; {note} earlier" if failed else (
+            f"{note}; the run went on to its end without progress reports")
 
 
 __all__ = ["BACKENDS", "MODES", "DivergenceLimits", "simulate"]

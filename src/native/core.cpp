@@ -1001,9 +1001,12 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
   const double lag_gain = spec.lag > 0 ? 1.0 - std::exp(-spec.dt / spec.lag) : 0.0;
   const bool limited = spec.limits.size() > 0;
   double t = 0.0;
+  int recorded = 0;          // samples whose true state is recorded; out.count: whole ones
+  bool have_terms = false;   // m.terms are the current sample's (the law's stack evaluated)
   try {
     for (int k = 0; k <= spec.steps; ++k) {
       t = k * spec.dt;
+      have_terms = false;
       if (k % spec.check_every == 0 && k > 0) {
         std::string why;
         if (interrupted(why)) {
@@ -1024,7 +1027,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       out.t[k] = t;
       out.q.row(k) = q.transpose();
       out.nu.row(k) = nu.transpose();
-      out.count = k + 1;
+      recorded = k + 1;
       // the sensor
       if (spec.exact_sensor) {
         q_m = q;
@@ -1064,6 +1067,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       m.controller.S.velocity(nu_m, v_m);
       m.kin.pass(q_m, v_m);
       m.stack.compute(m.kin, q_m, nu_m, t, m.terms);
+      have_terms = true;
       const Vector& tau_commanded = m.law.compute(t, q_m, nu_m, m.terms, m.dyn, v_m);
       const double peak = tau_commanded.cwiseAbs().maxCoeff();
       if (!(peak <= spec.max_torque)) {
@@ -1109,6 +1113,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       }
       out.tau_commanded.row(k) = tau_commanded.transpose();
       out.tau.row(k) = applied.transpose();
+      out.count = k + 1;
       if (k == spec.steps) break;
       m.plant.step(q, nu, applied, t, spec.dt, q_next, nu_next);
       q = q_next;
@@ -1120,6 +1125,37 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
     out.condition = failure.condition;
     out.limit = failure.limit;
     out.what = failure.what_matrix;
+  }
+  if (recorded > out.count) {
+    // Stopped inside sample k (wmm.loop._Recorder.complete): it keeps its true state (q, nu
+    // are still sample k's), gets its task values there, and the torques the plant was
+    // receiving, held from the sample before (zero at the start).
+    const int k = out.count;
+    bool tasks = true;
+    if (!spec.shared) {
+      m.plant_robot.S.velocity(nu, v_truth);
+      m.truth_kin.pass(q, v_truth);
+      m.truth_stack.compute(m.truth_kin, q, nu, t, m.truth_terms);
+    }
+    const Terms* record = spec.shared ? (have_terms ? &m.terms : nullptr) : &m.truth_terms;
+    if (record != nullptr) {
+      out.x.row(k) = record->value.transpose();
+      out.xd.row(k) = record->target.transpose();
+      out.error.row(k) = record->error.transpose();
+    } else {
+      tasks = false;
+    }
+    if (tasks || k == 0) {  // a run keeps at least its initial state
+      if (series) out.law_series.row(k) = m.law.series().transpose();
+      if (k > 0) {
+        out.tau.row(k) = out.tau.row(k - 1);
+        out.tau_commanded.row(k) = out.tau_commanded.row(k - 1);
+      } else {
+        out.tau.row(k).setZero();
+        out.tau_commanded.row(k).setZero();
+      }
+      out.count = k + 1;
+    }
   }
   out.failed_at = out.count ? out.t[out.count - 1] : 0.0;
   out.max_lateral_velocity = m.plant.max_lateral;
