@@ -8,7 +8,6 @@ failure status with its partial record.
 from __future__ import annotations
 
 import threading
-import time
 
 import numpy as np
 import pinocchio as pin
@@ -273,29 +272,38 @@ def test_auto_takes_native_only_where_it_is_the_same(robot):
         wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, backend="fortran")
 
 
-def test_two_loops_in_two_threads(robot):
-    """The loop releases the interpreter's lock: two runs overlap, and both are right."""
+def test_two_loops_in_two_threads(robot, monkeypatch):
+    """The loop releases the interpreter's lock: two runs started together are inside their
+    C++ loops at the same time (each loop's start and end on the steady clock, taken with
+    the lock released: held, the intervals could not overlap), and both are right."""
     setup = PAPER.setup(robot)
-    alone_start = time.perf_counter()
     alone = PAPER.run(setup=setup, duration=20.0)
-    alone_time = time.perf_counter() - alone_start
-    results = [None, None]
+    results, spans = [None, None], []
+    run = native.run
+
+    def timed(*args, **kwargs):
+        out = run(*args, **kwargs)
+        spans.append((out["started"], out["started"] + out["elapsed"]))
+        return out
+
+    monkeypatch.setattr(native, "run", timed)
+    barrier = threading.Barrier(2)
 
     def work(i):
         own = PAPER.setup()
+        barrier.wait()
         results[i] = PAPER.run(setup=own, duration=20.0)
 
     threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
-    start = time.perf_counter()
     for thread in threads:
         thread.start()
     for thread in threads:
         thread.join()
-    both = time.perf_counter() - start
     for result in results:
         assert result.meta["backend"] == "native"
         close(result.q_pin, alone.q_pin, 0.0)
-    assert both < 1.8 * alone_time  # not serialized (2 x) by the lock
+    (start_a, end_a), (start_b, end_b) = spans
+    assert start_a < end_b and start_b < end_a  # the two loops overlapped
 
 
 @pytest.mark.parametrize("call, message", [

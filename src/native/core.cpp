@@ -1161,6 +1161,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
   out.max_lateral_velocity = m.plant.max_lateral;
   out.elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_clock)
                     .count();
+  out.started = std::chrono::duration<double>(start_clock.time_since_epoch()).count();
   return out;
 }
 

@@ -115,6 +115,7 @@ struct RunOutput {
   double max_lateral_velocity = 0.0;
   int saturated_steps = 0;
   double elapsed = 0.0;  // [s] of the loop itself
+  double started = 0.0;  // [s] when it started, on the steady clock (runs compare theirs)
 };
 
 // The terms of one state and time for the controller's stack (wmm.tasks.TaskTerms) and

@@ -280,6 +280,7 @@ NB_MODULE(_native, m) {
              r["max_lateral_velocity"] = out.max_lateral_velocity;
              r["saturated_steps"] = out.saturated_steps;
              r["elapsed"] = out.elapsed;
+             r["started"] = out.started;
              return r;
            })
       .def("time_step", [](Engine& e, const RowMatrix& Q, const RowMatrix& NU, int rounds) {
