@@ -267,7 +267,11 @@ def test_a_run_into_a_singularity_stops_with_its_time_and_keeps_the_samples(tmp_
     assert partial.t[-1] == pytest.approx(error.time)
     assert partial.status == "singular" and not partial.completed
     assert partial.meta["failed_at"] == pytest.approx(error.time)
-    assert np.all(np.isfinite(partial.tau[:-1])) and np.all(np.isnan(partial.tau[-1]))
+    # the sample it stopped at is whole: its task values at the state, the torques held
+    for name in ("tau", "x", "xd", "error"):
+        assert np.all(np.isfinite(getattr(partial, name))), name
+    np.testing.assert_array_equal(partial.tau[-1], partial.tau[-2])
+    assert all(np.isfinite(row.final) for row in partial.summary())
     assert abs(partial.q[-1, 5]) < 0.2  # theta3 near 0: stretched
     partial.save(tmp_path, plots=True)
     assert wmm.Result.load(tmp_path).t.size == partial.t.size
@@ -300,8 +304,13 @@ def test_a_trajectory_that_goes_bad_mid_run(robot):
     message = r"stopped at t = 0\.501 s \(controller-error\): .*xd_ddot has shape"
     with pytest.raises(wmm.SimulationError, match=message) as info:
         wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 2.0, 1e-3)
-    assert info.value.result.t.size == 502
-    assert info.value.result.status == "controller-error"
+    # the sample at 0.501 s has no task values (its reference is the broken one): the
+    # partial run is the 501 whole samples before it, and says where it stopped
+    partial = info.value.result
+    assert partial.t.size == 501 and partial.t[-1] == pytest.approx(0.5)
+    assert partial.status == "controller-error"
+    assert partial.meta["failed_at"] == pytest.approx(0.501)
+    assert np.all(np.isfinite(partial.error)) and np.all(np.isfinite(partial.tau))
 
 
 def test_non_finite_torques_stop_the_run(robot):
@@ -443,13 +452,19 @@ def test_the_record_follows_the_law_s_own_stack_given_its_own_trajectory(robot):
 
 
 @pytest.mark.parametrize("backend", ["python", "auto"])
-def test_a_run_outside_its_envelope_from_the_start_keeps_no_sample(robot, backend):
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)  # P 1 m from the origin
-    result = wmm.simulate(robot, TaskSpaceComputedTorque(robot, trajectories.paper_line()),
-                          q0, np.zeros(5), 0.01, raise_on_failure=False, backend=backend,
-                          divergence=wmm.DivergenceLimits(max_distance=0.5))
-    assert result.status == "diverged" and result.t.size == 0
-    assert result.meta["failed_at"] == 0.0 and result.meta["samples"] == 0
+def test_a_run_outside_its_envelope_from_the_start_is_refused_before_it_starts(robot,
+                                                                               backend):
+    """It would keep no sample: the initial state is refused, naming the limit."""
+    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)  # P 1.3 m from the origin along y
+    law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^q0: P starts 1.3 m from the origin "
+                       r"along x or y, outside the divergence envelope \(max_distance 0\.5 m\)"):
+        wmm.simulate(robot, law, q0, np.zeros(5), 0.01, raise_on_failure=False,
+                     backend=backend, divergence=wmm.DivergenceLimits(max_distance=0.5))
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^nu0: \|nu\| starts at 3, outside "
+                       r"the divergence envelope \(max_rate 2\)"):
+        wmm.simulate(robot, law, q0, np.full(5, 3.0), 0.01, raise_on_failure=False,
+                     backend=backend, divergence=wmm.DivergenceLimits(max_rate=2.0))
 
 
 def test_a_run_larger_than_the_memory_is_refused_with_both_sizes(robot, meminfo):
