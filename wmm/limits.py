@@ -39,14 +39,17 @@ class LimitUsage(NamedTuple):
 
 
 def limit_usage(robot: MobileManipulator, result: Result) -> list[LimitUsage]:
-    """Return the limit usage of every independent joint (wheels first, as in ``nu``)."""
+    """Return the limit usage of every independent joint (wheels first, as in ``nu``).
+
+    Over the samples the run recorded: a partial run's unfilled (NaN) rows are left out.
+    """
     model = robot.model
     rows = []
     index_of = {int(v): i for i, v in enumerate(robot.independent_v)}
     for joint in model.joints[2:]:
         column = index_of[joint.idx_v]
         name = model.names[joint.id]
-        rate = np.abs(result.nu[:, column]).max()
+        rate = _peak(result.nu[:, column])
         torques = np.abs(result.tau[:, column])
         torques = torques[np.isfinite(torques)]
         effort = torques.max() if torques.size else math.nan
@@ -55,11 +58,17 @@ def limit_usage(robot: MobileManipulator, result: Result) -> list[LimitUsage]:
             lower = model.lowerPositionLimit[joint.idx_q]
             upper = model.upperPositionLimit[joint.idx_q]
             if np.isfinite(lower) and np.isfinite(upper) and upper > lower:
-                offset = np.abs(result.q_pin[:, joint.idx_q] - 0.5 * (lower + upper)).max()
+                offset = _peak(result.q_pin[:, joint.idx_q] - 0.5 * (lower + upper))
                 position = float(offset / (0.5 * (upper - lower)))
         rows.append(LimitUsage(name, position, _ratio(rate, model.velocityLimit[joint.idx_v]),
                                _ratio(effort, model.effortLimit[joint.idx_v])))
     return sorted(rows, key=lambda row: index_of[model.joints[model.getJointId(row.joint)].idx_v])
+
+
+def _peak(values: np.ndarray) -> float:
+    """Largest ``|value|`` over the samples a run recorded (NaN rows are ones it did not)."""
+    values = np.abs(values[~np.isnan(values)])
+    return float(values.max()) if values.size else math.nan
 
 
 def _ratio(value: float, limit: float) -> float:

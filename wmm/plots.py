@@ -9,6 +9,7 @@ paper's figures 2 (``paths.png``), 3 (``errors_end_effector.png``) and 4
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -25,12 +26,20 @@ if TYPE_CHECKING:
 
 
 def _tasks(result: Result) -> list[dict]:
+    """The tasks of ``result``, each with the keys the figures read (defaults filled in)."""
     tasks = result.meta.get("tasks")
-    if tasks:
-        return tasks
-    rows = list(range(result.x.shape[1]))
-    return [{"kind": "Task", "name": "task", "title": "task", "rows": rows, "units": "",
-             "slug": "task", "labels": list(result.labels)}]
+    if not tasks:
+        rows = list(range(result.x.shape[1]))
+        return [{"kind": "Task", "name": "task", "title": "task", "rows": rows, "units": "",
+                 "slug": "task", "labels": list(result.labels)}]
+    labels = result.labels
+    filled = []
+    for task in tasks:
+        title = task.get("title") or task["name"]
+        filled.append({"units": "", "title": title,
+                       "slug": re.sub(r"[^A-Za-z0-9]+", "_", title).strip("_") or "task",
+                       "labels": [labels[r] for r in task["rows"]], **task})
+    return filled
 
 
 def figure_names(result: Result) -> list[str]:
