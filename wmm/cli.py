@@ -11,18 +11,23 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
+import tempfile
 import time
 import warnings
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import click
 import numpy as np
 
 from wmm import scenarios as scenarios_mod
+from wmm._io import deferred_signals
 from wmm.exceptions import Terminated
 
 CONTROLLER_NAMES = ("computed-torque", "pd-gravity", "kinematic", "integral", "observer",
                     "adaptive")
+#: The most steps a run may have: past 2**53 the step index is no longer exact as a float.
+MAX_STEPS = 2.0 ** 53
 
 
 def _on_signal(signum: int, frame: object) -> None:
@@ -139,6 +144,9 @@ def summary_table(result, transient: float) -> str:
         bound = "-" if math.isnan(row.bound) else f"{row.bound:.1e}"
         lines.append(f"{row.label + ' [' + row.units + ']':<11}{row.max:>11.3e}{row.rms:>11.3e}"
                      f"{row.final:>11.3e}{late_text:>14}{bound:>11}  {within}")
+    if not result.completed:
+        lines.append(f"(the run stopped ({result.status}): its record ends at t = "
+                     f"{result.last_time:.6g} s, where 'final' is taken)")
     return "\n".join(lines)
 
 
@@ -344,6 +352,67 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
              out_dir: Path, no_plots: bool, transient: float | None, progress: bool, viz: bool,
              speed: float, wait: bool) -> None:
     """Run a scenario in closed loop (the paper's section 4 by default); write the results."""
+    writes = _Writes()
+    try:
+        with deferred_signals():  # no signal inside a C extension's initialisation
+            _import_for_run(plots=not no_plots, progress=progress)
+        _simulate_command(scenario, robot_name, trajectory_name, duration, dt, kp, kd, pd_kp,
+                          pd_kd, rate_gain, velocity_gain, ki, controller_names, mode, backend,
+                          plant_name, friction, wheel_mass, payload, mass_scale,
+                          wheel_radius_error, effort_limit, rate_limit, motor_lag, noise,
+                          quantization, delay, seed, disturbance, max_torque, out_dir, no_plots,
+                          transient, progress, viz, speed, wait, writes)
+    except KeyboardInterrupt as exc:  # outside a run (a run keeps its samples itself)
+        click.echo(f"error: interrupted by {str(exc) or 'Ctrl-C'} {writes.state(out_dir)}",
+                   err=True)
+        raise SystemExit(1) from None
+
+
+def _import_for_run(plots: bool, progress: bool) -> None:
+    """Import now, before the run, what the run and its saving import later."""
+    import wmm.limits
+    import wmm.native
+
+    if plots:
+        import wmm.plots  # noqa: F401
+    if progress:
+        import tqdm  # noqa: F401
+
+
+@dataclass
+class _Writes:
+    """The result directories a command has written, and the one it is writing."""
+
+    saving: Path | None = None
+    written: list[Path] = field(default_factory=list)
+
+    def state(self, out_dir: Path) -> str:
+        """How the directories stand, for the line an interrupt ends the command with."""
+        if self.saving is not None and self.saving not in self.written:
+            return (f"while writing a result under {self.saving}; that result directory was "
+                    "left as it was before")
+        written = list(map(str, dict.fromkeys(self.written)))
+        if len(written) == 1:
+            return f"after writing {written[0]}, which holds its new result whole"
+        if written:
+            return f"after writing {', '.join(written)}, each holding its new result whole"
+        return f"before any result was written; {out_dir} was left as it was before"
+
+
+def _check_steps(duration: float, dt: float) -> None:
+    steps = duration / dt
+    if not steps <= MAX_STEPS:
+        raise click.BadParameter(f"{duration:g} s at dt = {dt:g} s is more steps ({steps:.3g}) "
+                                 f"than the {MAX_STEPS:.3g} a run can count; shorten the run or "
+                                 "lengthen dt", param_hint="--duration")
+
+
+def _simulate_command(scenario, robot_name, trajectory_name, duration, dt, kp, kd, pd_kp, pd_kd,
+                      rate_gain, velocity_gain, ki, controller_names, mode, backend, plant_name,
+                      friction, wheel_mass, payload, mass_scale, wheel_radius_error,
+                      effort_limit, rate_limit, motor_lag, noise, quantization, delay, seed,
+                      disturbance, max_torque, out_dir, no_plots, transient, progress, viz,
+                      speed, wait, writes: _Writes) -> None:
     import wmm
     from wmm.limits import limit_usage, limits_table
     from wmm.result import ResultExistsError, check_writable, result_lock
@@ -352,6 +421,7 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
     chosen = scenarios_mod.get(name)
     duration = chosen.duration if duration is None else duration
     dt = chosen.dt if dt is None else dt
+    _check_steps(duration, dt)
     transient = chosen.transient if transient is None else transient
     names = list(controller_names) or ["computed-torque"]
     if "all" in names:
@@ -369,6 +439,8 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
                                                quantization, delay, seed, disturbance)
     try:
         check_writable(out_dir)
+        for controller in names if len(names) > 1 else ():
+            check_writable(out_dir / controller)
     except wmm.InvalidArgumentError as exc:
         raise click.BadParameter(str(exc), param_hint="--out") from exc
     try:
@@ -377,14 +449,57 @@ def simulate(scenario: str | None, robot_name: str, trajectory_name: str,
                       perturbations, max_torque, out_dir, no_plots, transient, progress, viz,
                       speed, wait, limit_usage, limits_table,
                       dict(kp=kp, kd=kd, ki=ki, pd_kp=pd_kp, pd_kd=pd_kd, rate_gain=rate_gain,
-                           velocity_gain=velocity_gain))
+                           velocity_gain=velocity_gain), writes)
     except ResultExistsError as exc:
         raise click.UsageError(str(exc)) from exc
-    except KeyboardInterrupt as exc:  # outside the run (while saving): nothing half-written
-        reason = str(exc) or "Ctrl-C"
-        click.echo(f"error: interrupted by {reason} while writing a result under {out_dir}; "
-                   "that result directory was left as it was before", err=True)
-        raise SystemExit(1) from None
+
+
+def _save(result, out: Path, plots: bool, transient: float, writes: _Writes) -> Path | None:
+    """Save ``result`` in ``out``; if that fails, in a new temporary directory.
+
+    ``writes.saving`` names the directory being written until it is (an interrupt leaves
+    it set, for the message).
+
+    Returns:
+        Where the result was written, or None (after saying so) if it could not be.
+    """
+    import wmm
+    from wmm.result import ResultExistsError
+
+    writes.saving = out
+    try:
+        result.save(out, plots=plots, transient=transient, on_written=writes.written.append)
+        writes.saving = None
+        return out
+    except ResultExistsError:
+        raise
+    except (OSError, wmm.WmmError) as exc:
+        reason = _reason(exc)
+    fallback = None
+    try:
+        fallback = Path(tempfile.mkdtemp(prefix=f"wmm-{out.name[:60]}-"))
+        writes.saving = fallback
+        result.save(fallback, plots=False, transient=transient,
+                    on_written=writes.written.append)
+        writes.saving = None
+    except (OSError, wmm.WmmError) as again:
+        writes.saving = None
+        if fallback is not None:
+            with contextlib.suppress(OSError):  # the empty directory made for it
+                fallback.rmdir()
+        click.echo(f"error: the samples were not written: {out}: {reason}; nor to a temporary "
+                   f"directory: {_reason(again)}; make room or give another --out, and rerun",
+                   err=True)
+        return None
+    click.echo(f"error: the samples were not written to {out}: {reason}; they were written to "
+               f"{fallback} instead (results.npz and summary.json, no figures)", err=True)
+    return fallback
+
+
+def _reason(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror + (f" ({exc.filename})" if exc.filename else "")
+    return str(exc) or type(exc).__name__
 
 
 def _check_mujoco(plant_name: str) -> None:
@@ -410,7 +525,7 @@ def effort_line(result) -> str:
 
 def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, max_torque,
               out_dir, no_plots, transient, progress, viz, speed, wait, limit_usage,
-              limits_table, gains) -> None:
+              limits_table, gains, writes: _Writes) -> None:
     import wmm
 
     setup = chosen.setup()
@@ -430,13 +545,14 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
     if mode != "zoh" and (perturbations.sensed or perturbations.actuated):
         raise click.BadParameter("noise, delay and motor limits need digital control: use "
                                  "--mode zoh", param_hint="--mode")
-    results, failed = {}, None
+    results, failed, lost = {}, None, False
     for name in names:
         out = out_dir / name if len(names) > 1 else out_dir
         click.echo(f"{name}: {robot.name}, scenario {chosen.name}, plant {plant_name}, mode "
                    f"{mode}, dt = {dt:g} s, {duration:g} s")
         start = time.perf_counter()
-        _check_mujoco(plant_name)
+        with deferred_signals():
+            _check_mujoco(plant_name)
         try:
             with warnings.catch_warnings(record=True) as notices:
                 warnings.simplefilter("always")
@@ -449,7 +565,8 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
         for notice in notices:  # e.g. the native loop lacks this plant: one line, no path
             click.echo(f"note: {notice.message}", err=True)
         elapsed = time.perf_counter() - start
-        result.save(out, plots=not no_plots, transient=transient)
+        written = _save(result, out, not no_plots, transient, writes)
+        lost = lost or written != out
         results[name] = result
         click.echo(summary_table(result, transient))
         usage = limit_usage(robot, result)
@@ -464,8 +581,9 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
             click.echo(slip_table(result, transient))
         click.echo(effort_line(result))
         click.echo(f"run time {elapsed:.2f} s ({result.meta.get('backend', 'python')} loop); "
-                   f"wrote {out}/results.npz, summary.json"
-                   + ("" if no_plots else " and the figures"))
+                   + ("nothing written" if written is None else
+                      f"wrote {written}/results.npz, summary.json"
+                      + ("" if no_plots or written != out else " and the figures")))
         if not result.completed:
             failed = (name, result)
             click.echo(f"error: {name} stopped at t = {result.meta['failed_at']:.6g} s "
@@ -477,7 +595,7 @@ def _simulate(chosen, names, duration, dt, mode, plant_choice, perturbations, ma
         click.echo(comparison_table(results, transient))
     if viz and results and failed is None:
         _show(robot, results[names[-1]], speed, wait)
-    if failed is not None:
+    if failed is not None or lost:
         raise SystemExit(1)
 
 
@@ -514,8 +632,10 @@ def _wait(wait: bool) -> None:
 def animate(results: Path, html_path: Path | None, speed: float, fps: float, wait: bool) -> None:
     """Animate a recorded run (results.npz or its directory) in meshcat, or export HTML."""
     import wmm
-    from wmm.visualization import Viewer, export_html
+    from wmm._io import check_file_target
 
+    with deferred_signals():
+        from wmm.visualization import Viewer, export_html
     try:
         result = wmm.Result.load(results)
     except wmm.WmmError as exc:
@@ -525,7 +645,17 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
         raise click.BadParameter(f"configurations have {result.q_pin.shape[1]} entries; "
                                  f"{robot.name} has nq = {robot.nq}", param_hint="RESULTS")
     if html_path is not None:
-        frames = export_html(robot, result, html_path, speed=speed, fps=fps)
+        try:
+            check_file_target(html_path, "--html")  # before the viewer starts
+            frames = export_html(robot, result, html_path, speed=speed, fps=fps)
+        except wmm.InvalidArgumentError as exc:
+            message = str(exc)
+            for prefix in ("--html ", "path "):  # the path stays, its option is in the hint
+                message = message.removeprefix(prefix)
+            raise click.BadParameter(message, param_hint="--html") from exc
+        except OSError as exc:
+            click.echo(f"error: {html_path} was not written: {_reason(exc)}", err=True)
+            raise SystemExit(1) from None
         click.echo(f"wrote {html_path} ({frames} frames, self-contained)")
         return
     with Viewer(robot) as viewer:
@@ -541,7 +671,8 @@ def animate(results: Path, html_path: Path | None, speed: float, fps: float, wai
               help="Keep the viewer open until Ctrl-C.")
 def view(scenario: str, wait: bool) -> None:
     """Show a scenario's robot at its initial configuration and print the viewer URL."""
-    from wmm.visualization import Viewer
+    with deferred_signals():
+        from wmm.visualization import Viewer
 
     setup = scenarios_mod.get(scenario).setup()
     with Viewer(setup.robot) as viewer:
