@@ -22,6 +22,7 @@ from conftest import default_signals
 
 import wmm
 from controllers import TaskSpaceComputedTorque
+from wmm._io import STAGE_VARIABLE
 from wmm.cli import main
 
 WMM = str(Path(sys.executable).with_name("wmm"))
@@ -33,9 +34,15 @@ def leftovers(directory: Path) -> list[str]:
             if p.name.endswith((".tmp", ".old", ".probe")) or ".tmp" in p.name]
 
 
-def start(*args: str, **kwargs) -> subprocess.Popen:
-    return subprocess.Popen([WMM, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, preexec_fn=default_signals, **kwargs)
+def start(*args: str, stage: str | None = None, **kwargs) -> subprocess.Popen:
+    """A ``wmm`` process; with ``stage``, one that stops at that stage of saving (it says so
+    on stdout) until a signal or a line on its stdin."""
+    env = {k: v for k, v in os.environ.items() if k != STAGE_VARIABLE}
+    if stage is not None:
+        env[STAGE_VARIABLE] = stage
+    return subprocess.Popen([WMM, *args], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, preexec_fn=default_signals,
+                            env=env, **kwargs)
 
 
 def wait_for(process: subprocess.Popen, text: str, timeout: float = 60.0) -> list[str]:
@@ -104,20 +111,23 @@ def test_under_nohup_a_hangup_does_not_stop_the_run(tmp_path):
 
 @pytest.mark.process
 def test_sigterm_while_saving_never_leaves_a_half_result(tmp_path):
-    """SIGTERM at several moments of runs that save figures: the directory always holds one
-    whole result (the earlier one or the new one) and no temporary file survives."""
+    """SIGTERM at each stage of saving a run with figures (before the files are written,
+    inside the figures' import, after the rename), each stage announced by the process: the
+    directory always holds one whole result (the earlier one or the new one), no temporary
+    file survives, and the one line says which."""
     out = tmp_path / "run"
     assert CliRunner().invoke(main, ["simulate", "--duration", "1", "--no-progress", "--out",
                                      str(out)]).exit_code == 0
     first = consistent(out).t.size
     outcomes = set()
-    for delay in (0.2, 0.5, 0.8, 1.1, 1.4):
-        process = start("simulate", "--duration", "2", "--no-progress", "--out", str(out))
-        wait_for(process, "computed-torque:")
-        time.sleep(delay)
+    for stage in ("before-write", "figures-import", "renamed"):
+        process = start("simulate", "--duration", "2", "--no-progress", "--out", str(out),
+                        stage=stage)
+        wait_for(process, f"wmm-test-stage: {stage}")
         process.send_signal(signal.SIGTERM)
-        _, err = process.communicate(timeout=60)
-        assert "Traceback" not in err
+        process.wait(timeout=60)  # its stdin stays open: the stage waits for the signal
+        err = process.stderr.read()
+        assert "Traceback" not in err and "Fatal Python error" not in err
         size = consistent(out).t.size
         assert size in (first, 2001) or 0 < size < 2001  # an old, a new, or a partial run
         names = {p.name for p in out.iterdir()}
@@ -131,18 +141,28 @@ def test_sigterm_while_saving_never_leaves_a_half_result(tmp_path):
             assert process.returncode in (0, 1)
         outcomes.add(process.returncode)
         assert leftovers(tmp_path) == []
-    assert 1 in outcomes  # at least one signal landed mid-run or mid-save
+        (line,) = err.splitlines()
+        replaced = stage == "renamed"
+        assert size == (2001 if replaced else first)
+        assert line == (f"error: interrupted by SIGTERM after writing {out}, which holds its "
+                        "new result whole" if replaced else
+                        f"error: interrupted by SIGTERM while writing a result under {out}; "
+                        "that result directory was left as it was before")
+    assert outcomes == {1}  # each signal landed mid-save
 
 
 @pytest.mark.process
 def test_two_writers_to_one_out_never_mix(tmp_path):
+    """The first writer stops, holding the lock, at the point it starts saving: the second is
+    refused at once; the first then finishes its result."""
     out = tmp_path / "shared"
-    first = start("simulate", "--duration", "3", "--no-progress", "--out", str(out))
-    wait_for(first, "computed-torque:")
+    first = start("simulate", "--duration", "3", "--no-progress", "--out", str(out),
+                  stage="before-write")
+    wait_for(first, "wmm-test-stage: before-write")
     second = start("simulate", "--duration", "1", "--no-progress", "--out", str(out))
     _, err = second.communicate(timeout=60)
     assert second.returncode == 2 and "another wmm process is writing" in err
-    first.communicate(timeout=120)
+    first.communicate("go on\n", timeout=120)
     assert first.returncode == 0
     assert consistent(out).t.size == 3001
 
