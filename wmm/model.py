@@ -2,27 +2,45 @@
 
 Everything here runs once, when a robot is loaded, and refuses a description that cannot be
 a differential-drive mobile manipulator, naming the joint, link or argument: a missing file,
-unknown joints, non-finite locked positions, negative masses, inertias that are not positive
-semi-definite or break the triangle inequalities, joint types the model does not support,
-and wheels whose axes are not one horizontal axle across the direction of travel.
+unknown joints, non-finite locked positions, ``<inertial>`` elements that are not numbers
+(urdfdom drops those, leaving the link massless), negative masses, inertias that are not
+positive semi-definite or break the triangle inequalities, joint types the model does not
+support, wheels whose axes are not one horizontal axle across the direction of travel, and
+wheels that do not stand on one floor.
+
+The URDF is read twice: by urdfdom (through Pinocchio) for the model, and here, with a parser
+that refuses entity declarations and external entities, for the checks urdfdom does not make.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from xml.etree import ElementTree
+from xml.parsers import expat
 
 import numpy as np
 import pinocchio as pin
 
 from wmm._validation import check_positive
-from wmm.exceptions import RobotDescriptionError
+from wmm.exceptions import InvalidArgumentError, RobotDescriptionError
 
 #: Relative tolerance of the inertia checks (URDF numbers are often rounded).
 _INERTIA_TOLERANCE = 1e-9
 #: Tolerance on the wheel axes' components [unit vector].
 _AXIS_TOLERANCE = 1e-6
+#: Tolerance on the height of the wheels' contact points [m].
+_HEIGHT_TOLERANCE = 1e-6
+#: A decimal number as urdfdom reads one (no nan, no inf, no hex, no digit separators).
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+#: The attributes of an ``<inertial>``: element -> (attribute, required, count, units).
+_INERTIAL = (("origin", "xyz", False, 3, "m"), ("origin", "rpy", False, 3, "rad"),
+             ("mass", "value", True, 1, "kg"),
+             *(("inertia", name, True, 1, "kg m^2")
+               for name in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")))
 
 
 def joint_id(model: pin.Model, name: str, argument: str) -> int:
@@ -42,6 +60,117 @@ def frame_id(model: pin.Model, name: str, argument: str) -> int:
     return model.getFrameId(name)
 
 
+class _Refused(Exception):
+    """An entity declaration or reference met while parsing (internal)."""
+
+
+def parse_xml(path: Path) -> tuple[ElementTree.Element, dict[ElementTree.Element, int]]:
+    """Parse an XML file with no entity expansion; return its root and each element's line.
+
+    The file may have a DOCTYPE, but no entity declarations (internal or external, the
+    "billion laughs" and external-entity attacks) and no external references.
+
+    Raises:
+        RobotDescriptionError: Naming the file and line of the malformed XML or the entity.
+    """
+    builder = ElementTree.TreeBuilder()
+    lines: dict[ElementTree.Element, int] = {}
+    parser = expat.ParserCreate()
+    parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
+
+    def refuse(*args: object) -> None:
+        raise _Refused(f"line {parser.CurrentLineNumber}: entity declarations and external "
+                       "entities are refused")
+
+    def start(tag: str, attributes: dict) -> None:
+        lines[builder.start(tag, attributes)] = parser.CurrentLineNumber
+
+    parser.EntityDeclHandler = refuse
+    parser.UnparsedEntityDeclHandler = refuse
+    parser.ExternalEntityRefHandler = refuse
+    parser.StartElementHandler = start
+    parser.EndElementHandler = builder.end
+    parser.CharacterDataHandler = builder.data
+    try:
+        with open(path, "rb") as f:
+            parser.ParseFile(f)
+    except _Refused as exc:
+        raise RobotDescriptionError(f"urdf_path: {path.name}, {exc}") from None
+    except expat.ExpatError as exc:
+        raise RobotDescriptionError(f"urdf_path: {path.name} is not well-formed XML: "
+                                    f"{exc}") from None
+    except OSError as exc:
+        raise RobotDescriptionError(f"urdf_path: cannot read {str(path)!r}: "
+                                    f"{exc.strerror or exc}") from None
+    return builder.close(), lines
+
+
+def check_inertials(root: ElementTree.Element, where: str,
+                    lines: Mapping[ElementTree.Element, int] | None = None) -> None:
+    """Refuse ``<inertial>`` elements urdfdom cannot read (it drops them silently).
+
+    Every link's inertial needs a ``<mass value>`` and an ``<inertia>`` with its six
+    moments, and may have an ``<origin>``; each value must be a finite decimal number with no
+    spaces around it (three of them, separated by spaces, for ``xyz`` and ``rpy``).
+
+    Args:
+        root: The URDF's ``<robot>`` element.
+        where: The file's name, for the messages.
+        lines: Each element's line (:func:`parse_xml`), for the messages.
+
+    Raises:
+        RobotDescriptionError: Naming the file, line, link and attribute.
+    """
+    for link in root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        name = link.get("name", "?")
+        for tag, attribute, required, count, units in _INERTIAL:
+            element = inertial.find(tag)
+            line = (lines or {}).get(element if element is not None else inertial, "?")
+            at = f"urdf_path: {where}, line {line}: link {name!r}"
+            if element is None:
+                if required:
+                    raise RobotDescriptionError(f"{at}: <inertial> has no <{tag}>; urdfdom "
+                                                "would load the link without mass")
+                continue
+            text = element.get(attribute)
+            if text is None:
+                if required:
+                    raise RobotDescriptionError(f"{at}: <{tag}> has no {attribute}= attribute")
+                continue
+            parts = [text] if count == 1 else [p for p in text.split(" ") if p]  # as urdfdom
+            if len(parts) != count or not all(_NUMBER.fullmatch(p) for p in parts) or not all(
+                    math.isfinite(float(p)) for p in parts):
+                expected = "a finite number" if count == 1 else f"{count} finite numbers"
+                raise RobotDescriptionError(
+                    f"{at}: <inertial><{tag} {attribute}={text!r}>: expected {expected} "
+                    f"[{units}]; urdfdom would load the link without mass")
+
+
+def _check_package_dirs(package_dirs: object) -> list[str]:
+    """The ``package_dirs`` as strings, or raise naming the argument."""
+    if package_dirs is None:
+        return []
+    if isinstance(package_dirs, (str, bytes, os.PathLike)) or not isinstance(
+            package_dirs, Sequence):
+        raise InvalidArgumentError(f"package_dirs: expected a list of directories, got "
+                                   f"{package_dirs!r}" + (" (put one directory in a list)" if
+                                                          isinstance(package_dirs,
+                                                                     (str, os.PathLike))
+                                                          else ""))
+    dirs = []
+    for i, entry in enumerate(package_dirs):
+        if not isinstance(entry, (str, os.PathLike)):
+            raise InvalidArgumentError(f"package_dirs[{i}]: expected a directory path, got "
+                                       f"{entry!r}")
+        if not Path(entry).is_dir():
+            raise InvalidArgumentError(f"package_dirs[{i}]: no such directory {str(entry)!r}")
+        dirs.append(str(entry))
+    return dirs
+
+
 def load_urdf(urdf_path: str | Path, locked_joints: Mapping[str, float] | None = None,
               package_dirs: Sequence[str | Path] | None = None
               ) -> tuple[pin.Model, pin.GeometryModel, pin.GeometryModel, str]:
@@ -58,13 +187,23 @@ def load_urdf(urdf_path: str | Path, locked_joints: Mapping[str, float] | None =
         ``(model, collision_model, visual_model, name)``.
 
     Raises:
-        RobotDescriptionError: A missing or unreadable file, an unknown locked joint, or a
-            non-finite locked position.
+        RobotDescriptionError: A missing or unreadable file, an ``<inertial>`` that is not
+            numbers, an unknown locked joint, or a non-finite locked position.
+        InvalidArgumentError: ``urdf_path``, ``locked_joints`` or ``package_dirs`` of the
+            wrong type, or a package directory that does not exist.
     """
+    if not isinstance(urdf_path, (str, os.PathLike)):
+        raise InvalidArgumentError(f"urdf_path: expected a file path, got {urdf_path!r}")
+    if locked_joints is not None and not isinstance(locked_joints, Mapping):
+        raise InvalidArgumentError(f"locked_joints: expected a mapping of joint names to "
+                                   f"positions, got {locked_joints!r}")
+    given = _check_package_dirs(package_dirs)
     path = Path(urdf_path)
     if not path.is_file():
         raise RobotDescriptionError(f"urdf_path: no such file {str(path)!r}")
-    dirs = [str(p) for p in (*(package_dirs or []), *path.resolve().parents)]
+    root, lines = parse_xml(path)
+    check_inertials(root, path.name, lines)
+    dirs = [*given, *(str(p) for p in path.resolve().parents)]
     try:
         model, collision, visual = pin.buildModelsFromUrdf(
             str(path), package_dirs=dirs, root_joint=pin.JointModelPlanar(),
@@ -207,6 +346,30 @@ def wheel_axes(model: pin.Model, data: pin.Data, wheel_ids: Sequence[int]) -> li
     if len(axes) == 2 and np.linalg.norm(np.cross(*axes)) > _AXIS_TOLERANCE:
         raise RobotDescriptionError("wheels: the two wheel axes are not parallel")
     return axes
+
+
+def check_wheel_heights(model: pin.Model, data: pin.Data, wheel_ids: Sequence[int],
+                        radii: Sequence[float]) -> None:
+    """Require the drive wheels to touch one floor: equal axle height minus radius.
+
+    Heights are those of the wheel joints above the platform frame at the neutral
+    configuration [m].
+
+    Raises:
+        RobotDescriptionError: Naming both wheels, their axle heights, radii and contacts.
+    """
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    base = data.oMi[1].inverse()
+    heights = [float((base * data.oMi[j]).translation[2]) for j in wheel_ids]
+    contacts = [h - r for h, r in zip(heights, radii, strict=True)]
+    if abs(contacts[0] - contacts[1]) > _HEIGHT_TOLERANCE:
+        names = [model.names[j] for j in wheel_ids]
+        raise RobotDescriptionError(
+            f"wheels: {names[0]!r} and {names[1]!r} do not stand on one floor: their axles are "
+            f"{heights[0]:.6g} and {heights[1]:.6g} m above the platform frame and their radii "
+            f"{radii[0]:.6g} and {radii[1]:.6g} m, so they touch the ground at "
+            f"{contacts[0]:.6g} and {contacts[1]:.6g} m; a differential drive's wheels have "
+            "their axles at one height (or radii that make up the difference)")
 
 
 def wheel_radius_from_geometry(collision_model: pin.GeometryModel | None, index: int,

@@ -28,6 +28,14 @@ from wmm.state import State
 C_FRAME = "C"
 
 
+def _check_wheels(wheels: object) -> None:
+    """Require ``(left, right)`` joint names."""
+    if (isinstance(wheels, (str, bytes)) or not isinstance(wheels, Sequence)
+            or len(wheels) != 2 or not all(isinstance(w, str) for w in wheels)):
+        raise RobotDescriptionError(
+            f"wheels: expected (left, right) joint names, got {wheels!r}")
+
+
 class MobileManipulator:
     """A wheeled mobile manipulator: a planar root at P, two drive wheels and an arm.
 
@@ -102,9 +110,7 @@ class MobileManipulator:
         if not np.isfinite(self.d) or self.d < 0.0:
             raise InvalidArgumentError(f"d: expected a finite distance >= 0 [m], got {d!r}")
         self.max_condition = check_positive("max_condition", max_condition)
-        if isinstance(wheels, str) or len(wheels) != 2:
-            raise RobotDescriptionError(
-                f"wheels: expected (left, right) joint names, got {wheels!r}")
+        _check_wheels(wheels)
         self.wheel_ids = tuple(model_mod.joint_id(model, w, "wheels") for w in wheels)
         for wheel_name, index in zip(wheels, self.wheel_ids, strict=True):
             if model.joints[index].nv != 1:
@@ -115,7 +121,11 @@ class MobileManipulator:
                 model_mod.wheel_radius_from_geometry(collision_model, index, wheel_name)
                 for wheel_name, index in zip(wheels, self.wheel_ids, strict=True))
         else:
-            radii = np.broadcast_to(np.asarray(wheel_radius, dtype=float), (2,))
+            try:
+                radii = np.broadcast_to(np.asarray(wheel_radius, dtype=float), (2,))
+            except (TypeError, ValueError):
+                raise InvalidArgumentError(f"wheel_radius: expected a radius [m] or (left, "
+                                           f"right) radii, got {wheel_radius!r}") from None
             self.wheel_radius = tuple(check_positive("wheel_radius", r) for r in radii)
 
         self._source = dict(model=model.copy(), ee_frame=ee_frame, wheels=tuple(wheels),
@@ -137,6 +147,7 @@ class MobileManipulator:
         self.arm_joint_ids = [j for j in range(2, self.model.njoints) if j not in self.wheel_ids]
         model_mod.check_joints(self.model, self.arm_joint_ids)
         model_mod.wheel_axes(self.model, self.data, self.wheel_ids)
+        model_mod.check_wheel_heights(self.model, self.data, self.wheel_ids, self.wheel_radius)
         self.ee_frame = ee_frame
         ee = model_mod.frame_id(self.model, ee_frame, "ee_frame")
         if not model_mod.moved_by(self.model, ee, self.arm_joint_ids):
@@ -210,8 +221,11 @@ class MobileManipulator:
 
         Raises:
             RobotDescriptionError: If the file is missing or does not describe a usable
-                differential-drive mobile manipulator.
+                differential-drive mobile manipulator, or ``wheels`` is not two joint names.
+            InvalidArgumentError: An argument of the wrong type (``package_dirs`` a string,
+                ``locked_joints`` not a mapping...), naming it.
         """
+        _check_wheels(wheels)
         model, collision, visual, name = model_mod.load_urdf(urdf_path, locked_joints,
                                                               package_dirs)
         return cls(model, ee_frame=ee_frame, wheels=wheels, d=d, wheel_radius=wheel_radius,

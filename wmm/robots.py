@@ -7,12 +7,12 @@ specific beyond file locations, joint names and a comfortable posture.
 from __future__ import annotations
 
 from pathlib import Path
-from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
 
 from wmm.exceptions import RobotDescriptionError
+from wmm.model import parse_xml
 from wmm.params import PaperParameters
 from wmm.robot import MobileManipulator
 
@@ -116,7 +116,7 @@ def tiago(hand: bool = False, d: float = 0.2, max_condition: float = 1e8) -> Mob
     share = example_robot_data_share()
     name = "tiago.urdf" if hand else "tiago_no_hand.urdf"
     path = share / "example-robot-data" / "robots" / "tiago_description" / "robots" / name
-    movable = [joint.get("name") for joint in ElementTree.parse(path).getroot().iter("joint")
+    movable = [joint.get("name") for joint in parse_xml(path)[0].findall("joint")
                if joint.get("type") not in ("fixed", None)]
     locked = {name: 0.0 for name in movable if name not in TIAGO_JOINTS}
     robot = MobileManipulator.from_urdf(
