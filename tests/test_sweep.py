@@ -52,6 +52,22 @@ payload = [0.0, 0.1, 0.2]
 kp = [4.0, 9.0]
 """
 
+#: The longest wait for an event of a test [s]: generous, for a loaded machine.
+DEADLINE = 120.0
+
+
+def wait_until(condition, what: str, deadline: float = DEADLINE):
+    """Poll ``condition`` until it returns something true, and return that; fail naming
+    ``what`` after ``deadline`` seconds (a bound for a stuck test, not a timed assertion)."""
+    end = time.monotonic() + deadline
+    while True:
+        value = condition()
+        if value:
+            return value
+        assert time.monotonic() < end, f"timed out waiting for {what}"
+        time.sleep(0.02)
+
+
 METRIC_COLUMNS = ("ee_error_max_after_transient", "ee_error_rms_after_transient",
                   "ee_error_final", "platform_error_max_after_transient",
                   "platform_error_rms_after_transient", "platform_error_final", "torque_max",
@@ -264,6 +280,24 @@ def test_a_run_that_raises_is_a_row_with_its_cause(tmp_path, cluster):
     assert rows.loc[2.0, "cause"] and rows.loc[2.0, "t_end"] < 3.0
 
 
+class _AnnounceRuns(distributed.WorkerPlugin):
+    """On every worker: a run about to execute creates ``folder/<the worker's pid>``."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = str(folder)
+
+    def setup(self, worker) -> None:
+        import wmm.sweep.execute as execute_mod
+
+        original, folder = execute_mod.execute, self.folder
+
+        def execute(run, series_dir=None):
+            Path(folder, str(os.getpid())).touch()
+            return original(run, series_dir)
+
+        execute_mod.execute = execute
+
+
 class _KillOnRun(distributed.WorkerPlugin):
     """On every worker (restarted ones too): the run ``run_id`` kills its worker process."""
 
@@ -287,20 +321,19 @@ def test_a_killed_worker_loses_no_row_and_its_run_is_retried(tmp_path):
     text = ("[study]\nscenario='paper-line'\nbackend='python'\nduration=4.0\ntransient=1.0\n"
             "[grid]\nkp=[2.0, 3.0, 4.0, 5.0, 6.0, 7.0]\n")
     out = tmp_path / "study"
+    started = tmp_path / "started"
+    started.mkdir()
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=":0") as local, \
             distributed.Client(local) as client:
+        client.register_plugin(_AnnounceRuns(started))
         pids = set(client.run(os.getpid).values())
         thread = threading.Thread(target=wmm.sweep.run, args=(text, out),
                                   kwargs={"client": client, "progress": False})
         thread.start()
-        deadline = time.monotonic() + 60
-        while not any(client.processing().values()) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(0.3)  # mid-run
-        busy = next(addr for addr, keys in client.processing().items() if keys)
-        os.kill(client.run(os.getpid, workers=[busy])[busy], signal.SIGKILL)
-        thread.join(timeout=120)
+        busy = wait_until(lambda: list(started.iterdir()), "a run to start")[0]
+        os.kill(int(busy.name), signal.SIGKILL)  # mid-run: a run lasts seconds
+        thread.join(timeout=DEADLINE)
         assert not thread.is_alive()
         after = set(client.run(os.getpid).values())
     assert after != pids  # a worker really died and the nanny replaced it
@@ -331,7 +364,9 @@ def test_a_run_that_always_kills_its_worker_is_failed_after_the_retries(tmp_path
 @pytest.mark.process
 def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
     spec = tmp_path / "study.toml"
-    spec.write_text("[study]\nscenario='paper-line'\nbackend='python'\nduration=4.0\n"
+    # a run lasts seconds: runs are still to go when the first batch is written (at the
+    # latest flush_seconds = 5 s after the first run ends)
+    spec.write_text("[study]\nscenario='paper-line'\nbackend='python'\nduration=6.0\n"
                     "transient=1.0\n[grid]\nkp=[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, "
                     "11.0, 12.0, 13.0]\n")
     out = tmp_path / "study"
@@ -341,9 +376,9 @@ def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
                                text=True, preexec_fn=default_signals, start_new_session=True)
     while "dashboard" not in process.stdout.readline():
         assert process.poll() is None
-    time.sleep(3.0)
+    wait_until(lambda: list((out / "runs").glob("part-*.parquet")), "a batch of rows stored")
     os.killpg(process.pid, signal.SIGINT)  # as Ctrl-C in a terminal: workers get it too
-    _, err = process.communicate(timeout=120)
+    _, err = process.communicate(timeout=DEADLINE)
     assert process.returncode == 130 and "Traceback" not in err, err
     assert "rerun the same command to go on" in err
     stored = wmm.sweep.load(out)
