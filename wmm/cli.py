@@ -561,14 +561,17 @@ def view(scenario: str, wait: bool) -> None:
 @click.option("--retries", default=2, show_default=True, type=click.IntRange(min=0),
               help="Reschedule a run whose worker dies this many times, then fail it.")
 @click.option("--progress/--no-progress", default=True, show_default=True)
+@click.option("--max-runs", default=None, type=click.IntRange(min=1),
+              help="The most runs the study may have [default: the spec's max_runs, or "
+                   "100000].")
 def sweep(spec: Path, out_dir: Path, workers: int | None, scheduler: str | None, retries: int,
-          progress: bool) -> None:
+          progress: bool, max_runs: int | None) -> None:
     """Run a study (a TOML spec) on Dask; its rows go to a Parquet dataset in --out."""
     import wmm
     import wmm.sweep
 
     try:
-        study = wmm.sweep.load_spec(spec)
+        study = wmm.sweep.load_spec(spec, max_runs=max_runs)
     except wmm.WmmError as exc:
         raise click.BadParameter(str(exc), param_hint="SPEC") from exc
     try:

@@ -13,6 +13,7 @@ or any error of the client, the rows in hand are written before it stops.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import queue
 import signal
@@ -34,7 +35,7 @@ from wmm.sweep.store import Store
 def run(spec: Spec | str | Path | dict, out: str | Path, client=None, *,
         workers: int | None = None, scheduler: str | None = None, retries: int = 2,
         batch_size: int = 16, flush_seconds: float = 5.0, progress: bool = True,
-        echo: Callable[[str], None] | None = None) -> Path:
+        echo: Callable[[str], None] | None = None, max_runs: int | None = None) -> Path:
     """Run a study into ``out``; return the path of its Parquet dataset.
 
     Runs already stored in ``out`` are skipped (their ids are deterministic), so an
@@ -51,18 +52,32 @@ def run(spec: Spec | str | Path | dict, out: str | Path, client=None, *,
         flush_seconds: Longest time a finished row waits to be written [s].
         progress: Show a progress bar (runs done, failed, remaining; rate; ETA).
         echo: Where the messages go (``print`` when None).
+        max_runs: The most runs the study may have (``[study] max_runs``, or
+            :data:`~wmm.sweep.spec.DEFAULT_MAX_RUNS`, when None).
 
     Raises:
-        SpecError: A spec that cannot run, before any run starts.
+        SpecError: A spec that cannot run, or has more than ``max_runs`` runs, before any
+            run starts.
         StudyMismatchError: ``out`` holds another study's rows.
         KeyboardInterrupt: On Ctrl-C, after the finished rows are stored.
     """
     echo = echo or print
-    spec = spec if isinstance(spec, Spec) else spec_mod.load(spec)
+    if not isinstance(spec, Spec):
+        spec = spec_mod.load(spec, max_runs=max_runs)
+    elif max_runs is not None:
+        spec = dataclasses.replace(spec, max_runs=spec_mod.check_max_runs(max_runs))
     _check_engine(client, workers, scheduler, retries, batch_size, flush_seconds)
     runs = spec.runs()
     store = Store(out, spec)
     try:
+        if store.removed:
+            echo(f"wmm sweep: removed {len(store.removed)} temporary file"
+                 f"{'s' * (len(store.removed) > 1)} a killed writer left: "
+                 f"{', '.join(str(p.relative_to(store.path)) for p in store.removed[:3])}"
+                 f"{', ...' if len(store.removed) > 3 else ''}")
+        for moved, reason in store.quarantined:
+            echo(f"wmm sweep: moved the unreadable {moved.name} ({reason}) to {moved.parent}; "
+                 "its runs run again")
         todo = [r for r in runs if r.run_id not in store.stored]
         echo(f"wmm sweep: {len(runs)} runs, {len(runs) - len(todo)} stored, {len(todo)} to run "
              f"-> {store.runs_dir}")
@@ -108,15 +123,69 @@ def _client(client, workers: int | None, scheduler: str | None, retries: int) ->
         with Client(scheduler, timeout="20s") as remote:
             yield remote
         return
-    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
-        cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1, threads_per_worker=1,
-                               processes=True, dashboard_address=":0")
-        try:
-            with Client(cluster) as local:
-                local.register_plugin(IgnoreInterrupts(), name="wmm-ignore-interrupts")
-                yield local
-        finally:
-            cluster.close()
+    cluster = local = None
+    try:
+        with dask.config.set({"distributed.scheduler.allowed-failures": retries}), \
+                _interrupts_held():
+            cluster = LocalCluster(n_workers=workers or os.cpu_count() or 1,
+                                   threads_per_worker=1, processes=True, dashboard_address=":0")
+            local = Client(cluster)
+            local.register_plugin(IgnoreInterrupts(), name="wmm-ignore-interrupts")
+        yield local
+    finally:
+        with _interrupts_held():  # a second Ctrl-C does not stop the closing halfway
+            if local is not None:
+                local.close()
+            if cluster is not None:
+                cluster.close()
+
+
+#: The signals held back while a local cluster starts or stops.
+_HELD = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Hold Ctrl-C, SIGTERM and SIGHUP back while a local cluster starts or closes.
+
+    An interrupt in the middle of :class:`distributed.LocalCluster`'s start-up leaves it half
+    built, and its workers, started while Ctrl-C is on its way to the whole process group,
+    print their own tracebacks. Here SIGINT is blocked in this thread (the worker processes
+    started meanwhile inherit the block, until :class:`IgnoreInterrupts` ignores it), and the
+    three signals are only noted; at the end the first one noted is acted on as its own
+    handler would have: Ctrl-C raises KeyboardInterrupt there, once the cluster is whole.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    noted: list[int] = []
+
+    def note(signum: int, frame: object) -> None:
+        noted.append(signum)
+
+    handlers = {}
+    for sig in _HELD:
+        handler = signal.getsignal(sig)
+        if handler not in (signal.SIG_IGN, None):  # ignored (nohup), or not Python's
+            handlers[sig] = signal.signal(sig, note)
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, set())
+    try:
+        # started before the block: starting it unblocks SIGINT in the thread that does
+        resource_tracker.ensure_running()
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a pending Ctrl-C is noted here
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    if noted:
+        sig, handler = noted[0], handlers[noted[0]]
+        if callable(handler):
+            handler(sig, None)
+        else:  # SIG_DFL: what the signal does by default (ends the process)
+            signal.raise_signal(sig)
 
 
 class IgnoreInterrupts(WorkerPlugin):
@@ -127,8 +196,9 @@ class IgnoreInterrupts(WorkerPlugin):
     """
 
     def setup(self, worker) -> None:
-        """Ignore SIGINT in this worker process."""
+        """Ignore SIGINT in this worker process (and drop one held back at its start)."""
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_seconds: float,

@@ -108,10 +108,10 @@ def execute(run: Run, series_dir: str | None = None) -> dict:
 
 
 def _save_series(path: Path, result) -> None:
-    from wmm._io import atomic_write
+    from wmm.sweep.store import write_whole
 
     arrays = {"t": result.t, "q": result.q, "nu": result.nu, "tau": result.tau, "x": result.x,
               "xd": result.xd, "error": result.error,
               "labels": np.array(result.labels, dtype=str)}
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+    write_whole(path, lambda f: np.savez_compressed(f, **arrays))

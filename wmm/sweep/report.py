@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from wmm._io import atomic_write
 from wmm.exceptions import InvalidArgumentError
 from wmm.sweep.metrics import METRICS
-from wmm.sweep.store import load
+from wmm.sweep.store import load, write_whole
 
 _STATS = ("runs", "failure_rate", "median", "p90", "max")
 
@@ -98,7 +97,7 @@ def write(out: str | Path, metric: str = "ee_error_max_after_transient",
 
 
 def _csv(path: Path, table) -> Path:
-    return atomic_write(path, lambda f: f.write(table.to_csv(index=False).encode()))
+    return write_whole(path, lambda f: f.write(table.to_csv(index=False).encode()))
 
 
 def _png(path: Path, figure) -> Path:
@@ -107,7 +106,7 @@ def _png(path: Path, figure) -> Path:
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=120, bbox_inches="tight")
     plt.close(figure)
-    return atomic_write(path, lambda f: f.write(buffer.getvalue()))
+    return write_whole(path, lambda f: f.write(buffer.getvalue()))
 
 
 def _label(value: object) -> str:

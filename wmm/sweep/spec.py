@@ -22,8 +22,13 @@
 
 The runs are the product of the controllers, the grid points and the random draws. An
 axis (:mod:`wmm.sweep.axes`) that a controller does not use is null in its runs, and equal
-runs are run once. Each run has an id from its parameters alone, so the same study gives the
-same ids on any machine and any number of workers.
+runs are run once. Each run has an id from its parameters and its noise seed alone, so the
+same study gives the same ids on any machine and any number of workers, and the draws of a
+Monte Carlo over noise seeds are distinct runs even where every other value is equal.
+
+The runs are counted before any is built: a study of more than ``max_runs`` runs
+(:data:`DEFAULT_MAX_RUNS` unless ``[study] max_runs`` or the ``max_runs=`` argument says
+otherwise) is refused, naming the sizes of its axes, before anything is expanded.
 """
 
 from __future__ import annotations
@@ -50,7 +55,11 @@ BACKENDS = ("auto", "python", "native")
 DISTRIBUTIONS = MappingProxyType({"uniform": 2, "loguniform": 2, "normal": 2,
                                   "integers": 2, "choice": 0})
 _STUDY_KEYS = ("name", "scenario", "plant", "controllers", "duration", "dt", "transient",
-               "backend", "metrics", "seed", "save_series")
+               "backend", "metrics", "seed", "save_series", "max_runs")
+#: The most runs a study may have unless its spec or the caller allows more.
+DEFAULT_MAX_RUNS = 100_000
+#: The noise seeds drawn for the runs are in ``[0, SEED_RANGE)``.
+SEED_RANGE = 2**31 - 1
 
 
 class SpecError(InvalidArgumentError):
@@ -111,6 +120,8 @@ class Spec:
         grid: Axis name -> values.
         random: ``{"count": n, "seed": s, "axes": {name: (distribution, parameters)}}``.
         fixed: Axis name -> one value.
+        max_runs: The most runs it may have (:meth:`runs` refuses more); not part of its
+            identity, so a study resumed with a higher cap is the same study.
         source: The TOML text it was read from (None from a dict); not part of its identity.
     """
 
@@ -128,6 +139,7 @@ class Spec:
     grid: dict = field(default_factory=dict)
     random: dict = field(default_factory=dict)
     fixed: dict = field(default_factory=dict)
+    max_runs: int = field(default=DEFAULT_MAX_RUNS, compare=False)
     source: str | None = field(default=None, compare=False, repr=False)
 
     # ----------------------------------------------------------------- identity
@@ -158,31 +170,89 @@ class Spec:
         return tuple(name for name in AXES if name in named)
 
     # ----------------------------------------------------------------- runs
+    @property
+    def drawn_seeds(self) -> bool:
+        """Whether each draw gets its own noise seed (``seed`` is no axis of the study)."""
+        return bool(self.random.get("count")) and not (
+            "seed" in self.grid or "seed" in self.fixed or "seed" in self.random["axes"])
+
+    def count(self) -> int:
+        """The number of runs, counted without building them.
+
+        Exact up to draws that happen to repeat (a ``choice`` or ``integers`` draw equal to
+        an earlier one, where nothing else differs): those are run once, so the study may
+        have fewer.
+        """
+        total = 0
+        draws = self.random.get("count", 0)
+        drawn = self.random.get("axes", {})
+        for controller in self.controllers:
+            points = math.prod(len(values) for name, values in self.grid.items()
+                               if AXES[name].applies(controller))
+            varies = draws and (self.drawn_seeds
+                                or any(AXES[name].applies(controller) for name in drawn))
+            total += points * (draws if varies else 1)
+        return total
+
+    def sizes(self) -> str:
+        """The factors of :meth:`count` in words: controllers, grid axes, draws."""
+        parts = [f"{len(self.controllers)} controller{'s' * (len(self.controllers) > 1)}"]
+        parts += [f"grid.{name} {len(values)}" for name, values in self.grid.items()]
+        if self.random.get("count"):
+            parts.append(f"random.count {self.random['count']}")
+        return " x ".join(parts)
+
+    def check_count(self) -> int:
+        """Return :meth:`count`, or raise if it exceeds ``max_runs``.
+
+        Raises:
+            SpecError: Naming the count, the axes' sizes and how to allow more.
+        """
+        count = self.count()
+        if count > self.max_runs:
+            raise SpecError(f"{count:,} runs ({self.sizes()}), more than max_runs = "
+                            f"{self.max_runs:,}; shrink the grid or the draws, or raise "
+                            "[study] max_runs (wmm sweep --max-runs)")
+        return count
+
     def draws(self) -> list[dict]:
         """The random draws (with their noise seeds); one empty draw when there are none.
 
         The draws come from ``numpy.random.default_rng(seed)``, axis by axis in the order
-        of the spec, so they are the same on every machine and for any worker count.
+        of the spec, so they are the same on every machine and for any worker count. The
+        noise seeds drawn for the runs (when ``seed`` is no axis) are distinct: a seed equal
+        to an earlier draw's is drawn again, after every other draw.
+
+        Raises:
+            SpecError: More draws than ``max_runs``.
         """
         count = self.random.get("count", 0)
         if not count:
             return [{}]
+        if count > self.max_runs:
+            self.check_count()
         rng = np.random.default_rng(self.random.get("seed", 0))
         columns = {name: _draw(rng, AXES[name], distribution, parameters, count)
                    for name, (distribution, parameters) in self.random["axes"].items()}
-        if "seed" not in columns and "seed" not in self.grid and "seed" not in self.fixed:
-            columns["seed"] = [int(s) for s in rng.integers(0, 2**31 - 1, size=count)]
+        if self.drawn_seeds:
+            columns["seed"] = _distinct_seeds(rng, count)
         return [{name: values[i] for name, values in columns.items()} for i in range(count)]
 
     def runs(self) -> list[Run]:
-        """Every run of the study, in order, each once."""
+        """Every run of the study, in order, each once.
+
+        Raises:
+            SpecError: More runs than ``max_runs`` (counted before any is built).
+        """
+        self.check_count()
         names = list(self.grid)
         points = [dict(zip(names, values, strict=True))
                   for values in itertools.product(*(self.grid[n] for n in names))]
+        draws = self.draws()
         runs, seen = [], set()
         for controller in self.controllers:
             for point in points:
-                for draw in self.draws():
+                for draw in draws:
                     values = {**self.fixed, **point, **draw}
                     seed = int(values.pop("seed", self.seed))
                     parameters = {name: values[name] for name in AXES
@@ -206,8 +276,21 @@ def _digest(data: object) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _distinct_seeds(rng: np.random.Generator, count: int) -> list[int]:
+    """``count`` distinct seeds in ``[0, SEED_RANGE)``: a repeat is drawn again."""
+    seeds = [int(s) for s in rng.integers(0, SEED_RANGE, size=count)]
+    seen: set[int] = set()
+    for i, seed in enumerate(seeds):
+        while seed in seen:
+            seed = int(rng.integers(0, SEED_RANGE))
+        seen.add(seed)
+        seeds[i] = seed
+    return seeds
+
+
 def _draw(rng: np.random.Generator, axis: Axis, distribution: str, parameters: list,
           count: int) -> list:
+    """``count`` draws, each spelled as :func:`_canonical` spells a grid value."""
     if distribution == "choice":
         return [parameters[i] for i in rng.integers(0, len(parameters), size=count)]
     a, b = parameters
@@ -218,18 +301,28 @@ def _draw(rng: np.random.Generator, axis: Axis, distribution: str, parameters: l
     elif distribution == "normal":
         values = rng.normal(a, b, size=count)
     else:  # integers, both ends included
-        return [int(v) for v in rng.integers(a, b + 1, size=count)]
-    return [round(v) if axis.kind == "int" else float(v) for v in values]
+        values = rng.integers(a, b + 1, size=count)
+        return [int(v) if axis.kind == "int" else float(v) + 0.0 for v in values]
+    return [round(v) if axis.kind == "int" else float(v) + 0.0 for v in values]
 
 
 # --------------------------------------------------------------------------- reading
-def load(source: str | Path | dict) -> Spec:
+def load(source: str | Path | dict, *, max_runs: int | None = None) -> Spec:
     """Read and validate a study: a TOML file's path, TOML text, or its parsed dict.
 
+    Args:
+        source: The spec.
+        max_runs: The most runs the study may have; ``[study] max_runs`` when None, and
+            :data:`DEFAULT_MAX_RUNS` when that is absent too.
+
     Raises:
-        SpecError: For an unknown key, a bad value or a missing scenario, naming the key
-            and, from TOML, its line.
+        SpecError: For an unknown key, a bad value, a missing scenario, a run no value of
+            which can run, or more runs than ``max_runs``, naming the key and, from TOML,
+            its line.
+        InvalidArgumentError: A ``max_runs`` that is not an integer >= 1.
     """
+    if max_runs is not None:
+        check_max_runs(max_runs)
     text, where = read(source)
     if text is not None:
         try:
@@ -238,7 +331,18 @@ def load(source: str | Path | dict) -> Spec:
             raise SpecError(f"{where}: not valid TOML: {exc}") from None
     else:
         data = source
-    return _Reader(data, text, where).spec()
+    return _Reader(data, text, where).spec(max_runs)
+
+
+def check_max_runs(max_runs: object) -> int:
+    """Return ``max_runs`` when it is an integer >= 1.
+
+    Raises:
+        InvalidArgumentError: Otherwise, naming it.
+    """
+    if isinstance(max_runs, bool) or not isinstance(max_runs, int) or max_runs < 1:
+        raise InvalidArgumentError(f"max_runs: expected an integer >= 1, got {max_runs!r}")
+    return max_runs
 
 
 def read(source: str | Path | dict) -> tuple[str | None, str]:
@@ -296,7 +400,7 @@ class _Reader:
                 return i + 1
         return start + 1
 
-    def spec(self) -> Spec:
+    def spec(self, max_runs: int | None = None) -> Spec:
         from wmm import scenarios
 
         for table in self.data:
@@ -331,6 +435,7 @@ class _Reader:
         if duration / dt > 10_000_000:
             raise self.fail("study", "duration", f"{duration / dt:.3g} periods per run; "
                                                  f"expected at most 1e7")
+        periods = self.periods(duration, dt)
         transient = study.get("transient", min(scenario.transient, duration / 2))
         if not _number(transient) or not 0 <= transient < duration:
             raise self.fail("study", "transient", f"expected 0 <= transient < duration "
@@ -348,6 +453,9 @@ class _Reader:
         if not isinstance(save_series, bool):
             raise self.fail("study", "save_series", f"expected true or false, got "
                                                     f"{save_series!r}")
+        cap = study.get("max_runs", DEFAULT_MAX_RUNS)
+        if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
+            raise self.fail("study", "max_runs", f"expected an integer >= 1, got {cap!r}")
         grid = {key: self.values("grid", key, values, plant)
                 for key, values in self.data.get("grid", {}).items()}
         fixed = {}
@@ -368,21 +476,97 @@ class _Reader:
                     dt=float(dt), transient=float(transient),
                     name=str(study.get("name", "")), plant=plant, backend=backend,
                     metrics=tuple(metrics), seed=seed, save_series=save_series, grid=grid,
-                    random=random, fixed=fixed, source=self.text)
+                    random=random, fixed=fixed, max_runs=max_runs or cap, source=self.text)
+        try:  # counted, before anything is expanded
+            spec.check_count()
+        except SpecError as exc:
+            table, key = (("study", "max_runs") if "max_runs" in study else
+                          ("grid", None) if grid else ("random", "count"))
+            raise self.fail(table, key, str(exc)) from None
+        self.check_ranges(spec, periods)
         self.check_runs(spec)
         return spec
 
+    def periods(self, duration: float, dt: float) -> int:
+        """The run's number of control periods; dt must divide the duration."""
+        from wmm.loop import _step_count
+
+        try:
+            return _step_count(duration, dt)
+        except InvalidArgumentError:
+            raise self.fail("study", "dt", f"{dt!r} s does not divide the duration "
+                                           f"{duration!r} s ({duration / dt:.6g} periods); "
+                                           "choose dt = duration / N") from None
+
+    def check_ranges(self, spec: Spec, periods: int) -> None:
+        """Refuse the values that depend on the run.
+
+        A delay of the whole run or longer, a half-track error that leaves no half-track, a
+        normal draw outside its axis's range.
+        """
+        drawn = spec.random.get("axes", {})
+        columns = {}
+        if any(d == "normal" for d, _ in drawn.values()):
+            rows = spec.draws()
+            columns = {name: [row[name] for row in rows] for name, (d, _) in drawn.items()
+                       if d == "normal"}
+            for name, values in columns.items():
+                for i, value in enumerate(values):
+                    problem = AXES[name].check(value)
+                    if problem:
+                        raise self.fail("random", name, f"normal: draw {i}: {problem} "
+                                                        f"[{AXES[name].units}]")
+
+        def extremes(name: str) -> list[tuple[str, object]]:
+            if name in spec.grid:
+                return [("grid", v) for v in spec.grid[name]]
+            if name in spec.fixed:
+                return [("fixed", spec.fixed[name])]
+            if name in drawn:
+                return [("random", v) for v in columns.get(name, drawn[name][1])]
+            return []
+
+        for table, value in extremes("delay"):
+            if value >= periods:
+                raise self.fail(table, "delay", f"a delay of {value} periods is the whole run "
+                                                f"or longer ({periods} periods of "
+                                                f"{spec.dt:g} s); expected < {periods}")
+        if "half_track_error" in spec.axes:
+            from wmm.sweep.execute import setup
+
+            half_track = setup(spec.scenario).robot.half_track
+            for table, value in extremes("half_track_error"):
+                if value <= -half_track:
+                    raise self.fail(table, "half_track_error", f"expected > {-half_track:g} "
+                                    f"(the half-track of {spec.scenario}'s robot is "
+                                    f"{half_track:g} m), got {value!r} [m]")
+
     def check_runs(self, spec: Spec) -> None:
-        """Build every run's perturbations: combinations refused here, not mid-study."""
+        """Build every run's perturbations: combinations refused here, not mid-study.
+
+        The axes of one target (the payload's, the disturbance's...) are built together, once
+        per distinct combination of their values.
+        """
+        from dataclasses import replace
+
         from wmm.exceptions import WmmError
         from wmm.sweep.execute import arguments
 
+        seen = set()
         for run in spec.runs():
-            try:
-                arguments(run)
-            except WmmError as exc:
-                raise SpecError(f"{self.where}: run {run.index} ({run.controller}, "
-                                f"{run.parameters}): {exc}") from None
+            groups: dict[str, dict] = {}
+            for name, value in run.parameters.items():
+                groups.setdefault(AXES[name].target, {})[name] = value
+            for target, parameters in groups.items():
+                key = (target, tuple(sorted(parameters.items())))
+                if key in seen:
+                    continue
+                seen.add(key)
+                try:
+                    arguments(replace(run, parameters=parameters))
+                except WmmError as exc:
+                    raise SpecError(f"{self.where}: run {run.index} ({run.controller}, "
+                                    f"{run.parameters}): {exc}") from None
 
     # ----------------------------------------------------------------- values
     def choice(self, key: str, value: object, options: tuple[str, ...]) -> str:
@@ -481,10 +665,13 @@ class _Reader:
         if distribution == "normal":
             if b < 0:
                 raise self.fail("random", key, f"normal: expected a sigma >= 0, got {b!r}")
-            if axis.lower > -math.inf:
+            if not axis.symmetric or axis.kind == "int":
                 raise self.fail("random", key, f"normal: unbounded draws for an axis that "
                                                f"must be {'>' if axis.strict else '>='} "
                                                f"{axis.lower:g}; use uniform or loguniform")
+            problem = axis.check(float(a))
+            if problem:
+                raise self.fail("random", key, f"normal: the mean: {problem} [{axis.units}]")
             return [float(a), float(b)]
         if b < a:
             raise self.fail("random", key, f"{distribution}: expected low <= high, got "
