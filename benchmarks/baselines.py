@@ -19,7 +19,10 @@ import wmm
 from benchmarks.cases import robot, states
 from benchmarks.registry import REGISTRY, Check, Prepared
 from controllers import TaskSpaceComputedTorque
-from wmm.urdf_gen import paper_urdf
+from wmm import paper
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
+from wmm.model.urdf import paper_urdf
 
 TESTS = Path(__file__).resolve().parent.parent / "tests"
 
@@ -55,7 +58,7 @@ def closed_form_step(model, trajectory, t: float, qp: np.ndarray, nu: np.ndarray
 
 def _paper_states(quick: bool):
     r = robot()
-    return [(r.paper_from_q(q), nu, q) for q, nu, _ in states(quick)]
+    return [(paper.paper_from_q(r, q), nu, q) for q, nu, _ in states(quick)]
 
 
 @REGISTRY.register("closed-form/control terms (one fused CSE function)",
@@ -71,7 +74,7 @@ def _cf_terms(quick: bool) -> Prepared:
     def check() -> list[Check]:
         qp, nu, q = args[0]
         hbar, h, J, drift, x = model.fused(qp, nu)
-        dyn, task = robot().reduced_dynamics(q, nu), robot().task(q, nu)
+        dyn, task = paper.reduced_dynamics(robot(), q, nu), paper.task(robot(), q, nu)
         return [Check("Hbar", hbar, dyn.H), Check("Cbar nu + Gbar", h.ravel(),
                                                   dyn.C @ nu + dyn.G),
                 Check("J", J, task.J), Check("Jdot nu", drift.ravel(), task.Jdot_nu),
@@ -137,7 +140,7 @@ def _mujoco_states(quick: bool):
     r, m = robot(), mujoco_model()
     out = []
     for q, nu, _ in states(quick):
-        qp = r.paper_from_q(q)
+        qp = paper.paper_from_q(r, q)
         v = r.S() @ nu
         phi = qp[2]
         qpos, qvel = np.zeros(m.nq), np.zeros(m.nv)
@@ -195,7 +198,7 @@ def _mujoco(quick: bool) -> Prepared:
         T[2, 2] = 1.0
         for j in range(2, r.model.njoints):
             T[r.model.joints[j].idx_v, m.joint(r.model.names[j]).dofadr[0]] = 1.0
-        full_pin = r.full_dynamics(q, np.zeros(r.nv))
+        full_pin = terms.full_dynamics(r.model, r.model.createData(), q, np.zeros(r.nv))
         call(qpos, qvel)
         return [Check("G", gravity_mj, T.T @ full_pin.G, 1e-6),
                 Check("M", full, T.T @ full_pin.H @ T, 1e-6)]
@@ -212,13 +215,14 @@ def _hundred_periods(plant, q: np.ndarray, tau: np.ndarray) -> None:
 def _plant_args(quick: bool):
     """Initial states with the torque that holds the arm against gravity there."""
     r = robot()
-    return [(q, r.reduced_gravity(q)) for q, _, _ in states(quick)[:4 if quick else 16]]
+    zero = np.zeros(r.nu_size)
+    return [(q, terms.gravity(State(r, q, zero))) for q, _, _ in states(quick)[:4 if quick else 16]]
 
 
 @REGISTRY.register("plant/model: 100 periods of 1 ms (RK4)")
 def _model_plant(quick: bool) -> Prepared:
     """The model plant from a reset: 100 RK4 steps of 1 ms with held torques."""
-    from wmm.plants import ModelPlant
+    from wmm.sim.plants import ModelPlant
 
     plant = ModelPlant(robot())
     return Prepared(lambda q, tau: _hundred_periods(plant, q, tau), _plant_args(quick))
@@ -228,14 +232,14 @@ def _model_plant(quick: bool) -> Prepared:
                    baseline="plant/model: 100 periods of 1 ms (RK4)")
 def _mujoco_plant(quick: bool) -> Prepared:
     """The MuJoCo plant from a reset: 100 control periods (200 mj_step) and its readings."""
-    from wmm.plants.mujoco import MuJoCoPlant
+    from wmm.sim.plants.mujoco import MuJoCoPlant
 
     plant = MuJoCoPlant(robot())
     args = _plant_args(quick)
 
     def check() -> list[Check]:
         """Holding gravity, neither plant moves the arm much in 0.1 s; both agree on it."""
-        from wmm.plants import ModelPlant
+        from wmm.sim.plants import ModelPlant
 
         q, tau = args[0]
         model = ModelPlant(robot())

@@ -21,13 +21,14 @@ import numpy as np
 import pinocchio as pin
 
 import wmm
+from wmm import paper
 
 
 def random_states(robot: wmm.MobileManipulator, count: int, seed: int = 11):
     rng = np.random.default_rng(seed)
     qp = np.column_stack((rng.uniform(-2, 2, (count, 2)), rng.uniform(-np.pi, np.pi, (count, 3)),
                           rng.uniform(0.5, 2.3, count)))
-    Q = np.array([robot.q_from_paper(row) for row in qp])
+    Q = np.array([paper.q_from_paper(robot, row) for row in qp])
     NU = rng.uniform(-2, 2, (count, robot.nu_size))
     return Q, NU
 

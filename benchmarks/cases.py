@@ -10,9 +10,21 @@ import pinocchio as pin
 import wmm
 from benchmarks.registry import REGISTRY, Check, Prepared
 from controllers import TaskSpaceComputedTorque
-from wmm import terms as wmm_terms
-from wmm.plants import ModelPlant
+from wmm import paper
+from wmm.dynamics import terms as wmm_terms
+from wmm.dynamics.state import State
 from wmm.scenarios import PAPER_QP0
+from wmm.sim.plants import ModelPlant
+
+_DATA: dict = {}
+
+
+def _data(r):
+    """One Pinocchio data per robot for the bare calls (states bring their own)."""
+    data = _DATA.get(id(r))
+    if data is None or data[0] is not r:
+        data = _DATA[id(r)] = (r, r.model.createData())
+    return data[1]
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -30,7 +42,7 @@ def states(quick: bool, seed: int = 7) -> list[tuple[np.ndarray, np.ndarray, np.
     for _ in range(4 if quick else 64):
         qp = np.concatenate((rng.uniform(-2, 2, 2), rng.uniform(-np.pi, np.pi, 2),
                              [rng.uniform(-1.0, 1.0), rng.choice([-1, 1]) * rng.uniform(0.5, 2.3)]))
-        out.append((r.q_from_paper(qp), rng.uniform(-2, 2, r.nu_size),
+        out.append((paper.q_from_paper(r, qp), rng.uniform(-2, 2, r.nu_size),
                     rng.uniform(-5, 5, r.nu_size)))
     return out
 
@@ -46,7 +58,7 @@ def terms_call(r: wmm.MobileManipulator, stack):
     Jdot nu against the reference) and ``Hbar``, ``Cbar nu + Gbar``.
     """
     def call(t: float, q: np.ndarray, nu: np.ndarray):
-        state = r.state(q, nu)
+        state = State(r, q, nu)
         task = stack.compute(state, t)
         return wmm_terms.mass_matrix(state), wmm_terms.bias(state), task
     return call
@@ -57,7 +69,7 @@ def step_call(ctrl):
     r = ctrl.robot
 
     def call(t: float, q: np.ndarray, nu: np.ndarray) -> np.ndarray:
-        return ctrl.compute(t, r.state(q, nu))
+        return ctrl.compute(t, State(r, q, nu))
     return call
 
 
@@ -66,7 +78,7 @@ def step_call(ctrl):
 def _crba(quick: bool) -> Prepared:
     """pin.crba on the full model."""
     r = robot()
-    return Prepared(lambda q: pin.crba(r.model, r.data, q), [(q,) for q, _, _ in states(quick)])
+    return Prepared(lambda q: pin.crba(r.model, _data(r), q), [(q,) for q, _, _ in states(quick)])
 
 
 @REGISTRY.register("pinocchio/coriolis [C]")
@@ -75,14 +87,14 @@ def _coriolis(quick: bool) -> Prepared:
     r = robot()
     S = r.S()
     args = [(q, S @ nu) for q, nu, _ in states(quick)]
-    return Prepared(lambda q, v: pin.computeCoriolisMatrix(r.model, r.data, q, v), args)
+    return Prepared(lambda q, v: pin.computeCoriolisMatrix(r.model, _data(r), q, v), args)
 
 
 @REGISTRY.register("pinocchio/gravity [G]")
 def _gravity(quick: bool) -> Prepared:
     """pin.computeGeneralizedGravity on the full model."""
     r = robot()
-    return Prepared(lambda q: pin.computeGeneralizedGravity(r.model, r.data, q),
+    return Prepared(lambda q: pin.computeGeneralizedGravity(r.model, _data(r), q),
                     [(q,) for q, _, _ in states(quick)])
 
 
@@ -95,10 +107,10 @@ def _nle(quick: bool) -> Prepared:
 
     def check() -> list[Check]:
         q, v = args[0]
-        full = r.full_dynamics(q, v)
-        return [Check("nle = C v + G", pin.nonLinearEffects(r.model, r.data, q, v).copy(),
+        full = wmm_terms.full_dynamics(r.model, r.model.createData(), q, v)
+        return [Check("nle = C v + G", pin.nonLinearEffects(r.model, _data(r), q, v).copy(),
                       full.C @ v + full.G)]
-    return Prepared(lambda q, v: pin.nonLinearEffects(r.model, r.data, q, v), args, check)
+    return Prepared(lambda q, v: pin.nonLinearEffects(r.model, _data(r), q, v), args, check)
 
 
 @REGISTRY.register("pinocchio/J_q (jacobians + 2 frames)")
@@ -108,9 +120,9 @@ def _jq(quick: bool) -> Prepared:
     ee, c = r.frame_ids
 
     def call(q: np.ndarray) -> None:
-        pin.computeJointJacobians(r.model, r.data, q)
-        pin.getFrameJacobian(r.model, r.data, ee, LWA)
-        pin.getFrameJacobian(r.model, r.data, c, LWA)
+        pin.computeJointJacobians(r.model, _data(r), q)
+        pin.getFrameJacobian(r.model, _data(r), ee, LWA)
+        pin.getFrameJacobian(r.model, _data(r), c, LWA)
     return Prepared(call, [(q,) for q, _, _ in states(quick)])
 
 
@@ -122,15 +134,15 @@ def _jdot(quick: bool) -> Prepared:
     S, zero = r.S(), np.zeros(r.nv)
 
     def call(q: np.ndarray, v: np.ndarray) -> None:
-        pin.forwardKinematics(r.model, r.data, q, v, zero)
-        pin.getFrameClassicalAcceleration(r.model, r.data, ee, LWA)
-        pin.getFrameClassicalAcceleration(r.model, r.data, c, LWA)
+        pin.forwardKinematics(r.model, _data(r), q, v, zero)
+        pin.getFrameClassicalAcceleration(r.model, _data(r), ee, LWA)
+        pin.getFrameClassicalAcceleration(r.model, _data(r), c, LWA)
     return Prepared(call, [(q, S @ nu) for q, nu, _ in states(quick)])
 
 
 def floor_call(r: wmm.MobileManipulator):
     """Return ``call(q, v)``: the Pinocchio calls one computed-torque step makes, alone."""
-    m, d = r.model, r.data
+    m, d = r.model, _data(r)
     ee, c = r.frame_ids
     zero = np.zeros(r.nv)
 
@@ -163,25 +175,25 @@ def _floor_fd(quick: bool) -> Prepared:
     S = r.S()
 
     def call(q: np.ndarray, v: np.ndarray) -> None:
-        pin.crba(r.model, r.data, q)
-        pin.nonLinearEffects(r.model, r.data, q, v)
+        pin.crba(r.model, _data(r), q)
+        pin.nonLinearEffects(r.model, _data(r), q, v)
     return Prepared(call, [(q, S @ nu) for q, nu, _ in states(quick)])
 
 
 # --------------------------------------------------------------------------- wmm terms
 @REGISTRY.register("wmm/reduced Hbar, Cbar, Gbar")
 def _reduced(quick: bool) -> Prepared:
-    """robot.reduced_dynamics: the matrices of eq. (8), with the full Coriolis matrix."""
+    """wmm.paper.reduced_dynamics: the matrices of eq. (8), with the full Coriolis matrix."""
     r = robot()
     args = [(q, nu) for q, nu, _ in states(quick)]
 
     def check() -> list[Check]:
         q, nu = args[0]
-        dyn = r.reduced_dynamics(q, nu)
-        state = r.state(q, nu)
+        dyn = paper.reduced_dynamics(r, q, nu)
+        state = State(r, q, nu)
         return [Check("Hbar", dyn.H, wmm_terms.mass_matrix(state)),
                 Check("Cbar nu + Gbar", dyn.C @ nu + dyn.G, wmm_terms.bias(state))]
-    return Prepared(r.reduced_dynamics, args, check)
+    return Prepared(lambda q, nu: paper.reduced_dynamics(r, q, nu), args, check)
 
 
 @REGISTRY.register("wmm/control terms (Hbar, h, x, J, Jdot nu)",
@@ -196,8 +208,8 @@ def _terms(quick: bool) -> Prepared:
     def check() -> list[Check]:
         t, q, nu = args[-1]
         H, h, task = call(t, q, nu)
-        kinematics = r.task(q, nu)
-        dyn = r.reduced_dynamics(q, nu)
+        kinematics = paper.task(r, q, nu)
+        dyn = paper.reduced_dynamics(r, q, nu)
         xd_ddot = stack.trajectory(t)[2]
         return [Check("x", task.value, kinematics.x), Check("J", task.jacobian, kinematics.J),
                 Check("Jdot nu", task.drift + xd_ddot, kinematics.Jdot_nu),
@@ -207,19 +219,19 @@ def _terms(quick: bool) -> Prepared:
 
 @REGISTRY.register("wmm/operational space H~, C~, G~")
 def _ops(quick: bool) -> Prepared:
-    """robot.operational_space: eq. (9) with the J^-1 Jdot correction."""
+    """wmm.paper.operational_space: eq. (9) with the J^-1 Jdot correction."""
     r = robot()
     args = [(q, nu) for q, nu, _ in states(quick)]
 
     def check() -> list[Check]:
         q, nu = args[0]
-        ops = r.operational_space(q, nu)
-        task = r.task(q, nu)
+        ops = paper.operational_space(r, q, nu)
+        task = paper.task(r, q, nu)
         tau = np.arange(1.0, 6.0)
-        xddot = task.J @ r.forward_dynamics(q, nu, tau) + task.Jdot_nu
+        xddot = task.J @ paper.forward_dynamics(r, q, nu, tau) + task.Jdot_nu
         return [Check("H~ xdd + C~ xd + G~ = J^-T tau", ops.H @ xddot + ops.C @ task.J @ nu
                       + ops.G, np.linalg.solve(task.J.T, tau), atol=1e-8)]
-    return Prepared(r.operational_space, args, check)
+    return Prepared(lambda q, nu: paper.operational_space(r, q, nu), args, check)
 
 
 @REGISTRY.register("wmm/computed-torque step", baseline="floor/control step (Pinocchio calls only)")
@@ -232,8 +244,8 @@ def _ct(quick: bool) -> Prepared:
 
     def check() -> list[Check]:
         t, q, nu = args[1]
-        ops = r.operational_space(q, nu)
-        task = r.task(q, nu)
+        ops = paper.operational_space(r, q, nu)
+        task = paper.task(r, q, nu)
         xd, xd_dot, xd_ddot = ctrl.trajectory(t)
         xdot = task.J @ nu
         command = xd_ddot - 4 * (xdot - xd_dot) - 4 * (task.x - xd)
@@ -252,7 +264,7 @@ def _fd(quick: bool) -> Prepared:
 
     def check() -> list[Check]:
         q, nu, tau, v = args[0]
-        dyn = r.reduced_dynamics(q, nu)
+        dyn = paper.reduced_dynamics(r, q, nu)
         return [Check("Hbar nudot + Cbar nu + Gbar = tau",
                       dyn.H @ plant.acceleration(q, nu, tau, v) + dyn.C @ nu + dyn.G, tau)]
     return Prepared(plant.acceleration, args, check)
@@ -283,7 +295,7 @@ def _run(quick: bool) -> Prepared:
     """The whole paper run on the Python loop: ZOH at 1 kHz, RK4, no plots (quick: 0.4 s)."""
     r = robot()
     ctrl = TaskSpaceComputedTorque(r, wmm.trajectories.paper_line())
-    q0 = r.q_from_paper(PAPER_QP0)
+    q0 = paper.q_from_paper(r, PAPER_QP0)
     duration = 0.4 if quick else 40.0
 
     def call() -> None:

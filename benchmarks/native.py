@@ -20,7 +20,19 @@ from scipy.linalg import lapack
 import wmm
 from benchmarks.cases import controller, floor_call, robot, states
 from benchmarks.registry import REGISTRY, Check, Prepared
-from wmm import native
+from wmm import paper
+from wmm.dynamics.state import State
+from wmm.sim import native
+
+_DATA: dict = {}
+
+
+def _data(r):
+    """One Pinocchio data per robot for the bare calls (states bring their own)."""
+    data = _DATA.get(id(r))
+    if data is None or data[0] is not r:
+        data = _DATA[id(r)] = (r, r.model.createData())
+    return data[1]
 
 PYTHON_FLOOR = "floor/control step (Pinocchio calls only)"
 PYTHON_FD_FLOOR = "floor/forward dynamics (Pinocchio calls only)"
@@ -75,7 +87,7 @@ def _native_step(quick: bool) -> Prepared:
     def check() -> list[Check]:
         t = 0.1
         return [Check("native torque = Python torque", fast.torque(Q[1], NU[1], t),
-                      ctrl.compute(t, r.state(Q[1], NU[1])), atol=1e-11)]
+                      ctrl.compute(t, State(r, Q[1], NU[1])), atol=1e-11)]
     return Prepared(lambda: None, [()], check, inside=_inside(fast.engine.time_step, Q, NU))
 
 
@@ -107,7 +119,7 @@ def _native_fd(quick: bool) -> Prepared:
     Q, NU, TAU = _arrays(quick)
 
     def check() -> list[Check]:
-        dyn = robot().reduced_dynamics(Q[0], NU[0])
+        dyn = paper.reduced_dynamics(robot(), Q[0], NU[0])
         return [Check("Hbar nudot + Cbar nu + Gbar = tau",
                       dyn.H @ fast.forward_dynamics(Q[0], NU[0], TAU[0]) + dyn.C @ NU[0]
                       + dyn.G, TAU[0])]
@@ -132,7 +144,7 @@ def _native_rk4(quick: bool) -> Prepared:
     Q, NU, TAU = _arrays(quick)
 
     def check() -> list[Check]:
-        from wmm.plants import ModelPlant
+        from wmm.sim.plants import ModelPlant
 
         plant = ModelPlant(robot())
         plant.reset(Q[0], NU[0])
@@ -159,7 +171,7 @@ def _paper_run(quick: bool):
 def python_run_floor(r: wmm.MobileManipulator, Q: np.ndarray, NU: np.ndarray) -> None:
     """The run's floor made from Python: per period the control step's Pinocchio calls and
     four crba + nonLinearEffects + Cholesky solves with the RK4 integrations."""
-    m, d = r.model, r.data
+    m, d = r.model, _data(r)
     step = floor_call(r)
     S, n = r.S_matrix, r.nu_size
     for k in range(len(Q)):

@@ -239,7 +239,7 @@ def machine() -> dict:
 
 def save(report: dict, path: str | Path) -> None:
     """Write a report as JSON (through a temporary file)."""
-    from wmm._io import atomic_write
+    from wmm._files import atomic_write
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     atomic_write(Path(path), lambda f: f.write(json.dumps(report, indent=2).encode()))

@@ -20,6 +20,7 @@ from benchmarks.baselines import closed_form_module, closed_form_step
 from benchmarks.cases import floor_call, step_call, terms_call
 from benchmarks.registry import Prepared, machine, save, time_case
 from controllers import TaskSpaceComputedTorque
+from wmm import paper
 
 LINKS = (3, 4, 6, 8, 10, 15, 20, 30)
 
@@ -29,7 +30,8 @@ def chain_states(chain: wmm.MobileManipulator, count: int, seed: int = 3):
     out = []
     for _ in range(count):
         qp = np.concatenate((rng.uniform(-2, 2, 3), rng.uniform(-0.8, 0.8, chain.paper_size - 3)))
-        out.append((rng.uniform(0, 40), chain.q_from_paper(qp), rng.uniform(-1, 1, chain.nu_size),
+        out.append((rng.uniform(0, 40), paper.q_from_paper(chain, qp),
+                    rng.uniform(-1, 1, chain.nu_size),
                     qp))
     return out
 

@@ -5,9 +5,9 @@
 The same runs three ways, each repeated and the median taken:
 
 - **serial**: a loop in this process calling the worker's own function
-  (:func:`wmm.sweep.execute.execute`: ``Scenario.run`` on a robot built once, then the
+  (:func:`wmm.studies.execute.execute`: ``Scenario.run`` on a robot built once, then the
   metrics), with no Dask and no Parquet;
-- **dask, 1 worker** and **dask, 2 workers**: ``wmm.sweep.run`` on a LocalCluster already
+- **dask, 1 worker** and **dask, 2 workers**: ``wmm.studies.run`` on a LocalCluster already
   started (its start-up is reported apart), rows written to Parquet included.
 
 The scheduling overhead per run is measured on runs of one control period, where the run
@@ -44,10 +44,10 @@ def _spec(duration: float, runs: int) -> str:
 
 
 def _serial(text: str) -> float:
-    import wmm.sweep
-    from wmm.sweep.execute import execute
+    import wmm.studies
+    from wmm.studies.execute import execute
 
-    runs = wmm.sweep.load_spec(text).runs()
+    runs = wmm.studies.load_spec(text).runs()
     execute(runs[0])  # builds the robot once, as a worker does
     start = time.perf_counter()
     for run in runs:
@@ -56,12 +56,12 @@ def _serial(text: str) -> float:
 
 
 def _dask(text: str, client) -> float:
-    import wmm.sweep
+    import wmm.studies
 
     out = Path(tempfile.mkdtemp(prefix="wmm-sweep-bench-"))
     try:
         start = time.perf_counter()
-        wmm.sweep.run(text, out / "study", client=client, progress=False, echo=lambda s: None)
+        wmm.studies.run(text, out / "study", client=client, progress=False, echo=lambda s: None)
         return time.perf_counter() - start
     finally:
         shutil.rmtree(out, ignore_errors=True)

@@ -1,12 +1,13 @@
 """The base of the task-space laws, which drive a task stack along a trajectory.
 
-The interface itself, :class:`wmm.controller.Controller`, is re-exported here.
+The interface itself, :class:`wmm.control.controller.Controller`, is re-exported here.
 """
 
 from __future__ import annotations
 
-from wmm.controller import Controller
-from wmm.robot import MobileManipulator
+from wmm import paper
+from wmm.control.controller import Controller
+from wmm.model.robot import MobileManipulator
 from wmm.tasks import TaskStack
 from wmm.trajectories import Reference, Trajectory, evaluate
 
@@ -36,7 +37,7 @@ class TaskSpaceController(Controller):
                  tasks: TaskStack | None = None) -> None:
         self.robot = robot
         self.trajectory = trajectory
-        stack = robot.default_tasks() if tasks is None else tasks
+        stack = paper.paper_stack(robot) if tasks is None else tasks
         if not isinstance(stack, TaskStack):
             stack = TaskStack(stack)
         self.tasks = stack.bind(robot, trajectory)

@@ -6,10 +6,10 @@ import numpy as np
 from scipy.linalg import lapack
 
 from controllers.base import TaskSpaceController
-from wmm import terms
 from wmm._validation import as_positive_gains, as_vector, check_positive
-from wmm.robot import MobileManipulator
-from wmm.state import State
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
+from wmm.model.robot import MobileManipulator
 from wmm.tasks import TaskStack
 from wmm.trajectories import Trajectory
 
@@ -105,7 +105,7 @@ class TaskSpaceComputedTorque(TaskSpaceController):
                    command: np.ndarray) -> np.ndarray:
         acceleration0 = state.nu * -self.null_damping
         if self.posture is not None:
-            theta = self.robot.paper_from_configurations(state.q[None])[0, 3:]
+            theta = self.robot.coordinates.paper_from_configurations(state.q[None])[0, 3:]
             acceleration0[2:] -= self.posture_gain * (theta - self.posture)
         tau0 = H.dot(acceleration0)
         chol, info = lapack.dpotrf(H)

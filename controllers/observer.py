@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.computed_torque import TaskSpaceComputedTorque
-from wmm import terms
 from wmm._validation import check_positive
-from wmm.actuators import effort_limits
-from wmm.robot import MobileManipulator
-from wmm.state import State
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
+from wmm.model.limits import effort_limits
+from wmm.model.robot import MobileManipulator
 from wmm.tasks import TaskStack
 from wmm.trajectories import Trajectory
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.base import TaskSpaceController
-from wmm import terms
 from wmm._validation import as_positive_gains
-from wmm.robot import MobileManipulator
-from wmm.state import State
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
+from wmm.model.robot import MobileManipulator
 from wmm.tasks import TaskStack
 from wmm.trajectories import Trajectory
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.base import Controller
+from wmm.dynamics.state import State
 from wmm.exceptions import InvalidArgumentError
-from wmm.state import State
 
 
 class TorqueReplay(Controller):

@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 
 import wmm
-from wmm.plants.mujoco import MuJoCoPlant
+from wmm.sim.plants.mujoco import MuJoCoPlant
 
-CONTROLLERS = ("computed-torque", "pd-gravity", "kinematic")
+CONTROLLERS = ("computed-torque", "pd-gravity", "resolved-rate")
 
 
 def run_one(scenario: wmm.scenarios.Scenario, setup, controller: str, plant: str,

@@ -3,7 +3,7 @@
 A controller subclasses ``controllers.Controller`` (or ``TaskSpaceController`` for a task
 stack and a trajectory) and implements ``compute(t, state) -> tau``. The state is validated
 once by the loop; ``state.q``, ``state.nu`` and the frame quantities are read-only, and the
-terms come from ``wmm.terms``. This one shapes the task-space inertia to a diagonal mass M:
+terms come from ``wmm.dynamics.terms``. This one shapes the task-space inertia to a diagonal mass M:
 
     tau = Hbar J^-1 (xdd_d - Jdot nu + M^-1 (-K e - D edot)) + Cbar nu + Gbar
 
@@ -20,8 +20,8 @@ import numpy as np
 
 import wmm
 from controllers import TaskSpaceController
-from wmm import terms
-from wmm.state import State
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
 
 
 class TaskImpedance(TaskSpaceController):

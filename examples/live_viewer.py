@@ -14,7 +14,7 @@ import argparse
 import time
 
 import wmm
-from wmm.visualization import Viewer
+from wmm.io.viewer import Viewer
 
 
 def main(argv: list[str] | None = None) -> str:

@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import wmm.sweep
-from wmm.sweep import report
+import wmm.studies
+from wmm.studies import report
 
 STUDY = """\
 [study]
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> Path:
     args = parser.parse_args(argv)
     count, duration = (4, 2.0) if args.quick else (40, 20.0)
     spec = STUDY.format(count=count, duration=duration, transient=duration / 2)
-    wmm.sweep.run(spec, args.out, workers=args.workers, progress=not args.quick)
+    wmm.studies.run(spec, args.out, workers=args.workers, progress=not args.quick)
     print(report.text(args.out))
     for path in report.write(args.out):
         print(f"wrote {path}")

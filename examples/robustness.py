@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 import wmm
-from wmm.mismatch import Mismatch, Payload
-from wmm.perturbations import Perturbations
+from wmm.sim.mismatch import Mismatch, Payload
+from wmm.sim.perturbations import Perturbations
 
 LAWS = ("computed-torque", "integral", "observer", "adaptive")
 AXES = {

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 import sympy as sp
 
-from wmm.params import PaperParameters
+from wmm.model.params import PaperParameters
 
 
 class ClosedForm(NamedTuple):

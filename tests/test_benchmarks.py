@@ -29,7 +29,7 @@ def test_every_case_ran_and_matches_its_reference(report):
                      "closed-form/control terms (one fused CSE function)",
                      "closed-form/computed-torque step", "mujoco/mass matrix + bias forces"):
         assert required in names
-    from wmm import native
+    from wmm.sim import native
 
     if native.AVAILABLE:  # the C++ cases and their floors, timed in C++, do not vanish
         for required in ("cpp-floor/control step (timed in C++)",

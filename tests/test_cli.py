@@ -13,7 +13,7 @@ def test_simulate_compares_every_controller(tmp_path):
                                        "--out", str(tmp_path), "--transient", "1"])
     assert result.exit_code == 0, result.output
     table = result.output[result.output.index("comparison"):]
-    for name in ("computed-torque", "pd-gravity", "kinematic"):
+    for name in ("computed-torque", "pd-gravity", "resolved-rate"):
         assert name in table
         with np.load(tmp_path / name / "results.npz") as data:
             assert data["t"].shape == (2001,)

@@ -16,7 +16,8 @@ from controllers import (
     TaskSpacePDGravity,
     TorqueReplay,
 )
-from wmm import trajectories
+from wmm import paper, trajectories
+from wmm.dynamics.state import State
 
 TRAJ = trajectories.circle()
 
@@ -27,11 +28,11 @@ def test_computed_torque_imposes_the_linear_error_acceleration(robot, rng):
     ctrl = TaskSpaceComputedTorque(robot, TRAJ, kp=kp, kd=kd)
     for _ in range(20):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
+        q = paper.q_from_paper(robot, qp)
         t = rng.uniform(0, 40)
         tau = ctrl(t, q, nu)
-        task = robot.task(q, nu)
-        xddot = task.J @ robot.forward_dynamics(q, nu, tau) + task.Jdot_nu
+        task = paper.task(robot, q, nu)
+        xddot = task.J @ paper.forward_dynamics(robot, q, nu, tau) + task.Jdot_nu
         xd, xd_dot, xd_ddot = TRAJ(t)
         e, e_dot = task.x - xd, task.J @ nu - xd_dot
         np.testing.assert_allclose(xddot - xd_ddot, -kd * e_dot - kp * e, atol=1e-9)
@@ -42,10 +43,10 @@ def test_computed_torque_is_eq_10_in_operational_space(robot, rng):
     ctrl = TaskSpaceComputedTorque(robot, TRAJ)
     for _ in range(10):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
+        q = paper.q_from_paper(robot, qp)
         t = rng.uniform(0, 40)
-        ops = robot.operational_space(q, nu)
-        task = robot.task(q, nu)
+        ops = paper.operational_space(robot, q, nu)
+        task = paper.task(robot, q, nu)
         xd, xd_dot, xd_ddot = TRAJ(t)
         xdot = task.J @ nu
         command = xd_ddot - 4.0 * (xdot - xd_dot) - 4.0 * (task.x - xd)
@@ -58,10 +59,10 @@ def test_pd_gravity_and_resolved_rate_formulas(robot, rng):
     rr = ResolvedRate(robot, TRAJ, kp=3.0, kd=15.0)
     for _ in range(10):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
+        q = paper.q_from_paper(robot, qp)
         t = rng.uniform(0, 40)
-        task = robot.task(q, nu)
-        G = robot.reduced_dynamics(q, np.zeros(5)).G
+        task = paper.task(robot, q, nu)
+        G = paper.reduced_dynamics(robot, q, np.zeros(5)).G
         xd, xd_dot, _ = TRAJ(t)
         e, e_dot = task.x - xd, task.J @ nu - xd_dot
         np.testing.assert_allclose(pd(t, q, nu), task.J.T @ (-300 * e - 50 * e_dot) + G,
@@ -73,10 +74,11 @@ def test_pd_gravity_and_resolved_rate_formulas(robot, rng):
 
 def test_gravity_compensation_holds_the_arm_still(robot):
     """At rest on target, PD + gravity gives exactly Gbar: the arm does not accelerate."""
-    q = robot.q_from_paper([0.0, 0.5, 0.0, 1.2, 0.3, 0.8])
-    x = robot.task(q, np.zeros(5)).x
+    q = paper.q_from_paper(robot, [0.0, 0.5, 0.0, 1.2, 0.3, 0.8])
+    x = paper.task(robot, q, np.zeros(5)).x
     hold = TaskSpacePDGravity(robot, lambda t: (x, np.zeros(5), np.zeros(5)))
-    np.testing.assert_allclose(robot.forward_dynamics(q, np.zeros(5), hold(0.0, q, np.zeros(5))),
+    np.testing.assert_allclose(
+        paper.forward_dynamics(robot, q, np.zeros(5), hold(0.0, q, np.zeros(5))),
                                0.0, atol=1e-12)
 
 
@@ -100,7 +102,7 @@ def test_a_malformed_trajectory_is_refused_at_construction(robot):
 
 def test_singular_jacobian_raises_with_the_condition_number(robot):
     ctrl = TaskSpaceComputedTorque(robot, TRAJ)
-    q = robot.q_from_paper([0.0, 0.0, 0.0, 0.3, 0.2, 0.0])  # arm stretched
+    q = paper.q_from_paper(robot, [0.0, 0.0, 0.0, 0.3, 0.2, 0.0])  # arm stretched
     with pytest.raises(wmm.SingularJacobianError) as info:
         ctrl(0.0, q, np.zeros(5))
     assert info.value.condition_number > robot.max_condition
@@ -126,11 +128,11 @@ def test_redundant_chain_keeps_the_linear_error_acceleration(rng):
     for _ in range(10):
         qp = np.concatenate((rng.uniform(-1, 1, 3), rng.uniform(-1.0, 1.0, chain.paper_size - 3)))
         nu = rng.uniform(-1, 1, chain.nu_size)
-        q = chain.q_from_paper(qp)
+        q = paper.q_from_paper(chain, qp)
         t = rng.uniform(0, 40)
         tau = ctrl(t, q, nu)
-        task = chain.task(q, nu)
-        xddot = task.J @ chain.forward_dynamics(q, nu, tau) + task.Jdot_nu
+        task = paper.task(chain, q, nu)
+        xddot = task.J @ paper.forward_dynamics(chain, q, nu, tau) + task.Jdot_nu
         xd, xd_dot, xd_ddot = TRAJ(t)
         np.testing.assert_allclose(xddot - xd_ddot,
                                    -6.0 * (task.J @ nu - xd_dot) - 9.0 * (task.x - xd),
@@ -177,8 +179,8 @@ def test_the_redundant_resolved_rate_limits_the_condition_of_j_j_t(rng):
     robot = wmm.paper_robot()
     stack = wmm.tasks.TaskStack([wmm.tasks.FramePosition(robot.ee_frame)])
     position = lambda t: tuple(row[:3] for row in TRAJ(t))  # noqa: E731
-    q = robot.q_from_paper([0.0, 0.0, 0.0, 0.3, 0.05, 0.0])  # near the stretched arm
-    J = stack.bind(robot, position).compute(robot.state(q, np.zeros(5)), 0.0).jacobian
+    q = paper.q_from_paper(robot, [0.0, 0.0, 0.0, 0.3, 0.05, 0.0])  # near the stretched arm
+    J = stack.bind(robot, position).compute(State(robot, q, np.zeros(5)), 0.0).jacobian
     JJt = J @ J.T
     condition = np.linalg.norm(JJt, 1) * np.linalg.norm(np.linalg.inv(JJt), 1)
     assert condition > 100.0  # ill-conditioned enough that a square and a double differ
@@ -210,8 +212,8 @@ def test_the_integral_law_holds_its_integrator_in_a_saturated_period(links, limi
     from controllers import ComputedTorqueIntegral
 
     robot = wmm.paper_robot(links=links)
-    near = robot.q_from_paper([*wmm.scenarios.PAPER_QP0, *[0.3] * (links - 3)])
-    x, n = robot.task(near, np.zeros(robot.nu_size)).x, robot.nu_size
+    near = paper.q_from_paper(robot, [*wmm.scenarios.PAPER_QP0, *[0.3] * (links - 3)])
+    x, n = paper.task(robot, near, np.zeros(robot.nu_size)).x, robot.nu_size
     hold = lambda t: (x, np.zeros(5), np.zeros(5))  # noqa: E731 - a fixed target
     states = [(near, np.full(n, 0.01)), (near, np.full(n, 0.02)), (near, np.full(n, 10.0))]
     limited = ComputedTorqueIntegral(robot, hold, ki=5.0, effort_limit=limit)
@@ -241,8 +243,8 @@ def test_the_redundant_law_is_its_formula(rng, posture):
     for _ in range(5):
         qp = np.concatenate((rng.uniform(-1, 1, 3), rng.uniform(-1.0, 1.0, chain.paper_size - 3)))
         nu = rng.uniform(-1, 1, chain.nu_size)
-        q, t = chain.q_from_paper(qp), rng.uniform(0, 40)
-        reduced, task = chain.reduced_dynamics(q, nu), chain.task(q, nu)
+        q, t = paper.q_from_paper(chain, qp), rng.uniform(0, 40)
+        reduced, task = paper.reduced_dynamics(chain, q, nu), paper.task(chain, q, nu)
         H, h = reduced.H, reduced.C @ nu + reduced.G
         xd, xd_dot, xd_ddot = TRAJ(t)
         a = xd_ddot - 6.0 * (task.J @ nu - xd_dot) - 9.0 * (task.x - xd) - task.Jdot_nu
@@ -275,9 +277,9 @@ def test_the_payload_regressor_is_the_difference_of_two_models(rng):
     S, ST = robot.S_matrix, robot.ST_matrix
     for _ in range(5):
         qp, nu = random_paper_state(rng)
-        state = robot.state(robot.q_from_paper(qp), nu)
+        state = State(robot, paper.q_from_paper(robot, qp), nu)
         H_i, C_i, G_i = regressor.terms(state)
-        reduced = robot.reduced_dynamics(state.q, nu)
+        reduced = paper.reduced_dynamics(robot, state.q, nu)
         np.testing.assert_allclose(np.tensordot(theta, H_i, 1),
                                    ST @ pin.crba(loaded, data, state.q) @ S - reduced.H,
                                    atol=1e-12)
@@ -314,7 +316,7 @@ def test_the_adaptive_law_forgets_at_exp_of_minus_dt_over_t_f(robot, monkeypatch
     factors = []
     monkeypatch.setattr(ctrl, "_least_squares", lambda W, r, forgetting: factors.append(
         forgetting))
-    q, nu = robot.q_from_paper(np.array([0.0, 0.0, 0.0, 0.3, 0.5, 0.4])), np.full(
+    q, nu = paper.q_from_paper(robot, np.array([0.0, 0.0, 0.0, 0.3, 0.5, 0.4])), np.full(
         robot.nu_size, 0.1)
     for t in (0.0, 0.002, 0.002, 0.005):
         ctrl(t, q, nu)
@@ -330,7 +332,7 @@ DOCUMENTED_DEFAULTS = {
     "adaptive": dict(kp=4.0, kd=4.0, forgetting_time=5.0, initial_covariance=1.0,
                      observer_gain=20.0),
     "pd-gravity": dict(kp=400.0, kd=200.0),
-    "kinematic": dict(kp=2.0, kd=20.0),
+    "resolved-rate": dict(kp=2.0, kd=20.0),
 }
 
 
@@ -363,7 +365,7 @@ def test_the_stateful_laws_take_a_task_stack_and_a_redundant_robot(name, rng):
     reference = TaskSpaceComputedTorque(chain, trajectory, tasks=swapped(), null_damping=3.0)
     assert ctrl.redundant
     qp = np.concatenate((rng.uniform(-1, 1, 3), rng.uniform(-1.0, 1.0, chain.paper_size - 3)))
-    q, nu = chain.q_from_paper(qp), rng.uniform(-1, 1, chain.nu_size)
+    q, nu = paper.q_from_paper(chain, qp), rng.uniform(-1, 1, chain.nu_size)
     np.testing.assert_allclose(ctrl(0.5, q, nu), reference(0.5, q, nu), rtol=1e-12, atol=1e-12)
 
 
@@ -416,7 +418,7 @@ def test_a_list_of_tasks_is_a_stack(robot, rng):
                                                          PlanarPoint(robot.c_frame)])
     default = TaskSpaceComputedTorque(robot, TRAJ)
     qp, nu = random_paper_state(rng)
-    q = robot.q_from_paper(qp)
+    q = paper.q_from_paper(robot, qp)
     assert listed.dim == 5
     np.testing.assert_array_equal(listed(1.0, q, nu), default(1.0, q, nu))
 
@@ -426,8 +428,8 @@ def test_the_redundant_law_refuses_j_hbar_inv_j_t_beyond_max_condition_squared(r
     accepts it, one with 0.95 sqrt(c) refuses it, naming the matrix."""
     chain = wmm.paper_robot(links=6)
     qp = np.concatenate((rng.uniform(-1, 1, 3), rng.uniform(-1.0, 1.0, 6)))
-    q, nu = chain.q_from_paper(qp), rng.uniform(-1, 1, chain.nu_size)
-    J, H = chain.task(q, nu).J, chain.reduced_dynamics(q, nu).H
+    q, nu = paper.q_from_paper(chain, qp), rng.uniform(-1, 1, chain.nu_size)
+    J, H = paper.task(chain, q, nu).J, paper.reduced_dynamics(chain, q, nu).H
     c = np.linalg.cond(J @ np.linalg.solve(H, J.T), 1)
     assert c > 20  # far from 1: the square of the limit, not twice it, is what matters
     for factor, refused in ((1.05, False), (0.95, True)):

@@ -9,6 +9,7 @@ from closed_form import S_paper as model_md_S_paper
 from conftest import random_paper_state
 
 import wmm
+from wmm import paper
 
 
 def test_native_S_is_model_md(robot):
@@ -37,10 +38,10 @@ def test_A_S_is_zero_at_random_states(robot, rng):
 
 def test_contact_points_do_not_slip(robot, rng):
     """Independent of A: the wheel material points at the ground have zero velocity."""
-    model, data = robot.model, robot.data
+    model, data = robot.model, robot.model.createData()
     for _ in range(10):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp, wheel_angles=rng.uniform(-3, 3, 2))
+        q = paper.q_from_paper(robot, qp, wheel_angles=rng.uniform(-3, 3, 2))
         v = robot.S() @ nu
         pin.forwardKinematics(model, data, q, v)
         for name in ("wheel_left_joint", "wheel_right_joint"):
@@ -55,10 +56,11 @@ def test_S_paper_and_A_paper_are_model_md(robot, rng):
     p = wmm.PaperParameters()
     for _ in range(20):
         qp, _ = random_paper_state(rng)
-        np.testing.assert_allclose(robot.S_paper(qp), model_md_S_paper(p, qp), atol=1e-15)
+        np.testing.assert_allclose(paper.S_paper(robot, qp), model_md_S_paper(p, qp), atol=1e-15)
         expected_A = np.array([[np.sin(qp[2]), -np.cos(qp[2]), p.d, 0, 0, 0]])
-        np.testing.assert_allclose(robot.A_paper(qp), expected_A, atol=1e-15)
-        np.testing.assert_allclose(robot.A_paper(qp) @ robot.S_paper(qp), 0.0, atol=1e-15)
+        np.testing.assert_allclose(paper.A_paper(robot, qp), expected_A, atol=1e-15)
+        np.testing.assert_allclose(paper.A_paper(robot, qp) @ paper.S_paper(robot, qp), 0.0,
+                                   atol=1e-15)
 
 
 def test_S_paper_maps_nu_to_the_derivative_of_the_paper_coordinates(robot, rng):
@@ -66,18 +68,18 @@ def test_S_paper_maps_nu_to_the_derivative_of_the_paper_coordinates(robot, rng):
     eps = 1e-6
     for _ in range(10):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
+        q = paper.q_from_paper(robot, qp)
         v = robot.S() @ nu
-        forward = robot.paper_from_q(pin.integrate(robot.model, q, eps * v))
-        backward = robot.paper_from_q(pin.integrate(robot.model, q, -eps * v))
-        np.testing.assert_allclose((forward - backward) / (2 * eps), robot.S_paper(qp) @ nu,
+        forward = paper.paper_from_q(robot, pin.integrate(robot.model, q, eps * v))
+        backward = paper.paper_from_q(robot, pin.integrate(robot.model, q, -eps * v))
+        np.testing.assert_allclose((forward - backward) / (2 * eps), paper.S_paper(robot, qp) @ nu,
                                    atol=1e-8)
 
 
 def test_contact_jacobians_give_the_contact_points_velocity_for_any_v(robot, rng):
     """Any v, not only S nu: each wheel's rows are the horizontal velocity, in the platform
     frame, of its material point at the ground (from forwardKinematics, independently)."""
-    from wmm import drive
+    from wmm.model import drive
 
     model, data = robot.model, robot.model.createData()
     wheels = [drive.Wheel(model.getJointId(name), 0.1)
@@ -111,7 +113,7 @@ def test_A_is_constant_in_the_platform_frame(robot, rng):
 
 
 def test_wheels_off_one_axle_are_refused(tmp_path):
-    from wmm.urdf_gen import paper_urdf
+    from wmm.model.urdf import paper_urdf
 
     text = paper_urdf().replace('<origin xyz="0.0 0.3 0.1" rpy="0 0 0"/>',
                                 '<origin xyz="0.1 0.3 0.1" rpy="0 0 0"/>', 1)
@@ -128,7 +130,7 @@ def test_wheels_off_one_axle_are_refused(tmp_path):
 def test_the_drive_names_its_velocities_and_its_lateral_rows(robot):
     """nu's entries are [wheel_right, wheel_left, joint1..3] in v; the one constraint row
     without a wheel rate is the platform's no-sideslip row (v_y = 0 at P)."""
-    model, drive = robot.model, robot._drive
+    model, drive = robot.model, robot.drive
     names = ["wheel_right_joint", "wheel_left_joint", "joint1", "joint2", "joint3"]
     assert list(drive.independent_v) == [model.joints[model.getJointId(n)].idx_v for n in names]
     assert list(drive.lateral_rows) == [r for r in range(3)
@@ -141,8 +143,8 @@ def test_the_drive_names_its_velocities_and_its_lateral_rows(robot):
 def test_a_tighter_rank_tolerance_keeps_the_same_drive(robot):
     """The rank tests do not hinge on numpy's default tolerance: S is the same at 1e-10 and
     1e-6, and a tolerance above the rows' scale refuses the drive."""
-    from wmm.drive import derive_drive
     from wmm.exceptions import RobotDescriptionError
+    from wmm.model.drive import derive_drive
 
     wheels = robot._wheels
     q = robot.q_neutral()

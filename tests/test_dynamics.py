@@ -9,7 +9,9 @@ from closed_form import reference
 from conftest import random_paper_state
 
 import wmm
-from wmm import terms
+from wmm import paper
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
 
 TOL = 1e-9
 
@@ -18,9 +20,9 @@ def test_reduced_model_and_task_match_the_closed_form_lagrangian(robot, closed_f
     for _ in range(100):
         qp, nu = random_paper_state(rng, regular=False)
         ref = reference(closed_form, qp, nu)
-        q = robot.q_from_paper(qp, wheel_angles=rng.uniform(-3, 3, 2))
-        dyn = robot.reduced_dynamics(q, nu)
-        task = robot.task(q, nu)
+        q = paper.q_from_paper(robot, qp, wheel_angles=rng.uniform(-3, 3, 2))
+        dyn = paper.reduced_dynamics(robot, q, nu)
+        task = paper.task(robot, q, nu)
         np.testing.assert_allclose(dyn.H, ref.Hbar, rtol=0, atol=TOL)
         np.testing.assert_allclose(dyn.C @ nu + dyn.G, ref.h, rtol=0, atol=TOL)
         np.testing.assert_allclose(task.x, ref.x, rtol=0, atol=TOL)
@@ -32,7 +34,7 @@ def test_gravity_term_alone_matches_the_closed_form(robot, closed_form, rng):
     """With nu = 0 only Gbar is left: checks the split of Cbar nu + Gbar."""
     for _ in range(20):
         qp, _ = random_paper_state(rng)
-        dyn = robot.reduced_dynamics(robot.q_from_paper(qp), np.zeros(5))
+        dyn = paper.reduced_dynamics(robot, paper.q_from_paper(robot, qp), np.zeros(5))
         np.testing.assert_allclose(dyn.G, reference(closed_form, qp, np.zeros(5)).h, atol=TOL)
 
 
@@ -45,13 +47,13 @@ def test_J_and_Jdot_nu_against_finite_differences_on_the_manifold(robot, rng):
     eps = 1e-6
     for _ in range(20):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
-        task = robot.task(q, nu)
+        q = paper.q_from_paper(robot, qp)
+        task = paper.task(robot, q, nu)
         forward, backward = _flow(robot, q, nu, eps)
-        tf, tb = robot.task(forward, nu), robot.task(backward, nu)
+        tf, tb = paper.task(robot, forward, nu), paper.task(robot, backward, nu)
         np.testing.assert_allclose((tf.x - tb.x) / (2 * eps), task.J @ nu, atol=1e-8)
         np.testing.assert_allclose((tf.J - tb.J) @ nu / (2 * eps), task.Jdot_nu, atol=1e-7)
-        Jdot = robot.task_jacobian_derivative(q, nu)
+        Jdot = paper.task_jacobian_derivative(robot, q, nu)
         np.testing.assert_allclose((tf.J - tb.J) / (2 * eps), Jdot, atol=1e-7)
         np.testing.assert_allclose(Jdot @ nu, task.Jdot_nu, atol=1e-12)
 
@@ -60,13 +62,13 @@ def test_each_column_of_J_against_finite_differences(robot, rng):
     """Column by column, along each independent velocity alone."""
     eps = 1e-6
     qp, _ = random_paper_state(rng)
-    q = robot.q_from_paper(qp)
-    J = robot.task(q, np.zeros(5)).J
+    q = paper.q_from_paper(robot, qp)
+    J = paper.task(robot, q, np.zeros(5)).J
     for column in range(5):
         e = np.zeros(5)
         e[column] = 1.0
         forward, backward = _flow(robot, q, e, eps)
-        dx = (robot.task(forward, e).x - robot.task(backward, e).x) / (2 * eps)
+        dx = (paper.task(robot, forward, e).x - paper.task(robot, backward, e).x) / (2 * eps)
         np.testing.assert_allclose(dx, J[:, column], atol=1e-8)
 
 
@@ -74,21 +76,21 @@ def test_Hbar_dot_minus_2_Cbar_is_skew_symmetric(robot, rng):
     eps = 1e-6
     for _ in range(20):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
+        q = paper.q_from_paper(robot, qp)
         forward, backward = _flow(robot, q, nu, eps)
-        Hdot = (robot.reduced_dynamics(forward, nu).H
-                - robot.reduced_dynamics(backward, nu).H) / (2 * eps)
-        N = Hdot - 2 * robot.reduced_dynamics(q, nu).C
+        Hdot = (paper.reduced_dynamics(robot, forward, nu).H
+                - paper.reduced_dynamics(robot, backward, nu).H) / (2 * eps)
+        N = Hdot - 2 * paper.reduced_dynamics(robot, q, nu).C
         np.testing.assert_allclose(N + N.T, 0.0, atol=1e-7)
         assert np.abs(N).max() > 1e-3  # not trivially zero
 
 
 def test_pinocchio_identities(robot, rng):
-    model, data = robot.model, robot.data
+    model, data = robot.model, robot.model.createData()
     for _ in range(20):
         q = pin.randomConfiguration(model, -3 * np.ones(robot.nq), 3 * np.ones(robot.nq))
         v = rng.uniform(-2, 2, robot.nv)
-        full = robot.full_dynamics(q, v)
+        full = terms.full_dynamics(robot.model, robot.model.createData(), q, v)
         nle = pin.nonLinearEffects(model, data, q, v).copy()
         np.testing.assert_allclose(nle, full.C @ v + full.G, atol=1e-12)
         np.testing.assert_allclose(pin.rnea(model, data, q, v, np.zeros(robot.nv)), nle,
@@ -98,7 +100,7 @@ def test_pinocchio_identities(robot, rng):
         np.testing.assert_allclose(pin.rnea(model, data, q, v, a), full.H @ a + nle, atol=1e-11)
         # The reduced model is the projection of the full one.
         nu = rng.uniform(-2, 2, 5)
-        reduced = robot.reduced_dynamics(q, nu)
+        reduced = paper.reduced_dynamics(robot, q, nu)
         nle = pin.nonLinearEffects(model, data, q, robot.S() @ nu)
         np.testing.assert_allclose(reduced.C @ nu + reduced.G, robot.S().T @ nle, atol=1e-12)
 
@@ -106,17 +108,17 @@ def test_pinocchio_identities(robot, rng):
 def test_reduced_inertia_is_symmetric_positive_definite(robot, rng):
     for _ in range(20):
         qp, nu = random_paper_state(rng, regular=False)
-        H = robot.reduced_dynamics(robot.q_from_paper(qp), nu).H
+        H = paper.reduced_dynamics(robot, paper.q_from_paper(robot, qp), nu).H
         np.testing.assert_allclose(H, H.T, atol=0)
         assert np.linalg.eigvalsh(H).min() > 1e-4
 
 
 def test_forward_dynamics_inverts_the_reduced_model(robot, rng):
     qp, nu = random_paper_state(rng)
-    q = robot.q_from_paper(qp)
+    q = paper.q_from_paper(robot, qp)
     tau = rng.uniform(-5, 5, 5)
-    nudot = robot.forward_dynamics(q, nu, tau)
-    dyn = robot.reduced_dynamics(q, nu)
+    nudot = paper.forward_dynamics(robot, q, nu, tau)
+    dyn = paper.reduced_dynamics(robot, q, nu)
     np.testing.assert_allclose(dyn.H @ nudot + dyn.C @ nu + dyn.G, tau, atol=1e-12)
 
 
@@ -124,11 +126,11 @@ def test_operational_space_model_reproduces_the_task_acceleration(robot, rng):
     """H~ xddot + C~ xdot + G~ = J^-T tau along the true motion (eq. 9 with J^-1 Jdot)."""
     for _ in range(20):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
+        q = paper.q_from_paper(robot, qp)
         tau = rng.uniform(-5, 5, 5)
-        task = robot.task(q, nu)
-        xddot = task.J @ robot.forward_dynamics(q, nu, tau) + task.Jdot_nu
-        ops = robot.operational_space(q, nu)
+        task = paper.task(robot, q, nu)
+        xddot = task.J @ paper.forward_dynamics(robot, q, nu, tau) + task.Jdot_nu
+        ops = paper.operational_space(robot, q, nu)
         lhs = ops.H @ xddot + ops.C @ (task.J @ nu) + ops.G
         np.testing.assert_allclose(lhs, np.linalg.solve(task.J.T, tau), rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(ops.H, ops.H.T, atol=1e-9)
@@ -138,13 +140,13 @@ def test_operational_space_model_reproduces_the_task_acceleration(robot, rng):
 def test_printed_C_tilde_with_the_typo_would_be_wrong(robot, rng):
     """The paper's Jdot^-1 J form differs: the correction is not cosmetic."""
     qp, nu = random_paper_state(rng)
-    q = robot.q_from_paper(qp)
-    task = robot.task(q, nu)
-    reduced = robot.reduced_dynamics(q, nu)
-    Jdot = robot.task_jacobian_derivative(q, nu)
+    q = paper.q_from_paper(robot, qp)
+    task = paper.task(robot, q, nu)
+    reduced = paper.reduced_dynamics(robot, q, nu)
+    Jdot = paper.task_jacobian_derivative(robot, q, nu)
     J_inv = np.linalg.inv(task.J)
     typo = J_inv.T @ (reduced.C - reduced.H @ np.linalg.solve(Jdot, task.J)) @ J_inv
-    assert np.abs(typo - robot.operational_space(q, nu).C).max() > 1e-3
+    assert np.abs(typo - paper.operational_space(robot, q, nu).C).max() > 1e-3
 
 
 def test_det_J_is_the_closed_form_product(robot, closed_form, rng):
@@ -152,7 +154,7 @@ def test_det_J_is_the_closed_form_product(robot, closed_form, rng):
     p = wmm.PaperParameters()
     for _ in range(20):
         qp, nu = random_paper_state(rng, regular=False)
-        det = np.linalg.det(robot.task(robot.q_from_paper(qp), nu).J)
+        det = np.linalg.det(paper.task(robot, paper.q_from_paper(robot, qp), nu).J)
         det_arm = np.linalg.det(np.asarray(closed_form.task_jac(qp), dtype=float)[:3, 3:])
         assert det == pytest.approx(-(p.r ** 2 * p.d / (2 * p.b)) * det_arm, rel=1e-9, abs=1e-15)
 
@@ -161,11 +163,11 @@ def test_det_J_is_the_closed_form_product(robot, closed_form, rng):
                          ids=["stretched", "folded", "wrist-on-yaw-axis"])
 def test_J_is_singular_at_the_arm_singularities(robot, arm):
     qp = np.array([0.4, -0.2, 0.7, *arm])
-    q = robot.q_from_paper(qp)
-    J = robot.task(q, np.zeros(5)).J
+    q = paper.q_from_paper(robot, qp)
+    J = paper.task(robot, q, np.zeros(5)).J
     assert abs(np.linalg.det(J)) < 1e-15
     with pytest.raises(wmm.SingularJacobianError) as info:
-        robot.operational_space(q, np.zeros(5))
+        paper.operational_space(robot, q, np.zeros(5))
     assert info.value.condition_number > robot.max_condition
 
 
@@ -173,7 +175,7 @@ def test_J_is_singular_everywhere_when_d_is_zero(rng):
     robot = wmm.paper_robot(wmm.PaperParameters(d=0.0))
     for _ in range(10):
         qp, nu = random_paper_state(rng)
-        J = robot.task(robot.q_from_paper(qp), nu).J
+        J = paper.task(robot, paper.q_from_paper(robot, qp), nu).J
         assert abs(np.linalg.det(J)) < 1e-15
         assert np.linalg.matrix_rank(J) == 4
         with pytest.raises(wmm.SingularJacobianError):
@@ -186,7 +188,7 @@ def test_J_is_regular_on_the_paper_scenario(robot):
     # Initial state, and the steady state on the line: E 0.5 m left of C and 0.5 m above l1.
     steady_arm = _steady_arm(p)
     for qp in (qp0, np.array([1.0, 0.5, 0.0, *steady_arm])):
-        J = robot.task(robot.q_from_paper(qp), np.zeros(5)).J
+        J = paper.task(robot, paper.q_from_paper(robot, qp), np.zeros(5)).J
         assert abs(np.linalg.det(J)) > 1e-6
         factors = terms.factor_task_jacobian(J, robot.max_condition)
         assert np.isfinite(factors.condition_number)
@@ -211,8 +213,8 @@ def test_a_longer_chain_matches_its_closed_form(rng):
         qp = rng.uniform(-2.0, 2.0, chain.paper_size)
         nu = rng.uniform(-2.0, 2.0, chain.nu_size)
         ref = reference(model, qp, nu)
-        q = chain.q_from_paper(qp)
-        dyn, task = chain.reduced_dynamics(q, nu), chain.task(q, nu)
+        q = paper.q_from_paper(chain, qp)
+        dyn, task = paper.reduced_dynamics(chain, q, nu), paper.task(chain, q, nu)
         np.testing.assert_allclose(dyn.H, ref.Hbar, atol=TOL)
         np.testing.assert_allclose(dyn.C @ nu + dyn.G, ref.h, atol=TOL)
         np.testing.assert_allclose(task.J, ref.J, atol=TOL)
@@ -228,7 +230,7 @@ def test_each_term_is_computed_once_per_state_and_read_only(robot, monkeypatch):
             calls[name] += 1
             return original(*args)
         monkeypatch.setattr(pin, name, counted)
-    state = robot.state(robot.q_from_paper(np.zeros(6)), np.ones(5))
+    state = State(robot, paper.q_from_paper(robot, np.zeros(6)), np.ones(5))
     for _ in range(3):
         H, h, G = terms.mass_matrix(state), terms.bias(state), terms.gravity(state)
         terms.forward_dynamics(state, np.ones(5))
@@ -236,7 +238,7 @@ def test_each_term_is_computed_once_per_state_and_read_only(robot, monkeypatch):
     for array in (H, h, G):
         with pytest.raises(ValueError, match="read-only"):
             array[0] = 1.0
-    other = robot.state(robot.q_from_paper([0.0, 0.0, 0.0, 0.0, 1.0, 0.5]), np.zeros(5))
+    other = State(robot, paper.q_from_paper(robot, [0.0, 0.0, 0.0, 0.0, 1.0, 0.5]), np.zeros(5))
     assert not np.allclose(terms.mass_matrix(other), H)  # a new state: new terms
     assert calls["crba"] == 2
 
@@ -246,8 +248,8 @@ def test_the_plant_s_forward_dynamics_is_the_state_s(robot, rng):
     data = robot.model.createData()
     for _ in range(10):
         qp, nu = random_paper_state(rng)
-        q, tau = robot.q_from_paper(qp), rng.uniform(-5, 5, 5)
-        expected = terms.forward_dynamics(robot.state(q, nu), tau)
+        q, tau = paper.q_from_paper(robot, qp), rng.uniform(-5, 5, 5)
+        expected = terms.forward_dynamics(State(robot, q, nu), tau)
         got = terms.reduced_forward_dynamics(robot.model, data, robot.S_matrix,
                                              robot.ST_matrix, q, robot.S_matrix @ nu, tau)
         np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12)

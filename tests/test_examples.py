@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import wmm.sweep
+import wmm.studies
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
@@ -90,7 +90,7 @@ def test_robustness_report(tmp_path):
 def test_monte_carlo_study(tmp_path, capsys):
     out = load("monte_carlo_study").main(["--quick", "--workers", "2",
                                           "--out", str(tmp_path / "study")])
-    rows = wmm.sweep.load(out)
+    rows = wmm.studies.load(out)
     assert len(rows) == 12 and rows["seed"].nunique() == 4  # 4 draws x 3 laws
     assert (rows["status"] == "completed").all()
     text = capsys.readouterr().out

@@ -27,10 +27,11 @@ from click.testing import CliRunner
 from conftest import default_signals
 
 import wmm
-from wmm._io import STAGE_VARIABLE, atomic_write, check_file_target, deferred_signals
+from wmm._files import atomic_write, check_file_target
+from wmm._signals import STAGE_VARIABLE, deferred_signals
 from wmm.cli import main, summary_table
-from wmm.limits import limit_usage
-from wmm.result import check_writable
+from wmm.io.limit_report import limit_usage
+from wmm.io.result import check_writable
 
 WMM = str(Path(sys.executable).with_name("wmm"))
 
@@ -110,7 +111,7 @@ def test_atomic_write_refuses_a_link_that_appears_while_it_writes(tmp_path):
 @pytest.mark.parametrize("kind", ["link", "dangling", "fifo", "missing-directory"])
 def test_animate_refuses_an_html_target_before_starting_the_viewer(saved, tmp_path, kind,
                                                                    monkeypatch):
-    from wmm import visualization
+    from wmm.io import viewer as visualization
 
     started = []
     monkeypatch.setattr(visualization.Viewer, "__init__",

@@ -16,11 +16,12 @@ from click.testing import CliRunner
 
 import wmm
 from controllers import TaskSpaceComputedTorque
-from wmm import native
-from wmm.actuators import Actuator, Motors
+from wmm import paper
 from wmm.cli import main
-from wmm.plants import ModelPlant
-from wmm.sensors import RobotSensor
+from wmm.sim import native
+from wmm.sim.actuators import Actuator, Motors
+from wmm.sim.plants import ModelPlant
+from wmm.sim.sensors import RobotSensor
 
 PAPER = wmm.scenarios.get("paper-line")
 NATIVE = pytest.mark.skipif(not native.AVAILABLE, reason=native.REASON)
@@ -199,7 +200,7 @@ def test_a_run_failing_before_its_first_sample_keeps_its_initial_state(robot, ba
     assert (result.status, result.meta["cause"]) == ("error", "RuntimeError: std::bad_cast")
     assert result.meta["samples"] == 1 and result.meta["failed_at"] == 0.0
     np.testing.assert_array_equal(result.q_pin[0], setup.q0)
-    np.testing.assert_allclose(result.x[0], robot.task(setup.q0, setup.nu0).x, atol=1e-15)
+    np.testing.assert_allclose(result.x[0], paper.task(robot, setup.q0, setup.nu0).x, atol=1e-15)
     np.testing.assert_array_equal(result.tau, np.zeros((1, 5)))  # no command yet
     _assert_whole(result)
     result.save(tmp_path / "r", plots=False)
@@ -299,7 +300,7 @@ def test_the_sample_a_run_stops_at_is_completed_from_its_state(backend, strict):
                                    rtol=0, atol=1e-9, err_msg=name)
     np.testing.assert_array_equal(result.tau[-1], result.tau[-2])
     np.testing.assert_array_equal(result.tau_commanded[-1], result.tau_commanded[-2])
-    task = robot.task(result.q_pin[-1], result.nu[-1])
+    task = paper.task(robot, result.q_pin[-1], result.nu[-1])
     np.testing.assert_allclose(result.x[-1], task.x, rtol=0, atol=1e-12)
 
 
@@ -367,14 +368,14 @@ def test_ctrl_c_anywhere_in_a_sample_leaves_whole_samples(robot, stage, samples)
     from sample 4); in the plant's step after it, sample 5 is whole already; before its
     state is recorded, the run ends with sample 4."""
     parts = _Interrupting(robot, stage)
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, parts.law, q0, np.zeros(5), 0.02, plant=parts.plant,
                           sensor=parts.sensor, actuator=parts.actuator, raise_on_failure=False,
                           trajectory=wmm.trajectories.paper_line())
     assert (result.status, result.meta["samples"]) == ("interrupted", samples)
     _assert_whole(result)
     np.testing.assert_array_equal(result.tau, np.tile([1.0, 1.0, 0.5, -0.5, 0.2], (samples, 1)))
-    np.testing.assert_allclose(result.x[-1], robot.task(result.q_pin[-1], result.nu[-1]).x,
+    np.testing.assert_allclose(result.x[-1], paper.task(robot, result.q_pin[-1], result.nu[-1]).x,
                                rtol=0, atol=1e-12)
 
 
@@ -390,7 +391,7 @@ def test_ctrl_c_anywhere_in_a_sample_leaves_whole_samples(robot, stage, samples)
                                                   "torques"),
 ])
 def test_a_law_returning_no_real_torques_is_a_controller_error_naming_them(robot, law, cause):
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     with pytest.raises(wmm.SimulationError, match=r"\(controller-error\)") as caught:
         wmm.simulate(robot, law, q0, np.zeros(5), 0.01, trajectory=wmm.trajectories.paper_line())
     result = caught.value.result
@@ -409,7 +410,7 @@ def test_a_law_raising_mid_run_ends_with_its_last_sample_whole(robot):
             raise ValueError("bad gains")
         return np.full(5, t)
 
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, law, q0, np.zeros(5), 0.02, raise_on_failure=False,
                           trajectory=wmm.trajectories.paper_line())
     assert (result.status, result.meta["cause"]) == ("controller-error", "ValueError: bad gains")

@@ -16,8 +16,9 @@ from click.testing import CliRunner
 from conftest import random_paper_state
 
 import wmm
+from wmm import paper
 from wmm.cli import main
-from wmm.plants.mujoco import MuJoCoParameters, MuJoCoPlant
+from wmm.sim.plants.mujoco import MuJoCoParameters, MuJoCoPlant
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -42,7 +43,7 @@ def test_mujoco_s_terms_are_the_reduced_model_with_the_added_inertia(robot, rng)
     added = []
     for _ in range(8):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp, wheel_angles=rng.uniform(-3, 3, 2))
+        q = paper.q_from_paper(robot, qp, wheel_angles=rng.uniform(-3, 3, 2))
         T = _projection(plant, q)
         plant.reset(q, nu)
         M = np.zeros((m.nv, m.nv))
@@ -54,7 +55,7 @@ def test_mujoco_s_terms_are_the_reduced_model_with_the_added_inertia(robot, rng)
         T_dot_nu[:3] = np.cross([0.0, 0.0, d.qvel[5]], d.qvel[:3])
         h_truth = S.T @ pin.nonLinearEffects(plant.truth, truth_data, q, S @ nu)
         np.testing.assert_allclose(T.T @ (d.qfrc_bias + M @ T_dot_nu), h_truth, atol=1e-9)
-        added.append(np.abs(H_truth - robot.reduced_dynamics(q, nu).H).max())
+        added.append(np.abs(H_truth - paper.reduced_dynamics(robot, q, nu).H).max())
     # What MuJoCo adds is the plant's 1 kg wheels and padding, nothing else: not zero...
     assert min(added) > 1e-3
     assert set(plant.mismatch) == {"wheel_left_joint", "wheel_right_joint", "joint2", "joint3"}
@@ -123,7 +124,7 @@ def test_an_unstable_setting_ends_as_diverged_not_as_a_silent_reset(robot, tmp_p
 def test_mujoco_s_bad_acceleration_warning_ends_the_run(robot, tmp_path, monkeypatch):
     """Torques so large MuJoCo rejects the acceleration: diverged, named, not reset."""
     monkeypatch.chdir(tmp_path)
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     no_ceiling = wmm.DivergenceLimits(max_torque=1e300, max_rate=1e300, max_distance=1e300)
     result = wmm.simulate(robot, lambda t, q, nu: np.full(5, 1e13), q0, np.zeros(5), 1.0,
                           plant=MuJoCoPlant(robot), divergence=no_ceiling,
@@ -205,8 +206,8 @@ def test_perturbations_act_on_the_mujoco_plant_as_on_the_model():
     """An unknown 0.25 kg payload, 20 N m motors and position noise, on MuJoCo: computed
     torque sags about 0.49 m as on the model plant, the observer holds E, and the motors
     never give more than their limit."""
-    from wmm.mismatch import Mismatch, Payload
-    from wmm.perturbations import Perturbations
+    from wmm.sim.mismatch import Mismatch, Payload
+    from wmm.sim.perturbations import Perturbations
 
     scenario = wmm.scenarios.get("paper-line")
     setup = scenario.setup()

@@ -15,11 +15,14 @@ import pytest
 from conftest import random_paper_state, shared
 
 import wmm
-from wmm import native, terms
-from wmm.disturbances import Wrench
-from wmm.mismatch import Mismatch, Payload
-from wmm.perturbations import Perturbations
-from wmm.plants import ModelPlant
+from wmm import paper
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
+from wmm.sim import native
+from wmm.sim.disturbances import Wrench
+from wmm.sim.mismatch import Mismatch, Payload
+from wmm.sim.perturbations import Perturbations
+from wmm.sim.plants import ModelPlant
 from wmm.tasks import FrameOrientation, FramePosition, JointPosture, PlanarPoint, TaskStack
 
 pytestmark = pytest.mark.skipif(not native.AVAILABLE, reason=native.REASON)
@@ -39,7 +42,8 @@ def tiago_level():
 def _paper_states(robot, rng, count):
     for _ in range(count):
         qp, nu = random_paper_state(rng)
-        yield robot.q_from_paper(qp, wheel_angles=rng.uniform(-3, 3, 2)), nu, rng.uniform(0, 40)
+        q = paper.q_from_paper(robot, qp, wheel_angles=rng.uniform(-3, 3, 2))
+        yield q, nu, rng.uniform(0, 40)
 
 
 def _compare_terms_and_torques(controller, states, atol, torque_rtol=None):
@@ -48,7 +52,7 @@ def _compare_terms_and_torques(controller, states, atol, torque_rtol=None):
     robot = controller.robot
     for q, nu, t in states:
         H, h, task = fast.control_terms(q, nu, t)
-        state = robot.state(q, nu)
+        state = State(robot, q, nu)
         reference = controller.tasks.compute(state, t)
         close(H, terms.mass_matrix(state), atol)
         close(h, terms.bias(state), atol)
@@ -100,7 +104,7 @@ def test_postures_and_held_orientations(tiago_level, rng):
         nu, t = rng.uniform(-1, 1, robot.nu_size), rng.uniform(0, 20)
         law.reset()
         fast.reset()
-        reference = law.tasks.compute(robot.state(q, nu), t)
+        reference = law.tasks.compute(State(robot, q, nu), t)
         for a, b in zip(fast.control_terms(q, nu, t)[2], reference, strict=True):
             close(a, b, 1e-12)
         law.reset()
@@ -121,7 +125,7 @@ def test_forward_dynamics_and_the_rk4_step(robot, rng):
     for q, nu, _ in _paper_states(robot, rng, 20):
         tau = rng.uniform(-5, 5, 5)
         close(fast.forward_dynamics(q, nu, tau),
-              terms.forward_dynamics(robot.state(q, nu), tau), 1e-12)
+              terms.forward_dynamics(State(robot, q, nu), tau), 1e-12)
         python.reset(q, nu)
         python.t = 0.4
         python.step(tau, 1e-3)
@@ -208,8 +212,9 @@ def test_quantization_runs_the_same_up_to_one_encoder_count():
     if differs.any():  # one count of an angle, or of a rate (step / dt)
         counts = np.abs(fast.nu_measured[first] - python.nu_measured[first]) / (step / 1e-3)
         robot = wmm.paper_robot()
-        arm = np.abs(robot.paper_from_configurations(fast.q_measured[first:first + 1])
-                     - robot.paper_from_configurations(python.q_measured[first:first + 1]))
+        arm = np.abs(robot.coordinates.paper_from_configurations(fast.q_measured[first:first + 1])
+                     - robot.coordinates.paper_from_configurations(
+                         python.q_measured[first:first + 1]))
         assert np.allclose(np.round(counts), counts, atol=1e-6) and counts.max() <= 1 + 1e-6
         assert arm[0, 3:].max() <= step + 1e-9
     assert first > 500  # observed a flip at 2.2 s

@@ -22,7 +22,8 @@ from conftest import default_signals
 
 import wmm
 from controllers import TaskSpaceComputedTorque
-from wmm._io import STAGE_VARIABLE
+from wmm import paper
+from wmm._signals import STAGE_VARIABLE
 from wmm.cli import main
 
 WMM = str(Path(sys.executable).with_name("wmm"))
@@ -208,7 +209,7 @@ def test_an_interrupted_save_keeps_the_old_result_whole(robot, tmp_path, monkeyp
     old = _run(robot, 0.5)
     old.save(tmp_path / "r")
     before = {p.name: p.read_bytes() for p in (tmp_path / "r").iterdir()}
-    from wmm import plots
+    from wmm.io import figures as plots
 
     def interrupted(result, directory, transient):
         (Path(directory) / "paths.png").write_bytes(b"half")
@@ -235,7 +236,7 @@ def test_files_get_the_umask_s_modes(robot, tmp_path):
 def test_single_files_get_the_umask_s_modes_too(tmp_path):
     """The shared writer (figures' HTML, benchmark reports, a study's table and report) gives
     the umask's mode, not its temporary file's 0600."""
-    from wmm._io import atomic_write
+    from wmm._files import atomic_write
 
     previous = os.umask(0o027)
     try:
@@ -258,7 +259,7 @@ def test_summary_json_is_strict(robot, tmp_path):
 
 # --------------------------------------------------------------------------- failures in the run
 def test_huge_torques_end_as_diverged_not_a_raw_error(robot):
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, lambda t, q, nu: np.full(5, 1e200), q0, np.zeros(5), 1.0,
                           raise_on_failure=False)
     assert result.status == "diverged" and "over the ceiling" in result.meta["cause"]
@@ -277,7 +278,7 @@ def test_an_exception_in_a_user_controller_keeps_the_run(robot, tmp_path):
             raise RuntimeError("sensor cable unplugged")
         return np.zeros(5)
 
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     with pytest.raises(wmm.SimulationError, match=r"\(controller-error\): RuntimeError: sensor "
                        "cable unplugged") as info:
         wmm.simulate(robot, flaky, q0, np.zeros(5), 1.0)
@@ -288,7 +289,7 @@ def test_an_exception_in_a_user_controller_keeps_the_run(robot, tmp_path):
 
 
 def test_a_singular_start_in_solve_ivp_keeps_its_initial_state(robot, tmp_path):
-    q0 = robot.q_from_paper([0.0, 0.0, 0.0, 0.3, 0.2, 1e-9])  # stretched: J singular
+    q0 = paper.q_from_paper(robot, [0.0, 0.0, 0.0, 0.3, 0.2, 1e-9])  # stretched: J singular
     ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
     result = wmm.simulate(robot, ctrl, q0, np.zeros(5), 1.0, mode="solve_ivp",
                           raise_on_failure=False)
@@ -311,7 +312,7 @@ def test_numerical_divergence_is_not_blamed_on_the_jacobian(tmp_path, args):
 def test_a_near_singular_start_stops_before_absurd_torques(robot):
     scenario = wmm.scenarios.get("paper-line")
     setup = scenario.setup(robot)
-    q0 = robot.q_from_paper([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, 1e-5])
+    q0 = paper.q_from_paper(robot, [0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, 1e-5])
     result = wmm.simulate(robot, scenario.controller(setup=setup), q0, setup.nu0, 5.0,
                           raise_on_failure=False)
     assert result.status == "diverged" and result.t[-1] < 0.1
@@ -357,9 +358,9 @@ def test_each_controller_gets_its_own_gains(tmp_path):
                                        "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     gains = {name: wmm.Result.load(tmp_path / name).meta["controller_parameters"]["kp"]
-             for name in ("computed-torque", "pd-gravity", "kinematic")}
+             for name in ("computed-torque", "pd-gravity", "resolved-rate")}
     assert gains == {"computed-torque": [9.0] * 5, "pd-gravity": [400.0] * 5,
-                     "kinematic": [2.0] * 5}
+                     "resolved-rate": [2.0] * 5}
 
 
 def _broken_results(tmp_path: Path, robot) -> dict[str, Path]:
@@ -379,7 +380,7 @@ def _broken_results(tmp_path: Path, robot) -> dict[str, Path]:
         path = case(name)
         (path / "results.npz").write_bytes(data)
         (path / "summary.json").write_text(summary)
-    arrays = {n: getattr(good, n) for n in wmm.result.ARRAYS}
+    arrays = {n: getattr(good, n) for n in wmm.io.result.ARRAYS}
     for name, change in (("empty", lambda a: {k: v[:0] for k, v in a.items()}),
                          ("nan", lambda a: {**a, "q_pin": np.full_like(a["q_pin"], np.nan)}),
                          ("short", lambda a: {**a, "x": a["x"][:3]})):
@@ -405,24 +406,24 @@ def test_animate_refuses_what_is_not_a_whole_result(robot, tmp_path):
 def test_solve_ivp_records_each_sample_s_time_state_and_torque(robot):
     """The adaptive integrator's samples at k dt: t, the state, and the law's torque there."""
     ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, ctrl, q0, np.zeros(5), 0.05, 1e-2, mode="solve_ivp")
     np.testing.assert_allclose(result.t, np.arange(6) * 1e-2, rtol=0, atol=1e-15)
     for k in (0, 3, 5):
         tau = ctrl(result.t[k], result.q_pin[k], result.nu[k])
         np.testing.assert_array_equal(result.tau[k], tau)
         np.testing.assert_array_equal(result.tau_commanded[k], tau)
-        np.testing.assert_allclose(result.x[k], robot.task(result.q_pin[k], result.nu[k]).x,
+        np.testing.assert_allclose(result.x[k], paper.task(robot, result.q_pin[k], result.nu[k]).x,
                                    atol=1e-15)
 
 
 def test_a_singular_solve_ivp_start_keeps_its_task_rows_at_t_0(robot):
-    q0 = robot.q_from_paper([0.0, 0.0, 0.0, 0.3, 0.2, 1e-9])  # stretched: J singular
+    q0 = paper.q_from_paper(robot, [0.0, 0.0, 0.0, 0.3, 0.2, 1e-9])  # stretched: J singular
     line = wmm.trajectories.paper_line()
     result = wmm.simulate(robot, TaskSpaceComputedTorque(robot, line), q0, np.zeros(5), 1.0,
                           mode="solve_ivp", raise_on_failure=False)
     assert result.t.tolist() == [0.0]
-    np.testing.assert_allclose(result.x[0], robot.task(q0, np.zeros(5)).x, atol=1e-15)
+    np.testing.assert_allclose(result.x[0], paper.task(robot, q0, np.zeros(5)).x, atol=1e-15)
     np.testing.assert_allclose(result.error[0], result.x[0] - line(0.0)[0], atol=1e-15)
 
 
@@ -441,18 +442,18 @@ def _stopping(exc):
     (ValueError("bad gains"), "controller-error", "ValueError: bad gains"),
 ])
 def test_the_cause_names_what_stopped_the_run(robot, exc, status, cause):
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, _stopping(exc), q0, np.zeros(5), 0.05, raise_on_failure=False)
     assert (result.status, result.meta["cause"]) == (status, cause)
     assert result.t[-1] == pytest.approx(0.01)
 
 
 def test_a_failing_plant_is_an_error_named_by_its_type(robot):
-    class Broken(wmm.plants.ModelPlant):
+    class Broken(wmm.sim.plants.ModelPlant):
         def step(self, tau, dt):
             raise RuntimeError("the floor gave way")
 
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), q0, np.zeros(5), 0.05,
                           plant=Broken(robot), raise_on_failure=False)
     assert (result.status, result.meta["cause"]) == ("error", "RuntimeError: the floor gave way")
@@ -465,7 +466,7 @@ def test_a_singular_stop_gives_the_configuration_it_stopped_at(tmp_path):
                                    *wmm.trajectories.paper_line()(t)[0][3:]]),
                          *wmm.trajectories.paper_line()(t)[1:])
     result = wmm.simulate(robot, TaskSpaceComputedTorque(robot, xd_high),
-                          robot.q_from_paper(wmm.scenarios.PAPER_QP0), np.zeros(5), 10.0,
+                          paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0), np.zeros(5), 10.0,
                           raise_on_failure=False)
     assert result.status == "singular"
     qp = np.array2string(result.q[-1], precision=5)
@@ -475,20 +476,21 @@ def test_a_singular_stop_gives_the_configuration_it_stopped_at(tmp_path):
 def test_a_divergence_states_the_condition_number_where_it_stopped(robot):
     """Divergence, not singularity, is blamed; the cause adds J's condition number at the last
     sample, flagged as near a singularity past 1e4."""
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line(), kp=1e6, kd=2e3)
     result = wmm.simulate(robot, ctrl, q0, np.zeros(5), 2.0, raise_on_failure=False)
     assert result.status == "diverged"
-    J = robot.task(result.q_pin[-1], result.nu[-1]).J
+    J = paper.task(robot, result.q_pin[-1], result.nu[-1]).J
     condition = np.linalg.cond(J)
     expected = f"; the task Jacobian's condition number there is {condition:.3g}"
     assert condition < 1e4 and result.meta["cause"].endswith(expected)
     setup = wmm.scenarios.get("paper-line").setup(robot)
     near = wmm.simulate(robot, wmm.scenarios.get("paper-line").controller(setup=setup),
-                        robot.q_from_paper([0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4, 1e-7]),
+                        paper.q_from_paper(robot, [0.0, -1.0, np.pi / 2, np.pi / 4, np.pi / 4,
+                                                   1e-7]),
                         setup.nu0, 5.0, raise_on_failure=False)
     assert near.status == "diverged" and near.meta["cause"].endswith(" (near a singularity)")
-    assert 1e4 < np.linalg.cond(robot.task(near.q_pin[-1], near.nu[-1]).J) < 1e8
+    assert 1e4 < np.linalg.cond(paper.task(robot, near.q_pin[-1], near.nu[-1]).J) < 1e8
 
 
 @pytest.mark.parametrize("backend", ["python", "native"])
@@ -500,7 +502,7 @@ def test_the_state_leaving_its_envelope_ends_the_run_as_diverged(robot, limits, 
     """The paper's run drives P past 1.5 m from the origin (at 9 s) and its rates past 0.2 (at
     3 ms): each envelope stops the run at the first state outside it, on either loop; the
     samples before it are kept, all inside."""
-    from wmm import native
+    from wmm.sim import native
 
     if backend == "native" and not native.AVAILABLE:
         pytest.skip(native.REASON)
@@ -522,7 +524,7 @@ def test_a_solver_that_stops_early_keeps_its_samples_and_names_its_message(robot
     its status ``diverged`` and its cause the solver's message."""
     import scipy.integrate
 
-    import wmm.plants.model as model_plant
+    import wmm.sim.plants.model as model_plant
 
     def gives_up(fun, span, y0, t_eval, **options):
         solution = scipy.integrate.solve_ivp(fun, (span[0], 0.02), y0,
@@ -531,7 +533,7 @@ def test_a_solver_that_stops_early_keeps_its_samples_and_names_its_message(robot
         return solution
 
     monkeypatch.setattr(model_plant, "solve_ivp", gives_up)
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), q0, np.zeros(5), 0.05, 1e-2,
                           mode="solve_ivp", raise_on_failure=False)
     assert result.status == "diverged"
@@ -543,11 +545,11 @@ def test_a_solver_that_stops_early_keeps_its_samples_and_names_its_message(robot
 def test_the_envelope_bounds_y_as_it_bounds_x(robot, backend):
     """Heading +y at 0.5 m/s under the paper's law: P leaves |y| <= 0.01 m at 0.02 s while x
     stays near 0, and the run stops there."""
-    from wmm import native
+    from wmm.sim import native
 
     if backend == "native" and not native.AVAILABLE:
         pytest.skip(native.REASON)
-    q0 = robot.q_from_paper([0.0, 0.3, np.pi / 2, 0.3, 0.2, 0.4])  # P at the origin
+    q0 = paper.q_from_paper(robot, [0.0, 0.3, np.pi / 2, 0.3, 0.2, 0.4])  # P at the origin
     nu0 = np.zeros(5)
     nu0[:2] = 0.5 / robot.wheel_radius[0]  # both wheels: straight ahead at 0.5 m/s
     law = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
@@ -560,7 +562,7 @@ def test_the_envelope_bounds_y_as_it_bounds_x(robot, backend):
 
 def test_available_memory_is_mem_available_of_proc_meminfo(meminfo):
     """2048 kB of MemAvailable are 2 MiB; without the file (not Linux) the memory is unknown."""
-    from wmm import loop
+    from wmm.sim import loop
 
     meminfo.write_text("MemTotal:       4096 kB\nMemFree:        1024 kB\n"
                        "MemAvailable:   2048 kB\n")
@@ -573,12 +575,12 @@ def test_available_memory_is_mem_available_of_proc_meminfo(meminfo):
 def test_a_progress_callback_hears_every_percent_and_the_end(robot, backend):
     """1005 steps: (10, 1005), (20, 1005), ... every 1 % (10 steps) and the last step from
     the Python loop; the last step only from the native loop (its run takes 10 ms)."""
-    from wmm import native
+    from wmm.sim import native
 
     if backend == "native" and not native.AVAILABLE:
         pytest.skip(native.REASON)
     heard = []
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     law = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
     wmm.simulate(robot, law, q0, np.zeros(5), 1.005, backend=backend,
                  progress=lambda step, total: heard.append((step, total)))
@@ -597,8 +599,8 @@ def test_a_signal_in_process_ends_either_loop_as_interrupted(robot, backend, sig
     kept."""
     import threading
 
-    from wmm import native
     from wmm.cli import _on_signal
+    from wmm.sim import native
 
     if backend == "native" and not native.AVAILABLE:
         pytest.skip(native.REASON)

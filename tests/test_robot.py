@@ -10,8 +10,9 @@ import pytest
 from conftest import random_paper_state
 
 import wmm
-from wmm.robots import paper_urdf_path
-from wmm.urdf_gen import paper_urdf
+from wmm import paper
+from wmm.model.robots import paper_urdf_path
+from wmm.model.urdf import paper_urdf
 
 URDF = Path(__file__).resolve().parent.parent / "urdf" / "wmm.urdf"
 
@@ -25,17 +26,18 @@ def test_paper_coordinates_round_trip(robot, rng):
     for _ in range(20):
         qp, _ = random_paper_state(rng)
         wheels = rng.uniform(-3, 3, 2)
-        q = robot.q_from_paper(qp, wheel_angles=wheels)
-        np.testing.assert_allclose(robot.paper_from_q(q), qp, atol=1e-14)
+        q = paper.q_from_paper(robot, qp, wheel_angles=wheels)
+        np.testing.assert_allclose(paper.paper_from_q(robot, q), qp, atol=1e-14)
         np.testing.assert_allclose(robot.wheel_angles(q), wheels, atol=1e-14)
 
 
 def test_paper_coordinates_place_C_ahead_of_the_axle(robot, rng):
     """C is the frame at distance d ahead of the planar root P along the heading."""
     qp, _ = random_paper_state(rng)
-    q = robot.q_from_paper(qp)
-    pin.framesForwardKinematics(robot.model, robot.data, q)
-    c = robot.data.oMf[robot.model.getFrameId("C")].translation
+    q = paper.q_from_paper(robot, qp)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    c = data.oMf[robot.model.getFrameId("C")].translation
     np.testing.assert_allclose(c, [qp[0], qp[1], 0.0], atol=1e-14)
     np.testing.assert_allclose(q[:2] + 0.3 * np.array([np.cos(qp[2]), np.sin(qp[2])]), qp[:2])
 
@@ -48,28 +50,28 @@ def test_paper_coordinates_place_C_ahead_of_the_axle(robot, rng):
 ])
 def test_bad_paper_coordinates(robot, bad, message):
     with pytest.raises(wmm.InvalidArgumentError, match=message):
-        robot.q_from_paper(bad)
+        paper.q_from_paper(robot, bad)
 
 
 def test_bad_configurations_are_refused(robot):
-    q = robot.q_from_paper(np.zeros(6))
+    q = paper.q_from_paper(robot, np.zeros(6))
     with pytest.raises(wmm.InvalidArgumentError, match=r"q: expected shape \(11,\)"):
-        robot.task(q[:-1], np.zeros(5))
+        paper.task(robot, q[:-1], np.zeros(5))
     not_unit = q.copy()
     not_unit[2:4] = 0.6, 0.6
     with pytest.raises(wmm.InvalidArgumentError, match=r"cos/sin pair q\[2:4\].*unit length"):
-        robot.reduced_dynamics(not_unit, np.zeros(5))
+        paper.reduced_dynamics(robot, not_unit, np.zeros(5))
     wheel = q.copy()
     j = robot.model.joints[robot.model.getJointId("wheel_left_joint")]
     wheel[j.idx_q] = 2.0
     with pytest.raises(wmm.InvalidArgumentError, match="wheel_left_joint"):
-        robot.paper_from_q(wheel)
+        paper.paper_from_q(robot, wheel)
     with pytest.raises(wmm.InvalidArgumentError, match="nu: expected shape"):
-        robot.task(q, np.zeros(4))
+        paper.task(robot, q, np.zeros(4))
     with pytest.raises(wmm.InvalidArgumentError, match="nu: expected finite"):
-        robot.reduced_dynamics(q, [0, 0, np.nan, 0, 0])
+        paper.reduced_dynamics(robot, q, [0, 0, np.nan, 0, 0])
     with pytest.raises(wmm.InvalidArgumentError, match="tau"):
-        robot.forward_dynamics(q, np.zeros(5), np.zeros(6))
+        paper.forward_dynamics(robot, q, np.zeros(5), np.zeros(6))
 
 
 def _from_urdf(**overrides):
@@ -82,9 +84,10 @@ def _from_urdf(**overrides):
 def test_from_urdf_gives_the_paper_robot(robot, rng):
     other = _from_urdf(half_track=0.3)
     qp, nu = random_paper_state(rng)
-    q = robot.q_from_paper(qp)
+    q = paper.q_from_paper(robot, qp)
     np.testing.assert_array_equal(other.S(), robot.S())
-    np.testing.assert_allclose(other.reduced_dynamics(q, nu).H, robot.reduced_dynamics(q, nu).H)
+    np.testing.assert_allclose(paper.reduced_dynamics(other, q, nu).H,
+                               paper.reduced_dynamics(robot, q, nu).H)
 
 
 @pytest.mark.parametrize("overrides, error, message", [
@@ -130,9 +133,9 @@ def test_locking_a_joint_removes_it(robot):
     locked = _from_urdf(locked_joints={"joint1": 0.5})
     assert locked.nu_size == 4 and locked.paper_size == 5
     qp = np.array([0.1, 0.2, 0.3, 0.4, 1.0])
-    x_locked = locked.task(locked.q_from_paper(qp), np.zeros(4)).x
-    full = robot.q_from_paper(np.array([0.1, 0.2, 0.3, 0.5, 0.4, 1.0]))
-    np.testing.assert_allclose(x_locked, robot.task(full, np.zeros(5)).x, atol=1e-14)
+    x_locked = paper.task(locked, paper.q_from_paper(locked, qp), np.zeros(4)).x
+    full = paper.q_from_paper(robot, np.array([0.1, 0.2, 0.3, 0.5, 0.4, 1.0]))
+    np.testing.assert_allclose(x_locked, paper.task(robot, full, np.zeros(5)).x, atol=1e-14)
 
 
 @pytest.mark.parametrize("field, value", [("r", 0.0), ("b", -1.0), ("m0", 0.0),

@@ -10,14 +10,16 @@ from click.testing import CliRunner
 from conftest import random_paper_state, shared
 
 import wmm
-from wmm import terms
-from wmm.actuators import Motors
+from wmm import paper
 from wmm.cli import main
-from wmm.disturbances import Wrench, parse
-from wmm.mismatch import Mismatch, Payload
-from wmm.perturbations import Perturbations
-from wmm.plants import ModelPlant
-from wmm.sensors import RobotSensor
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
+from wmm.sim.actuators import Motors
+from wmm.sim.disturbances import Wrench, parse
+from wmm.sim.mismatch import Mismatch, Payload
+from wmm.sim.perturbations import Perturbations
+from wmm.sim.plants import ModelPlant
+from wmm.sim.sensors import RobotSensor
 
 NEW_LAWS = ("integral", "observer", "adaptive")
 SCENARIO = wmm.scenarios.get("paper-line")
@@ -166,7 +168,7 @@ def test_the_paper_robot_mismatch_is_generated_from_its_parameters(robot, rng):
                         half_track_error=0.01)
     generated = mismatch.apply(robot)
     loaded = wmm.MobileManipulator.from_urdf(
-        wmm.robots.paper_urdf_path(), ee_frame="ee_link", d=0.3, wheel_radius=0.1,
+        wmm.model.robots.paper_urdf_path(), ee_frame="ee_link", d=0.3, wheel_radius=0.1,
         wheels=("wheel_left_joint", "wheel_right_joint"))
     edited = mismatch.apply(loaded)
     assert generated.wheel_radius == pytest.approx((0.102, 0.102))
@@ -174,11 +176,11 @@ def test_the_paper_robot_mismatch_is_generated_from_its_parameters(robot, rng):
     assert edited.half_track == pytest.approx(0.31)
     for _ in range(5):
         qp, nu = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
-        a, b = generated.reduced_dynamics(q, nu), edited.reduced_dynamics(q, nu)
+        q = paper.q_from_paper(robot, qp)
+        a, b = paper.reduced_dynamics(generated, q, nu), paper.reduced_dynamics(edited, q, nu)
         np.testing.assert_allclose(a.H, b.H, atol=1e-12)
         np.testing.assert_allclose(a.C @ nu + a.G, b.C @ nu + b.G, atol=1e-12)
-        assert np.abs(a.H - robot.reduced_dynamics(q, nu).H).max() > 1e-3
+        assert np.abs(a.H - paper.reduced_dynamics(robot, q, nu).H).max() > 1e-3
 
 
 def test_a_payload_adds_its_point_mass(robot, rng):
@@ -186,8 +188,8 @@ def test_a_payload_adds_its_point_mass(robot, rng):
     frame = robot.model.getFrameId(robot.ee_frame)
     for _ in range(5):
         qp, _ = random_paper_state(rng)
-        q = robot.q_from_paper(qp)
-        state = robot.state(q, np.zeros(5))
+        q = paper.q_from_paper(robot, qp)
+        state = State(robot, q, np.zeros(5))
         R, p = state.frame_placement(frame)
         point = p + R @ np.array([0.0, 0.0, 0.1])
         # Gravity of a point mass at `point`: its world Jacobian's z row times m g.
@@ -196,7 +198,8 @@ def test_a_payload_adds_its_point_mass(robot, rng):
         J = pin.getFrameJacobian(robot.model, data, frame, pin.LOCAL_WORLD_ALIGNED)
         J_point = J[:3] - pin.skew(R @ np.array([0.0, 0.0, 0.1])) @ J[3:]
         expected = robot.S_matrix.T @ (J_point.T @ np.array([0.0, 0.0, 0.5 * 9.81]))
-        gained = truth.reduced_gravity(q) - robot.reduced_gravity(q)
+        zero = np.zeros(robot.nu_size)
+        gained = terms.gravity(State(truth, q, zero)) - terms.gravity(State(robot, q, zero))
         np.testing.assert_allclose(gained, expected, atol=1e-12)
         del point
 
@@ -223,7 +226,7 @@ def test_motors_by_hand(robot):
 def test_the_sensor_delays_quantizes_and_draws_noise_from_its_seed(robot, rng):
     delayed = RobotSensor(robot, delay=3)
     delayed.reset(10, 1e-3)
-    truths = [(robot.q_from_paper(rng.uniform(-1, 1, 6)), rng.uniform(-1, 1, 5))
+    truths = [(paper.q_from_paper(robot, rng.uniform(-1, 1, 6)), rng.uniform(-1, 1, 5))
               for _ in range(8)]
     seen = [delayed.measure(k, q, nu) for k, (q, nu) in enumerate(truths)]
     for k, (q, nu) in enumerate(seen):
@@ -232,7 +235,7 @@ def test_the_sensor_delays_quantizes_and_draws_noise_from_its_seed(robot, rng):
     coarse = RobotSensor(robot, quantization=0.01)
     coarse.reset(1, 1e-3)
     q, nu = coarse.measure(0, *truths[0])
-    theta = robot.paper_from_q(q)[3:]
+    theta = paper.paper_from_q(robot, q)[3:]
     np.testing.assert_allclose(theta / 0.01, np.round(theta / 0.01), atol=1e-9)
     np.testing.assert_allclose(nu / 10.0, np.round(nu / 10.0), atol=1e-9)
     noisy = [RobotSensor(robot, position_noise=1e-3, rate_noise=1e-2, seed=s) for s in (7, 7, 8)]
@@ -253,14 +256,14 @@ def test_a_wrench_enters_the_model_plant_as_J_transpose_f(robot, rng, target):
     plant = ModelPlant(robot, [wrench])
     frame = robot.model.getFrameId(robot.ee_frame if target == "ee" else robot.c_frame)
     qp, nu = random_paper_state(rng)
-    q = robot.q_from_paper(qp)
+    q = paper.q_from_paper(robot, qp)
     tau = rng.uniform(-1, 1, 5)
     v = robot.S_matrix @ nu
-    J = robot.state(q, nu).frame_jacobian(frame)
-    pushed = terms.forward_dynamics(robot.state(q, nu), tau + J.T @ wrench.wrench)
+    J = State(robot, q, nu).frame_jacobian(frame)
+    pushed = terms.forward_dynamics(State(robot, q, nu), tau + J.T @ wrench.wrench)
     np.testing.assert_allclose(plant.acceleration(q, nu, tau, v, 0.7), pushed, atol=1e-12)
     np.testing.assert_allclose(plant.acceleration(q, nu, tau, v, 1.0),
-                               terms.forward_dynamics(robot.state(q, nu), tau), atol=1e-12)
+                               terms.forward_dynamics(State(robot, q, nu), tau), atol=1e-12)
     assert parse("platform:5,0@1,2") == Wrench("platform", (5.0, 0.0, 0.0), start=1.0, end=2.0)
 
 
@@ -275,7 +278,7 @@ def test_the_observer_sees_a_push(setup):
     result = SCENARIO.run("observer", push, setup=setup, duration=18.0)
     robot = setup.robot
     k = round(13.9 / 1e-3)
-    J = robot.state(result.q_pin[k], result.nu[k]).frame_jacobian(
+    J = State(robot, result.q_pin[k], result.nu[k]).frame_jacobian(
         robot.model.getFrameId(robot.ee_frame))
     np.testing.assert_allclose(result.disturbance_estimate[k], J[:3].T @ [0.0, 0.0, -3.0],
                                atol=1e-4)  # observed 5.5e-5 N m off

@@ -12,9 +12,11 @@ from scipy.linalg import expm
 
 import wmm
 from controllers import CONTROLLERS, TaskSpaceComputedTorque, TorqueReplay
+from wmm import paper as wmm_paper
 from wmm import trajectories
-from wmm.coordinates import planar_dexp_inv
-from wmm.result import ARRAYS
+from wmm.dynamics.state import State
+from wmm.io.result import ARRAYS
+from wmm.model.coordinates import planar_dexp_inv
 
 Q0 = np.array(wmm.scenarios.PAPER_QP0)  # the paper's initial pose, written once
 
@@ -33,7 +35,7 @@ def analytic_error(t: np.ndarray, e0: np.ndarray, edot0: np.ndarray, kp: float, 
 
 def departure(robot, result, traj, kp=4.0, kd=4.0):
     e0 = result.error[0]
-    edot0 = robot.task(result.q_pin[0], result.nu[0]).J @ result.nu[0] - traj(0.0)[1]
+    edot0 = wmm_paper.task(robot, result.q_pin[0], result.nu[0]).J @ result.nu[0] - traj(0.0)[1]
     return np.abs(result.error - analytic_error(result.t, e0, edot0, kp, kd)).max(axis=1)
 
 
@@ -41,7 +43,7 @@ def departure(robot, result, traj, kp=4.0, kd=4.0):
 def paper(robot):
     traj = trajectories.paper_line()
     ctrl = TaskSpaceComputedTorque(robot, traj, kp=4.0, kd=4.0)
-    q0 = robot.q_from_paper(Q0)
+    q0 = wmm_paper.q_from_paper(robot, Q0)
     runs = {
         "continuous": wmm.simulate(robot, ctrl, q0, np.zeros(5), 40.0, 1e-3, mode="continuous"),
         "zoh": wmm.simulate(robot, ctrl, q0, np.zeros(5), 40.0, 1e-3),
@@ -115,7 +117,7 @@ def test_lateral_velocity_of_P_stays_at_zero(paper):
 def test_rk4_agrees_with_solve_ivp(robot):
     traj = trajectories.circle()
     ctrl = TaskSpaceComputedTorque(robot, traj)
-    q0 = robot.q_from_paper(Q0)
+    q0 = wmm_paper.q_from_paper(robot, Q0)
     rk4 = wmm.simulate(robot, ctrl, q0, np.zeros(5), 5.0, 1e-3, mode="continuous")
     ivp = wmm.simulate(robot, ctrl, q0, np.zeros(5), 5.0, 1e-3, mode="solve_ivp")
     assert ivp.t.size == rk4.t.size
@@ -128,7 +130,7 @@ def test_rk4_agrees_with_solve_ivp(robot):
 def test_rk4_on_the_manifold_is_fourth_order(robot, rng):
     """Uncontrolled motion (gravity on, zero torque): halving dt divides the error by 16."""
     qp, nu0 = random_paper_state(rng)
-    q0 = robot.q_from_paper(qp)
+    q0 = wmm_paper.q_from_paper(robot, qp)
     zero = lambda t, q, nu: np.zeros(5)  # noqa: E731
     reference = wmm.simulate(robot, zero, q0, nu0, 1.0, 1e-3, mode="solve_ivp", rtol=1e-12,
                              atol=1e-13)
@@ -155,9 +157,10 @@ def test_planar_chart_velocity_inverts_pinocchio_dintegrate(rng):
 def test_kinetic_energy_is_conserved_without_gravity_and_torque(rng):
     robot = wmm.paper_robot(wmm.PaperParameters(gravity=0.0))
     qp, nu0 = random_paper_state(rng)
-    run = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), robot.q_from_paper(qp), nu0, 5.0,
+    run = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), wmm_paper.q_from_paper(robot, qp),
+                       nu0, 5.0,
                        1e-3)
-    energy = np.array([0.5 * nu @ robot.reduced_dynamics(q, nu).H @ nu
+    energy = np.array([0.5 * nu @ wmm_paper.reduced_dynamics(robot, q, nu).H @ nu
                        for q, nu in zip(run.q_pin[::50], run.nu[::50], strict=True)])
     assert energy[0] > 0.1
     assert np.abs(energy / energy[0] - 1).max() < 1e-9
@@ -169,12 +172,12 @@ def test_kinetic_energy_is_conserved_without_gravity_and_torque(rng):
 def test_every_controller_tracks_without_diverging(robot, name, traj_name):
     traj = trajectories.TRAJECTORIES[traj_name]()
     ctrl = CONTROLLERS[name](robot, traj)
-    result = wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 25.0, 1e-3)
+    result = wmm.simulate(robot, ctrl, wmm_paper.q_from_paper(robot, Q0), np.zeros(5), 25.0, 1e-3)
     assert result.completed
     # Observed after 20 s (line, circle) [m]; bounds 10 x those: the model-based laws reach
     # 1e-10, the model-light ones (PD, resolved rate) lag on the circle.
     observed = {"computed-torque": (4.7e-10, 8.8e-11), "pd-gravity": (3.7e-8, 3.8e-3),
-                "kinematic": (4.4e-9, 3.8e-4), "integral": (3.4e-10, 1.3e-11),
+                "resolved-rate": (4.4e-9, 3.8e-4), "integral": (3.4e-10, 1.3e-11),
                 "observer": (4.7e-10, 8.8e-11), "adaptive": (2.5e-9, 2.6e-9)}
     bound = 10 * observed[name][traj_name == "circle"]
     assert np.abs(result.error[result.t >= 20.0]).max() < bound
@@ -237,11 +240,12 @@ def test_saving_never_leaves_a_half_written_file(tmp_path, paper, monkeypatch):
 def test_dt_must_divide_the_duration(robot):
     ctrl = TaskSpaceComputedTorque(robot, trajectories.paper_line())
     with pytest.raises(wmm.InvalidArgumentError, match=r"dt: 0\.0007 s does not divide"):
-        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 1.0, 7e-4)
+        wmm.simulate(robot, ctrl, wmm_paper.q_from_paper(robot, Q0), np.zeros(5), 1.0, 7e-4)
     with pytest.raises(wmm.InvalidArgumentError, match="mode"):
-        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 1.0, 1e-3, mode="euler")
+        wmm.simulate(robot, ctrl, wmm_paper.q_from_paper(robot, Q0), np.zeros(5), 1.0, 1e-3,
+                     mode="euler")
     with pytest.raises(wmm.InvalidArgumentError, match="duration"):
-        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), -1.0, 1e-3)
+        wmm.simulate(robot, ctrl, wmm_paper.q_from_paper(robot, Q0), np.zeros(5), -1.0, 1e-3)
 
 
 def _out_of_reach(t):
@@ -258,7 +262,7 @@ def test_a_run_into_a_singularity_stops_with_its_time_and_keeps_the_samples(tmp_
     ctrl = TaskSpaceComputedTorque(robot, _out_of_reach)
     message = r"stopped at t = [0-9.]+ s \(singular\): .*singular.* at qp = \["
     with pytest.raises(wmm.SimulationError, match=message) as info:
-        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 10.0, 1e-3)
+        wmm.simulate(robot, ctrl, wmm_paper.q_from_paper(robot, Q0), np.zeros(5), 10.0, 1e-3)
     error = info.value
     assert error.status == "singular" and isinstance(error.cause, wmm.SingularJacobianError)
     assert error.cause.condition_number > 1e4
@@ -282,7 +286,7 @@ def test_exploding_torques_end_as_diverged_before_any_singularity(robot):
     """With no ceiling the same run blows up to a non-finite state; the ceiling stops it
     first, as diverged, not as a singular Jacobian."""
     ctrl = TaskSpaceComputedTorque(robot, _out_of_reach)
-    q0 = robot.q_from_paper(Q0)
+    q0 = wmm_paper.q_from_paper(robot, Q0)
     with pytest.raises(wmm.SimulationError, match=r"\(diverged\): .*over the ceiling") as info:
         wmm.simulate(robot, ctrl, q0, np.zeros(5), 10.0, 1e-3)
     assert info.value.status == "diverged"
@@ -303,7 +307,7 @@ def test_a_trajectory_that_goes_bad_mid_run(robot):
     ctrl = TaskSpaceComputedTorque(robot, bad_later)
     message = r"stopped at t = 0\.501 s \(controller-error\): .*xd_ddot has shape"
     with pytest.raises(wmm.SimulationError, match=message) as info:
-        wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 2.0, 1e-3)
+        wmm.simulate(robot, ctrl, wmm_paper.q_from_paper(robot, Q0), np.zeros(5), 2.0, 1e-3)
     # the sample at 0.501 s has no task values (its reference is the broken one): the
     # partial run is the 501 whole samples before it, and says where it stopped
     partial = info.value.result
@@ -318,7 +322,7 @@ def test_non_finite_torques_stop_the_run(robot):
         return np.full(5, np.nan) if t >= 0.01 else np.zeros(5)
 
     with pytest.raises(wmm.SimulationError, match="non-finite torques") as info:
-        wmm.simulate(robot, nan_after, robot.q_from_paper(Q0), np.zeros(5), 1.0, 1e-3)
+        wmm.simulate(robot, nan_after, wmm_paper.q_from_paper(robot, Q0), np.zeros(5), 1.0, 1e-3)
     assert info.value.time == pytest.approx(0.01)
     assert info.value.status == "diverged"
 
@@ -328,12 +332,12 @@ def test_without_the_native_core_the_python_loop_runs_with_one_notice(robot, mon
     loop, and a single one-line notice (not one per run)."""
     import warnings
 
-    from wmm import loop, native
+    from wmm.sim import loop, native
 
     monkeypatch.setattr(native, "AVAILABLE", False)
     monkeypatch.setattr(native, "REASON", "needs the native core, which is not built (test)")
     monkeypatch.setattr(loop, "_NOTICE_GIVEN", [])
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     ctrl = TaskSpaceComputedTorque(robot, trajectories.paper_line())
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -348,7 +352,7 @@ def test_without_the_native_core_the_python_loop_runs_with_one_notice(robot, mon
 
 def test_the_loop_hands_the_actuator_each_period_s_index(robot):
     """An actuator of the user's own gets k = 0, 1, ..., steps with the command of sample k."""
-    from wmm.actuators import Actuator
+    from wmm.sim.actuators import Actuator
 
     class Recording(Actuator):
         def __init__(self):
@@ -360,7 +364,7 @@ def test_the_loop_hands_the_actuator_each_period_s_index(robot):
 
     actuator = Recording()
     law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, law, q0, np.zeros(5), 0.01, actuator=actuator,
                           backend="python")
     assert [k for k, _ in actuator.calls] == list(range(11))
@@ -374,11 +378,11 @@ def test_one_state_per_sample_serves_the_record_and_the_law(robot, monkeypatch, 
     """With an exact sensor the law gets the recorded state, so each sample runs one
     kinematics pass (11 states for 10 steps); a sensor's measurement needs a second."""
     built = []
-    state = robot.state
-    monkeypatch.setattr(robot, "state", lambda q, nu: built.append(1) or state(q, nu))
+    monkeypatch.setattr(wmm.sim.loop, "State",
+                        lambda owner, q, nu: built.append(1) or State(owner, q, nu))
     law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
-    sensor = wmm.sensors.RobotSensor(robot, position_noise=1e-6) if noisy else None
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
+    sensor = wmm.sim.sensors.RobotSensor(robot, position_noise=1e-6) if noisy else None
     wmm.simulate(robot, law, q0, np.zeros(5), 0.01, backend="python",
                  **({"sensor": sensor} if noisy else {}))
     assert len(built) == (22 if noisy else 11) + 1  # and one for the initial rank check
@@ -387,7 +391,7 @@ def test_one_state_per_sample_serves_the_record_and_the_law(robot, monkeypatch, 
 def test_a_law_may_return_a_list_but_not_a_wrong_shape(robot):
     """A plain function's list of torques is taken as the array; three torques for five
     velocities end the run as a controller error naming the shapes and the time."""
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     listed = wmm.simulate(robot, lambda t, q, nu: [0.0, 0.0, 1.0, 0.0, 0.0], q0, np.zeros(5),
                           0.01)
     assert listed.status == "completed"
@@ -400,7 +404,7 @@ def test_a_law_may_return_a_list_but_not_a_wrong_shape(robot):
 
 
 def test_a_result_names_each_task_row_s_label_and_unit(robot):
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
     result = wmm.simulate(robot, law, q0, np.zeros(5), 0.002)
     assert result.meta["units"] == ["m"] * 5 and len(result.meta["labels"]) == 5
@@ -425,7 +429,7 @@ def test_the_progress_bar_moves_every_percent_and_closes(robot, monkeypatch):
             self.closed = True
 
     monkeypatch.setattr(tqdm, "tqdm", Bar)
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
     wmm.simulate(robot, law, q0, np.zeros(5), 1.005, progress=True, backend="python")
     (bar,) = bars
@@ -445,9 +449,9 @@ def test_the_record_follows_the_law_s_own_stack_given_its_own_trajectory(robot):
 
     law = TaskSpaceComputedTorque(robot, swapped, tasks=[PlanarPoint(robot.c_frame),
                                                           FramePosition(robot.ee_frame)])
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, law, q0, np.zeros(5), 0.002, trajectory=swapped)
-    np.testing.assert_array_equal(result.x[0], np.roll(robot.task(q0, np.zeros(5)).x, 2))
+    np.testing.assert_array_equal(result.x[0], np.roll(wmm_paper.task(robot, q0, np.zeros(5)).x, 2))
     assert result.meta["labels"][:2] == list(law.tasks.labels)[:2]
 
 
@@ -455,7 +459,7 @@ def test_the_record_follows_the_law_s_own_stack_given_its_own_trajectory(robot):
 def test_a_run_outside_its_envelope_from_the_start_is_refused_before_it_starts(robot,
                                                                                backend):
     """It would keep no sample: the initial state is refused, naming the limit."""
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)  # P 1.3 m from the origin along y
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)  # P 1.3 m from the origin along y
     law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
     with pytest.raises(wmm.InvalidArgumentError, match=r"^q0: P starts 1.3 m from the origin "
                        r"along x or y, outside the divergence envelope \(max_distance 0\.5 m\)"):
@@ -470,7 +474,7 @@ def test_a_run_outside_its_envelope_from_the_start_is_refused_before_it_starts(r
 def test_a_run_larger_than_the_memory_is_refused_with_both_sizes(robot, meminfo):
     """1e8 samples of 42 numbers need 31.29 GiB; MemAvailable says 2 GiB."""
     meminfo.write_text(f"MemAvailable:   {2 * 2 ** 20} kB\n")
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     with pytest.raises(wmm.InvalidArgumentError,
                        match=r"^duration: recording 100000001 samples needs 31\.29 GiB, more "
                              r"than the 2\.00 GiB of memory available"):
@@ -480,19 +484,19 @@ def test_a_run_larger_than_the_memory_is_refused_with_both_sizes(robot, meminfo)
 
 def test_each_bad_argument_of_simulate_is_named(robot):
     """One wrong argument at a time, and the start of the message each gets."""
-    from wmm.plants import ModelPlant
+    from wmm.sim.plants import ModelPlant
 
     chain = wmm.paper_robot(links=4)
-    noisy = wmm.sensors.RobotSensor(robot, position_noise=1e-6)
+    noisy = wmm.sim.sensors.RobotSensor(robot, position_noise=1e-6)
     cases = [
         (dict(dt=-1e-3), r"^dt: expected a positive finite number, got -0\.001"),
         (dict(duration=0.0), r"^duration: expected a positive finite number, got 0\.0"),
         (dict(duration=1e-9), r"^dt: 0\.001 s does not divide duration 1e-09 s"),
         (dict(mode="euler"), r"^mode: expected one of \('zoh', 'continuous', 'solve_ivp'\), "
                              r"got 'euler'"),
-        (dict(plant="mujoco"), r"^plant: expected a wmm\.plants\.Plant, got 'mujoco'"),
-        (dict(sensor="exact"), r"^sensor: expected a wmm\.sensors\.Sensor, got 'exact'"),
-        (dict(actuator=1), r"^actuator: expected a wmm\.actuators\.Actuator, got 1"),
+        (dict(plant="mujoco"), r"^plant: expected a wmm\.sim\.plants\.Plant, got 'mujoco'"),
+        (dict(sensor="exact"), r"^sensor: expected a wmm\.sim\.sensors\.Sensor, got 'exact'"),
+        (dict(actuator=1), r"^actuator: expected a wmm\.sim\.actuators\.Actuator, got 1"),
         (dict(plant=ModelPlant(chain)), rf"^plant: its robot {chain.name!r} does not have the "
                                         rf"coordinates of {robot.name!r}"),
         (dict(mode="continuous", sensor=noisy), r"^mode: 'continuous' runs the model plant "
@@ -503,7 +507,7 @@ def test_each_bad_argument_of_simulate_is_named(robot):
          r"state between calls and needs mode='zoh'"),
         (dict(backend="gpu"), r"^backend: expected one of"),
     ]
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     for arguments, message in cases:
         arguments = dict(arguments)
         law = CONTROLLERS[arguments.pop("controller", "computed-torque")](
@@ -513,7 +517,7 @@ def test_each_bad_argument_of_simulate_is_named(robot):
 
 
 def test_a_result_s_metadata_names_the_run(robot):
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
     meta = wmm.simulate(robot, law, q0, np.zeros(5), 0.004, 2e-3, backend="python").meta
     assert {key: meta[key] for key in ("robot", "mode", "dt", "duration", "controller",
@@ -529,9 +533,9 @@ def test_a_result_s_metadata_names_the_run(robot):
 @pytest.mark.parametrize("backend", ["python", "auto"])
 def test_the_motors_report_their_saturation_in_the_metadata(robot, backend):
     """Limits of 5 N m: the time in saturation is dt per sample whose command exceeds them."""
-    from wmm.actuators import Motors
+    from wmm.sim.actuators import Motors
 
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
     result = wmm.simulate(robot, law, q0, np.zeros(5), 0.01, actuator=Motors(robot, 5.0),
                           backend=backend)

@@ -24,12 +24,12 @@ from conftest import default_signals
 from test_sweep import DEADLINE, wait_until
 
 import wmm
-import wmm.sweep
+import wmm.studies
 from wmm.cli import main
-from wmm.sweep import report
-from wmm.sweep.execute import blank_row, execute
-from wmm.sweep.spec import SpecError
-from wmm.sweep.store import Store, StudyCorruptError
+from wmm.studies import report
+from wmm.studies.execute import blank_row, execute
+from wmm.studies.spec import SpecError
+from wmm.studies.store import Store, StudyCorruptError
 
 distributed = pytest.importorskip("distributed")
 
@@ -41,7 +41,7 @@ WMM = str(Path(sys.executable).with_name("wmm"))
 def _by_hand(out: Path, text: str, batches: list[list[int]], cause: str = "by hand") -> list:
     """A study directory holding rows written without running anything: one part per batch
     of run indices, each row status ``error`` with ``cause``."""
-    spec = wmm.sweep.load_spec(text)
+    spec = wmm.studies.load_spec(text)
     runs = spec.runs()
     store = Store(out, spec)
     parts = [store.append([blank_row(runs[i], "error", cause) for i in batch])
@@ -60,7 +60,7 @@ def test_a_truncated_part_is_named_by_load_the_report_and_the_cli(tmp_path):
     out = tmp_path / "study"
     first, _ = _by_hand(out, TINY, [[0, 1], [2, 3]])
     _truncate(first)
-    for read in (wmm.sweep.load, report.write, report.text):
+    for read in (wmm.studies.load, report.write, report.text):
         with pytest.raises(StudyCorruptError) as info:
             read(out)
         message = str(info.value)
@@ -79,13 +79,13 @@ def test_a_rerun_moves_a_truncated_part_aside_and_runs_its_runs_again(tmp_path):
     first, second = _by_hand(out, TINY, [[0, 1], [2, 3]])
     _truncate(first)
     lines: list[str] = []
-    wmm.sweep.run(TINY, out, workers=1, progress=False, echo=lines.append)
+    wmm.studies.run(TINY, out, workers=1, progress=False, echo=lines.append)
     moved = out / "quarantine" / first.name
     assert moved.exists() and not first.exists() and second.exists()
     assert any(line.startswith(f"wmm sweep: moved the unreadable {first.name} (ArrowInvalid:")
                and line.endswith("its runs run again") for line in lines), lines
     assert any("4 runs, 2 stored, 2 to run" in line for line in lines), lines
-    rows = wmm.sweep.load(out).set_index("index")
+    rows = wmm.studies.load(out).set_index("index")
     assert list(rows.index) == [0, 1, 2, 3]
     assert (rows.loc[[0, 1], "status"] == "completed").all()  # run again
     assert (rows.loc[[2, 3], "cause"] == "by hand").all()  # kept, not rerun
@@ -100,7 +100,7 @@ def test_a_part_without_run_ids_is_refused_too(tmp_path):
     stray = out / "runs" / "part-000009-stray.parquet"
     pq.write_table(pa.table({"x": [1.0]}), stray)
     with pytest.raises(StudyCorruptError, match="it has no run_id column"):
-        wmm.sweep.load(out)
+        wmm.studies.load(out)
 
 
 # --------------------------------------------------------------------------- too many runs
@@ -111,11 +111,11 @@ GRID_AXES = ("kp", "kd", "payload", "payload_x", "payload_y", "payload_z", "mass
 def _refused_lean(text: str) -> tuple[str, int]:
     """Load ``text``, expecting a refusal; return its message and the peak of the memory
     Python allocated meanwhile [bytes]."""
-    wmm.sweep.load_spec("[study]\nscenario='paper-line'\n")  # imports, caches: not counted
+    wmm.studies.load_spec("[study]\nscenario='paper-line'\n")  # imports, caches: not counted
     tracemalloc.start()
     try:
         with pytest.raises(SpecError) as info:
-            wmm.sweep.load_spec(text)
+            wmm.studies.load_spec(text)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
@@ -146,22 +146,22 @@ def test_a_billion_draws_are_refused_by_counting():
 def test_the_cap_is_settable_in_the_spec_and_by_argument(tmp_path):
     text = "[study]\nscenario='paper-line'\nduration=0.1\n[grid]\nkp=[1.0, 2.0, 3.0]\n"
     with pytest.raises(SpecError, match=r"line 4: study\.max_runs: 3 runs .* max_runs = 2"):
-        wmm.sweep.load_spec(text.replace("duration=0.1", "duration=0.1\nmax_runs=2"))
+        wmm.studies.load_spec(text.replace("duration=0.1", "duration=0.1\nmax_runs=2"))
     with pytest.raises(SpecError, match=r"3 runs \(1 controller x grid\.kp 3\), more than "
                                         r"max_runs = 2"):
-        wmm.sweep.load_spec(text, max_runs=2)
-    assert len(wmm.sweep.load_spec(text, max_runs=3).runs()) == 3
-    spec = wmm.sweep.load_spec(text.replace("duration=0.1", "duration=0.1\nmax_runs=2"),
+        wmm.studies.load_spec(text, max_runs=2)
+    assert len(wmm.studies.load_spec(text, max_runs=3).runs()) == 3
+    spec = wmm.studies.load_spec(text.replace("duration=0.1", "duration=0.1\nmax_runs=2"),
                                max_runs=3)  # the argument over the spec
-    assert spec.count() == 3 and spec == wmm.sweep.load_spec(text)  # not its identity
+    assert spec.count() == 3 and spec == wmm.studies.load_spec(text)  # not its identity
     with pytest.raises(SpecError, match="max_runs = 2"):
-        wmm.sweep.run(wmm.sweep.load_spec(text), tmp_path / "never", max_runs=2)
+        wmm.studies.run(wmm.studies.load_spec(text), tmp_path / "never", max_runs=2)
     assert not (tmp_path / "never").exists()
     for bad in (0, 2.5, True):
         with pytest.raises(wmm.InvalidArgumentError, match="max_runs: expected an integer"):
-            wmm.sweep.load_spec(text, max_runs=bad)
+            wmm.studies.load_spec(text, max_runs=bad)
     with pytest.raises(SpecError, match=r"study\.max_runs: expected an integer >= 1"):
-        wmm.sweep.load_spec(text.replace("duration=0.1", "duration=0.1\nmax_runs=0"))
+        wmm.studies.load_spec(text.replace("duration=0.1", "duration=0.1\nmax_runs=0"))
     result = CliRunner().invoke(main, ["sweep", "-", "--out", str(tmp_path / "x"),
                                                "--max-runs", "0"])
     assert result.exit_code == 2 and "--max-runs" in result.output
@@ -177,7 +177,7 @@ def test_the_count_is_the_number_of_runs():
         "[study]\nscenario='paper-line'\ncontrollers=['computed-torque','integral']\n"
         "[random]\ncount=5\nki={uniform=[1.0, 2.0]}\n",
     ):
-        spec = wmm.sweep.load_spec(text)
+        spec = wmm.studies.load_spec(text)
         assert spec.count() == len(spec.runs()), text
 
 
@@ -212,7 +212,7 @@ def test_the_count_is_the_number_of_runs():
 def test_a_run_that_cannot_run_is_refused_before_the_study(tmp_path, text, message):
     out = tmp_path / "never"
     with pytest.raises(SpecError) as info:
-        wmm.sweep.run(text, out, progress=False)
+        wmm.studies.run(text, out, progress=False)
     assert message in str(info.value)
     assert not out.exists()
 
@@ -223,13 +223,13 @@ def test_the_values_at_the_ends_of_the_ranges_run():
     text = ("[study]\nscenario='paper-line'\nduration=0.01\ntransient=0.005\n"
             "[grid]\npayload=[10000.0]\nwheel_radius_error=[10.0]\ndelay=[9]\n"
             "half_track_error=[-0.29]\nee_force_z=[-1e6]\n")
-    (run,) = wmm.sweep.load_spec(text).runs()
+    (run,) = wmm.studies.load_spec(text).runs()
     row = execute(run)
     assert row["status"] in ("completed", "diverged", "singular"), row["cause"]
 
 
 def test_every_axis_s_range_is_in_the_module_s_table_and_checked():
-    import wmm.sweep.axes as axes
+    import wmm.studies.axes as axes
 
     rows = {line.split()[0]: line for line in axes.__doc__.splitlines()
             if line.split() and line.split()[0] in axes.AXES}
@@ -252,7 +252,7 @@ WRITER = textwrap.dedent("""
 
     import numpy as np
 
-    from wmm.sweep import execute
+    from wmm.studies import execute
 
     def savez_compressed(f, **arrays):
         f.write(b"PK half an archive")
@@ -280,7 +280,7 @@ def _writer(out: Path, run_id: str) -> subprocess.Popen:
 def test_a_rerun_removes_what_a_killed_writer_left_and_spares_a_live_one(tmp_path):
     text = TINY.replace("[grid]", "save_series=true\n[grid]")
     out = tmp_path / "study"
-    runs = wmm.sweep.load_spec(text).runs()
+    runs = wmm.studies.load_spec(text).runs()
     _by_hand(out, text, [[0, 1, 2, 3]])
     (out / "series").mkdir()
     killed, live = _writer(out, runs[0].run_id), _writer(out, runs[1].run_id)
@@ -291,7 +291,7 @@ def test_a_rerun_removes_what_a_killed_writer_left_and_spares_a_live_one(tmp_pat
     dead = next(p for p in left if p.name.startswith(f".{runs[0].run_id}.npz."))
     try:
         lines: list[str] = []
-        wmm.sweep.run(text, out, progress=False, echo=lines.append)  # all stored: no cluster
+        wmm.studies.run(text, out, progress=False, echo=lines.append)  # all stored: no cluster
         assert not dead.exists()
         assert [p.name for p in (out / "series").glob(".*.tmp")] == [
             p.name for p in left if p != dead]  # the live writer's is still there
@@ -300,17 +300,17 @@ def test_a_rerun_removes_what_a_killed_writer_left_and_spares_a_live_one(tmp_pat
     finally:
         live.kill()
         live.wait(timeout=DEADLINE)
-    store = Store(out, wmm.sweep.load_spec(text))  # its writer is dead now: removed
+    store = Store(out, wmm.studies.load_spec(text))  # its writer is dead now: removed
     store.close()
     assert [p.name for p in store.removed] == [p.name for p in left if p != dead]
     assert not list((out / "series").iterdir())
-    assert len(wmm.sweep.load(out)) == 4
+    assert len(wmm.studies.load(out)) == 4
 
 
 def test_a_writer_s_file_is_never_taken_for_a_killed_one(tmp_path):
     """The temporary file stays locked until it is renamed into place: a client opening the
     study meanwhile leaves it alone, and the writer finishes."""
-    from wmm.sweep.store import remove_stale, write_whole
+    from wmm.studies.store import remove_stale, write_whole
 
     (tmp_path / "series").mkdir()
     target = tmp_path / "series" / "run.npz"
@@ -326,7 +326,7 @@ def test_a_writer_s_file_is_never_taken_for_a_killed_one(tmp_path):
 
 
 def test_only_the_study_s_own_temporary_names_are_removed(tmp_path):
-    from wmm.sweep.store import remove_stale
+    from wmm.studies.store import remove_stale
 
     mine = [tmp_path / ".notes.txt.abc.tmp", tmp_path / "report" / ".draft.tmp"]
     (tmp_path / "report").mkdir()
@@ -399,7 +399,7 @@ def test_a_monte_carlo_over_noise_seeds_is_one_run_per_seed():
             "[fixed]\nposition_noise=1e-3\n")
     for text in (base + "[random]\ncount=4\nseed=3\nrate_noise={choice=[1e-2]}\n",
                  base + "[grid]\nseed=[1, 2, 3, 4]\n"):
-        runs = wmm.sweep.load_spec(text).runs()
+        runs = wmm.studies.load_spec(text).runs()
         assert len(runs) == 4 and len({r.run_id for r in runs}) == 4
         assert len({json.dumps(r.parameters, sort_keys=True) for r in runs}) == 1
         assert len({r.seed for r in runs}) == 4
@@ -413,7 +413,7 @@ def test_drawn_noise_seeds_never_repeat():
     a repeat would make two equal runs, run once, and the study one run short."""
     text = ("[study]\nscenario='paper-line'\n[fixed]\nposition_noise=1e-3\n"
             "[random]\ncount=3000\nseed=10\nrate_noise={choice=[1e-2]}\n")
-    spec = wmm.sweep.load_spec(text)
+    spec = wmm.studies.load_spec(text)
     draws = spec.draws()
     rng = np.random.default_rng(10)  # the draws by hand: the choice, then the seeds
     rng.integers(0, 1, size=3000)
@@ -428,11 +428,11 @@ def test_drawn_noise_seeds_never_repeat():
 def test_a_drawn_value_has_the_id_of_the_same_grid_value():
     """payload = { integers = [0, 2] } draws 0.0, 1.0, 2.0 kg, as the grid spells them: the
     same run has one id however the study reached it."""
-    drawn = wmm.sweep.load_spec("[study]\nscenario='paper-line'\n[random]\ncount=6\nseed=1\n"
+    drawn = wmm.studies.load_spec("[study]\nscenario='paper-line'\n[random]\ncount=6\nseed=1\n"
                                 "payload={integers=[0, 2]}\n").runs()
     for run in drawn:
         assert isinstance(run.parameters["payload"], float)
-        (same,) = wmm.sweep.load_spec(
+        (same,) = wmm.studies.load_spec(
             f"[study]\nscenario='paper-line'\n[grid]\npayload=[{run.parameters['payload']}]\n"
             f"seed=[{run.seed}]\n").runs()
         assert same.run_id == run.run_id

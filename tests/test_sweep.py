@@ -2,7 +2,7 @@
 killed worker, an interrupted client resumed, the report.
 
 The serial reference calls ``wmm.simulate`` itself and computes the metrics from the
-result's arrays by hand, independently of :mod:`wmm.sweep.metrics`.
+result's arrays by hand, independently of :mod:`wmm.studies.metrics`.
 """
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ import pytest
 from conftest import default_signals
 
 import wmm
-import wmm.sweep
-from wmm.mismatch import Mismatch, Payload
-from wmm.perturbations import Perturbations
-from wmm.sweep import report
-from wmm.sweep.spec import SpecError
+import wmm.studies
+from wmm.sim.mismatch import Mismatch, Payload
+from wmm.sim.perturbations import Perturbations
+from wmm.studies import report
+from wmm.studies.spec import SpecError
 
 distributed = pytest.importorskip("distributed")
 
@@ -85,13 +85,13 @@ def cluster():
 
 # --------------------------------------------------------------------------- the spec
 def test_the_issue_spec_means_six_runs_with_its_columns(tmp_path, cluster):
-    spec = wmm.sweep.load_spec(EXAMPLE)
+    spec = wmm.studies.load_spec(EXAMPLE)
     runs = spec.runs()
     assert len(runs) == 6
     assert {(r.controller, r.parameters["payload"]) for r in runs} == {
         (c, p) for c in ("computed-torque", "integral") for p in (0.0, 0.1, 0.2)}
-    path = wmm.sweep.run(EXAMPLE, tmp_path / "study", client=cluster, progress=False)
-    rows = wmm.sweep.load(tmp_path / "study")
+    path = wmm.studies.run(EXAMPLE, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.studies.load(tmp_path / "study")
     assert path == tmp_path / "study" / "runs" and len(rows) == 6
     for column in ("controller", "payload", "status", "ee_error_max_after_transient", "seed",
                    "wall_time", "wmm_version", "cause", "run_id"):
@@ -130,7 +130,7 @@ def test_the_issue_spec_means_six_runs_with_its_columns(tmp_path, cluster):
 def test_a_bad_spec_is_refused_naming_the_key_and_line(tmp_path, text, message):
     out = tmp_path / "never"
     with pytest.raises(SpecError, match=None) as info:
-        wmm.sweep.run(text, out, progress=False)
+        wmm.studies.run(text, out, progress=False)
     assert message in str(info.value)
     assert not out.exists()  # refused before anything started
 
@@ -142,19 +142,19 @@ def test_bad_engine_arguments_are_refused_by_name(tmp_path):
                             ({"batch_size": 0}, "batch_size: expected an integer >= 1"),
                             ({"flush_seconds": 0}, "flush_seconds: expected a positive")):
         with pytest.raises(wmm.InvalidArgumentError, match=message):
-            wmm.sweep.run(EXAMPLE, tmp_path / "never", progress=False, **kwargs)
+            wmm.studies.run(EXAMPLE, tmp_path / "never", progress=False, **kwargs)
     with pytest.raises(wmm.InvalidArgumentError, match="out: expected a directory path"):
-        wmm.sweep.run(EXAMPLE, 42, progress=False)
+        wmm.studies.run(EXAMPLE, 42, progress=False)
     assert not (tmp_path / "never").exists()
 
 
 def test_a_study_directory_is_written_with_the_umask_s_modes(tmp_path):
-    from wmm.sweep.execute import blank_row
-    from wmm.sweep.store import Store
+    from wmm.studies.execute import blank_row
+    from wmm.studies.store import Store
 
     path = tmp_path / "study.toml"
     path.write_text(EXAMPLE)
-    spec = wmm.sweep.load_spec(path)
+    spec = wmm.studies.load_spec(path)
     previous = os.umask(0o027)
     try:
         store = Store(tmp_path / "study", spec)
@@ -166,7 +166,7 @@ def test_a_study_directory_is_written_with_the_umask_s_modes(tmp_path):
     assert (out / "spec.toml").read_text() == EXAMPLE  # the spec as written
     files = [out / "study.json", out / "spec.toml", *(out / "runs").glob("part-*.parquet")]
     assert len(files) == 3 and {p.stat().st_mode & 0o777 for p in files} == {0o640}
-    row = wmm.sweep.load(out).iloc[0]
+    row = wmm.studies.load(out).iloc[0]
     assert row["status"] == "error" and row["cause"] == "by hand" and np.isnan(row["t_end"])
 
 
@@ -174,11 +174,11 @@ def test_a_spec_file_error_names_the_file(tmp_path):
     path = tmp_path / "study.toml"
     path.write_text("[study]\nscenario = 'paper-line'\n\n[grid]\nkp = [4, 0]\n")
     with pytest.raises(SpecError, match=rf"{path}, line 5: grid.kp: expected > 0"):
-        wmm.sweep.load_spec(path)
+        wmm.studies.load_spec(path)
 
 
 def test_an_axis_a_controller_ignores_is_null_and_runs_once():
-    spec = wmm.sweep.load_spec("[study]\nscenario='paper-line'\n"
+    spec = wmm.studies.load_spec("[study]\nscenario='paper-line'\n"
                                "controllers=['computed-torque','integral']\n"
                                "[grid]\nki=[1.0, 2.0, 5.0]\n")
     runs = spec.runs()
@@ -189,9 +189,9 @@ def test_an_axis_a_controller_ignores_is_null_and_runs_once():
 
 
 def test_run_ids_depend_on_what_determines_the_run_only():
-    base = wmm.sweep.load_spec(SMALL)
-    renamed = wmm.sweep.load_spec(SMALL.replace("[study]", "[study]\nname = 'other'"))
-    longer = wmm.sweep.load_spec(SMALL.replace("duration = 2.0", "duration = 3.0"))
+    base = wmm.studies.load_spec(SMALL)
+    renamed = wmm.studies.load_spec(SMALL.replace("[study]", "[study]\nname = 'other'"))
+    longer = wmm.studies.load_spec(SMALL.replace("duration = 2.0", "duration = 3.0"))
     ids = [r.run_id for r in base.runs()]
     assert len(set(ids)) == 12
     assert ids == [r.run_id for r in renamed.runs()]
@@ -215,8 +215,8 @@ def _by_hand(result, transient: float) -> dict:
 
 
 def test_parallel_rows_equal_a_serial_loop_over_wmm_simulate(tmp_path, cluster):
-    wmm.sweep.run(SMALL, tmp_path / "study", client=cluster, progress=False)
-    rows = wmm.sweep.load(tmp_path / "study")
+    wmm.studies.run(SMALL, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.studies.load(tmp_path / "study")
     assert len(rows) == 12 and (rows["status"] == "completed").all()
     assert rows["worker"].nunique() == 2  # both workers took runs
     scenario = wmm.scenarios.get("paper-line")
@@ -235,17 +235,17 @@ def test_random_draws_repeat_across_reruns_and_worker_counts(tmp_path, cluster):
     text = ("[study]\nscenario='paper-line'\nduration=0.5\ntransient=0.2\n"
             "[random]\ncount=6\nseed=11\npayload={uniform=[0.0, 0.2]}\n"
             "position_noise={loguniform=[1e-5, 1e-3]}\ndelay={integers=[0, 2]}\n")
-    spec = wmm.sweep.load_spec(text)
+    spec = wmm.studies.load_spec(text)
     draws = spec.draws()
-    assert draws == wmm.sweep.load_spec(text).draws()
+    assert draws == wmm.studies.load_spec(text).draws()
     assert len({d["seed"] for d in draws}) == 6 and {d["delay"] for d in draws} <= {0, 1, 2}
     assert all(0 <= d["payload"] <= 0.2 and 1e-5 <= d["position_noise"] <= 1e-3
                for d in draws)
-    other = wmm.sweep.load_spec(text.replace("seed=11", "seed=12")).draws()
+    other = wmm.studies.load_spec(text.replace("seed=11", "seed=12")).draws()
     assert [d["payload"] for d in other] != [d["payload"] for d in draws]
-    wmm.sweep.run(text, tmp_path / "two", client=cluster, progress=False)
-    wmm.sweep.run(text, tmp_path / "one", workers=1, progress=False)
-    two, one = wmm.sweep.load(tmp_path / "two"), wmm.sweep.load(tmp_path / "one")
+    wmm.studies.run(text, tmp_path / "two", client=cluster, progress=False)
+    wmm.studies.run(text, tmp_path / "one", workers=1, progress=False)
+    two, one = wmm.studies.load(tmp_path / "two"), wmm.studies.load(tmp_path / "one")
     columns = ["run_id", "payload", "position_noise", "delay", "seed", "status",
                *METRIC_COLUMNS]
     assert two[columns].equals(one[columns])
@@ -258,23 +258,23 @@ def test_a_changed_spec_into_a_used_directory_is_refused(tmp_path, cluster):
     small = (SMALL.replace("kp = [4.0, 9.0]", "kp = [4.0]")
              .replace("duration = 2.0", "duration = 0.5").replace("transient = 1.0",
                                                                   "transient = 0.2"))
-    wmm.sweep.run(small, out, client=cluster, progress=False)
+    wmm.studies.run(small, out, client=cluster, progress=False)
     before = sorted(p.name for p in (out / "runs").iterdir())
-    with pytest.raises(wmm.sweep.StudyMismatchError, match="differs in grid"):
-        wmm.sweep.run(small.replace("0.2]", "0.3]"), out, client=cluster, progress=False)
+    with pytest.raises(wmm.studies.StudyMismatchError, match="differs in grid"):
+        wmm.studies.run(small.replace("0.2]", "0.3]"), out, client=cluster, progress=False)
     assert sorted(p.name for p in (out / "runs").iterdir()) == before
     (tmp_path / "other").mkdir()
     (tmp_path / "other" / "notes.txt").write_text("mine")
-    with pytest.raises(wmm.sweep.StudyMismatchError, match="not empty"):
-        wmm.sweep.run(small, tmp_path / "other", client=cluster, progress=False)
+    with pytest.raises(wmm.studies.StudyMismatchError, match="not empty"):
+        wmm.studies.run(small, tmp_path / "other", client=cluster, progress=False)
 
 
 def test_a_run_that_raises_is_a_row_with_its_cause(tmp_path, cluster):
     # a payload offset far outside the arm folds it: the run ends early, with its cause
     text = ("[study]\nscenario='paper-line'\nduration=3.0\ntransient=1.0\n"
             "[grid]\npayload=[0.0, 2.0]\n")
-    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=False)
-    rows = wmm.sweep.load(tmp_path / "study").set_index("payload")
+    wmm.studies.run(text, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.studies.load(tmp_path / "study").set_index("payload")
     assert rows.loc[0.0, "status"] == "completed"
     assert rows.loc[2.0, "status"] in ("singular", "diverged")
     assert rows.loc[2.0, "cause"] and rows.loc[2.0, "t_end"] < 3.0
@@ -287,7 +287,7 @@ class _AnnounceRuns(distributed.WorkerPlugin):
         self.folder = str(folder)
 
     def setup(self, worker) -> None:
-        import wmm.sweep.execute as execute_mod
+        import wmm.studies.execute as execute_mod
 
         original, folder = execute_mod.execute, self.folder
 
@@ -305,7 +305,7 @@ class _KillOnRun(distributed.WorkerPlugin):
         self.run_id = run_id
 
     def setup(self, worker) -> None:
-        import wmm.sweep.execute as execute_mod
+        import wmm.studies.execute as execute_mod
 
         original, run_id = execute_mod.execute, self.run_id
 
@@ -328,7 +328,7 @@ def test_a_killed_worker_loses_no_row_and_its_run_is_retried(tmp_path):
             distributed.Client(local) as client:
         client.register_plugin(_AnnounceRuns(started))
         pids = set(client.run(os.getpid).values())
-        thread = threading.Thread(target=wmm.sweep.run, args=(text, out),
+        thread = threading.Thread(target=wmm.studies.run, args=(text, out),
                                   kwargs={"client": client, "progress": False})
         thread.start()
         busy = wait_until(lambda: list(started.iterdir()), "a run to start")[0]
@@ -337,7 +337,7 @@ def test_a_killed_worker_loses_no_row_and_its_run_is_retried(tmp_path):
         assert not thread.is_alive()
         after = set(client.run(os.getpid).values())
     assert after != pids  # a worker really died and the nanny replaced it
-    rows = wmm.sweep.load(out)
+    rows = wmm.studies.load(out)
     assert len(rows) == 6 and rows["run_id"].is_unique
     assert (rows["status"] == "completed").all()
 
@@ -345,7 +345,7 @@ def test_a_killed_worker_loses_no_row_and_its_run_is_retried(tmp_path):
 def test_a_run_that_always_kills_its_worker_is_failed_after_the_retries(tmp_path):
     text = ("[study]\nscenario='paper-line'\nduration=0.5\ntransient=0.1\n"
             "[grid]\nkp=[2.0, 3.0, 4.0]\n")
-    doomed = wmm.sweep.load_spec(text).runs()[1].run_id
+    doomed = wmm.studies.load_spec(text).runs()[1].run_id
     import dask
 
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
@@ -353,8 +353,8 @@ def test_a_run_that_always_kills_its_worker_is_failed_after_the_retries(tmp_path
                                      dashboard_address=":0") as local, \
             distributed.Client(local) as client:
         client.register_plugin(_KillOnRun(doomed))
-        wmm.sweep.run(text, tmp_path / "study", client=client, progress=False)
-    rows = wmm.sweep.load(tmp_path / "study").set_index("run_id")
+        wmm.studies.run(text, tmp_path / "study", client=client, progress=False)
+    rows = wmm.studies.load(tmp_path / "study").set_index("run_id")
     assert len(rows) == 3
     assert rows.loc[doomed, "status"] == "worker-lost"
     assert "KilledWorker" in rows.loc[doomed, "cause"]
@@ -381,13 +381,13 @@ def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
     _, err = process.communicate(timeout=DEADLINE)
     assert process.returncode == 130 and "Traceback" not in err, err
     assert "rerun the same command to go on" in err
-    stored = wmm.sweep.load(out)
+    stored = wmm.studies.load(out)
     assert 0 < len(stored) < 12 and (stored["status"] == "completed").all()
     assert not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
     again = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     assert f"12 runs, {len(stored)} stored, {12 - len(stored)} to run" in again.stdout
-    rows = wmm.sweep.load(out)
+    rows = wmm.studies.load(out)
     assert len(rows) == 12 and rows["run_id"].is_unique
     kept = rows.set_index("run_id").loc[stored["run_id"], "wall_time"]
     assert np.array_equal(kept.to_numpy(), stored["wall_time"].to_numpy())  # not rerun
@@ -399,12 +399,12 @@ def test_the_report_tables_and_figures(tmp_path, cluster):
             "controllers=['computed-torque','integral']\n"
             "[grid]\npayload=[0.0, 0.1]\nkp=[4.0, 9.0]\n")
     out = tmp_path / "study"
-    wmm.sweep.run(text, out, client=cluster, progress=False)
+    wmm.studies.run(text, out, client=cluster, progress=False)
     written = {p.name for p in report.write(out)}
     assert {"by_controller.csv", "by_payload.csv", "by_kp.csv", "by_payload_kp.csv",
             "heatmap_payload_kp_computed-torque.png", "heatmap_payload_kp_integral.png"
             } <= written
-    rows = wmm.sweep.load(out)
+    rows = wmm.studies.load(out)
     import pandas as pd
 
     table = pd.read_csv(out / "report" / "by_payload.csv")
@@ -434,7 +434,7 @@ def test_the_report_tables_and_figures(tmp_path, cluster):
 ])
 def test_combinations_are_refused_before_the_study(text, message):
     with pytest.raises(SpecError) as info:
-        wmm.sweep.load_spec(text)
+        wmm.studies.load_spec(text)
     assert message in str(info.value)
 
 
@@ -443,9 +443,9 @@ def test_the_fingerprint_follows_the_axis_order_and_one_spelling_per_value():
          "payload={uniform=[0.0, 0.2]}\ndelay={integers=[0, 2]}\n")
     b = ("[study]\nscenario='paper-line'\n[random]\ncount=3\n"
          "delay={integers=[0, 2]}\npayload={uniform=[0.0, 0.2]}\n")
-    assert wmm.sweep.load_spec(a).fingerprint != wmm.sweep.load_spec(b).fingerprint
-    zero = wmm.sweep.load_spec("[study]\nscenario='paper-line'\n[grid]\nhalf_track_error=[0]\n")
-    minus = wmm.sweep.load_spec(
+    assert wmm.studies.load_spec(a).fingerprint != wmm.studies.load_spec(b).fingerprint
+    zero = wmm.studies.load_spec("[study]\nscenario='paper-line'\n[grid]\nhalf_track_error=[0]\n")
+    minus = wmm.studies.load_spec(
         "[study]\nscenario='paper-line'\n[grid]\nhalf_track_error=[-0.0]\n")
     assert zero.fingerprint == minus.fingerprint
     assert zero.runs()[0].run_id == minus.runs()[0].run_id
@@ -454,8 +454,8 @@ def test_the_fingerprint_follows_the_axis_order_and_one_spelling_per_value():
 def test_urdf_limits_beside_numbers_are_stored_and_read_back(tmp_path, cluster):
     text = ("[study]\nscenario='paper-line'\nduration=0.3\ntransient=0.1\n"
             "[grid]\neffort_limit=[50, 'urdf']\n")
-    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=False)
-    rows = wmm.sweep.load(tmp_path / "study")
+    wmm.studies.run(text, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.studies.load(tmp_path / "study")
     assert sorted(rows["effort_limit"]) == ["50.0", "urdf"]
     assert (rows["status"] == "completed").all()
     assert report.write(tmp_path / "study")
@@ -464,18 +464,18 @@ def test_urdf_limits_beside_numbers_are_stored_and_read_back(tmp_path, cluster):
 def test_rows_are_written_on_time_while_runs_go_on(tmp_path, cluster):
     text = ("[study]\nscenario='paper-line'\nbackend='python'\nduration=2.0\ntransient=1.0\n"
             "[grid]\nkp=[2.0, 3.0, 4.0, 5.0]\n")
-    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=False, batch_size=100,
+    wmm.studies.run(text, tmp_path / "study", client=cluster, progress=False, batch_size=100,
                   flush_seconds=0.1)
     parts = list((tmp_path / "study" / "runs").glob("part-*.parquet"))
     assert len(parts) >= 2  # not one batch at the end
-    assert len(wmm.sweep.load(tmp_path / "study")) == 4
+    assert len(wmm.studies.load(tmp_path / "study")) == 4
 
 
 def test_a_study_keeps_each_runs_arrays_when_asked(tmp_path, cluster):
     text = ("[study]\nscenario='paper-line'\nduration=0.5\ntransient=0.2\nsave_series=true\n"
             "[grid]\npayload=[0.0, 0.1]\n")
-    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=False)
-    rows = wmm.sweep.load(tmp_path / "study")
+    wmm.studies.run(text, tmp_path / "study", client=cluster, progress=False)
+    rows = wmm.studies.load(tmp_path / "study")
     for row in rows.itertuples():
         with np.load(tmp_path / "study" / "series" / f"{row.run_id}.npz") as arrays:
             assert arrays["t"].shape == (501,) and list(arrays["labels"])[:3] == [
@@ -487,9 +487,9 @@ def test_a_study_keeps_each_runs_arrays_when_asked(tmp_path, cluster):
 def test_a_process_builds_each_plant_once_and_a_reused_plant_changes_nothing(monkeypatch):
     """Runs on one worker share its plants (one per true robot, options and disturbances);
     a plant reused from an earlier run gives the very row a fresh one gives."""
-    from wmm.plants.mujoco import MuJoCoPlant
-    from wmm.sweep import execute as execute_mod
-    from wmm.sweep.spec import load
+    from wmm.sim.plants.mujoco import MuJoCoPlant
+    from wmm.studies import execute as execute_mod
+    from wmm.studies.spec import load
 
     built = []
     original = MuJoCoPlant.__init__
@@ -510,8 +510,8 @@ def test_a_process_builds_each_plant_once_and_a_reused_plant_changes_nothing(mon
 
 
 def test_an_exception_in_a_run_is_a_row_with_its_type_and_place(monkeypatch):
-    from wmm.sweep import execute as execute_mod
-    from wmm.sweep.spec import load
+    from wmm.studies import execute as execute_mod
+    from wmm.studies.spec import load
 
     (run,) = load("[study]\nscenario='paper-line'\nduration=0.1\n").runs()
 
@@ -529,12 +529,12 @@ def test_the_progress_bar_counts_done_failed_and_remaining(tmp_path, cluster, ca
     text = ("[study]\nscenario='paper-line'\nduration=0.2\ntransient=0.1\n"
             "[grid]\npayload=[0.0, 0.1, 3.0]\n")
     lines: list[str] = []
-    wmm.sweep.run(text, tmp_path / "study", client=cluster, progress=True, echo=lines.append)
+    wmm.studies.run(text, tmp_path / "study", client=cluster, progress=True, echo=lines.append)
     bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
     last = [line for line in bar if "3/3" in line][-1]
     assert "run/s" in last or "s/run" in last  # the rate
     assert "<00:00" in last  # the ETA, reached
-    rows = wmm.sweep.load(tmp_path / "study")
+    rows = wmm.studies.load(tmp_path / "study")
     failed = int((rows["status"] != "completed").sum())
     assert f"done={3 - failed}, failed={failed}, remaining=0" in last
     assert any(line.startswith("wmm sweep: Dask dashboard at http") for line in lines)
@@ -544,7 +544,7 @@ def test_a_spec_path_with_an_equals_sign_is_a_path(tmp_path):
     folder = tmp_path / "kp=4"
     folder.mkdir()
     (folder / "study.toml").write_text("[study]\nscenario = 'paper-line'\nduration = 0.1\n")
-    spec = wmm.sweep.load_spec(str(folder / "study.toml"))
+    spec = wmm.studies.load_spec(str(folder / "study.toml"))
     assert spec.runs()[0].duration == 0.1
-    one_line = wmm.sweep.load_spec("study.scenario = 'paper-line'")  # TOML text, one line
+    one_line = wmm.studies.load_spec("study.scenario = 'paper-line'")  # TOML text, one line
     assert one_line.runs()[0].scenario == "paper-line"

@@ -11,6 +11,10 @@ from test_simulation import analytic_error
 
 import wmm
 from controllers import ResolvedRate, TaskSpaceComputedTorque, TaskSpacePDGravity
+from wmm import paper
+from wmm.dynamics import terms as wmm_terms
+from wmm.dynamics.state import State
+from wmm.paper import paper_stack
 from wmm.tasks import (
     FrameOrientation,
     FramePosition,
@@ -19,7 +23,6 @@ from wmm.tasks import (
     Task,
     TaskStack,
     TaskTerms,
-    paper_stack,
 )
 
 H = 1e-5  # central differences: truncation ~ H^2, rounding ~ 1e-16 / H
@@ -48,9 +51,9 @@ def check_task_derivatives(robot, stack: TaskStack, trajectory, rng, states, t_r
         t = rng.uniform(*t_range)
         nudot = rng.uniform(-2, 2, robot.nu_size)
         bound.reset()
-        terms = bound.compute(robot.state(q, nu), t)  # holds a None orientation target here
-        plus = [robot.state(*_flow(robot, q, nu, nudot, +H)), t + H]
-        minus = [robot.state(*_flow(robot, q, nu, nudot, -H)), t - H]
+        terms = bound.compute(State(robot, q, nu), t)  # holds a None orientation target here
+        plus = [State(robot, *_flow(robot, q, nu, nudot, +H)), t + H]
+        minus = [State(robot, *_flow(robot, q, nu, nudot, -H)), t - H]
         tp, tm = bound.compute(*plus), bound.compute(*minus)
         rate = (tp.error - tm.error) / (2 * H)
         np.testing.assert_allclose(rate, terms.error_rate, atol=atol, err_msg="edot")
@@ -60,8 +63,8 @@ def check_task_derivatives(robot, stack: TaskStack, trajectory, rng, states, t_r
         for column in range(robot.nu_size):  # J column by column, time frozen
             e = np.zeros(robot.nu_size)
             e[column] = 1.0
-            fp = bound.compute(robot.state(*_flow(robot, q, e, 0 * e, +H)), t)
-            fm = bound.compute(robot.state(*_flow(robot, q, e, 0 * e, -H)), t)
+            fp = bound.compute(State(robot, *_flow(robot, q, e, 0 * e, +H)), t)
+            fm = bound.compute(State(robot, *_flow(robot, q, e, 0 * e, -H)), t)
             np.testing.assert_allclose((fp.error - fm.error) / (2 * H), terms.jacobian[:, column],
                                        atol=atol, err_msg=f"J column {column}")
         worst = max(worst, np.abs(acceleration - terms.jacobian @ nudot - terms.drift).max())
@@ -72,7 +75,7 @@ def _paper_states(robot, rng, count=8):
     out = []
     for _ in range(count):
         qp, nu = random_paper_state(rng)
-        out.append((robot.q_from_paper(qp, wheel_angles=rng.uniform(-3, 3, 2)), nu))
+        out.append((paper.q_from_paper(robot, qp, wheel_angles=rng.uniform(-3, 3, 2)), nu))
     return out
 
 
@@ -163,11 +166,11 @@ def test_the_checker_catches_a_wrong_drift(robot, rng):
 
 
 def test_position_tasks_are_the_robot_s_kinematics(robot, rng):
-    """The paper stack's rows are robot.task()'s x, J and Jdot nu (with xdd_d = 0)."""
+    """The paper stack's rows are paper.task(robot, )'s x, J and Jdot nu (with xdd_d = 0)."""
     stack = paper_stack(robot).bind(robot, wmm.trajectories.paper_line())
     for q, nu in _paper_states(robot, rng, 5):
-        terms = stack.compute(robot.state(q, nu), 3.0)
-        kinematics = robot.task(q, nu)
+        terms = stack.compute(State(robot, q, nu), 3.0)
+        kinematics = paper.task(robot, q, nu)
         np.testing.assert_array_equal(terms.value, kinematics.x)
         np.testing.assert_array_equal(terms.jacobian, kinematics.J)
         np.testing.assert_array_equal(terms.drift, kinematics.Jdot_nu)
@@ -177,7 +180,7 @@ def test_position_tasks_are_the_robot_s_kinematics(robot, rng):
 def departure_of(result, stack, kp, kd):
     """Largest distance of the recorded error from the analytic solution of
     eddot + Kd edot + Kp e = 0 started at the recorded e(0), edot(0), per sample."""
-    state = stack.robot.state(result.q_pin[0], result.nu[0])
+    state = State(stack.robot, result.q_pin[0], result.nu[0])
     stack.reset()
     start = stack.compute(state, 0.0)
     expected = analytic_error(result.t, start.error, start.error_rate, kp, kd)
@@ -203,8 +206,8 @@ def test_tiago_tracks_eight_rows_with_the_linear_error_ode():
     assert np.abs(result.error[late]).max() < 1e-7
     # The level gripper is level: the tool's x axis ends horizontal, and was not at the start.
     ee = setup.robot.model.getFrameId(setup.robot.ee_frame)
-    end = setup.robot.state(result.q_pin[-1], result.nu[-1]).frame_placement(ee)[0]
-    start = setup.robot.state(result.q_pin[0], result.nu[0]).frame_placement(ee)[0]
+    end = State(setup.robot, result.q_pin[-1], result.nu[-1]).frame_placement(ee)[0]
+    start = State(setup.robot, result.q_pin[0], result.nu[0]).frame_placement(ee)[0]
     assert abs(end[2, 0]) < 1e-6 and abs(start[2, 0]) > 0.1
 
 
@@ -226,11 +229,12 @@ def test_the_redundant_resolved_rate_branch_is_the_least_norm_solution(robot, rn
     trajectory = _line_rows(slice(0, 3))
     ctrl = ResolvedRate(robot, trajectory, kp=3.0, kd=15.0, tasks=stack)
     for q, nu in _paper_states(robot, rng, 5):
-        state = robot.state(q, nu)
+        state = State(robot, q, nu)
         terms = ctrl.tasks.compute(state, 1.5)
         r = terms.jacobian @ nu - terms.error_rate
         nu_ref = np.linalg.lstsq(terms.jacobian, r - 3.0 * terms.error, rcond=None)[0]
-        expected = 15.0 * (nu_ref - nu) + robot.reduced_gravity(q)
+        expected = 15.0 * (nu_ref - nu) + wmm_terms.gravity(
+            State(robot, q, np.zeros(robot.nu_size)))
         np.testing.assert_allclose(ctrl(1.5, q, nu), expected, atol=1e-9)
 
 
@@ -244,7 +248,7 @@ def test_numbers_unchanged_by_the_refactor(name, duration, atol, backend):
     The paper's run is bitwise equal (xdd_d = 0 keeps the law's arithmetic in its old order);
     TIAGo's ramped start sums the reference acceleration in another order: observed 1e-12.
     """
-    from wmm import native
+    from wmm.sim import native
 
     if backend == "native" and not native.AVAILABLE:
         pytest.skip(native.REASON)
@@ -331,20 +335,20 @@ def test_malformed_tasks(make, message):
 def test_an_unbound_stack_says_so(robot):
     with pytest.raises(wmm.InvalidArgumentError, match=r"^TaskStack: bind it to a robot first, "
                        r"stack\.bind\(robot, trajectory\)$"):
-        paper_stack(robot).compute(robot.state(robot.q_neutral(), np.zeros(5)), 0.0)
+        paper_stack(robot).compute(State(robot, robot.q_neutral(), np.zeros(5)), 0.0)
 
 
 # --------------------------------------------------------------------------- the state
 def test_a_state_is_validated_once_and_read_only(robot):
-    q = robot.q_from_paper(np.zeros(6))
+    q = paper.q_from_paper(robot, np.zeros(6))
     bad = q.copy()
     bad[2:4] = 0.6, 0.6
     with pytest.raises(wmm.InvalidArgumentError, match=r"q: the cos/sin pair q\[2:4\]"):
-        robot.state(bad, np.zeros(5))
+        State(robot, bad, np.zeros(5))
     with pytest.raises(wmm.InvalidArgumentError, match=r"nu: expected shape \(5,\)"):
-        robot.state(q, np.zeros(4))
+        State(robot, q, np.zeros(4))
     nu = np.ones(5)
-    state = robot.state(q, nu)
+    state = State(robot, q, nu)
     q[0] = 5.0
     nu[0] = 7.0  # the caller's arrays are not aliased
     assert state.q[0] != 5.0 and state.nu[0] == 1.0
@@ -357,19 +361,19 @@ def test_a_state_is_validated_once_and_read_only(robot):
 
 def test_a_state_recomputes_its_pass_when_another_state_ran(robot, rng):
     (q1, nu1), (q2, nu2) = _paper_states(robot, rng, 2)
-    first = robot.state(q1, nu1)
-    robot.state(q2, nu2)  # overwrites the kinematics data
+    first = State(robot, q1, nu1)
+    State(robot, q2, nu2)  # overwrites the kinematics data
     ee = robot.frame_ids[0]
-    np.testing.assert_array_equal(first.frame_jacobian(ee), robot.state(q1, nu1).frame_jacobian(
+    np.testing.assert_array_equal(first.frame_jacobian(ee), State(robot, q1, nu1).frame_jacobian(
         ee))
-    np.testing.assert_array_equal(first.frame_drift(ee), robot.state(q1, nu1).frame_drift(ee))
+    np.testing.assert_array_equal(first.frame_drift(ee), State(robot, q1, nu1).frame_drift(ee))
 
 
 def test_task_terms_are_fresh_arrays(robot):
     stack = paper_stack(robot).bind(robot, wmm.trajectories.paper_line())
-    state = robot.state(robot.q_from_paper(wmm.scenarios.PAPER_QP0), np.ones(5))
+    state = State(robot, paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0), np.ones(5))
     first = stack.compute(state, 0.0)
-    second = stack.compute(robot.state(robot.q_neutral(), np.zeros(5)), 0.0)
+    second = stack.compute(State(robot, robot.q_neutral(), np.zeros(5)), 0.0)
     assert isinstance(first, TaskTerms)
     for a, b in zip(first, second, strict=True):
         assert not np.shares_memory(a, b)
@@ -388,7 +392,7 @@ def test_a_custom_task_is_a_small_subclass(robot):
 
     stack = TaskStack([FramePosition(robot.ee_frame), Height("height")]).bind(
         robot, _line_rows(slice(0, 3)))
-    terms = stack.compute(robot.state(robot.q_neutral(), np.ones(5)), 0.0)
+    terms = stack.compute(State(robot, robot.q_neutral(), np.ones(5)), 0.0)
     assert terms.error.shape == (4,) and terms.error[3] == 0.0
 
 
@@ -444,7 +448,7 @@ def test_a_continuous_joint_s_posture_error_is_wrapped(tmp_path):
     stack = TaskStack([JointPosture(["joint1", "joint2"], [np.pi - 0.1, np.pi - 0.1])]).bind(
         robot)
     qp = np.array([0.0, 0.0, 0.0, -np.pi + 0.1, -np.pi + 0.1, 0.0])
-    terms = stack.compute(robot.state(robot.q_from_paper(qp), np.zeros(robot.nu_size)), 0.0)
+    terms = stack.compute(State(robot, paper.q_from_paper(robot, qp), np.zeros(robot.nu_size)), 0.0)
     np.testing.assert_allclose(terms.error, [0.2, -2 * np.pi + 0.2], atol=1e-12)
 
 
@@ -496,7 +500,7 @@ def test_jlog3_s_coefficients_against_their_closed_forms_in_high_precision():
     1.5e-12 (the closed form's cancellation just above); bounds 2.5 and 3 times that."""
     import mpmath
 
-    from wmm.tasks import _beta_gamma
+    from wmm.tasks.orientation import _beta_gamma
 
     mpmath.mp.dps = 50
     beta = lambda x: 1 / x ** 2 - mpmath.cot(x / 2) / (2 * x)  # noqa: E731
@@ -519,7 +523,7 @@ def test_jlog3_s_coefficients_against_their_closed_forms_in_high_precision():
 def test_a_moving_orientation_target_that_goes_bad_is_named(robot, target, message):
     task = TaskStack([FrameOrientation("ee_link", target)]).bind(robot)
     with pytest.raises(wmm.InvalidArgumentError, match=r"FrameOrientation\('ee_link'\)" + message):
-        task.compute(robot.state(robot.q_neutral(), np.zeros(5)), 0.5)
+        task.compute(State(robot, robot.q_neutral(), np.zeros(5)), 0.5)
 
 
 def test_a_stack_s_terms_are_cached_per_state_and_time(robot):
@@ -527,7 +531,7 @@ def test_a_stack_s_terms_are_cached_per_state_and_time(robot):
     another time or another stack computes its own."""
     stack = paper_stack(robot).bind(robot, wmm.trajectories.paper_line())
     other = paper_stack(robot).bind(robot, wmm.trajectories.circle())
-    state = robot.state(robot.q_from_paper(wmm.scenarios.PAPER_QP0), np.ones(5))
+    state = State(robot, paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0), np.ones(5))
     first = stack.compute(state, 1.0)
     assert stack.compute(state, 1.0) is first
     later = stack.compute(state, 2.0)

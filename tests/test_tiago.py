@@ -12,9 +12,10 @@ from test_simulation import departure
 
 import wmm
 from controllers import TaskSpaceComputedTorque
+from wmm import paper
 from wmm.cli import main
-from wmm.limits import limit_usage
-from wmm.robots import example_robot_data_share, tiago
+from wmm.io.limit_report import limit_usage
+from wmm.model.robots import example_robot_data_share, tiago
 
 
 @pytest.fixture(scope=shared("module"))
@@ -45,7 +46,7 @@ def test_a_missing_example_robot_data_is_named(monkeypatch):
 
 
 def test_the_derived_S_satisfies_every_rolling_constraint(robot, rng):
-    model, data = robot.model, robot.data
+    model, data = robot.model, robot.model.createData()
     for _ in range(20):
         q = pin.randomConfiguration(model, -2 * np.ones(robot.nq), 2 * np.ones(robot.nq))
         nu = rng.uniform(-3, 3, robot.nu_size)
@@ -66,8 +67,8 @@ def test_reduced_dynamics_against_rnea_on_the_full_model(robot, rng):
     for _ in range(20):
         q = pin.randomConfiguration(robot.model, -2 * np.ones(robot.nq), 2 * np.ones(robot.nq))
         nu, nudot = rng.uniform(-2, 2, robot.nu_size), rng.uniform(-2, 2, robot.nu_size)
-        dyn = robot.reduced_dynamics(q, nu)
-        expected = S.T @ pin.rnea(robot.model, robot.data, q, S @ nu, S @ nudot)
+        dyn = paper.reduced_dynamics(robot, q, nu)
+        expected = S.T @ pin.rnea(robot.model, robot.model.createData(), q, S @ nu, S @ nudot)
         np.testing.assert_allclose(dyn.H @ nudot + dyn.C @ nu + dyn.G, expected, atol=1e-9)
         assert np.linalg.eigvalsh(dyn.H).min() > 0
 

@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 import wmm
-from wmm.urdf_gen import paper_urdf
+from wmm.model.urdf import paper_urdf
 
 WHEELS = ("wheel_left_joint", "wheel_right_joint")
 LINK1_ORIGIN = '<origin xyz="0.0 0.0 0.25" rpy="0 0 0"/>'

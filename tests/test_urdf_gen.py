@@ -6,7 +6,7 @@ import numpy as np
 import pinocchio as pin
 
 import wmm
-from wmm.urdf_gen import paper_urdf
+from wmm.model.urdf import paper_urdf
 
 URDF = Path(__file__).resolve().parent.parent / "urdf" / "wmm.urdf"
 

@@ -27,7 +27,7 @@ from conftest import default_signals
 
 from wmm.cli import main
 from wmm.exceptions import InvalidArgumentError
-from wmm.visualization import Viewer, ViewerExposedWarning
+from wmm.io.viewer import Viewer, ViewerExposedWarning
 
 DEADLINE = 60.0  # [s] for any awaited event; generous for a loaded machine
 
@@ -185,7 +185,7 @@ def test_cli_host(tmp_path):
 STARTS_A_VIEWER = """
 import sys, threading
 import wmm
-from wmm.visualization import Viewer
+from wmm.io.viewer import Viewer
 
 viewers = []
 start = lambda: viewers.append(Viewer(wmm.paper_robot()))
@@ -224,7 +224,7 @@ def test_the_server_ends_when_its_parent_is_killed(thread):
 INTERRUPTED_AT_START = """
 import os, sys
 import wmm
-from wmm.visualization import Viewer
+from wmm.io.viewer import Viewer
 
 robot = wmm.paper_robot()
 os.environ["WMM_TEST_PARENT"] = str(os.getpid())

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import wmm
+from wmm import paper
 from wmm.cli import comparison_table, summary_table
-from wmm.limits import limit_usage, limits_table
-from wmm.plants import ModelPlant
+from wmm.io.limit_report import limit_usage, limits_table
+from wmm.sim.plants import ModelPlant
 
 
 def hand_result(robot, error: np.ndarray, t: np.ndarray, bounds=None, tau=None, nu=None,
@@ -20,11 +21,12 @@ def hand_result(robot, error: np.ndarray, t: np.ndarray, bounds=None, tau=None, 
     q_pin = np.tile(robot.q_neutral(), (n, 1)) if q_pin is None else q_pin
     nu = np.zeros((n, robot.nu_size)) if nu is None else nu
     tau = np.zeros((n, robot.nu_size)) if tau is None else tau
-    stack = wmm.tasks.paper_stack(robot)
+    stack = wmm.paper.paper_stack(robot)
     meta = {"labels": list(stack.labels), "tasks": stack.describe(),
             "bounds": bounds or {}, "status": "completed"}
     x = np.zeros((n, 5))
-    return wmm.Result(t, robot.paper_from_configurations(q_pin), nu, tau, x + error, x, q_pin,
+    qp = robot.coordinates.paper_from_configurations(q_pin)
+    return wmm.Result(t, qp, nu, tau, x + error, x, q_pin,
                       meta, {"error": error})
 
 
@@ -84,7 +86,7 @@ def test_the_limit_report_by_hand(robot):
     """joint2 at pi/2 of its +-pi range, wheels at half their velocity limit, joint3 at a
     quarter of its effort limit; then each over its limit."""
     n = 3
-    q_pin = np.tile(robot.q_from_paper([0, 0, 0, 0.0, np.pi / 2, 0.3]), (n, 1))
+    q_pin = np.tile(paper.q_from_paper(robot, [0, 0, 0, 0.0, np.pi / 2, 0.3]), (n, 1))
     nu = np.zeros((n, 5))
     nu[1, 0] = 50.0  # wheel_right at 0.5 of 100 rad/s
     tau = np.zeros((n, 5))
@@ -117,7 +119,7 @@ def test_the_limit_report_edges():
     model.velocityLimit[j2.idx_v] = np.inf  # no velocity limit
     model.effortLimit[j3.idx_v] = 0.0  # no effort limit
     n = 2
-    q_pin = np.tile(robot.q_from_paper([0, 0, 0, 0.0, 1.5, 0.3]), (n, 1))
+    q_pin = np.tile(paper.q_from_paper(robot, [0, 0, 0, 0.0, 1.5, 0.3]), (n, 1))
     tau = np.ones((n, 5))
     tau[:, 2] = np.nan  # joint1 never had a finite torque
     usage = limit_usage(robot, hand_result(robot, np.zeros((n, 5)), np.arange(n) * 1.0,
@@ -143,7 +145,7 @@ def test_the_lateral_velocity_check_sees_slip(robot):
     S = robot.S_matrix.copy()
     S[1, 0] = 0.05
     slipping.S = S
-    q0 = robot.q_from_paper(wmm.scenarios.PAPER_QP0)
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     torque = np.array([2.0, 1.0, 0.0, 0.0, 0.0])
     result = wmm.simulate(robot, lambda t, q, nu: torque, q0, np.zeros(5), 0.2, 1e-3,
                           plant=slipping)

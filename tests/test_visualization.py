@@ -16,9 +16,10 @@ from PIL import Image
 
 import wmm
 from controllers import TaskSpaceComputedTorque
+from wmm import paper
 from wmm.cli import main
 from wmm.exceptions import InvalidArgumentError
-from wmm.visualization import MAX_FRAMES, Viewer, export_html, frame_count, frame_indices
+from wmm.io.viewer import MAX_FRAMES, Viewer, export_html, frame_count, frame_indices
 
 Q0 = np.array(wmm.scenarios.PAPER_QP0)
 CHROMIUM = shutil.which("chromium")
@@ -31,7 +32,7 @@ FLAGS = ["--headless", "--no-sandbox", "--enable-unsafe-swiftshader", "--use-ang
 @pytest.fixture(scope="module")
 def run(robot):
     ctrl = TaskSpaceComputedTorque(robot, wmm.trajectories.paper_line())
-    return wmm.simulate(robot, ctrl, robot.q_from_paper(Q0), np.zeros(5), 3.0, 1e-3)
+    return wmm.simulate(robot, ctrl, paper.q_from_paper(robot, Q0), np.zeros(5), 3.0, 1e-3)
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +105,7 @@ def test_the_exported_html_draws_the_robot(chromium, html, tmp_path):
 
 def test_the_live_viewer_draws_the_robot(chromium, robot, tmp_path):
     with Viewer(robot) as viewer:
-        viewer.display(robot.q_from_paper(Q0))
+        viewer.display(paper.q_from_paper(robot, Q0))
         image = screenshot(chromium, viewer.url, tmp_path)
     assert robot_pixels(image) > 400
 

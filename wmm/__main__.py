@@ -1,0 +1,5 @@
+"""``python -m wmm``: the ``wmm`` command line."""
+
+from wmm.cli import run
+
+run()

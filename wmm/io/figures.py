@@ -1,0 +1,162 @@
+"""Figures of a recorded run: the paths, one error figure per task, the torques.
+
+Views read a :class:`~wmm.io.record.Record` (its arrays and the task stack described in its
+metadata); they never recompute the dynamics. For the paper's stack the figures are the
+paper's figures 2 (``paths.png``), 3 (``errors_end_effector.png``) and 4
+(``errors_platform.png``), with ``torques.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import matplotlib
+import numpy as np
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from wmm.io.record import Record
+
+
+def _tasks(result: Record) -> list[dict]:
+    """The tasks of ``result``, each with the keys the figures read (defaults filled in)."""
+    tasks = result.meta.get("tasks")
+    if not tasks:
+        rows = list(range(result.x.shape[1]))
+        return [{"kind": "Task", "name": "task", "title": "task", "rows": rows, "units": "",
+                 "slug": "task", "labels": list(result.labels)}]
+    labels = result.labels
+    filled = []
+    for task in tasks:
+        title = task.get("title") or task["name"]
+        filled.append({"units": "", "title": title,
+                       "slug": re.sub(r"[^A-Za-z0-9]+", "_", title).strip("_") or "task",
+                       "labels": [labels[r] for r in task["rows"]], **task})
+    return filled
+
+
+def figure_names(result: Record) -> list[str]:
+    """File names of the figures :func:`save_figures` writes for ``result``."""
+    return (["paths.png"] + [f"errors_{task['slug']}.png" for task in _tasks(result)]
+            + ["torques.png"] + (["slip.png"] if "slip_lateral" in result.series else []))
+
+
+def paths_figure(result: Record) -> Figure:
+    """The paper's Fig. 2: 3-D paths of the position tasks (planar ones on the ground)."""
+    fig = plt.figure(figsize=(7, 5.5))
+    ax = fig.add_subplot(projection="3d")
+    x, xd = result.x, result.xd
+    for index, task in enumerate(_tasks(result)):
+        axes = task.get("axes")
+        if task.get("kind") not in ("FramePosition", "PlanarPoint") or axes not in ("xyz", "xy"):
+            continue
+        rows = task["rows"]
+        ground = np.zeros(len(x))
+        path = [x[:, r] for r in rows] + ([ground] if axes == "xy" else [])
+        desired = [xd[:, r] for r in rows] + ([ground] if axes == "xy" else [])
+        ax.plot(*desired, "k--" if axes == "xyz" else "k:", lw=1, label=f"{task['title']}, "
+                "desired")
+        ax.plot(*path, f"C{(index + 1) % 10}", lw=1.5, label=task["title"])
+        ax.scatter(*[p[0] for p in path], color=f"C{(index + 1) % 10}", s=15)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title("Paths of the task points (paper Fig. 2)")
+    ax.legend(loc="upper left", fontsize=8)
+    return fig
+
+
+def error_figure(result: Record, task: dict, transient: float = 10.0) -> Figure:
+    """One task's errors over time, with ``|e|`` after the transient against its bound."""
+    rows, labels, units = task["rows"], task["labels"], task.get("units", "")
+    bound = (result.meta.get("bounds") or {}).get(task["name"], math.nan)
+    fig, axes = plt.subplots(len(rows), 1, figsize=(7, 1.9 * len(rows) + 0.6), sharex=True,
+                             squeeze=False)
+    error = result.error
+    late = result.t >= transient
+    for ax, row, label in zip(axes[:, 0], rows, labels, strict=True):
+        ax.plot(result.t, error[:, row], lw=1.2)
+        ax.axhline(0.0, color="k", lw=0.5)
+        ax.set_ylabel(f"e {label} [{units}]")
+        ax.grid(alpha=0.3)
+        if late.sum() > 1:
+            inset = ax.inset_axes([0.55, 0.42, 0.42, 0.5])
+            inset.semilogy(result.t[late], np.abs(error[late, row]) + 1e-16, lw=1)
+            title = f"|e| for t >= {transient:g} s"
+            if math.isfinite(bound):
+                inset.axhline(bound, color="r", ls="--", lw=1)
+                title += f"; red: bound {bound:g} {units}"
+            inset.set_title(title, fontsize=7)
+            inset.tick_params(labelsize=6)
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"Tracking errors: {task['title']}")
+    fig.tight_layout()
+    return fig
+
+
+def torques_figure(result: Record) -> Figure:
+    """Wheel and joint torques over time (applied; commanded dashed where they differ)."""
+    fig, (wheels, joints) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    commanded = result.series.get("tau_commanded")
+    differs = commanded is not None and not np.allclose(commanded, result.tau, equal_nan=True)
+    for ax, columns in ((wheels, range(2)), (joints, range(2, result.tau.shape[1]))):
+        for i in columns:
+            label = ("tau_R", "tau_L")[i] if i < 2 else f"tau_{i - 1}"
+            line, = ax.plot(result.t, result.tau[:, i], label=label)
+            if differs:
+                ax.plot(result.t, commanded[:, i], "--", lw=0.8, color=line.get_color())
+    wheels.set_ylabel("wheel torque [N m]")
+    joints.set_ylabel("joint torque [N m]")
+    joints.set_xlabel("t [s]")
+    for ax in (wheels, joints):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=4)
+    fig.suptitle("Torques" + (" (dashed: commanded)" if differs else ""))
+    fig.tight_layout()
+    return fig
+
+
+def slip_figure(result: Record) -> Figure:
+    """A MuJoCo run's slip: P's lateral velocity and each wheel's longitudinal slip."""
+    fig, (lateral, longitudinal) = plt.subplots(2, 1, figsize=(7, 4.5), sharex=True)
+    lateral.plot(result.t, result.series["slip_lateral"], lw=1)
+    lateral.set_ylabel("lateral slip of P [m/s]")
+    slip = result.series["slip_longitudinal"]
+    for column, label in enumerate(("right", "left")):
+        longitudinal.plot(result.t, slip[:, column], lw=1, label=f"{label} wheel")
+    longitudinal.set_ylabel("r omega - ground speed [m/s]")
+    longitudinal.set_xlabel("t [s]")
+    for ax in (lateral, longitudinal):
+        ax.grid(alpha=0.3)
+    longitudinal.legend(fontsize=8)
+    fig.suptitle("Slip (MuJoCo plant)")
+    fig.tight_layout()
+    return fig
+
+
+def save_figures(result: Record, directory: str | Path, transient: float = 10.0) -> list[Path]:
+    """Write the PNG figures of :func:`figure_names` into ``directory``."""
+    out = Path(directory)
+    figures = [("paths.png", lambda: paths_figure(result))]
+    figures += [(f"errors_{task['slug']}.png", lambda task=task: error_figure(result, task,
+                                                                             transient))
+                for task in _tasks(result)]
+    figures.append(("torques.png", lambda: torques_figure(result)))
+    if "slip_lateral" in result.series:
+        figures.append(("slip.png", lambda: slip_figure(result)))
+    written = []
+    for name, make in figures:
+        fig = make()
+        try:
+            fig.savefig(out / name, format="png", dpi=110)
+            written.append(out / name)
+        finally:
+            plt.close(fig)
+    return written

@@ -1,0 +1,43 @@
+"""Named scenarios: robot, initial state, trajectory, task stack, gains and duration.
+
+``wmm.scenarios.get(name)`` returns one; the command line, the tests, the benchmarks and
+the examples take them from here, so the paper's initial pose is written once.
+
+=================== =================================================================
+``paper-line``      section 4 of the paper: eq. (16) for 40 s from the paper's pose
+``paper-circle``    the paper's robot: C on a circle, E on a concentric one
+``paper-figure-eight`` the paper's robot: both points on figure-eights
+``tiago-line``      TIAGo: E 0.5 m ahead of C at table height while the base drives
+``tiago-circle``    TIAGo: the same on a circle of 1.5 m
+``tiago-level``     TIAGo's line with 8 rows: gripper position, gripper level, and C
+=================== =================================================================
+"""
+
+from __future__ import annotations
+
+from wmm import registry
+from wmm.paper import PAPER_BOUNDS, PAPER_QP0
+from wmm.scenarios.scenario import Scenario, Setup, controller_class, uses_effort_limit
+
+
+def _scenario_check(value: object) -> str | None:
+    return None if isinstance(value, Scenario) else (
+        f"is {value!r}, not a wmm.scenarios.Scenario")
+
+
+def get(name: str) -> Scenario:
+    """Return the scenario registered as ``name`` (or named ``module:attr``).
+
+    Raises:
+        wmm.registry.RegistryError: An unknown name, listing the known ones.
+    """
+    return registry.get("scenarios", name, _scenario_check)
+
+
+def names() -> list[str]:
+    """The registered scenarios' names."""
+    return registry.names("scenarios")
+
+
+__all__ = ["PAPER_BOUNDS", "PAPER_QP0", "Scenario", "Setup", "controller_class", "get",
+           "names", "uses_effort_limit"]

@@ -1,0 +1,117 @@
+"""The built-in scenarios: the paper's robot on three references, TIAGo on three.
+
+They are registered in ``wmm``'s own ``pyproject.toml`` under the ``wmm.scenarios`` entry
+points, as a researcher's package registers its own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from wmm import trajectories as tr
+from wmm.dynamics.state import State
+from wmm.paper import PAPER_BOUNDS, PAPER_QP0
+from wmm.scenarios.scenario import Scenario
+from wmm.tasks import FrameOrientation, FramePosition, PlanarPoint, TaskStack
+
+if TYPE_CHECKING:
+    from wmm.model.robot import MobileManipulator
+    from wmm.trajectories import Trajectory
+
+
+def _tiago():
+    from wmm.model.robots import tiago
+
+    return tiago()
+
+
+def _tiago_posture(robot: MobileManipulator) -> np.ndarray:
+    from wmm.model.robots import TIAGO_POSTURE
+
+    return np.array([TIAGO_POSTURE[name] for name in robot.joint_names])
+
+
+def _tiago_initial(robot: MobileManipulator) -> np.ndarray:
+    return np.concatenate(([0.0, 0.0, 0.0], _tiago_posture(robot)))
+
+
+def _tiago_options(robot: MobileManipulator) -> dict[str, dict]:
+    """The null space pulls TIAGo's arm to a comfortable posture, away from its limits."""
+    return {"computed-torque": {"posture": _tiago_posture(robot), "null_damping": 10.0,
+                                "posture_gain": 25.0}}
+
+
+#: TIAGo's gripper starts 0.5 m ahead of C at table height (0.8 m); both move from rest with
+#: a smooth 4 s speed ramp (a step start would spin the light wrist joints past their
+#: velocity limits).
+_TIAGO_LEAD, _TIAGO_RADIUS = 0.5, 1.5
+
+
+def _tiago_line() -> tr.PaperLine:
+    return tr.PaperLine(speed=0.2, ee_x=_TIAGO_LEAD, ee_y=0.0, ee_z=0.8, platform_y=0.0,
+                        ramp=4.0)
+
+
+def _tiago_circle() -> tr.Circle:
+    radius, lead = _TIAGO_RADIUS, _TIAGO_LEAD
+    return tr.Circle(radius=radius, offset=radius - np.hypot(radius, lead),
+                     lead=np.arctan2(lead, radius), height=0.8, start=(0.0, 0.0), ramp=4.0)
+
+
+def level(R: np.ndarray) -> np.ndarray:
+    """Return ``R`` turned by the smallest rotation that makes its x axis horizontal."""
+    x = R[:, 0]
+    horizontal = np.array([x[0], x[1], 0.0]) / np.hypot(x[0], x[1])
+    axis = np.cross(x, horizontal)
+    angle = np.arctan2(np.linalg.norm(axis), x.dot(horizontal))
+    if np.linalg.norm(axis) < 1e-15:
+        return R.copy()
+    return pin.exp3(axis / np.linalg.norm(axis) * angle) @ R
+
+
+def _tiago_level_stack(robot: MobileManipulator) -> TaskStack:
+    """Gripper position, gripper orientation levelled, and C: 8 rows.
+
+    The orientation target is the initial one turned so that the tool's x axis (its approach
+    direction) is horizontal: a gripper carried level.
+    """
+    q0 = robot.coordinates.q_from_paper(_tiago_initial(robot))
+    state = State(robot, q0, np.zeros(robot.nu_size))
+    start = state.frame_placement(robot.model.getFrameId(robot.ee_frame))[0]
+    return TaskStack([FramePosition(robot.ee_frame, name="E", title="gripper position"),
+                      FrameOrientation(robot.ee_frame, level(start), name="E",
+                                       title="gripper orientation"),
+                      PlanarPoint(robot.c_frame, name="C", title="platform")])
+
+
+def _paper_robot():
+    from wmm.model.robots import paper_robot
+
+    return paper_robot()
+
+
+def _paper(name: str, description: str, trajectory: Callable[[], Trajectory]) -> Scenario:
+    return Scenario(name, description, _paper_robot, lambda robot: np.array(PAPER_QP0),
+                    trajectory, bounds=PAPER_BOUNDS)
+
+
+PAPER_LINE = _paper("paper-line", "the paper's section 4: eq. (16) for 40 s", tr.paper_line)
+PAPER_CIRCLE = _paper("paper-circle", "the paper's robot: C on a circle, E on a concentric one",
+                      tr.circle)
+PAPER_FIGURE_EIGHT = _paper("paper-figure-eight",
+                            "the paper's robot: both points on figure-eights", tr.figure_eight)
+TIAGO_LINE = Scenario("tiago-line",
+                      "TIAGo: the gripper 0.5 m ahead of C at table height on a line",
+                      _tiago, _tiago_initial, _tiago_line, controller_options=_tiago_options,
+                      duration=20.0)
+TIAGO_CIRCLE = Scenario("tiago-circle", "TIAGo: the gripper 0.5 m ahead of C on a circle of 1.5 m",
+                        _tiago, _tiago_initial, _tiago_circle,
+                        controller_options=_tiago_options, duration=20.0)
+TIAGO_LEVEL = Scenario("tiago-level",
+                       "TIAGo's line with 8 rows: gripper position, gripper level, C",
+                       _tiago, _tiago_initial, _tiago_line, tasks=_tiago_level_stack,
+                       controller_options=_tiago_options, duration=20.0)

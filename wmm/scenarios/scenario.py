@@ -1,0 +1,172 @@
+"""A scenario: robot, initial state, trajectory, task stack, controller options, duration.
+
+A :class:`Scenario` is a recipe; :meth:`Scenario.setup` makes it concrete (:class:`Setup`)
+and :meth:`Scenario.run` runs it with a law found by name through :mod:`wmm.registry`.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from wmm import paper, registry
+from wmm.control.controller import Controller
+from wmm.sim.perturbations import Perturbations
+from wmm.tasks import TaskStack
+
+if TYPE_CHECKING:
+    from wmm.io.result import Result
+    from wmm.model.robot import MobileManipulator
+    from wmm.trajectories import Trajectory
+
+
+def _law_check(value: object) -> str | None:
+    if isinstance(value, type) and issubclass(value, Controller):
+        return None
+    return (f"is {value!r}, not a controller class (a subclass of wmm.control.Controller, "
+            "built as cls(robot, trajectory, tasks=..., **gains))")
+
+
+def controller_class(name: str) -> type[Controller]:
+    """Return the law registered as ``name`` (or named ``module:attr``).
+
+    Raises:
+        wmm.registry.RegistryError: An unknown name, an import that fails, or an object
+            that is not a controller class.
+    """
+    return registry.get("controllers", name, _law_check)
+
+
+def uses_effort_limit(law: type[Controller]) -> bool:
+    """Whether a law takes the actuators' effort limits (``effort_limit=``).
+
+    Such laws use them for anti-windup, and to know the torque the motors really give.
+    """
+    try:
+        return "effort_limit" in inspect.signature(law).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+class Setup(NamedTuple):
+    """A scenario made concrete: what ``wmm.simulate`` and a controller need.
+
+    Attributes:
+        robot: The robot.
+        q0: Initial configuration ``(nq,)``.
+        nu0: Initial independent velocities ``(nu_size,)``.
+        trajectory: The reference of the stack's position rows.
+        tasks: The task stack (unbound).
+    """
+
+    robot: MobileManipulator
+    q0: np.ndarray
+    nu0: np.ndarray
+    trajectory: Trajectory
+    tasks: TaskStack
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named experiment.
+
+    Attributes:
+        name: Its name, e.g. ``paper-line``.
+        description: One line on what it shows.
+        robot: Builds the robot.
+        initial: The initial paper coordinates ``qp0`` of a robot (velocities are zero).
+        trajectory: Builds the reference.
+        tasks: Builds the task stack of a robot.
+        controller_options: Extra keyword arguments per controller name (e.g. a posture).
+        duration: Length of the run [s].
+        dt: Control period [s].
+        transient: Start of the after-transient window of the summary [s].
+        bounds: Error bounds after the transient by task name [task units], where a source
+            gives them (the paper).
+    """
+
+    name: str
+    description: str
+    robot: Callable[[], MobileManipulator]
+    initial: Callable[[MobileManipulator], np.ndarray]
+    trajectory: Callable[[], Trajectory]
+    tasks: Callable[[MobileManipulator], TaskStack] = paper.paper_stack
+    controller_options: Callable[[MobileManipulator], Mapping[str, dict]] = (
+        lambda robot: {})
+    duration: float = 40.0
+    dt: float = 1e-3
+    transient: float = 10.0
+    bounds: Mapping[str, float] = field(default_factory=dict)
+
+    def setup(self, robot: MobileManipulator | None = None) -> Setup:
+        """Return the robot (built, or the one given), initial state, trajectory and tasks."""
+        robot = robot if robot is not None else self.robot()
+        q0 = paper.q_from_paper(robot, self.initial(robot))
+        return Setup(robot, q0, np.zeros(robot.nu_size), self.trajectory(), self.tasks(robot))
+
+    def controller(self, name: str = "computed-torque", setup: Setup | None = None,
+                   model: MobileManipulator | None = None, **overrides: object) -> Controller:
+        """Return controller ``name`` of this scenario (its options, then ``overrides``).
+
+        Args:
+            name: A registered law (:mod:`wmm.registry`) or ``module:attr``.
+            setup: The scenario's setup (built when None).
+            model: The controller's own robot model, when it differs from the truth.
+            overrides: Gains and options passed to the controller.
+        """
+        law = controller_class(name)
+        setup = setup if setup is not None else self.setup()
+        robot = model if model is not None else setup.robot
+        options = {**self.controller_options(robot).get(name, {}), **overrides}
+        return law(robot, setup.trajectory, tasks=setup.tasks, **options)
+
+    def meta(self) -> dict:
+        """The scenario's entries for a result's metadata (name, bounds)."""
+        return {"scenario": self.name, "bounds": dict(self.bounds)}
+
+    def run(self, controller: str = "computed-torque", perturbations: Perturbations | None = None,
+            plant: str = "model", plant_options: dict | None = None,
+            duration: float | None = None, dt: float | None = None,
+            gains: dict | None = None, setup: Setup | None = None, plants: dict | None = None,
+            **simulate_options: object) -> Result:
+        """Run this scenario with a controller on a perturbed plant; return the result.
+
+        The controller keeps the scenario's nominal robot; the plant simulates the true one
+        (``perturbations.mismatch``). The laws with internal state (integral, observer,
+        adaptive) are told the actuators' effort limits: anti-windup, and the torque the
+        motors really give. The run's status says how it ended (no exception for a run
+        that stops early, unless ``raise_on_failure=True`` is passed).
+
+        Args:
+            controller: A registered law (:mod:`wmm.registry`) or ``module:attr``.
+            perturbations: What departs from the ideal run (nothing when None).
+            plant: ``"model"`` or ``"mujoco"``.
+            plant_options: Options of the MuJoCo plant (``friction``, ``wheel_mass``...).
+            duration: Length [s]; the scenario's when None.
+            dt: Control period [s]; the scenario's when None.
+            gains: Keyword arguments of the controller (its gains).
+            setup: The scenario's setup, when already built (its robot is reused).
+            plants: A cache of plants to reuse across runs (see ``Perturbations.parts``).
+            **simulate_options: Further arguments of ``wmm.simulate``.
+        """
+        from wmm.sim.loop import simulate
+
+        perturbations = perturbations if perturbations is not None else Perturbations()
+        setup = setup if setup is not None else self.setup()
+        options = dict(gains or {})
+        if uses_effort_limit(controller_class(controller)) and (
+                perturbations.effort_limit is not None):
+            options.setdefault("effort_limit", perturbations.effort_limit)
+        law = self.controller(controller, setup, **options)
+        parts = perturbations.parts(setup.robot, plant, plant_options, plants)
+        simulate_options.setdefault("raise_on_failure", False)
+        meta = {**self.meta(), "perturbations": perturbations.describe(),
+                **simulate_options.pop("meta", {})}
+        return simulate(parts.truth, law, setup.q0, setup.nu0,
+                        self.duration if duration is None else duration,
+                        self.dt if dt is None else dt, plant=parts.plant, sensor=parts.sensor,
+                        actuator=parts.actuator, meta=meta, **simulate_options)

@@ -1,0 +1,364 @@
+"""The native core: the same terms, laws, model plant and closed loop, compiled (C++).
+
+``wmm._native`` is a nanobind extension built by ``pip install`` against the pin wheel's
+libpinocchio (``src/native``, ``CMakeLists.txt``). This module is its typed Python API: it
+describes a robot, a task stack, a trajectory, a law and the loop's parts to the extension,
+validates every argument the way the Python path does, and says, for any run, whether the
+native loop implements it (:func:`unsupported`). The Python path stays the reference: the
+tests compare the two function by function.
+
+Built without a compiler (``pip install -e . --config-settings=cmake.define.WMM_NATIVE=OFF``)
+the extension is absent, :data:`AVAILABLE` is False, and the Python path serves everything.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import threading
+from collections.abc import Iterator
+
+import numpy as np
+
+from wmm._validation import as_vector
+from wmm.exceptions import InvalidArgumentError
+from wmm.sim.actuators import Actuator, ExactActuator, Motors
+from wmm.sim.plants.base import Plant
+from wmm.sim.plants.model import ModelPlant
+from wmm.sim.sensors import ExactSensor, RobotSensor, Sensor
+from wmm.tasks import FrameOrientation, FramePosition, JointPosture, PlanarPoint, TaskStack
+from wmm.trajectories import Circle, FigureEight, PaperLine
+
+try:
+    from wmm import _native
+except ImportError as exc:  # built with WMM_NATIVE=OFF, or no compiler at install
+    _native = None
+    REASON = f"needs the native core, which is not built ({exc})"
+else:
+    REASON = ""
+#: Whether the native core is built and importable.
+AVAILABLE = _native is not None
+
+_SUPPORTED_JOINTS = {"JointModelPlanar", "JointModelRX", "JointModelRY", "JointModelRZ",
+                     "JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelPX",
+                     "JointModelPY", "JointModelPZ", "JointModelRevoluteUnaligned",
+                     "JointModelRevoluteUnboundedUnaligned", "JointModelPrismaticUnaligned"}
+
+
+class Unsupported(Exception):
+    """The native core does not implement this (the message says what)."""
+
+
+# --------------------------------------------------------------------------- descriptions
+def model_spec(robot) -> dict:
+    """Describe a robot's model joint by joint and frame by frame, with S and its arm."""
+    model = robot.model
+    joints = []
+    for j in range(1, model.njoints):
+        kind = model.joints[j].shortname()
+        if kind not in _SUPPORTED_JOINTS:
+            raise Unsupported(f"has no joint of type {kind} ({model.names[j]!r})")
+        placement, inertia = model.jointPlacements[j], model.inertias[j]
+        axis = (np.array(model.joints[j].extract().axis, dtype=float) if "Unaligned" in kind
+                else np.array([0.0, 0.0, 1.0]))
+        joints.append({"kind": kind, "name": model.names[j], "parent": int(model.parents[j]),
+                       "rotation": np.array(placement.rotation),
+                       "translation": np.array(placement.translation), "axis": axis,
+                       "mass": float(inertia.mass), "lever": np.array(inertia.lever),
+                       "inertia": np.array(inertia.inertia)})
+    frames = [{"name": f.name, "parent_joint": int(f.parentJoint),
+               "parent_frame": int(f.parentFrame), "type": int(f.type),
+               "rotation": np.array(f.placement.rotation),
+               "translation": np.array(f.placement.translation)} for f in model.frames[1:]]
+    arm = [model.joints[j] for j in robot.arm_joint_ids]
+    after_root = [model.joints[j] for j in range(2, model.njoints)]
+    return {"joints": joints, "frames": frames, "gravity": np.array(model.gravity.linear),
+            "S": np.array(robot.S_matrix), "arm_idx_q": [a.idx_q for a in arm],
+            "arm_nq": [a.nq for a in arm], "joint_idx_q": [a.idx_q for a in after_root],
+            "joint_nq": [a.nq for a in after_root], "max_condition": robot.max_condition}
+
+
+def task_specs(stack: TaskStack) -> list[dict]:
+    """Describe a bound stack's tasks (positions, held or fixed orientations, postures)."""
+    out = []
+    for task in stack.tasks:
+        kind = type(task)
+        if kind in (FramePosition, PlanarPoint):
+            rows = task.rows
+            rows = list(range(rows.start, rows.stop)) if isinstance(rows, slice) else list(rows)
+            out.append({"kind": 0, "frame": task._frame_index, "rows": [int(r) for r in rows]})
+        elif kind is FrameOrientation and not callable(task.target):
+            spec = {"kind": 1, "frame": task._frame_index, "held": task.target is None}
+            if task.target is not None:
+                spec["target"] = np.array(task.target)
+            out.append(spec)
+        elif kind is JointPosture and not callable(task.target):
+            model = stack.robot.model
+            out.append({"kind": 2, "columns": [int(c) for c in task._columns],
+                        "idx_q": [model.joints[j].idx_q for j in task._ids],
+                        "nq": [model.joints[j].nq for j in task._ids],
+                        "wrap": [int(w) for w in task._wrap],
+                        "posture": np.array(task.target, dtype=float)})
+        else:
+            raise Unsupported(f"has no task {task!r} (with its target)")
+    return out
+
+
+def trajectory_spec(trajectory) -> dict:
+    """Describe a trajectory of wmm.trajectories by its precomputed constants."""
+    if trajectory is None:
+        return {"kind": -1}
+    kind = type(trajectory)
+    if kind is PaperLine:
+        return {"kind": 0, "ramp": float(trajectory.ramp), "a": trajectory._start,
+                "b": trajectory._rate}
+    if kind is Circle:
+        return {"kind": 1, "ramp": float(trajectory.ramp), "w": float(trajectory._w),
+                "lead": float(trajectory.lead), "a": trajectory._radii,
+                "b": trajectory._centre, "c": trajectory._radii_w, "d": trajectory._radii_w2}
+    if kind is FigureEight:
+        return {"kind": 2, "w": float(trajectory._w), "a": trajectory._base,
+                "b": trajectory._first, "c": trajectory._second}
+    raise Unsupported(f"has no trajectory {type(trajectory).__name__} (a Python callable)")
+
+
+def law_spec(controller) -> dict:
+    """Describe computed torque, its integral law or its disturbance observer."""
+    from controllers import ComputedTorqueIntegral, DisturbanceObserver, TaskSpaceComputedTorque
+
+    kind = {TaskSpaceComputedTorque: 0, ComputedTorqueIntegral: 1,
+            DisturbanceObserver: 2}.get(type(controller))
+    if kind is None:
+        raise Unsupported(f"has no law {getattr(controller, 'name', type(controller).__name__)}"
+                          " (computed torque, integral and observer only)")
+    spec = {"kind": kind, "kp": controller.kp, "kd": controller.kd,
+            "null_damping": controller.null_damping, "posture_gain": controller.posture_gain}
+    if controller.posture is not None:
+        spec["posture"] = np.array(controller.posture)
+    if kind == 1:
+        spec["ki"] = controller.ki
+    if kind == 2:
+        spec["observer_gain"] = controller.observer_gain
+    limits = getattr(controller, "limits", None)
+    if limits is not None:
+        spec["limits"] = np.array(limits, dtype=float)
+    return spec
+
+
+#: Guards every controller's pools of engines (taken and given back by concurrent runs).
+_LOCK = threading.Lock()
+
+
+class _Engines:
+    """The native engines of one controller on one plant robot, lent to one run at a time.
+
+    An engine holds the law's state, its stacks' and its plant's, which a run changes with the
+    interpreter's lock released: two runs of one controller in two threads must not share
+    one. A run borrows an idle engine (:func:`_borrowed`), or a new one when every engine is
+    busy, and gives it back; a single thread reuses one engine run after run. The
+    descriptions are built once, with the first engine.
+    """
+
+    def __init__(self, controller, plant_robot) -> None:
+        self.plant_robot = plant_robot
+        self.specs = (model_spec(controller.robot), model_spec(plant_robot),
+                      task_specs(controller.tasks), trajectory_spec(controller.tasks.trajectory),
+                      law_spec(controller))
+        self.idle: list = []
+        self.built = 0
+
+    def take(self):
+        """Return an idle engine, or a new one."""
+        with _LOCK:
+            if self.idle:
+                return self.idle.pop()
+        engine = _native.Engine(*self.specs)
+        with _LOCK:
+            self.built += 1
+        return engine
+
+    def give_back(self, engine) -> None:
+        """Make ``engine`` idle again."""
+        with _LOCK:
+            self.idle.append(engine)
+
+
+def _engines(controller, plant_robot) -> _Engines:
+    """The pool of ``controller``'s engines on ``plant_robot`` (kept on the controller)."""
+    key = id(plant_robot)
+    with _LOCK:
+        cache = controller.__dict__.setdefault("_native_engines", {})
+        pool = cache.get(key)
+        if pool is not None and pool.plant_robot is plant_robot:
+            return pool
+    pool = _Engines(controller, plant_robot)  # Unsupported, outside the lock
+    with _LOCK:
+        current = cache.get(key)
+        if current is not None and current.plant_robot is plant_robot:
+            return current  # another thread's, built meanwhile
+        cache[key] = pool
+    return pool
+
+
+def _engine(controller, plant_robot):
+    """Return an engine of ``controller`` on ``plant_robot`` for the caller's use alone."""
+    return _engines(controller, plant_robot).take()
+
+
+@contextlib.contextmanager
+def _borrowed(controller, plant_robot) -> Iterator:
+    """Lend an engine of ``controller`` on ``plant_robot`` for one run."""
+    pool = _engines(controller, plant_robot)
+    engine = pool.take()
+    try:
+        yield engine
+    finally:
+        pool.give_back(engine)
+
+
+def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actuator,
+                mode: str) -> str | None:
+    """Why the native loop cannot run this combination, or None when it can."""
+    if not AVAILABLE:
+        return REASON
+    if mode != "zoh":
+        return f"runs mode 'zoh' only, not {mode!r}"
+    if type(plant) is not ModelPlant:
+        return f"has no plant {type(plant).__name__} (the model plant only)"
+    if type(sensor) not in (ExactSensor, RobotSensor):
+        return f"has no sensor {type(sensor).__name__}"
+    if type(actuator) not in (ExactActuator, Motors):
+        return f"has no actuator {type(actuator).__name__}"
+    if getattr(controller, "tasks", None) is None or getattr(controller, "robot", None) is None:
+        return "runs task-space laws only, not a plain function"
+    try:
+        pool = _engines(controller, robot)
+        if not pool.built:  # the first engine, built now (an unsupported part refused here)
+            pool.give_back(pool.take())
+    except Unsupported as exc:
+        return str(exc)
+    return None
+
+
+# --------------------------------------------------------------------------- per state
+class NativeController:
+    """A controller's terms and law, and a model plant, in C++, one state at a time.
+
+    Args:
+        controller: Computed torque, its integral law or its observer, on a task stack.
+        plant_robot: The robot of the plant (the controller's when None).
+
+    Raises:
+        Unsupported: If the native core lacks the law, a task or the trajectory.
+        InvalidArgumentError: On malformed states, as the Python path.
+    """
+
+    def __init__(self, controller, plant_robot=None) -> None:
+        if not AVAILABLE:
+            raise Unsupported(REASON)
+        self.controller = controller
+        self.robot = controller.robot
+        self.plant_robot = plant_robot if plant_robot is not None else controller.robot
+        self.engine = _engine(controller, self.plant_robot)  # its own: no run shares it
+
+    def control_terms(self, q: np.ndarray, nu: np.ndarray, t: float):
+        """Return ``(Hbar, Cbar nu + Gbar, TaskTerms)`` at ``(q, nu)`` and time ``t``."""
+        from wmm.tasks import TaskTerms
+
+        H, h, value, target, error, rate, J, drift = self._checked(
+            self.engine.control_terms, self.robot, q, nu, float(t))
+        return H, h, TaskTerms(value, target, error, rate, J, drift)
+
+    def torque(self, q: np.ndarray, nu: np.ndarray, t: float) -> np.ndarray:
+        """Return the law's torques at ``(q, nu)`` and ``t`` (stateful laws: call reset)."""
+        try:  # the direct call first: the wrapper costs a tenth of the step
+            return self.engine.torque(q, nu, t)
+        except (TypeError, InvalidArgumentError):
+            return self._checked(self.engine.torque, self.robot, q, nu, float(t))
+
+    def reset(self) -> None:
+        """Reset the law's state (an integrator, an observer)."""
+        self.engine.reset_law()
+
+    def forward_dynamics(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Return the plant's ``nudot``."""
+        return self._checked(self.engine.forward_dynamics, self.plant_robot, q, nu, tau=tau)
+
+    def rk4_step(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray, dt: float,
+                 t: float = 0.0, disturbances=()) -> tuple[np.ndarray, np.ndarray]:
+        """Return one RK4 step of the model plant under held torques."""
+        return self._checked(self.engine.rk4_step, self.plant_robot, q, nu, float(t),
+                             float(dt), _disturbances(self.plant_robot, disturbances), tau=tau)
+
+    @staticmethod
+    def _checked(method, robot, q, nu, *rest, tau=None):
+        """Call ``method(q, nu[, tau], *rest)``, with the Python path's messages on refusal.
+
+        The core checks the arrays (shapes, finite values, cos/sin pairs); when it refuses
+        them, the Python path's checks run and raise their own message.
+        """
+        head = (q, nu) if tau is None else (q, nu, tau)
+        try:
+            return method(*head, *rest)
+        except (TypeError, InvalidArgumentError):
+            q, nu = robot.check_state(q, nu)
+            head = (q, nu) if tau is None else (q, nu, as_vector("tau", tau, robot.nu_size))
+            return method(*head, *rest)
+
+
+def _disturbances(robot, wrenches) -> list[dict]:
+    return [{"frame": w.frame_id(robot), "wrench": w.wrench, "start": float(w.start),
+             "end": float(w.end) if np.isfinite(w.end) else 1e300} for w in wrenches]
+
+
+# --------------------------------------------------------------------------- the loop
+def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator,
+        q: np.ndarray, nu: np.ndarray, steps: int, dt: float, limits, shared: bool) -> dict:
+    """Run the closed loop in C++ (the interpreter's lock released); return its record.
+
+    The sensor's noise is drawn in Python (``sensor.reset``) so both loops see the same.
+    """
+    if sensor.exact is False:
+        sensor.reset(steps, dt)
+    actuator.reset(steps, dt)
+    spec = {"steps": int(steps), "dt": float(dt), "q0": np.array(q), "nu0": np.array(nu),
+            "max_torque": float(limits.max_torque), "max_rate": float(limits.max_rate),
+            "max_distance": float(limits.max_distance), "exact_sensor": bool(sensor.exact),
+            "delay": 0, "quantization": 0.0, "rate_limit": 0.0, "lag": 0.0,
+            "disturbances": _disturbances(robot, plant.disturbances and
+                                          [w for w, _ in plant.disturbances]),
+            "shared": bool(shared)}
+    if isinstance(sensor, RobotSensor):
+        spec["delay"], spec["quantization"] = sensor.delay, sensor.quantization
+        if sensor.position_noise:
+            spec["noise_q"] = np.ascontiguousarray(sensor.noise_q)
+        if sensor.rate_noise:
+            spec["noise_nu"] = np.ascontiguousarray(sensor.noise_nu)
+    if isinstance(actuator, Motors):
+        if np.all(np.isfinite(actuator.limits)):
+            spec["limits"] = np.array(actuator.limits, dtype=float)
+        elif np.any(np.isfinite(actuator.limits)):
+            spec["limits"] = np.where(np.isfinite(actuator.limits), actuator.limits, 1e300)
+        spec["rate_limit"] = actuator.rate_limit or 0.0
+        spec["lag"] = actuator.time_constant or 0.0
+    with _borrowed(controller, robot) as engine:
+        out = engine.run(spec)
+    plant.max_lateral_velocity = out["max_lateral_velocity"]
+    if isinstance(actuator, Motors):
+        actuator.saturated_steps = out["saturated_steps"]
+    return out
+
+
+def check_shapes(name: str, array: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Return ``array`` as a C-contiguous float64 array of ``shape``, or raise naming it."""
+    try:
+        out = np.ascontiguousarray(array, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(f"{name}: expected real numbers of shape {shape}") from exc
+    if out.shape != shape:
+        raise InvalidArgumentError(f"{name}: expected shape {shape}, got {out.shape}")
+    if not np.all(np.isfinite(out)):
+        raise InvalidArgumentError(f"{name}: expected finite values")
+    return out
+
+
+__all__ = ["AVAILABLE", "REASON", "NativeController", "Unsupported", "run", "unsupported"]

@@ -1,0 +1,503 @@
+r"""MuJoCo as the plant: a free-floating platform whose wheels roll on a floor by friction.
+
+The law was derived from the reduced model, where the no-slip constraints hold exactly.
+Here they do not: the platform is a free body, the wheels are spheres in frictional contact
+with a plane, the casters are frictionless spheres, and the arm's bodies, masses, inertias
+and joints come from the same Pinocchio model the controller uses (so the paper's robot and
+TIAGo both work). What the reduced model lacks, and this plant has:
+
+- wheel mass and inertia (the paper's wheels are massless; default 1 kg discs), and inertia
+  padding where MuJoCo refuses a zero principal moment: a model mismatch, listed by
+  :attr:`MuJoCoPlant.mismatch` and carried by :attr:`MuJoCoPlant.truth`;
+- slip, lateral and longitudinal, from finite friction and contact softness;
+- contact forces, sinkage and platform tilt.
+
+The plant reports what a robot measures: the platform's planar pose at P (from the free
+body's position and heading ``atan2(R[1,0], R[0,0])``) and the wheel and joint encoders
+(hinge angles and rates, relative to the parent body). :meth:`MuJoCoPlant.observe` gives the
+truth besides. A bad acceleration (MuJoCo warns and would reset silently) or a non-finite
+state ends the run as diverged, and so does a control MuJoCo would zero as too large; its
+warnings are collected, never written to
+``MUJOCO_LOG.TXT``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from wmm._validation import check_positive
+from wmm.exceptions import InvalidArgumentError, RobotDescriptionError, WmmError
+from wmm.sim.disturbances import Wrench
+from wmm.sim.plants.base import Plant
+
+if TYPE_CHECKING:
+    from wmm.model.robot import MobileManipulator
+
+#: Integrators by name.
+INTEGRATORS = ("implicitfast", "implicit", "euler", "rk4")
+_GROUND_TOLERANCE = 1e-3  # [m]: a sphere whose bottom is this close to the floor is a caster
+
+
+class MuJoCoMissingError(WmmError, ImportError):
+    """The optional MuJoCo dependency is not installed."""
+
+
+def _mujoco():
+    try:
+        import mujoco
+    except ImportError as exc:  # pragma: no cover - the test environment has it
+        raise MuJoCoMissingError("plant: the MuJoCo plant needs the mujoco package: "
+                                 "pip install 'wmm[mujoco]'") from exc
+    return mujoco
+
+
+_WARNINGS: list[str] = []
+
+
+def _collect_warning(message: str) -> None:
+    """MuJoCo's warning handler: keep the message; never write MUJOCO_LOG.TXT."""
+    _WARNINGS.append(message)
+
+
+@dataclass(frozen=True)
+class MuJoCoParameters:
+    """Parameters of the MuJoCo plant, each with a default that tracks the paper's run.
+
+    Attributes:
+        friction: Sliding friction coefficient of wheel on floor [-].
+        wheel_mass: Mass of each drive wheel [kg]; None keeps the model's when it has one and
+            uses 1 kg otherwise (the paper's wheels are massless: a mismatch).
+        wheel_width: Width of the wheels' contact [m]: 0 gives a sphere (one contact point,
+            as the model assumes); > 0 a cylinder of that width, which touches at two rim
+            points and scrubs when turning.
+        substeps: MuJoCo steps per control period (timestep = dt / substeps).
+        integrator: One of ``implicitfast``, ``implicit``, ``euler``, ``rk4``.
+        solref: Contact ``(timeconst [s], dampratio)``.
+        solimp: Contact impedance ``(dmin, dmax, width [m], midpoint, power)``.
+        padding: Smallest principal moment of inertia a body gets [kg m^2].
+        casters: ``(x, y, radius)`` of frictionless caster spheres in the platform frame [m];
+            None finds them in the robot's geometry (spheres on the platform touching the
+            floor).
+    """
+
+    friction: float = 1.0
+    wheel_mass: float | None = None
+    wheel_width: float = 0.0
+    substeps: int = 2
+    integrator: str = "implicitfast"
+    solref: tuple[float, float] = (0.005, 1.0)
+    solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 1e-4, 0.5, 2.0)
+    padding: float = 1e-6
+    casters: tuple[tuple[float, float, float], ...] | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        check_positive("MuJoCoParameters.friction", self.friction)
+        if self.wheel_mass is not None:
+            check_positive("MuJoCoParameters.wheel_mass", self.wheel_mass)
+        if not (math.isfinite(self.wheel_width) and self.wheel_width >= 0):
+            raise InvalidArgumentError(f"MuJoCoParameters.wheel_width: expected a width >= 0 "
+                                       f"[m], got {self.wheel_width!r}")
+        if (isinstance(self.substeps, bool) or not isinstance(self.substeps, int)
+                or self.substeps < 1):
+            raise InvalidArgumentError(f"MuJoCoParameters.substeps: expected an integer >= 1, "
+                                       f"got {self.substeps!r}")
+        if self.integrator not in INTEGRATORS:
+            raise InvalidArgumentError(f"MuJoCoParameters.integrator: expected one of "
+                                       f"{INTEGRATORS}, got {self.integrator!r}")
+        if len(self.solref) != 2 or len(self.solimp) != 5:
+            raise InvalidArgumentError("MuJoCoParameters.solref, solimp: expected 2 and 5 "
+                                       "numbers")
+        for name in ("solref", "solimp"):
+            for value in getattr(self, name):
+                check_positive(f"MuJoCoParameters.{name}", value)
+        check_positive("MuJoCoParameters.padding", self.padding)
+
+
+def _disc(mass: float, radius: float, width: float) -> np.ndarray:
+    """Inertia about the centre of a disc whose axis is y [kg m^2]."""
+    axial = 0.5 * mass * radius ** 2
+    across = mass * (3 * radius ** 2 + width ** 2) / 12.0
+    return np.diag([across, axial, across])
+
+
+def _joint_axes(model: pin.Model) -> dict[int, tuple[str, np.ndarray]]:
+    """Each one-dof joint's kind (hinge or slide) and axis in its own frame."""
+    data = model.createData()
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    out = {}
+    for j in range(2, model.njoints):
+        column = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL)[
+            :, model.joints[j].idx_v]
+        linear, angular = column[:3], column[3:]
+        if np.linalg.norm(angular) > 0.5:
+            out[j] = ("hinge", angular / np.linalg.norm(angular))
+        else:
+            out[j] = ("slide", linear / np.linalg.norm(linear))
+    return out
+
+
+def _find_casters(robot: MobileManipulator) -> list[tuple[float, float, float]]:
+    """Return the spheres on the platform whose bottom touches the floor: the casters.
+
+    Read from the collision geometry (or the visual one when there is none), as
+    ``(x, y, radius)`` in the platform frame.
+    """
+    geometry = robot.collision_model if robot.collision_model is not None else \
+        robot.visual_model
+    casters = []
+    if geometry is None:
+        return casters
+    for item in geometry.geometryObjects:
+        shape = item.geometry
+        if item.parentJoint != 1 or type(shape).__name__ != "Sphere":
+            continue
+        centre = item.placement.translation
+        if abs(centre[2] - shape.radius) < _GROUND_TOLERANCE:
+            casters.append((float(centre[0]), float(centre[1]), float(shape.radius)))
+    return casters
+
+
+class MuJoCoPlant(Plant):
+    """The robot in MuJoCo, on a floor, driven by motors on the wheels and arm joints.
+
+    Args:
+        robot: The robot (its Pinocchio model gives the bodies, joints and inertias).
+        parameters: The plant's parameters; :class:`MuJoCoParameters` defaults when None.
+        **overrides: Fields of :class:`MuJoCoParameters` to change, e.g. ``friction=0.5``.
+
+    Attributes:
+        model: The compiled ``mujoco.MjModel``.
+        data: Its ``mujoco.MjData``.
+        truth: A Pinocchio model with the inertias MuJoCo simulates (wheels, padding).
+        mismatch: What MuJoCo has that the robot's model lacks, by body, [kg, kg m^2].
+
+    The ``disturbances`` (:mod:`wmm.sim.disturbances`) push the frames' bodies over their windows.
+
+    Raises:
+        RobotDescriptionError: A wheel whose radius cannot be read (naming the joint).
+        InvalidArgumentError: A parameter that is not positive and finite (naming it).
+    """
+
+    def __init__(self, robot: MobileManipulator, parameters: MuJoCoParameters | None = None,
+                 disturbances: Sequence[Wrench] = (), **overrides: object) -> None:
+        mujoco = _mujoco()
+        base = parameters if parameters is not None else MuJoCoParameters()
+        if overrides:
+            fields_ = {**base.__dict__, **overrides}
+            base = MuJoCoParameters(**fields_)
+        self.parameters = params = base
+        self.robot = robot
+        self.disturbances = [(w, w.frame_id(robot)) for w in disturbances]
+        for joint, radius in zip(robot.wheel_ids, robot.wheel_radius, strict=True):
+            if not (math.isfinite(radius) and radius > 0):
+                raise RobotDescriptionError(
+                    f"wheels: the wheel joint {robot.model.names[joint]!r} has no radius to "
+                    f"read (got {radius!r} m); give wheel_radius when loading the robot")
+        self.truth, self.mismatch = self._truth_model(robot, params)
+        mujoco.set_mju_user_warning(_collect_warning)
+        spec = self._spec(mujoco, robot, params)
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self._mujoco = mujoco
+        self._bad_kinds = [mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+                           mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL]
+        self._dt: float | None = None
+        self._joint_address = {j: (self.model.joint(robot.model.names[j]).qposadr[0],
+                                   self.model.joint(robot.model.names[j]).dofadr[0])
+                               for j in range(2, robot.model.njoints)}
+        self._nu_dof = np.array([self._joint_address[self._joint_of_v(v)][1]
+                                 for v in robot.independent_v[:]])
+        self._wheel_bodies = [self.model.body(robot.model.names[j] + "_body").id
+                              for j in robot.wheel_ids]
+        self._geom_names = [self.model.geom(i).name for i in range(self.model.ngeom)]
+        self._q = self._nu = np.zeros(0)
+        self._warnings = 0
+        self.t, self.steps = 0.0, 0
+
+    # ------------------------------------------------------------------ building
+    @staticmethod
+    def _truth_model(robot: MobileManipulator, params: MuJoCoParameters
+                     ) -> tuple[pin.Model, dict[str, dict]]:
+        """The robot's model with MuJoCo's inertias: wheel masses, and padding."""
+        model = robot.model.copy()
+        mismatch: dict[str, dict] = {}
+        for j in range(1, model.njoints):
+            name = model.names[j]
+            inertia = model.inertias[j]
+            mass, lever, rotational = inertia.mass, inertia.lever.copy(), inertia.inertia.copy()
+            if j in robot.wheel_ids:
+                radius = robot.wheel_radius[robot.wheel_ids.index(j)]
+                wheel_mass = params.wheel_mass
+                if wheel_mass is None:
+                    wheel_mass = mass if mass > 0 else 1.0
+                if wheel_mass != mass:
+                    width = params.wheel_width if params.wheel_width > 0 else 0.04
+                    mass, lever, rotational = wheel_mass, np.zeros(3), _disc(wheel_mass, radius,
+                                                                            width)
+                    mismatch[name] = {"mass": float(mass - inertia.mass),
+                                      "inertia": np.diag(rotational).tolist()}
+            moments = np.linalg.eigvalsh(rotational) if mass > 0 else np.zeros(3)
+            if mass <= 0:
+                mass = params.padding
+                mismatch.setdefault(name, {})["mass"] = float(params.padding)
+            if moments.min() < params.padding:
+                added = params.padding - moments.min()
+                rotational = rotational + added * np.eye(3)
+                mismatch.setdefault(name, {})["padding"] = float(added)
+            model.inertias[j] = pin.Inertia(float(mass), lever, rotational)
+        return model, mismatch
+
+    def _spec(self, mujoco, robot: MobileManipulator, params: MuJoCoParameters):
+        spec = mujoco.MjSpec()
+        spec.modelname = f"wmm_{robot.name or 'robot'}"
+        spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+        spec.compiler.autolimits = True
+        spec.option.integrator = {
+            "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+            "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+            "euler": mujoco.mjtIntegrator.mjINT_EULER,
+            "rk4": mujoco.mjtIntegrator.mjINT_RK4}[params.integrator]
+        spec.option.gravity = np.array(robot.model.gravity.linear)
+        floor = spec.worldbody.add_geom()
+        floor.name, floor.type = "floor", mujoco.mjtGeom.mjGEOM_PLANE
+        floor.size = [0.0, 0.0, 1.0]
+        floor.friction = [params.friction, 0.005, 0.0001]
+        floor.condim = 3
+        floor.solref, floor.solimp = list(params.solref), list(params.solimp)
+        model = self.truth
+        bodies = {0: spec.worldbody}
+        axes = _joint_axes(model)
+        casters = params.casters if params.casters is not None else _find_casters(robot)
+        for j in range(1, model.njoints):
+            name = model.names[j]
+            placement = model.jointPlacements[j] if j > 1 else pin.SE3.Identity()
+            body = bodies[model.parents[j]].add_body()
+            body.name = name + "_body"
+            body.pos = placement.translation.copy()
+            body.quat = pin.Quaternion(placement.rotation).coeffs()[[3, 0, 1, 2]]
+            inertia = model.inertias[j]
+            body.explicitinertial = True
+            body.mass = float(inertia.mass)
+            body.ipos = inertia.lever.copy()
+            tensor = inertia.inertia
+            body.fullinertia = [tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1],
+                                tensor[0, 2], tensor[1, 2]]
+            bodies[j] = body
+            if j == 1:
+                body.add_freejoint().name = name
+                for index, (x, y, radius) in enumerate(casters):
+                    geom = body.add_geom()
+                    geom.name, geom.type = f"caster_{index}", mujoco.mjtGeom.mjGEOM_SPHERE
+                    geom.size = [radius, 0.0, 0.0]
+                    geom.pos = [x, y, radius]
+                    geom.condim, geom.priority, geom.friction = 1, 1, [0.0, 0.0, 0.0]
+                    geom.solref, geom.solimp = list(params.solref), list(params.solimp)
+                    geom.mass = 0.0
+                continue
+            kind, axis = axes[j]
+            joint = body.add_joint()
+            joint.name = name
+            joint.type = (mujoco.mjtJoint.mjJNT_HINGE if kind == "hinge"
+                          else mujoco.mjtJoint.mjJNT_SLIDE)
+            joint.axis = axis
+            motor = spec.add_actuator()
+            motor.name, motor.target = f"motor_{name}", name
+            motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
+            motor.ctrllimited = False
+            motor.gear = [1.0, 0, 0, 0, 0, 0]
+            if j in robot.wheel_ids:
+                radius = robot.wheel_radius[robot.wheel_ids.index(j)]
+                geom = body.add_geom()
+                geom.name = f"wheel_{name}"
+                if params.wheel_width > 0:
+                    geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+                    geom.size = [radius, 0.5 * params.wheel_width, 0.0]
+                    geom.quat = pin.Quaternion(pin.exp3(np.array([-np.pi / 2, 0, 0]))).coeffs(
+                    )[[3, 0, 1, 2]]  # cylinder axis z -> the wheel's y axle
+                else:
+                    geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+                    geom.size = [radius, 0.0, 0.0]
+                geom.friction = [params.friction, 0.005, 0.0001]
+                geom.condim = 3
+                geom.solref, geom.solimp = list(params.solref), list(params.solimp)
+                geom.mass = 0.0
+        for frame, site_name in ((robot.ee_frame, "ee"), (robot.c_frame, "C")):
+            index = model.getFrameId(frame)
+            parent = model.frames[index].parentJoint
+            site = bodies[parent].add_site()
+            site.name = site_name
+            site.pos = model.frames[index].placement.translation.copy()
+        return spec
+
+    def _joint_of_v(self, v_index: int) -> int:
+        for j in range(2, self.robot.model.njoints):
+            if self.robot.model.joints[j].idx_v == v_index:
+                return j
+        raise RobotDescriptionError(f"model: no joint moves v[{v_index}]")
+
+    # ------------------------------------------------------------------ running
+    def reset(self, q0: np.ndarray, nu0: np.ndarray) -> None:
+        """Put the platform on the floor at ``(q0, nu0)``, rolling without slip, at time 0."""
+        mujoco, m, d = self._mujoco, self.model, self.data
+        q0, nu0 = self.robot.check_state(q0, nu0)
+        mujoco.mj_resetData(m, d)
+        phi = math.atan2(q0[3], q0[2])
+        d.qpos[:3] = q0[0], q0[1], 0.0
+        d.qpos[3:7] = math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2)
+        v = self.robot.S_matrix.dot(nu0)
+        d.qvel[:3] = math.cos(phi) * v[0] - math.sin(phi) * v[1], \
+            math.sin(phi) * v[0] + math.cos(phi) * v[1], 0.0
+        d.qvel[3:6] = 0.0, 0.0, v[2]
+        coordinates = self.robot.coordinates
+        for j, (qadr, dadr) in self._joint_address.items():
+            d.qpos[qadr] = coordinates.joint_position(q0, j)
+            d.qvel[dadr] = v[self.robot.model.joints[j].idx_v]
+        mujoco.mj_forward(m, d)
+        self._warnings = self._bad_count()
+        self.t, self.steps = 0.0, 0
+        self._dt = None
+        self._read()
+
+    def step(self, tau: np.ndarray, dt: float) -> None:
+        """Hold ``tau`` on the motors for ``dt`` (``substeps`` MuJoCo steps).
+
+        Raises:
+            FloatingPointError: A bad acceleration warning (MuJoCo would reset silently) or a
+                non-finite state: the run diverged.
+        """
+        mujoco, m, d = self._mujoco, self.model, self.data
+        if self._dt != dt:
+            m.opt.timestep = dt / self.parameters.substeps
+            self._dt = dt
+        d.ctrl[:] = tau[self._actuator_order()]
+        self._push(self.t)
+        for _ in range(self.parameters.substeps):
+            mujoco.mj_step(m, d)
+            count = self._bad_count()
+            if count != self._warnings:
+                self._warnings = count
+                raise FloatingPointError(
+                    f"MuJoCo reported a bad value at t = {d.time:.6g} s (it would reset the "
+                    f"state, or zero the controls, and carry on): "
+                    f"{_WARNINGS[-1] if _WARNINGS else ''}")
+        if not np.all(np.isfinite(d.qpos)) or not np.all(np.isfinite(d.qvel)):
+            raise FloatingPointError(f"MuJoCo's state is no longer finite at t = {d.time:.6g} s")
+        self.steps += 1
+        self.t = self.steps * dt
+        mujoco.mj_kinematics(m, d)  # mj_step leaves positions at the pre-step state
+        mujoco.mj_comPos(m, d)
+        self._read()
+
+    def _push(self, t: float) -> None:
+        """Apply the active disturbances for this period (at each frame, on its body)."""
+        d = self.data
+        d.xfrc_applied[:] = 0.0
+        for wrench, frame in self.disturbances:
+            if not wrench.active(t):
+                continue
+            joint = self.robot.model.frames[frame].parentJoint
+            body = self.model.body(self.robot.model.names[joint] + "_body").id
+            point = d.xpos[body] + d.xmat[body].reshape(3, 3) @ \
+                self.robot.model.frames[frame].placement.translation
+            force, torque = np.array(wrench.force), np.array(wrench.torque)
+            d.xfrc_applied[body, :3] += force
+            d.xfrc_applied[body, 3:] += torque + np.cross(point - d.xipos[body], force)
+
+    def _bad_count(self) -> int:
+        """How many bad position, velocity, acceleration or control warnings MuJoCo gave."""
+        warnings = self.data.warning
+        return sum(int(warnings[kind].number) for kind in self._bad_kinds)
+
+    def _actuator_order(self) -> np.ndarray:
+        """Index into ``tau`` (nu order) of each actuator's joint."""
+        order = getattr(self, "_order", None)
+        if order is None:
+            column_of_v = {int(v): i for i, v in enumerate(self.robot.independent_v)}
+            order = np.empty(self.model.nu, dtype=int)
+            for a in range(self.model.nu):
+                joint = self.model.actuator(a).trnid[0]
+                name = self.model.joint(joint).name
+                order[a] = column_of_v[self.robot.model.joints[
+                    self.robot.model.getJointId(name)].idx_v]
+            self._order = order
+        return order
+
+    def _read(self) -> None:
+        """The robot's measured state from MuJoCo's: pose at P, encoder angles and rates."""
+        d, robot = self.data, self.robot
+        w, x, y, z = d.qpos[3:7]
+        heading = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))  # R[1,0], R[0,0]
+        q = pin.neutral(robot.model)
+        q[:4] = d.qpos[0], d.qpos[1], math.cos(heading), math.sin(heading)
+        for j, (qadr, _) in self._joint_address.items():
+            robot.coordinates.set_joint(q, j, float(d.qpos[qadr]))
+        nu = np.array(d.qvel[self._nu_dof])
+        q.flags.writeable = nu.flags.writeable = False
+        self._q, self._nu = q, nu
+
+    @property
+    def q(self) -> np.ndarray:
+        """The measured configuration (platform pose at P, encoder angles)."""
+        return self._q
+
+    @property
+    def nu(self) -> np.ndarray:
+        """The measured independent velocities (wheel and joint encoder rates)."""
+        return self._nu
+
+    # ------------------------------------------------------------------ the truth
+    def observe(self) -> dict[str, np.ndarray]:
+        """What the reduced model lacks, now.
+
+        Returns:
+            ``slip_lateral`` [m/s]: P's sideways velocity in the platform frame;
+            ``slip_longitudinal`` [m/s] ``(right, left)``: ``r omega`` minus the ground speed
+            of each wheel's centre along the heading; ``contact_normal`` [N] ``(right, left,
+            casters...)``; ``tilt`` [rad]: the platform's z axis from the vertical;
+            ``ee_world`` [m]: the end effector's true world position.
+        """
+        mujoco, m, d = self._mujoco, self.model, self.data
+        R = d.xmat[1].reshape(3, 3)
+        velocity = np.zeros(6)
+        mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, 1, velocity, 1)  # platform frame
+        lateral = velocity[4]
+        heading = R[:, 0]
+        longitudinal = np.empty(2)
+        for k, (body, joint) in enumerate(zip(self._wheel_bodies[::-1], self.robot.wheel_ids[::-1],
+                                              strict=True)):
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, body, velocity, 0)
+            radius = self.robot.wheel_radius[self.robot.wheel_ids.index(joint)]
+            spin = d.qvel[self._joint_address[joint][1]]
+            longitudinal[k] = radius * spin - velocity[3:].dot(heading)
+        normals = np.zeros(2 + sum(name.startswith("caster_") for name in self._geom_names))
+        slots = {f"wheel_{self.robot.model.names[j]}": i
+                 for i, j in enumerate(self.robot.wheel_ids[::-1])}
+        force = np.zeros(6)
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            names = (self._geom_names[contact.geom1], self._geom_names[contact.geom2])
+            other = names[1] if names[0] == "floor" else names[0]
+            if other in slots:
+                slot = slots[other]
+            elif other.startswith("caster_"):
+                slot = 2 + int(other.split("_")[1])
+            else:
+                continue
+            mujoco.mj_contactForce(m, d, i, force)
+            normals[slot] += force[0]
+        return {"slip_lateral": np.array(lateral), "slip_longitudinal": longitudinal,
+                "contact_normal": normals,
+                "tilt": np.array(math.acos(max(-1.0, min(1.0, R[2, 2])))),
+                "ee_world": np.array(d.site("ee").xpos)}
+
+    def checks(self) -> dict:
+        """MuJoCo's warnings during the run, and what the plant adds to the model."""
+        return {"mujoco_warnings": len(_WARNINGS), "mismatch": self.mismatch,
+                "mujoco": {k: (list(v) if isinstance(v, tuple) else v)
+                           for k, v in self.parameters.__dict__.items()}}

@@ -1,0 +1,666 @@
+"""A study, read from TOML and checked whole before any run starts.
+
+.. code-block:: toml
+
+    [study]
+    scenario = "paper-line"              # wmm.scenarios
+    plant = "model"                      # or "mujoco"
+    controllers = ["computed-torque", "integral"]
+    duration = 10.0                      # [s], the scenario's when absent
+    dt = 0.001                           # [s], the scenario's when absent
+
+    [grid]                               # every combination of these values
+    payload = [0.0, 0.1, 0.2]            # [kg]
+
+    [random]                             # count draws, from a seed, for every grid point
+    count = 20
+    seed = 7
+    position_noise = { uniform = [0.0, 1e-3] }
+
+    [fixed]                              # one value for every run
+    effort_limit = "urdf"
+
+The runs are the product of the controllers, the grid points and the random draws. An
+axis (:mod:`wmm.studies.axes`) that a controller does not use is null in its runs, and equal
+runs are run once. Each run has an id from its parameters and its noise seed alone, so the
+same study gives the same ids on any machine and any number of workers, and the draws of a
+Monte Carlo over noise seeds are distinct runs even where every other value is equal.
+
+The runs are counted before any is built: a study of more than ``max_runs`` runs
+(:data:`DEFAULT_MAX_RUNS` unless ``[study] max_runs`` or the ``max_runs=`` argument says
+otherwise) is refused, naming the sizes of its axes, before anything is expanded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+import tomllib
+
+from wmm.exceptions import InvalidArgumentError
+from wmm.registry import RegistryError
+from wmm.scenarios import controller_class
+from wmm.studies.axes import AXES, Axis
+from wmm.studies.metrics import METRICS
+from wmm.studies.run import Run, arguments, setup
+
+PLANTS = ("model", "mujoco")
+BACKENDS = ("auto", "python", "native")
+#: Distributions of ``[random]`` axes: name -> number of parameters.
+DISTRIBUTIONS = MappingProxyType({"uniform": 2, "loguniform": 2, "normal": 2,
+                                  "integers": 2, "choice": 0})
+_STUDY_KEYS = ("name", "scenario", "plant", "controllers", "duration", "dt", "transient",
+               "backend", "metrics", "seed", "save_series", "max_runs")
+#: The most runs a study may have unless its spec or the caller allows more.
+DEFAULT_MAX_RUNS = 100_000
+#: The noise seeds drawn for the runs are in ``[0, SEED_RANGE)``.
+SEED_RANGE = 2**31 - 1
+
+
+class SpecError(InvalidArgumentError):
+    """A study spec that cannot run: names the key and, from a file, its line."""
+
+
+@dataclass(frozen=True)
+class Spec:
+    """A validated study.
+
+    Attributes:
+        name: A name for the study.
+        scenario: The scenario (``wmm.scenarios``).
+        plant: ``"model"`` or ``"mujoco"``.
+        controllers: The controllers' names.
+        duration: Length of every run [s].
+        dt: Control period [s].
+        transient: Start of the after-transient window [s].
+        backend: ``"auto"``, ``"python"`` or ``"native"``.
+        metrics: The metrics recorded (:data:`wmm.studies.metrics.METRICS`).
+        seed: Noise seed of the runs without a drawn or gridded one.
+        save_series: Keep every run's arrays as compressed npz beside the table.
+        grid: Axis name -> values.
+        random: ``{"count": n, "seed": s, "axes": {name: (distribution, parameters)}}``.
+        fixed: Axis name -> one value.
+        max_runs: The most runs it may have (:meth:`runs` refuses more); not part of its
+            identity, so a study resumed with a higher cap is the same study.
+        source: The TOML text it was read from (None from a dict); not part of its identity.
+    """
+
+    scenario: str
+    controllers: tuple[str, ...]
+    duration: float
+    dt: float
+    transient: float
+    name: str = ""
+    plant: str = "model"
+    backend: str = "auto"
+    metrics: tuple[str, ...] = tuple(METRICS)
+    seed: int = 0
+    save_series: bool = False
+    grid: dict = field(default_factory=dict)
+    random: dict = field(default_factory=dict)
+    fixed: dict = field(default_factory=dict)
+    max_runs: int = field(default=DEFAULT_MAX_RUNS, compare=False)
+    source: str | None = field(default=None, compare=False, repr=False)
+
+    # ----------------------------------------------------------------- identity
+    def normalized(self) -> dict:
+        """The spec as plain JSON-ready data (what its fingerprint hashes)."""
+        return {"scenario": self.scenario, "plant": self.plant,
+                "controllers": list(self.controllers), "duration": self.duration,
+                "dt": self.dt, "transient": self.transient, "backend": self.backend,
+                "metrics": list(self.metrics), "seed": self.seed,
+                "save_series": self.save_series,
+                # in the spec's order: it sets the runs' order and the draws
+                "grid": [[k, list(v)] for k, v in self.grid.items()],
+                "random": {"count": self.random.get("count", 0),
+                           "seed": self.random.get("seed", 0),
+                           "axes": [[k, d, list(p)] for k, (d, p) in
+                                    self.random.get("axes", {}).items()]},
+                "fixed": dict(self.fixed)}
+
+    @property
+    def fingerprint(self) -> str:
+        """A digest of the normalized spec: two specs with the same one are the same study."""
+        return _digest(self.normalized())
+
+    @property
+    def axes(self) -> tuple[str, ...]:
+        """The axes the study sets, in the order of :data:`~wmm.studies.axes.AXES`."""
+        named = set(self.grid) | set(self.random.get("axes", {})) | set(self.fixed)
+        return tuple(name for name in AXES if name in named)
+
+    # ----------------------------------------------------------------- runs
+    @property
+    def drawn_seeds(self) -> bool:
+        """Whether each draw gets its own noise seed (``seed`` is no axis of the study)."""
+        return bool(self.random.get("count")) and not (
+            "seed" in self.grid or "seed" in self.fixed or "seed" in self.random["axes"])
+
+    def count(self) -> int:
+        """The number of runs, counted without building them.
+
+        Exact up to draws that happen to repeat (a ``choice`` or ``integers`` draw equal to
+        an earlier one, where nothing else differs): those are run once, so the study may
+        have fewer.
+        """
+        total = 0
+        draws = self.random.get("count", 0)
+        drawn = self.random.get("axes", {})
+        for controller in self.controllers:
+            points = math.prod(len(values) for name, values in self.grid.items()
+                               if AXES[name].applies(controller))
+            varies = draws and (self.drawn_seeds
+                                or any(AXES[name].applies(controller) for name in drawn))
+            total += points * (draws if varies else 1)
+        return total
+
+    def sizes(self) -> str:
+        """The factors of :meth:`count` in words: controllers, grid axes, draws."""
+        parts = [f"{len(self.controllers)} controller{'s' * (len(self.controllers) > 1)}"]
+        parts += [f"grid.{name} {len(values)}" for name, values in self.grid.items()]
+        if self.random.get("count"):
+            parts.append(f"random.count {self.random['count']}")
+        return " x ".join(parts)
+
+    def check_count(self) -> int:
+        """Return :meth:`count`, or raise if it exceeds ``max_runs``.
+
+        Raises:
+            SpecError: Naming the count, the axes' sizes and how to allow more.
+        """
+        count = self.count()
+        if count > self.max_runs:
+            raise SpecError(f"{count:,} runs ({self.sizes()}), more than max_runs = "
+                            f"{self.max_runs:,}; shrink the grid or the draws, or raise "
+                            "[study] max_runs (wmm sweep --max-runs)")
+        return count
+
+    def draws(self) -> list[dict]:
+        """The random draws (with their noise seeds); one empty draw when there are none.
+
+        The draws come from ``numpy.random.default_rng(seed)``, axis by axis in the order
+        of the spec, so they are the same on every machine and for any worker count. The
+        noise seeds drawn for the runs (when ``seed`` is no axis) are distinct: a seed equal
+        to an earlier draw's is drawn again, after every other draw.
+
+        Raises:
+            SpecError: More draws than ``max_runs``.
+        """
+        count = self.random.get("count", 0)
+        if not count:
+            return [{}]
+        if count > self.max_runs:
+            self.check_count()
+        rng = np.random.default_rng(self.random.get("seed", 0))
+        columns = {name: _draw(rng, AXES[name], distribution, parameters, count)
+                   for name, (distribution, parameters) in self.random["axes"].items()}
+        if self.drawn_seeds:
+            columns["seed"] = _distinct_seeds(rng, count)
+        return [{name: values[i] for name, values in columns.items()} for i in range(count)]
+
+    def runs(self) -> list[Run]:
+        """Every run of the study, in order, each once.
+
+        Raises:
+            SpecError: More runs than ``max_runs`` (counted before any is built).
+        """
+        self.check_count()
+        names = list(self.grid)
+        points = [dict(zip(names, values, strict=True))
+                  for values in itertools.product(*(self.grid[n] for n in names))]
+        draws = self.draws()
+        runs, seen = [], set()
+        for controller in self.controllers:
+            for point in points:
+                for draw in draws:
+                    values = {**self.fixed, **point, **draw}
+                    seed = int(values.pop("seed", self.seed))
+                    parameters = {name: values[name] for name in AXES
+                                  if name in values and AXES[name].applies(controller)}
+                    identity = {"scenario": self.scenario, "plant": self.plant,
+                                "controller": controller, "duration": self.duration,
+                                "dt": self.dt, "transient": self.transient,
+                                "parameters": parameters, "seed": seed}
+                    run_id = _digest(identity)[:20]
+                    if run_id in seen:
+                        continue
+                    seen.add(run_id)
+                    runs.append(Run(run_id, len(runs), self.scenario, self.plant, controller,
+                                    self.duration, self.dt, self.transient, self.backend,
+                                    parameters, seed, self.metrics, self.save_series))
+        return runs
+
+
+def _digest(data: object) -> str:
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _distinct_seeds(rng: np.random.Generator, count: int) -> list[int]:
+    """``count`` distinct seeds in ``[0, SEED_RANGE)``: a repeat is drawn again."""
+    seeds = [int(s) for s in rng.integers(0, SEED_RANGE, size=count)]
+    seen: set[int] = set()
+    for i, seed in enumerate(seeds):
+        while seed in seen:
+            seed = int(rng.integers(0, SEED_RANGE))
+        seen.add(seed)
+        seeds[i] = seed
+    return seeds
+
+
+def _draw(rng: np.random.Generator, axis: Axis, distribution: str, parameters: list,
+          count: int) -> list:
+    """``count`` draws, each spelled as :func:`_canonical` spells a grid value."""
+    if distribution == "choice":
+        return [parameters[i] for i in rng.integers(0, len(parameters), size=count)]
+    a, b = parameters
+    if distribution == "uniform":
+        values = rng.uniform(a, b, size=count)
+    elif distribution == "loguniform":
+        values = np.exp(rng.uniform(math.log(a), math.log(b), size=count))
+    elif distribution == "normal":
+        values = rng.normal(a, b, size=count)
+    else:  # integers, both ends included
+        values = rng.integers(a, b + 1, size=count)
+        return [int(v) if axis.kind == "int" else float(v) + 0.0 for v in values]
+    return [round(v) if axis.kind == "int" else float(v) + 0.0 for v in values]
+
+
+# --------------------------------------------------------------------------- reading
+def load(source: str | Path | dict, *, max_runs: int | None = None) -> Spec:
+    """Read and validate a study: a TOML file's path, TOML text, or its parsed dict.
+
+    Args:
+        source: The spec.
+        max_runs: The most runs the study may have; ``[study] max_runs`` when None, and
+            :data:`DEFAULT_MAX_RUNS` when that is absent too.
+
+    Raises:
+        SpecError: For an unknown key, a bad value, a missing scenario, a run no value of
+            which can run, or more runs than ``max_runs``, naming the key and, from TOML,
+            its line.
+        InvalidArgumentError: A ``max_runs`` that is not an integer >= 1.
+    """
+    if max_runs is not None:
+        check_max_runs(max_runs)
+    text, where = read(source)
+    if text is not None:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise SpecError(f"{where}: not valid TOML: {exc}") from None
+    else:
+        data = source
+    return _Reader(data, text, where).spec(max_runs)
+
+
+def check_max_runs(max_runs: object) -> int:
+    """Return ``max_runs`` when it is an integer >= 1.
+
+    Raises:
+        InvalidArgumentError: Otherwise, naming it.
+    """
+    if isinstance(max_runs, bool) or not isinstance(max_runs, int) or max_runs < 1:
+        raise InvalidArgumentError(f"max_runs: expected an integer >= 1, got {max_runs!r}")
+    return max_runs
+
+
+def read(source: str | Path | dict) -> tuple[str | None, str]:
+    """Return ``(TOML text or None for a dict, where it came from)`` of a spec source.
+
+    A one-line string that names a file, or has no ``=``, is a path; any other string is
+    TOML text.
+    """
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source and (
+            "=" not in source or Path(source).is_file())):
+        path = Path(source)
+        try:
+            return path.read_text(), str(path)
+        except OSError as exc:
+            raise SpecError(f"spec: cannot read {path}: {exc.strerror or exc}") from None
+    if isinstance(source, str):
+        return source, "spec"
+    if isinstance(source, dict):
+        return None, "spec"
+    raise SpecError(f"spec: expected a TOML path, TOML text or a dict, got "
+                    f"{type(source).__name__}")
+
+
+class _Reader:
+    """Validates parsed TOML, naming ``table.key`` and its line in every message."""
+
+    def __init__(self, data: dict, text: str | None, where: str) -> None:
+        self.data, self.text, self.where = data, text, where
+
+    def fail(self, table: str, key: str | None, message: str) -> SpecError:
+        name = table if key is None else f"{table}.{key}"
+        line = self.line(table, key)
+        at = f"{self.where}, line {line}" if line else self.where
+        return SpecError(f"{at}: {name}: {message}")
+
+    def line(self, table: str, key: str | None) -> int | None:
+        """The line of ``key`` in ``[table]`` (of the header when key is None)."""
+        if self.text is None:
+            return None
+        lines = self.text.splitlines()
+        header = re.compile(rf"^\s*\[\s*{re.escape(table)}\s*\]")
+        start = next((i for i, ln in enumerate(lines) if header.match(ln)), None)
+        if key is not None:
+            sub = re.compile(rf"^\s*\[\s*{re.escape(table)}\.{re.escape(key)}\s*\]")
+            found = next((i for i, ln in enumerate(lines) if sub.match(ln)), None)
+            if found is not None:
+                return found + 1
+        if key is None or start is None:
+            return None if start is None else start + 1
+        entry = re.compile(rf"^\s*\"?{re.escape(key)}\"?\s*[=.]")
+        for i in range(start + 1, len(lines)):
+            if re.match(r"^\s*\[", lines[i]):
+                break
+            if entry.match(lines[i]):
+                return i + 1
+        return start + 1
+
+    def spec(self, max_runs: int | None = None) -> Spec:
+        from wmm import scenarios
+
+        for table in self.data:
+            if table not in ("study", "grid", "random", "fixed"):
+                raise self.fail(table, None, "unknown table; expected [study], [grid], "
+                                             "[random] or [fixed]")
+            if not isinstance(self.data[table], dict):
+                raise self.fail(table, None, "expected a table")
+        study = self.data.get("study")
+        if study is None:
+            raise SpecError(f"{self.where}: study: missing the [study] table")
+        for key in study:
+            if key not in _STUDY_KEYS:
+                raise self.fail("study", key, f"unknown key; expected one of "
+                                              f"{', '.join(_STUDY_KEYS)}")
+        if "scenario" not in study:
+            raise self.fail("study", None, "missing 'scenario' (one of "
+                                           f"{', '.join(scenarios.names())})")
+        name = study["scenario"]
+        if name not in scenarios.names():
+            raise self.fail("study", "scenario", f"unknown {name!r}; expected one of "
+                                                 f"{', '.join(scenarios.names())}")
+        scenario = scenarios.get(name)
+        plant = self.choice("plant", study.get("plant", "model"), PLANTS)
+        backend = self.choice("backend", study.get("backend", "auto"), BACKENDS)
+        controllers = self.controllers(study.get("controllers", ["computed-torque"]))
+        duration = self.positive("duration", study.get("duration", scenario.duration))
+        dt = self.positive("dt", study.get("dt", scenario.dt))
+        if dt > duration:
+            raise self.fail("study", "dt", f"expected dt <= duration ({duration:g} s), got "
+                                           f"{dt:g}")
+        if duration / dt > 10_000_000:
+            raise self.fail("study", "duration", f"{duration / dt:.3g} periods per run; "
+                                                 f"expected at most 1e7")
+        periods = self.periods(duration, dt)
+        transient = study.get("transient", min(scenario.transient, duration / 2))
+        if not _number(transient) or not 0 <= transient < duration:
+            raise self.fail("study", "transient", f"expected 0 <= transient < duration "
+                                                  f"({duration:g} s), got {transient!r}")
+        metrics = study.get("metrics", list(METRICS))
+        if (not isinstance(metrics, list) or not metrics
+                or any(not isinstance(m, str) or m not in METRICS for m in metrics)
+                or len(set(metrics)) != len(metrics)):
+            raise self.fail("study", "metrics", f"expected a list of distinct names among "
+                                                f"{', '.join(METRICS)}; got {metrics!r}")
+        seed = study.get("seed", 0)
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise self.fail("study", "seed", f"expected an integer >= 0, got {seed!r}")
+        save_series = study.get("save_series", False)
+        if not isinstance(save_series, bool):
+            raise self.fail("study", "save_series", f"expected true or false, got "
+                                                    f"{save_series!r}")
+        cap = study.get("max_runs", DEFAULT_MAX_RUNS)
+        if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
+            raise self.fail("study", "max_runs", f"expected an integer >= 1, got {cap!r}")
+        grid = {key: self.values("grid", key, values, plant)
+                for key, values in self.data.get("grid", {}).items()}
+        fixed = {}
+        for key, value in self.data.get("fixed", {}).items():
+            fixed[key] = self.values("fixed", key, [value], plant)[0]
+        random = self.random(self.data.get("random"), plant)
+        for table, keys in (("fixed", fixed), ("random", random.get("axes", {}))):
+            for key in keys:
+                if key in grid or (table == "random" and key in fixed):
+                    raise self.fail(table, key, "set twice (in [grid], [random] or [fixed])")
+        for table, keys in (("grid", grid), ("random", random.get("axes", {})),
+                            ("fixed", fixed)):
+            for key in keys:
+                if not any(AXES[key].applies(c) for c in controllers):
+                    raise self.fail(table, key, f"no controller of the study uses it (it "
+                                                f"applies to {', '.join(AXES[key].controllers)})")
+        spec = Spec(scenario=name, controllers=controllers, duration=float(duration),
+                    dt=float(dt), transient=float(transient),
+                    name=str(study.get("name", "")), plant=plant, backend=backend,
+                    metrics=tuple(metrics), seed=seed, save_series=save_series, grid=grid,
+                    random=random, fixed=fixed, max_runs=max_runs or cap, source=self.text)
+        try:  # counted, before anything is expanded
+            spec.check_count()
+        except SpecError as exc:
+            table, key = (("study", "max_runs") if "max_runs" in study else
+                          ("grid", None) if grid else ("random", "count"))
+            raise self.fail(table, key, str(exc)) from None
+        self.check_ranges(spec, periods)
+        self.check_runs(spec)
+        return spec
+
+    def periods(self, duration: float, dt: float) -> int:
+        """The run's number of control periods; dt must divide the duration."""
+        from wmm.sim.loop import _step_count
+
+        try:
+            return _step_count(duration, dt)
+        except InvalidArgumentError:
+            raise self.fail("study", "dt", f"{dt!r} s does not divide the duration "
+                                           f"{duration!r} s ({duration / dt:.6g} periods); "
+                                           "choose dt = duration / N") from None
+
+    def check_ranges(self, spec: Spec, periods: int) -> None:
+        """Refuse the values that depend on the run.
+
+        A delay of the whole run or longer, a half-track error that leaves no half-track, a
+        normal draw outside its axis's range.
+        """
+        drawn = spec.random.get("axes", {})
+        columns = {}
+        if any(d == "normal" for d, _ in drawn.values()):
+            rows = spec.draws()
+            columns = {name: [row[name] for row in rows] for name, (d, _) in drawn.items()
+                       if d == "normal"}
+            for name, values in columns.items():
+                for i, value in enumerate(values):
+                    problem = AXES[name].check(value)
+                    if problem:
+                        raise self.fail("random", name, f"normal: draw {i}: {problem} "
+                                                        f"[{AXES[name].units}]")
+
+        def extremes(name: str) -> list[tuple[str, object]]:
+            if name in spec.grid:
+                return [("grid", v) for v in spec.grid[name]]
+            if name in spec.fixed:
+                return [("fixed", spec.fixed[name])]
+            if name in drawn:
+                return [("random", v) for v in columns.get(name, drawn[name][1])]
+            return []
+
+        for table, value in extremes("delay"):
+            if value >= periods:
+                raise self.fail(table, "delay", f"a delay of {value} periods is the whole run "
+                                                f"or longer ({periods} periods of "
+                                                f"{spec.dt:g} s); expected < {periods}")
+        if "half_track_error" in spec.axes:
+            half_track = setup(spec.scenario).robot.half_track
+            for table, value in extremes("half_track_error"):
+                if value <= -half_track:
+                    raise self.fail(table, "half_track_error", f"expected > {-half_track:g} "
+                                    f"(the half-track of {spec.scenario}'s robot is "
+                                    f"{half_track:g} m), got {value!r} [m]")
+
+    def check_runs(self, spec: Spec) -> None:
+        """Build every run's perturbations: combinations refused here, not mid-study.
+
+        The axes of one target (the payload's, the disturbance's...) are built together, once
+        per distinct combination of their values.
+        """
+        from dataclasses import replace
+
+        from wmm.exceptions import WmmError
+
+        seen = set()
+        for run in spec.runs():
+            groups: dict[str, dict] = {}
+            for name, value in run.parameters.items():
+                groups.setdefault(AXES[name].target, {})[name] = value
+            for target, parameters in groups.items():
+                key = (target, tuple(sorted(parameters.items())))
+                if key in seen:
+                    continue
+                seen.add(key)
+                try:
+                    arguments(replace(run, parameters=parameters))
+                except WmmError as exc:
+                    raise SpecError(f"{self.where}: run {run.index} ({run.controller}, "
+                                    f"{run.parameters}): {exc}") from None
+
+    # ----------------------------------------------------------------- values
+    def choice(self, key: str, value: object, options: tuple[str, ...]) -> str:
+        if value not in options:
+            raise self.fail("study", key, f"expected one of {', '.join(options)}, got "
+                                          f"{value!r}")
+        return value
+
+    def positive(self, key: str, value: object) -> float:
+        if not _number(value) or value <= 0:
+            raise self.fail("study", key, f"expected a positive number [s], got {value!r}")
+        return float(value)
+
+    def controllers(self, value: object) -> tuple[str, ...]:
+        if isinstance(value, str):
+            value = [value]
+        if not isinstance(value, list) or not value:
+            raise self.fail("study", "controllers", f"expected a list of controller names, "
+                                                    f"got {value!r}")
+        for name in value:
+            try:
+                controller_class(name)
+            except RegistryError as exc:
+                raise self.fail("study", "controllers", str(exc)) from None
+        if len(set(value)) != len(value):
+            raise self.fail("study", "controllers", f"a controller listed twice: {value!r}")
+        return tuple(value)
+
+    def axis(self, table: str, key: str, plant: str) -> Axis:
+        axis = AXES.get(key)
+        if axis is None:
+            raise self.fail(table, key, f"unknown axis; expected one of {', '.join(AXES)}")
+        if axis.plants and plant not in axis.plants:
+            raise self.fail(table, key, f"applies to the {', '.join(axis.plants)} plant, "
+                                        f"not {plant!r}")
+        return axis
+
+    def values(self, table: str, key: str, values: object, plant: str) -> list:
+        axis = self.axis(table, key, plant)
+        if not isinstance(values, list) or not values:
+            raise self.fail(table, key, f"expected a non-empty list of values, got {values!r}")
+        for value in values:
+            problem = axis.check(value)
+            if problem:
+                raise self.fail(table, key, f"{problem} [{axis.units}]")
+        values = [_canonical(axis, v) for v in values]
+        if len({json.dumps(v) for v in values}) != len(values):
+            raise self.fail(table, key, f"a value listed twice: {values!r}")
+        return values
+
+    def random(self, table: dict | None, plant: str) -> dict:
+        if table is None:
+            return {}
+        count, seed = table.get("count"), table.get("seed", 0)
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise self.fail("random", "count", f"expected an integer >= 1, got {count!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise self.fail("random", "seed", f"expected an integer >= 0, got {seed!r}")
+        axes = {}
+        for key, draw in table.items():
+            if key in ("count", "seed"):
+                continue
+            axis = self.axis("random", key, plant)
+            if not isinstance(draw, dict) or len(draw) != 1:
+                raise self.fail("random", key, f"expected one distribution, e.g. "
+                                               f"{{ uniform = [0.0, 1.0] }}; got {draw!r}")
+            (distribution, parameters), = draw.items()
+            if distribution not in DISTRIBUTIONS:
+                raise self.fail("random", key, f"unknown distribution {distribution!r}; "
+                                               f"expected {', '.join(DISTRIBUTIONS)}")
+            axes[key] = (distribution, self.distribution(key, axis, distribution, parameters))
+        if not axes:
+            raise self.fail("random", None, "no axis to draw (e.g. payload = "
+                                            "{ uniform = [0.0, 0.2] })")
+        return {"count": count, "seed": seed, "axes": axes}
+
+    def distribution(self, key: str, axis: Axis, distribution: str, parameters: object
+                     ) -> list:
+        size = DISTRIBUTIONS[distribution]
+        if not isinstance(parameters, list) or not parameters or (
+                size and len(parameters) != size):
+            shape = "a non-empty list" if not size else f"{size} numbers"
+            raise self.fail("random", key, f"{distribution}: expected {shape}, got "
+                                           f"{parameters!r}")
+        if distribution == "choice":
+            for value in parameters:
+                problem = axis.check(value)
+                if problem:
+                    raise self.fail("random", key, f"choice: {problem} [{axis.units}]")
+            return [_canonical(axis, v) for v in parameters]
+        if not all(_number(p) for p in parameters):
+            raise self.fail("random", key, f"{distribution}: expected numbers, got "
+                                           f"{parameters!r}")
+        a, b = parameters
+        if distribution == "normal":
+            if b < 0:
+                raise self.fail("random", key, f"normal: expected a sigma >= 0, got {b!r}")
+            if not axis.symmetric or axis.kind == "int":
+                raise self.fail("random", key, f"normal: unbounded draws for an axis that "
+                                               f"must be {'>' if axis.strict else '>='} "
+                                               f"{axis.lower:g}; use uniform or loguniform")
+            problem = axis.check(float(a))
+            if problem:
+                raise self.fail("random", key, f"normal: the mean: {problem} [{axis.units}]")
+            return [float(a), float(b)]
+        if b < a:
+            raise self.fail("random", key, f"{distribution}: expected low <= high, got "
+                                           f"{parameters!r}")
+        if distribution == "integers" and not all(isinstance(p, int) for p in parameters):
+            raise self.fail("random", key, f"integers: expected integers, got {parameters!r}")
+        if distribution == "loguniform" and a <= 0:
+            raise self.fail("random", key, f"loguniform: expected 0 < low, got {a!r}")
+        if distribution in ("uniform", "loguniform") and axis.kind == "int":
+            raise self.fail("random", key, f"{distribution}: {key} takes integers; use "
+                                           f"integers = [low, high]")
+        for end in (a, b):
+            problem = axis.check(int(end) if axis.kind == "int" else float(end))
+            if problem:
+                raise self.fail("random", key, f"{distribution}: {problem} [{axis.units}]")
+        return [a, b] if distribution == "integers" else [float(a), float(b)]
+
+
+def _canonical(axis: Axis, value: object) -> object:
+    """One spelling per value: floats for real axes and numeric limits, no ``-0.0``."""
+    if axis.kind == "int" or value == "urdf":
+        return value
+    return float(value) + 0.0
+
+
+def _number(value: object) -> bool:
+    return (isinstance(value, (int, float)) and not isinstance(value, bool)
+            and math.isfinite(value))

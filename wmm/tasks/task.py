@@ -1,0 +1,117 @@
+"""The task base class: a block of rows, its terms and its contract (see the package)."""
+
+from __future__ import annotations
+
+import abc
+import copy
+import re
+from typing import TYPE_CHECKING, NamedTuple
+
+import numpy as np
+
+from wmm.exceptions import InvalidArgumentError, RobotDescriptionError
+from wmm.trajectories import Reference
+
+if TYPE_CHECKING:
+    from wmm.dynamics.state import State
+    from wmm.model.robot import MobileManipulator
+
+
+class TaskTerms(NamedTuple):
+    r"""What a task (or a stack) gives at one state and time.
+
+    Attributes:
+        value: Task coordinates ``(dim,)``: positions [m], a world rotation vector
+            ``log3(R)`` [rad], joint positions [rad or m].
+        target: The reference value ``(dim,)``, in the same coordinates.
+        error: ``e`` ``(dim,)``; ``x - x_d`` for positions, ``log3(R_d^T R)`` for an
+            orientation.
+        error_rate: ``edot`` ``(dim,)``.
+        jacobian: ``J`` ``(dim, nu_size)`` with ``edot = J nu - r(t)``.
+        drift: ``b`` ``(dim,)`` with ``eddot = J nudot + b``.
+    """
+
+    value: np.ndarray
+    target: np.ndarray
+    error: np.ndarray
+    error_rate: np.ndarray
+    jacobian: np.ndarray
+    drift: np.ndarray
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_") or "task"
+
+
+class Task(abc.ABC):
+    """A block of task rows.
+
+    Subclasses set ``dim`` and ``labels`` and implement :meth:`compute`.
+
+    Attributes:
+        name: Short name used in the row labels (e.g. ``E`` for ``x_E``).
+        title: Longer name for figures and tables (defaults to ``name``).
+        dim: Number of rows.
+        labels: One label per row.
+        units: Unit of the rows' values, e.g. ``m`` or ``rad``.
+        reference_dim: Rows taken from the trajectory (0: the task holds its own target).
+    """
+
+    name: str
+    title: str
+    dim: int
+    labels: tuple[str, ...]
+    units: str = "m"
+    reference_dim: int = 0
+
+    def __init__(self, name: str, title: str | None = None) -> None:
+        if not isinstance(name, str) or not name:
+            raise InvalidArgumentError(f"{type(self).__name__}.name: expected a non-empty "
+                                       f"string, got {name!r}")
+        self.name = name
+        self.title = title if title is not None else name
+
+    def bind(self, robot: MobileManipulator) -> Task:
+        """Return a copy of the task resolved on ``robot``.
+
+        Raises:
+            RobotDescriptionError: If a frame or joint the task names is not in the robot,
+                naming the task.
+        """
+        bound = copy.copy(self)
+        bound._resolve(robot)
+        bound.reset()
+        return bound
+
+    def _resolve(self, robot: MobileManipulator) -> None:  # noqa: B027 - optional hook
+        """Resolve names on ``robot`` (override when the task names frames or joints)."""
+
+    @abc.abstractmethod
+    def compute(self, state: State, t: float, reference: Reference | None) -> TaskTerms:
+        """Return the task's terms at ``state`` and time ``t`` [s].
+
+        Args:
+            state: The state (of the robot the task is bound to).
+            t: Time [s].
+            reference: The task's rows of the trajectory ``(xd, xd_dot, xd_ddot)``, or None
+                when ``reference_dim`` is 0.
+        """
+
+    def reset(self) -> None:  # noqa: B027 - optional hook
+        """Forget what the task held from earlier calls (a run starts)."""
+
+    def describe(self) -> dict:
+        """Return a JSON-ready description (kind, names, labels, units)."""
+        return {"kind": type(self).__name__, "name": self.name, "title": self.title,
+                "labels": list(self.labels), "units": self.units}
+
+    def _error(self, what: str) -> RobotDescriptionError:
+        return RobotDescriptionError(f"{self!r}: {what}")
+
+    def _frame_id(self, robot: MobileManipulator, frame: str) -> int:
+        model = robot.model
+        if not isinstance(frame, str) or not model.existFrame(frame):
+            known = [f.name for f in model.frames][:40]
+            raise self._error(f"no frame named {frame!r} in {robot.name or 'the model'}; "
+                              f"frames include {known}")
+        return model.getFrameId(frame)
