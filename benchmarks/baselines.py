@@ -95,7 +95,7 @@ def _cf_step(quick: bool) -> Prepared:
     def check() -> list[Check]:
         t, qp, nu = args[0]
         ctrl = TaskSpaceComputedTorque(robot(), trajectory)
-        return [Check("tau", call(t, qp, nu), ctrl(t, robot().q_from_paper(qp), nu), 1e-8)]
+        return [Check("tau", call(t, qp, nu), ctrl(t, paper.q_from_paper(robot(), qp), nu), 1e-8)]
     return Prepared(call, args, check)
 
 
