@@ -30,9 +30,23 @@ execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
 find_package(nanobind CONFIG REQUIRED)
 find_package(pinocchio REQUIRED)
 
+# The core's files mirror the Python modules; the bindings (module.cpp) include none of
+# Pinocchio. The core's files compile as one unit (a unity build, the default): each would
+# otherwise parse Pinocchio's headers again, about 10 s apiece. WMM_NATIVE_UNITY=OFF
+# compiles them one by one (to check that each stands alone).
+set(WMM_NATIVE_CORE
+    src/native/linalg.cpp src/native/robot.cpp src/native/trajectories.cpp
+    src/native/tasks.cpp src/native/laws.cpp src/native/plant.cpp src/native/engine.cpp
+    src/native/bench.cpp)
+option(WMM_NATIVE_UNITY "Compile the native core's files as one unit" ON)
+
 # NOMINSIZE: nanobind builds for size (-Os) by default, 4 x slower here. No -march=native:
 # Eigen's alignment must match the wheel's.
-nanobind_add_module(_native NOMINSIZE src/native/core.cpp src/native/module.cpp)
+nanobind_add_module(_native NOMINSIZE ${WMM_NATIVE_CORE} src/native/module.cpp)
+if(WMM_NATIVE_UNITY)
+  set_source_files_properties(${WMM_NATIVE_CORE} PROPERTIES UNITY_GROUP core)
+  set_target_properties(_native PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)
+endif()
 target_link_libraries(_native PRIVATE pinocchio::pinocchio_default)
 # At run time the extension finds libpinocchio in site-packages/cmeel.prefix/lib (wmm/ is
 # beside cmeel.prefix/ in site-packages).

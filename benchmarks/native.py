@@ -22,6 +22,11 @@ from benchmarks.cases import controller, floor_call, robot, states
 from benchmarks.registry import REGISTRY, Check, Prepared
 from wmm import native
 
+try:
+    from wmm._native import bench  # the timings made inside C++
+except ImportError:  # the native core is not built
+    bench = None
+
 PYTHON_FLOOR = "floor/control step (Pinocchio calls only)"
 PYTHON_FD_FLOOR = "floor/forward dynamics (Pinocchio calls only)"
 
@@ -49,9 +54,9 @@ def _arrays(quick: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return tuple(np.ascontiguousarray([row[i] for row in rows]) for i in range(3))
 
 
-def _inside(timer, *arrays) -> Callable[[int], np.ndarray]:
-    """``inside(rounds)``: a native timing function's samples [us]."""
-    return lambda rounds: np.asarray(timer(*arrays, rounds)["samples_ns"]) * 1e-3
+def _inside(timer, engine, *arrays) -> Callable[[int], np.ndarray]:
+    """``inside(rounds)``: the samples [us] of a timing of ``_native.bench`` on ``engine``."""
+    return lambda rounds: np.asarray(timer(engine, *arrays, rounds).samples_ns) * 1e-3
 
 
 # --------------------------------------------------------------------------- control step
@@ -60,7 +65,7 @@ def _cpp_floor_step(quick: bool) -> Prepared:
     """The Pinocchio calls of one control step (floor_call's), made and timed in C++."""
     _, fast = _step_engine()
     Q, NU, _ = _arrays(quick)
-    return Prepared(lambda: None, [()], inside=_inside(fast.engine.time_step_floor, Q, NU))
+    return Prepared(lambda: None, [()], inside=_inside(bench.time_step_floor, fast.engine, Q, NU))
 
 
 @register("native/computed-torque step (timed in C++)",
@@ -76,7 +81,7 @@ def _native_step(quick: bool) -> Prepared:
         t = 0.1
         return [Check("native torque = Python torque", fast.torque(Q[1], NU[1], t),
                       ctrl.compute(t, r.state(Q[1], NU[1])), atol=1e-11)]
-    return Prepared(lambda: None, [()], check, inside=_inside(fast.engine.time_step, Q, NU))
+    return Prepared(lambda: None, [()], check, inside=_inside(bench.time_step, fast.engine, Q, NU))
 
 
 @register("native/computed-torque step (called from Python)",
@@ -95,7 +100,7 @@ def _cpp_floor_fd(quick: bool) -> Prepared:
     _, fast = _step_engine()
     Q, NU, _ = _arrays(quick)
     return Prepared(lambda: None, [()],
-                    inside=_inside(fast.engine.time_forward_dynamics_floor, Q, NU))
+                    inside=_inside(bench.time_forward_dynamics_floor, fast.engine, Q, NU))
 
 
 @register("native/forward dynamics (timed in C++)",
@@ -112,7 +117,7 @@ def _native_fd(quick: bool) -> Prepared:
                       dyn.H @ fast.forward_dynamics(Q[0], NU[0], TAU[0]) + dyn.C @ NU[0]
                       + dyn.G, TAU[0])]
     return Prepared(lambda: None, [()], check,
-                    inside=_inside(fast.engine.time_forward_dynamics, Q, NU, TAU))
+                    inside=_inside(bench.time_forward_dynamics, fast.engine, Q, NU, TAU))
 
 
 @register("cpp-floor/RK4 step (timed in C++)")
@@ -120,7 +125,7 @@ def _cpp_floor_rk4(quick: bool) -> Prepared:
     """Four forward-dynamics floors, four integrations and a difference, in C++."""
     _, fast = _step_engine()
     Q, NU, _ = _arrays(quick)
-    return Prepared(lambda: None, [()], inside=_inside(fast.engine.time_rk4_floor, Q, NU))
+    return Prepared(lambda: None, [()], inside=_inside(bench.time_rk4_floor, fast.engine, Q, NU))
 
 
 @register("native/RK4 step (timed in C++)",
@@ -140,7 +145,8 @@ def _native_rk4(quick: bool) -> Prepared:
         q, nu = fast.rk4_step(Q[0], NU[0], TAU[0], 1e-3)
         return [Check("native step = ModelPlant step", np.concatenate((q, nu)),
                       np.concatenate((plant.q, plant.nu)), atol=1e-14)]
-    return Prepared(lambda: None, [()], check, inside=_inside(fast.engine.time_rk4, Q, NU, TAU))
+    return Prepared(lambda: None, [()], check,
+                    inside=_inside(bench.time_rk4, fast.engine, Q, NU, TAU))
 
 
 # --------------------------------------------------------------------------- the paper run
@@ -184,7 +190,7 @@ def _cpp_floor_run(quick: bool) -> Prepared:
     engine = native._engine(ctrl, setup.robot)
     Q, NU = np.ascontiguousarray(result.q_pin), np.ascontiguousarray(result.nu)
     return Prepared(lambda: None, [()], repeat_once=True,
-                    inside=lambda rounds: np.array([engine.time_run_floor(Q, NU) * 1e6
+                    inside=lambda rounds: np.array([bench.time_run_floor(engine, Q, NU) * 1e6
                                                     for _ in range(rounds)]))
 
 

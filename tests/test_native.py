@@ -7,6 +7,7 @@ failure status with its partial record.
 
 from __future__ import annotations
 
+import gc
 import threading
 
 import numpy as np
@@ -333,3 +334,58 @@ def test_any_layout_and_dtype_gives_the_same_numbers(robot):
     close(fast.torque(strided_q, nu.astype(np.float32), 0.5), law(0.5, q, nu.astype(np.float32)),
           1e-9)
     close(fast.torque(q, [0, 1, 2, 3, 4], 0.5), law(0.5, q, nu), 1e-12)
+
+
+# --------------------------------------------------------------------------- descriptions
+def test_the_descriptions_are_typed_and_name_a_field_they_cannot_take():
+    core = native._native
+    law = core.LawSpec()
+    law.kp = np.array([1, 2])
+    np.testing.assert_array_equal(law.kp, [1.0, 2.0])
+    law.kind = core.LawKind.observer
+    assert law.kind is core.LawKind.observer and law["kind"] == 2  # wmm.loop reads it so
+    for spec, field, value, expected in [
+            (law, "kp", "fast", "a vector of real numbers"),
+            (law, "kind", 1.5, "a LawKind"),
+            (law, "null_damping", "x", "a real number"),
+            (core.TaskSpec(), "rows", [0, 2**40], "a list of 32-bit integers"),
+            (core.TaskSpec(), "target", np.eye(2), "a 3 x 3 matrix of real numbers"),
+            (core.ModelSpec(), "joints", [core.FrameSpec()], "a list of JointSpec"),
+            (core.DisturbanceSpec(), "wrench", np.zeros(5), "6 real numbers"),
+            (core.RunSpec(), "exact_sensor", None, "True or False")]:
+        with pytest.raises(ValueError, match=rf"^native spec: '{field}' cannot be taken as "
+                                             rf"{expected}, got "):
+            setattr(spec, field, value)
+
+
+def test_the_engine_refuses_tasks_that_do_not_fit_its_robot(robot):
+    core = native._native
+    model = native.model_spec(robot)
+    law = native.law_spec(PAPER.controller(setup=PAPER.setup(robot)))
+    line = native._trajectory_spec(PAPER.setup(robot).trajectory)
+    position = core.TaskSpec()
+    position.kind, position.frame, position.rows = core.TaskKind.position, 10**6, [0, 1, 2]
+    with pytest.raises(wmm.InvalidArgumentError,
+                       match=r"^tasks\[0\]: expected a frame index in \[0, \d+\), got 1000000$"):
+        core.Engine(model, model, [position], line, law)
+    position.frame = robot.model.getFrameId(robot.ee_frame)
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^trajectory: the stack takes 3 rows from "
+                                                       r"a trajectory, and its description gives "
+                                                       r"none$"):
+        core.Engine(model, model, [position], core.TrajectorySpec(), law)
+
+
+def test_a_run_s_record_is_read_by_attribute_and_by_key(robot):
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+    out = native.run(robot, law, ModelPlant(robot), wmm.sensors.ExactSensor(),
+                     wmm.actuators.ExactActuator(), setup.q0, setup.nu0, 10, 1e-3,
+                     wmm.DivergenceLimits(), True)
+    assert out.status == out["status"] == "completed" and out.count == out["count"] == 11
+    with pytest.raises(KeyError):
+        out["nothing"]
+    q = out["q"]
+    assert q.shape == (11, robot.nq) and q.flags.writeable
+    del out
+    gc.collect()
+    np.testing.assert_array_equal(q[0], setup.q0)  # the array keeps the record alive

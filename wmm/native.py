@@ -49,7 +49,15 @@ class Unsupported(Exception):
 
 
 # --------------------------------------------------------------------------- descriptions
-def model_spec(robot) -> dict:
+def _spec(class_name: str, /, **fields: object):
+    """A ``_native.<class_name>`` with ``fields`` set; a value it cannot take is refused."""
+    spec = getattr(_native, class_name)()
+    for name, value in fields.items():
+        setattr(spec, name, value)
+    return spec
+
+
+def model_spec(robot) -> _native.ModelSpec:
     """Describe a robot's model joint by joint and frame by frame, with S and its arm."""
     model = robot.model
     joints = []
@@ -60,88 +68,115 @@ def model_spec(robot) -> dict:
         placement, inertia = model.jointPlacements[j], model.inertias[j]
         axis = (np.array(model.joints[j].extract().axis, dtype=float) if "Unaligned" in kind
                 else np.array([0.0, 0.0, 1.0]))
-        joints.append({"kind": kind, "name": model.names[j], "parent": int(model.parents[j]),
-                       "rotation": np.array(placement.rotation),
-                       "translation": np.array(placement.translation), "axis": axis,
-                       "mass": float(inertia.mass), "lever": np.array(inertia.lever),
-                       "inertia": np.array(inertia.inertia)})
-    frames = [{"name": f.name, "parent_joint": int(f.parentJoint),
-               "parent_frame": int(f.parentFrame), "type": int(f.type),
-               "rotation": np.array(f.placement.rotation),
-               "translation": np.array(f.placement.translation)} for f in model.frames[1:]]
+        joints.append(_spec("JointSpec", kind=kind, name=model.names[j],
+                            parent=int(model.parents[j]), rotation=np.array(placement.rotation),
+                            translation=np.array(placement.translation), axis=axis,
+                            mass=float(inertia.mass), lever=np.array(inertia.lever),
+                            inertia=np.array(inertia.inertia)))
+    frames = [_spec("FrameSpec", name=f.name, parent_joint=int(f.parentJoint),
+                    parent_frame=int(f.parentFrame), type=int(f.type),
+                    rotation=np.array(f.placement.rotation),
+                    translation=np.array(f.placement.translation)) for f in model.frames[1:]]
     arm = [model.joints[j] for j in robot.arm_joint_ids]
     after_root = [model.joints[j] for j in range(2, model.njoints)]
-    return {"joints": joints, "frames": frames, "gravity": np.array(model.gravity.linear),
-            "S": np.array(robot.S_matrix), "arm_idx_q": [a.idx_q for a in arm],
-            "arm_nq": [a.nq for a in arm], "joint_idx_q": [a.idx_q for a in after_root],
-            "joint_nq": [a.nq for a in after_root], "max_condition": robot.max_condition}
+    return _spec("ModelSpec", joints=joints, frames=frames, gravity=np.array(model.gravity.linear),
+                 S=np.array(robot.S_matrix), arm_idx_q=[a.idx_q for a in arm],
+                 arm_nq=[a.nq for a in arm], joint_idx_q=[a.idx_q for a in after_root],
+                 joint_nq=[a.nq for a in after_root])
 
 
-def task_specs(stack: TaskStack) -> list[dict]:
-    """Describe a bound stack's tasks (positions, held or fixed orientations, postures)."""
-    out = []
-    for task in stack.tasks:
-        kind = type(task)
-        if kind in (FramePosition, PlanarPoint):
-            rows = task.rows
-            rows = list(range(rows.start, rows.stop)) if isinstance(rows, slice) else list(rows)
-            out.append({"kind": 0, "frame": task._frame_index, "rows": [int(r) for r in rows]})
-        elif kind is FrameOrientation and not callable(task.target):
-            spec = {"kind": 1, "frame": task._frame_index, "held": task.target is None}
-            if task.target is not None:
-                spec["target"] = np.array(task.target)
-            out.append(spec)
-        elif kind is JointPosture and not callable(task.target):
-            model = stack.robot.model
-            out.append({"kind": 2, "columns": [int(c) for c in task._columns],
-                        "idx_q": [model.joints[j].idx_q for j in task._ids],
-                        "nq": [model.joints[j].nq for j in task._ids],
-                        "wrap": [int(w) for w in task._wrap],
-                        "posture": np.array(task.target, dtype=float)})
-        else:
-            raise Unsupported(f"has no task {task!r} (with its target)")
-    return out
+def _task_spec(task, robot) -> _native.TaskSpec:
+    """Describe one bound task (a position, a held or fixed orientation, a posture).
+
+    The one reader of a task's private fields (resolved when bound).
+    """
+    kinds, kind = _native.TaskKind, type(task)
+    if kind in (FramePosition, PlanarPoint):
+        rows = task.rows
+        rows = list(range(rows.start, rows.stop)) if isinstance(rows, slice) else list(rows)
+        return _spec("TaskSpec", kind=kinds.position, frame=task._frame_index,
+                     rows=[int(r) for r in rows])
+    if kind is FrameOrientation and not callable(task.target):
+        spec = _spec("TaskSpec", kind=kinds.orientation, frame=task._frame_index,
+                     held=task.target is None)
+        if task.target is not None:
+            spec.target = np.array(task.target)
+        return spec
+    if kind is JointPosture and not callable(task.target):
+        model = robot.model
+        return _spec("TaskSpec", kind=kinds.posture, columns=[int(c) for c in task._columns],
+                     idx_q=[model.joints[j].idx_q for j in task._ids],
+                     nq=[model.joints[j].nq for j in task._ids],
+                     wrap=[int(w) for w in task._wrap],
+                     posture=np.array(task.target, dtype=float))
+    raise Unsupported(f"has no task {task!r} (with its target)")
 
 
-def trajectory_spec(trajectory) -> dict:
-    """Describe a trajectory of wmm.trajectories by its precomputed constants."""
+def task_specs(stack: TaskStack) -> list[_native.TaskSpec]:
+    """Describe a bound stack's tasks, in order."""
+    return [_task_spec(task, stack.robot) for task in stack.tasks]
+
+
+def _trajectory_spec(trajectory) -> _native.TrajectorySpec:
+    """Describe a trajectory of wmm.trajectories (or None) by its precomputed constants.
+
+    The one reader of a trajectory's private fields (frozen, computed when built).
+    """
+    kinds = _native.TrajectoryKind
     if trajectory is None:
-        return {"kind": -1}
+        return _spec("TrajectorySpec", kind=kinds.none)
     kind = type(trajectory)
     if kind is PaperLine:
-        return {"kind": 0, "ramp": float(trajectory.ramp), "a": trajectory._start,
-                "b": trajectory._rate}
+        return _spec("TrajectorySpec", kind=kinds.line, ramp=float(trajectory.ramp),
+                     a=trajectory._start, b=trajectory._rate)
     if kind is Circle:
-        return {"kind": 1, "ramp": float(trajectory.ramp), "w": float(trajectory._w),
-                "lead": float(trajectory.lead), "a": trajectory._radii,
-                "b": trajectory._centre, "c": trajectory._radii_w, "d": trajectory._radii_w2}
+        return _spec("TrajectorySpec", kind=kinds.circle, ramp=float(trajectory.ramp),
+                     w=float(trajectory._w), lead=float(trajectory.lead), a=trajectory._radii,
+                     b=trajectory._centre, c=trajectory._radii_w, d=trajectory._radii_w2)
     if kind is FigureEight:
-        return {"kind": 2, "w": float(trajectory._w), "a": trajectory._base,
-                "b": trajectory._first, "c": trajectory._second}
+        return _spec("TrajectorySpec", kind=kinds.figure_eight, w=float(trajectory._w),
+                     a=trajectory._base, b=trajectory._first, c=trajectory._second)
     raise Unsupported(f"has no trajectory {type(trajectory).__name__} (a Python callable)")
 
 
-def law_spec(controller) -> dict:
-    """Describe computed torque, its integral law or its disturbance observer."""
+def _gains(value, dim: int) -> np.ndarray:
+    """Gains one per task row (a scalar, as the Python laws take it, for every row)."""
+    gains = np.asarray(value, dtype=float)
+    return np.full(dim, float(gains)) if gains.ndim == 0 else gains
+
+
+def _law_spec(controller) -> _native.LawSpec:
+    """Describe computed torque, its integral law or its disturbance observer as they are now.
+
+    The gains and limits they have now, and their robot's limit on a matrix's condition number.
+    """
     from controllers import ComputedTorqueIntegral, DisturbanceObserver, TaskSpaceComputedTorque
 
-    kind = {TaskSpaceComputedTorque: 0, ComputedTorqueIntegral: 1,
-            DisturbanceObserver: 2}.get(type(controller))
+    kinds = _native.LawKind
+    kind = {TaskSpaceComputedTorque: kinds.computed_torque, ComputedTorqueIntegral: kinds.integral,
+            DisturbanceObserver: kinds.observer}.get(type(controller))
     if kind is None:
         raise Unsupported(f"has no law {getattr(controller, 'name', type(controller).__name__)}"
                           " (computed torque, integral and observer only)")
-    spec = {"kind": kind, "kp": controller.kp, "kd": controller.kd,
-            "null_damping": controller.null_damping, "posture_gain": controller.posture_gain}
+    dim = controller.tasks.dim
+    spec = _spec("LawSpec", kind=kind, kp=_gains(controller.kp, dim),
+                 kd=_gains(controller.kd, dim), null_damping=controller.null_damping,
+                 posture_gain=controller.posture_gain,
+                 max_condition=controller.robot.max_condition)
     if controller.posture is not None:
-        spec["posture"] = np.array(controller.posture)
-    if kind == 1:
-        spec["ki"] = controller.ki
-    if kind == 2:
-        spec["observer_gain"] = controller.observer_gain
+        spec.posture = np.array(controller.posture)
+    if kind == kinds.integral:
+        spec.ki = _gains(controller.ki, dim)
+    if kind == kinds.observer:
+        spec.observer_gain = controller.observer_gain
     limits = getattr(controller, "limits", None)
     if limits is not None:
-        spec["limits"] = np.array(limits, dtype=float)
+        spec.limits = np.array(limits, dtype=float)
     return spec
+
+
+#: wmm.loop's name for :func:`_law_spec` (it reads the law's kind).
+law_spec = _law_spec
 
 
 #: Guards every controller's pools of engines (taken and given back by concurrent runs).
@@ -160,9 +195,9 @@ class _Engines:
 
     def __init__(self, controller, plant_robot) -> None:
         self.plant_robot = plant_robot
-        self.specs = (model_spec(controller.robot), model_spec(plant_robot),
-                      task_specs(controller.tasks), trajectory_spec(controller.tasks.trajectory),
-                      law_spec(controller))
+        tasks = controller.tasks
+        self.specs = (model_spec(controller.robot), model_spec(plant_robot), task_specs(tasks),
+                      _trajectory_spec(tasks.trajectory), _law_spec(controller))
         self.idle: list = []
         self.built = 0
 
@@ -305,46 +340,49 @@ class NativeController:
             return method(*head, *rest)
 
 
-def _disturbances(robot, wrenches) -> list[dict]:
-    return [{"frame": w.frame_id(robot), "wrench": w.wrench, "start": float(w.start),
-             "end": float(w.end) if np.isfinite(w.end) else 1e300} for w in wrenches]
+def _disturbances(robot, wrenches) -> list[_native.DisturbanceSpec]:
+    return [_spec("DisturbanceSpec", frame=w.frame_id(robot), wrench=w.wrench,
+                  start=float(w.start), end=float(w.end) if np.isfinite(w.end) else 1e300)
+            for w in wrenches]
 
 
 # --------------------------------------------------------------------------- the loop
 def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator,
-        q: np.ndarray, nu: np.ndarray, steps: int, dt: float, limits, shared: bool) -> dict:
+        q: np.ndarray, nu: np.ndarray, steps: int, dt: float, limits,
+        shared: bool) -> _native.RunOutput:
     """Run the closed loop in C++ (the interpreter's lock released); return its record.
 
-    The sensor's noise is drawn in Python (``sensor.reset``) so both loops see the same.
+    The sensor's noise is drawn in Python (``sensor.reset``) so both loops see the same. The
+    record's fields are read by attribute (or by key, as wmm.loop reads them).
     """
     if sensor.exact is False:
         sensor.reset(steps, dt)
     actuator.reset(steps, dt)
-    spec = {"steps": int(steps), "dt": float(dt), "q0": np.array(q), "nu0": np.array(nu),
-            "max_torque": float(limits.max_torque), "max_rate": float(limits.max_rate),
-            "max_distance": float(limits.max_distance), "exact_sensor": bool(sensor.exact),
-            "delay": 0, "quantization": 0.0, "rate_limit": 0.0, "lag": 0.0,
-            "disturbances": _disturbances(robot, plant.disturbances and
-                                          [w for w, _ in plant.disturbances]),
-            "shared": bool(shared)}
+    spec = _spec("RunSpec", steps=int(steps), dt=float(dt), q0=np.array(q), nu0=np.array(nu),
+                 max_torque=float(limits.max_torque), max_rate=float(limits.max_rate),
+                 max_distance=float(limits.max_distance), exact_sensor=bool(sensor.exact),
+                 delay=0, quantization=0.0, rate_limit=0.0, lag=0.0,
+                 disturbances=_disturbances(robot, plant.disturbances and
+                                            [w for w, _ in plant.disturbances]),
+                 shared=bool(shared))
     if isinstance(sensor, RobotSensor):
-        spec["delay"], spec["quantization"] = sensor.delay, sensor.quantization
+        spec.delay, spec.quantization = sensor.delay, sensor.quantization
         if sensor.position_noise:
-            spec["noise_q"] = np.ascontiguousarray(sensor.noise_q)
+            spec.noise_q = np.ascontiguousarray(sensor.noise_q)
         if sensor.rate_noise:
-            spec["noise_nu"] = np.ascontiguousarray(sensor.noise_nu)
+            spec.noise_nu = np.ascontiguousarray(sensor.noise_nu)
     if isinstance(actuator, Motors):
         if np.all(np.isfinite(actuator.limits)):
-            spec["limits"] = np.array(actuator.limits, dtype=float)
+            spec.limits = np.array(actuator.limits, dtype=float)
         elif np.any(np.isfinite(actuator.limits)):
-            spec["limits"] = np.where(np.isfinite(actuator.limits), actuator.limits, 1e300)
-        spec["rate_limit"] = actuator.rate_limit or 0.0
-        spec["lag"] = actuator.time_constant or 0.0
+            spec.limits = np.where(np.isfinite(actuator.limits), actuator.limits, 1e300)
+        spec.rate_limit = actuator.rate_limit or 0.0
+        spec.lag = actuator.time_constant or 0.0
     with _borrowed(controller, robot) as engine:
         out = engine.run(spec)
-    plant.max_lateral_velocity = out["max_lateral_velocity"]
+    plant.max_lateral_velocity = out.max_lateral_velocity
     if isinstance(actuator, Motors):
-        actuator.saturated_steps = out["saturated_steps"]
+        actuator.saturated_steps = out.saturated_steps
     return out
 
 

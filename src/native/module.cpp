@@ -1,168 +1,121 @@
-// Python bindings of the native core (nanobind). The typed Python API is wmm/native.py,
-// which validates every argument before it gets here; these checks are the last line.
+// Python bindings of the native core (nanobind): the kinds as enumerations, the descriptions
+// and records as classes with named fields, the engine, and the timings (submodule `bench`).
+// The typed Python API is wmm/native.py, which validates every argument before it gets
+// here; these checks are the last line.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
 #include <nanobind/stl/function.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
-#include "core.hpp"
+#include "bench.hpp"
+#include "engine.hpp"
+#include "specs.hpp"
 
+#include <string>
 #include <type_traits>
+#include <vector>
 
 namespace nb = nanobind;
+using namespace nb::literals;
 using namespace wmm_native;
 
 namespace {
 
-// d[key] as a T; a value that is not one (a number past the range of a C++ int, a wrong
-// type) is refused naming the key, never as a bare std::bad_cast.
 template <class T>
-T cast(const nb::dict& d, const char* key) {
-  try {
-    return nb::cast<T>(d[key]);
-  } catch (const nb::cast_error&) {
-  } catch (const nb::python_error&) {
+struct is_list : std::false_type {};
+template <class T>
+struct is_list<std::vector<T>> : std::true_type {
+  using element = T;
+};
+
+template <class T>
+std::string bound_name() {
+  return nb::cast<std::string>(nb::type<T>().attr("__name__"));
+}
+
+// What a field of type T takes, for the message that refuses a value.
+template <class T>
+std::string expected() {
+  if constexpr (std::is_same_v<T, int>) {
+    return "a 32-bit integer";
+  } else if constexpr (std::is_same_v<T, double>) {
+    return "a real number";
+  } else if constexpr (std::is_same_v<T, bool>) {
+    return "True or False";
+  } else if constexpr (std::is_same_v<T, std::string>) {
+    return "a string";
+  } else if constexpr (std::is_enum_v<T>) {
+    return "a " + bound_name<T>();
+  } else if constexpr (is_list<T>::value) {
+    using E = typename is_list<T>::element;
+    if constexpr (std::is_same_v<E, int>) return "a list of 32-bit integers";
+    else return "a list of " + bound_name<E>();
+  } else {  // an Eigen array
+    constexpr int rows = T::RowsAtCompileTime, cols = T::ColsAtCompileTime;
+    if constexpr (cols == 1)
+      return rows == Eigen::Dynamic ? std::string("a vector of real numbers")
+                                    : std::to_string(rows) + " real numbers";
+    else if constexpr (rows == Eigen::Dynamic)
+      return "a matrix of real numbers";
+    else
+      return "a " + std::to_string(rows) + " x " + std::to_string(cols) +
+             " matrix of real numbers";
   }
-  throw nb::value_error((std::string("native spec: '") + key + "' cannot be taken as " +
-                         (std::is_same_v<T, int> ? "a 32-bit integer" : "the expected type") +
-                         ", got " + nb::cast<std::string>(nb::repr(d[key])))
+}
+
+// `value` as a T; a value that is not one (a number past the range of a C++ int, a wrong
+// type) is refused naming the field, never as a bare std::bad_cast.
+template <class T>
+T converted(nb::handle value, const char* field) {
+  T out;
+  if (nb::try_cast<T>(value, out)) return out;
+  throw nb::value_error((std::string("native spec: '") + field + "' cannot be taken as " +
+                         expected<T>() + ", got " + nb::cast<std::string>(nb::repr(value)))
                             .c_str());
 }
 
-template <class T>
-T get(const nb::dict& d, const char* key) {
-  if (!d.contains(key)) throw nb::value_error((std::string("native spec: missing '") + key + "'").c_str());
-  return cast<T>(d, key);
-}
+// A description's class: built empty, then field by field (each read back as a copy).
+template <class S>
+struct Spec {
+  nb::class_<S> cls;
 
-template <class T>
-T get_or(const nb::dict& d, const char* key, T fallback) {
-  return d.contains(key) ? cast<T>(d, key) : fallback;
-}
-
-ModelSpec model_spec(const nb::dict& d) {
-  ModelSpec spec;
-  for (nb::handle item : get<nb::list>(d, "joints")) {
-    nb::dict j = nb::cast<nb::dict>(item);
-    JointSpec joint;
-    joint.kind = get<std::string>(j, "kind");
-    joint.name = get<std::string>(j, "name");
-    joint.parent = get<int>(j, "parent");
-    joint.rotation = get<Eigen::Matrix3d>(j, "rotation");
-    joint.translation = get<Eigen::Vector3d>(j, "translation");
-    joint.axis = get<Eigen::Vector3d>(j, "axis");
-    joint.mass = get<double>(j, "mass");
-    joint.lever = get<Eigen::Vector3d>(j, "lever");
-    joint.inertia = get<Eigen::Matrix3d>(j, "inertia");
-    spec.joints.push_back(joint);
+  Spec(nb::module_& m, const char* name, const char* doc) : cls(m, name, doc) {
+    cls.def(nb::init<>());
   }
-  for (nb::handle item : get<nb::list>(d, "frames")) {
-    nb::dict f = nb::cast<nb::dict>(item);
-    FrameSpec frame;
-    frame.name = get<std::string>(f, "name");
-    frame.parent_joint = get<int>(f, "parent_joint");
-    frame.parent_frame = get<int>(f, "parent_frame");
-    frame.type = get<int>(f, "type");
-    frame.rotation = get<Eigen::Matrix3d>(f, "rotation");
-    frame.translation = get<Eigen::Vector3d>(f, "translation");
-    spec.frames.push_back(frame);
+
+  template <class D>
+  Spec& field(const char* name, D S::*member) {
+    cls.def_prop_rw(
+        name, [member](const S& s) { return s.*member; },
+        [member, name](S& s, nb::handle value) { s.*member = converted<D>(value, name); },
+        nb::for_setter(nb::arg("value").none()));  // None too, refused by `converted`
+    return *this;
   }
-  spec.gravity = get<Eigen::Vector3d>(d, "gravity");
-  spec.S = get<Matrix>(d, "S");
-  spec.arm_idx_q = get<std::vector<int>>(d, "arm_idx_q");
-  spec.arm_nq = get<std::vector<int>>(d, "arm_nq");
-  spec.joint_idx_q = get<std::vector<int>>(d, "joint_idx_q");
-  spec.joint_nq = get<std::vector<int>>(d, "joint_nq");
-  spec.max_condition = get<double>(d, "max_condition");
-  return spec;
-}
+};
 
-std::vector<TaskSpec> task_specs(const nb::list& tasks) {
-  std::vector<TaskSpec> out;
-  for (nb::handle item : tasks) {
-    nb::dict d = nb::cast<nb::dict>(item);
-    TaskSpec spec;
-    spec.kind = get<int>(d, "kind");
-    spec.frame = get_or<int>(d, "frame", -1);
-    spec.rows = get_or<std::vector<int>>(d, "rows", {});
-    spec.held = get_or<bool>(d, "held", true);
-    if (d.contains("target")) spec.target = get<Eigen::Matrix3d>(d, "target");
-    spec.columns = get_or<std::vector<int>>(d, "columns", {});
-    spec.idx_q = get_or<std::vector<int>>(d, "idx_q", {});
-    spec.nq = get_or<std::vector<int>>(d, "nq", {});
-    spec.wrap = get_or<std::vector<int>>(d, "wrap", {});
-    spec.posture = get_or<Vector>(d, "posture", Vector());
-    out.push_back(std::move(spec));
+// A record's class: read-only fields, the arrays as views that keep the record alive.
+template <class S>
+struct Record {
+  nb::class_<S> cls;
+
+  Record(nb::module_& m, const char* name, const char* doc) : cls(m, name, doc) {}
+
+  template <class D>
+  Record& field(const char* name, D S::*member) {
+    cls.def_ro(name, member);
+    return *this;
   }
-  return out;
-}
+};
 
-TrajectorySpec trajectory_spec(const nb::dict& d) {
-  TrajectorySpec spec;
-  spec.kind = get<int>(d, "kind");
-  spec.ramp = get_or<double>(d, "ramp", 0.0);
-  spec.w = get_or<double>(d, "w", 0.0);
-  spec.lead = get_or<double>(d, "lead", 0.0);
-  spec.a = get_or<Vector>(d, "a", Vector());
-  spec.b = get_or<Vector>(d, "b", Vector());
-  spec.c = get_or<Vector>(d, "c", Vector());
-  spec.d = get_or<Vector>(d, "d", Vector());
-  return spec;
-}
-
-LawSpec law_spec(const nb::dict& d) {
-  LawSpec spec;
-  spec.kind = get<int>(d, "kind");
-  spec.kp = get<Vector>(d, "kp");
-  spec.kd = get<Vector>(d, "kd");
-  spec.ki = get_or<Vector>(d, "ki", Vector::Zero(spec.kp.size()));
-  spec.null_damping = get<double>(d, "null_damping");
-  spec.posture = get_or<Vector>(d, "posture", Vector());
-  spec.posture_gain = get<double>(d, "posture_gain");
-  spec.observer_gain = get_or<double>(d, "observer_gain", 20.0);
-  spec.limits = get_or<Vector>(d, "limits", Vector());
-  return spec;
-}
-
-std::vector<DisturbanceSpec> disturbances(const nb::list& items) {
-  std::vector<DisturbanceSpec> out;
-  for (nb::handle item : items) {
-    nb::dict d = nb::cast<nb::dict>(item);
-    DisturbanceSpec spec;
-    spec.frame = get<int>(d, "frame");
-    spec.wrench = get<Eigen::Matrix<double, 6, 1>>(d, "wrench");
-    spec.start = get<double>(d, "start");
-    spec.end = get<double>(d, "end");
-    out.push_back(spec);
-  }
-  return out;
-}
-
-void check_size(const Vector& v, int size, const char* name) {
-  if (v.size() != size)
-    throw nb::value_error((std::string(name) + ": expected " + std::to_string(size) +
-                           " entries, got " + std::to_string(v.size())).c_str());
-}
-
-// An Eigen array handed to numpy without a copy (the ndarray owns it).
-template <class T>
-nb::object owned(T&& value) {
-  return nb::cast(std::move(value), nb::rv_policy::move);
-}
-
-// Runs `call` without the GIL; Python objects are built only after it returns.
-template <class F>
-auto released(F&& call) {
-  nb::gil_scoped_release release;
-  return call();
-}
-
-nb::dict timing(const Timing& t) {
-  nb::dict d;
-  d["median_ns"] = t.median;
-  d["samples_ns"] = t.samples;
-  return d;
+// record["name"] as record.name: wmm.loop reads the run's record and the law's kind by key.
+template <class S>
+void by_key(nb::class_<S>& cls) {
+  cls.def("__getitem__", [](nb::handle self, const std::string& key) {
+    if (key.empty() || key[0] == '_' || !nb::hasattr(self, key.c_str()))
+      throw nb::key_error(key.c_str());
+    return nb::borrow(self.attr(key.c_str()));
+  });
 }
 
 }  // namespace
@@ -177,13 +130,143 @@ NB_MODULE(_native, m) {
       PyErr_SetString(type.ptr(), e.what());
     }
   });
+
+  // ------------------------------------------------------------------------- the kinds
+  nb::enum_<TaskKind>(m, "TaskKind", "A task of wmm.tasks.")
+      .value("position", TaskKind::position)
+      .value("orientation", TaskKind::orientation)
+      .value("posture", TaskKind::posture);
+  nb::enum_<TrajectoryKind>(m, "TrajectoryKind", "A trajectory of wmm.trajectories, or none.")
+      .value("none", TrajectoryKind::none)
+      .value("line", TrajectoryKind::line)
+      .value("circle", TrajectoryKind::circle)
+      .value("figure_eight", TrajectoryKind::figure_eight);
+  nb::enum_<LawKind>(m, "LawKind", "A law of controllers (an IntEnum: wmm.loop maps its value).",
+                     nb::is_arithmetic())
+      .value("computed_torque", LawKind::computed_torque)
+      .value("integral", LawKind::integral)
+      .value("observer", LawKind::observer);
+
+  // ------------------------------------------------------------------------- descriptions
+  Spec<JointSpec>(m, "JointSpec", "One joint of a model, as Pinocchio describes it.")
+      .field("kind", &JointSpec::kind)
+      .field("name", &JointSpec::name)
+      .field("parent", &JointSpec::parent)
+      .field("rotation", &JointSpec::rotation)
+      .field("translation", &JointSpec::translation)
+      .field("axis", &JointSpec::axis)
+      .field("mass", &JointSpec::mass)
+      .field("lever", &JointSpec::lever)
+      .field("inertia", &JointSpec::inertia);
+  Spec<FrameSpec>(m, "FrameSpec", "One frame of a model.")
+      .field("name", &FrameSpec::name)
+      .field("parent_joint", &FrameSpec::parent_joint)
+      .field("parent_frame", &FrameSpec::parent_frame)
+      .field("type", &FrameSpec::type)
+      .field("rotation", &FrameSpec::rotation)
+      .field("translation", &FrameSpec::translation);
+  Spec<ModelSpec>(m, "ModelSpec", "A robot: its model, S and the coordinates of its joints.")
+      .field("joints", &ModelSpec::joints)
+      .field("frames", &ModelSpec::frames)
+      .field("gravity", &ModelSpec::gravity)
+      .field("S", &ModelSpec::S)
+      .field("arm_idx_q", &ModelSpec::arm_idx_q)
+      .field("arm_nq", &ModelSpec::arm_nq)
+      .field("joint_idx_q", &ModelSpec::joint_idx_q)
+      .field("joint_nq", &ModelSpec::joint_nq);
+  Spec<TaskSpec>(m, "TaskSpec", "One task of a bound stack.")
+      .field("kind", &TaskSpec::kind)
+      .field("frame", &TaskSpec::frame)
+      .field("rows", &TaskSpec::rows)
+      .field("held", &TaskSpec::held)
+      .field("target", &TaskSpec::target)
+      .field("columns", &TaskSpec::columns)
+      .field("idx_q", &TaskSpec::idx_q)
+      .field("nq", &TaskSpec::nq)
+      .field("wrap", &TaskSpec::wrap)
+      .field("posture", &TaskSpec::posture);
+  Spec<TrajectorySpec>(m, "TrajectorySpec", "A trajectory by its precomputed constants.")
+      .field("kind", &TrajectorySpec::kind)
+      .field("ramp", &TrajectorySpec::ramp)
+      .field("w", &TrajectorySpec::w)
+      .field("lead", &TrajectorySpec::lead)
+      .field("a", &TrajectorySpec::a)
+      .field("b", &TrajectorySpec::b)
+      .field("c", &TrajectorySpec::c)
+      .field("d", &TrajectorySpec::d);
+  by_key(Spec<LawSpec>(m, "LawSpec", "A law and its parameters (readable by key too).")
+             .field("kind", &LawSpec::kind)
+             .field("kp", &LawSpec::kp)
+             .field("kd", &LawSpec::kd)
+             .field("ki", &LawSpec::ki)
+             .field("null_damping", &LawSpec::null_damping)
+             .field("posture", &LawSpec::posture)
+             .field("posture_gain", &LawSpec::posture_gain)
+             .field("observer_gain", &LawSpec::observer_gain)
+             .field("limits", &LawSpec::limits)
+             .field("max_condition", &LawSpec::max_condition)
+             .cls);
+  Spec<DisturbanceSpec>(m, "DisturbanceSpec", "A wrench on a frame over [start, end).")
+      .field("frame", &DisturbanceSpec::frame)
+      .field("wrench", &DisturbanceSpec::wrench)
+      .field("start", &DisturbanceSpec::start)
+      .field("end", &DisturbanceSpec::end);
+  Spec<RunSpec>(m, "RunSpec", "A closed-loop run: its length, envelope, sensor and motors.")
+      .field("steps", &RunSpec::steps)
+      .field("dt", &RunSpec::dt)
+      .field("q0", &RunSpec::q0)
+      .field("nu0", &RunSpec::nu0)
+      .field("max_torque", &RunSpec::max_torque)
+      .field("max_rate", &RunSpec::max_rate)
+      .field("max_distance", &RunSpec::max_distance)
+      .field("exact_sensor", &RunSpec::exact_sensor)
+      .field("delay", &RunSpec::delay)
+      .field("noise_q", &RunSpec::noise_q)
+      .field("noise_nu", &RunSpec::noise_nu)
+      .field("quantization", &RunSpec::quantization)
+      .field("limits", &RunSpec::limits)
+      .field("rate_limit", &RunSpec::rate_limit)
+      .field("lag", &RunSpec::lag)
+      .field("disturbances", &RunSpec::disturbances)
+      .field("shared", &RunSpec::shared)
+      .field("check_every", &RunSpec::check_every);
+
+  // ------------------------------------------------------------------------- records
+  by_key(Record<RunOutput>(m, "RunOutput", "A run's record (readable by key too).")
+             .field("count", &RunOutput::count)
+             .field("status", &RunOutput::status)
+             .field("message", &RunOutput::message)
+             .field("interrupt_type", &RunOutput::interrupt_type)
+             .field("failed_at", &RunOutput::failed_at)
+             .field("condition", &RunOutput::condition)
+             .field("limit", &RunOutput::limit)
+             .field("what", &RunOutput::what)
+             .field("t", &RunOutput::t)
+             .field("q", &RunOutput::q)
+             .field("nu", &RunOutput::nu)
+             .field("tau", &RunOutput::tau)
+             .field("tau_commanded", &RunOutput::tau_commanded)
+             .field("x", &RunOutput::x)
+             .field("xd", &RunOutput::xd)
+             .field("error", &RunOutput::error)
+             .field("q_measured", &RunOutput::q_measured)
+             .field("nu_measured", &RunOutput::nu_measured)
+             .field("law_series", &RunOutput::law_series)
+             .field("max_lateral_velocity", &RunOutput::max_lateral_velocity)
+             .field("saturated_steps", &RunOutput::saturated_steps)
+             .field("elapsed", &RunOutput::elapsed)
+             .field("started", &RunOutput::started)
+             .cls);
+  Record<Timing>(m, "Timing", "Timings measured inside C++ [ns per call].")
+      .field("median_ns", &Timing::median_ns)
+      .field("samples_ns", &Timing::samples_ns);
+
+  // ------------------------------------------------------------------------- the engine
   nb::class_<Engine>(m, "Engine")
-      .def("__init__",
-           [](Engine* self, nb::dict controller, nb::dict plant, nb::list tasks,
-              nb::dict trajectory, nb::dict law) {
-             new (self) Engine(model_spec(controller), model_spec(plant), task_specs(tasks),
-                               trajectory_spec(trajectory), law_spec(law));
-           })
+      .def(nb::init<const ModelSpec&, const ModelSpec&, std::vector<TaskSpec>, TrajectorySpec,
+                    LawSpec>(),
+           "controller"_a, "plant"_a, "tasks"_a, "trajectory"_a, "law"_a)
+      .def("configure", &Engine::configure, "tasks"_a, "trajectory"_a, "law"_a)
       .def_prop_ro("nq", &Engine::nq)
       .def_prop_ro("nv", &Engine::nv)
       .def_prop_ro("nu", &Engine::nu)
@@ -209,103 +292,48 @@ NB_MODULE(_native, m) {
            })
       .def("rk4_step",
            [](Engine& e, const Vector& q, const Vector& nu, const Vector& tau, double t,
-              double dt, nb::list wrenches) {
+              double dt, const std::vector<DisturbanceSpec>& disturbances) {
              e.check_state(q, nu);
              Engine::check_vector(tau, e.nu(), "tau");
              Vector q_next, nu_next;
-             e.rk4_step(q, nu, tau, t, dt, disturbances(wrenches), q_next, nu_next);
+             e.rk4_step(q, nu, tau, t, dt, disturbances, q_next, nu_next);
              return nb::make_tuple(q_next, nu_next);
            })
-      .def("run",
-           [](Engine& e, nb::dict d) {
-             RunSpec spec;
-             spec.steps = get<int>(d, "steps");
-             spec.dt = get<double>(d, "dt");
-             spec.q0 = get<Vector>(d, "q0");
-             spec.nu0 = get<Vector>(d, "nu0");
-             check_size(spec.q0, e.nq(), "q0");
-             check_size(spec.nu0, e.nu(), "nu0");
-             spec.max_torque = get<double>(d, "max_torque");
-             spec.max_rate = get<double>(d, "max_rate");
-             spec.max_distance = get<double>(d, "max_distance");
-             spec.exact_sensor = get<bool>(d, "exact_sensor");
-             spec.delay = get<int>(d, "delay");
-             spec.noise_q = get_or<RowMatrix>(d, "noise_q", RowMatrix());
-             spec.noise_nu = get_or<RowMatrix>(d, "noise_nu", RowMatrix());
-             spec.quantization = get<double>(d, "quantization");
-             spec.limits = get_or<Vector>(d, "limits", Vector());
-             spec.rate_limit = get<double>(d, "rate_limit");
-             spec.lag = get<double>(d, "lag");
-             spec.disturbances = disturbances(get<nb::list>(d, "disturbances"));
-             spec.shared = get<bool>(d, "shared");
-             spec.check_every = get_or<int>(d, "check_every", 250);
-             if (spec.noise_q.size() && spec.noise_q.rows() != spec.steps + 1)
-               throw nb::value_error("noise_q: expected steps + 1 rows");
-             if (spec.noise_nu.size() && spec.noise_nu.rows() != spec.steps + 1)
-               throw nb::value_error("noise_nu: expected steps + 1 rows");
-             std::string interrupt_type;
-             auto interrupted = [&interrupt_type](std::string& why) {
-               nb::gil_scoped_acquire acquire;
-               if (PyErr_CheckSignals() == 0) return false;
-               nb::python_error error;  // takes and clears the exception the handler raised
-               interrupt_type = nb::cast<std::string>(error.type().attr("__name__"));
-               why = nb::cast<std::string>(nb::str(error.value()));
-               return true;
-             };
-             RunOutput out;
-             {
-               nb::gil_scoped_release release;
-               out = e.run(spec, interrupted);
-             }
-             nb::dict r;
-             r["count"] = out.count;
-             r["status"] = out.status;
-             r["message"] = out.message;
-             r["interrupt_type"] = interrupt_type;
-             r["failed_at"] = out.failed_at;
-             r["condition"] = out.condition;
-             r["limit"] = out.limit;
-             r["what"] = out.what;
-             r["t"] = owned(std::move(out.t));
-             r["q"] = owned(std::move(out.q));
-             r["nu"] = owned(std::move(out.nu));
-             r["tau"] = owned(std::move(out.tau));
-             r["tau_commanded"] = owned(std::move(out.tau_commanded));
-             r["x"] = owned(std::move(out.x));
-             r["xd"] = owned(std::move(out.xd));
-             r["error"] = owned(std::move(out.error));
-             r["q_measured"] = owned(std::move(out.q_measured));
-             r["nu_measured"] = owned(std::move(out.nu_measured));
-             r["law_series"] = owned(std::move(out.law_series));
-             r["max_lateral_velocity"] = out.max_lateral_velocity;
-             r["saturated_steps"] = out.saturated_steps;
-             r["elapsed"] = out.elapsed;
-             r["started"] = out.started;
-             return r;
-           })
-      .def("time_step", [](Engine& e, const RowMatrix& Q, const RowMatrix& NU, int rounds) {
-        return timing(released([&] { return e.time_step(Q, NU, rounds); }));
-      })
-      .def("time_step_floor", [](Engine& e, const RowMatrix& Q, const RowMatrix& NU, int rounds) {
-        return timing(released([&] { return e.time_step_floor(Q, NU, rounds); }));
-      })
-      .def("time_forward_dynamics", [](Engine& e, const RowMatrix& Q, const RowMatrix& NU,
-                                       const RowMatrix& TAU, int rounds) {
-        return timing(released([&] { return e.time_forward_dynamics(Q, NU, TAU, rounds); }));
-      })
-      .def("time_forward_dynamics_floor", [](Engine& e, const RowMatrix& Q, const RowMatrix& NU,
-                                             int rounds) {
-        return timing(released([&] { return e.time_forward_dynamics_floor(Q, NU, rounds); }));
-      })
-      .def("time_rk4", [](Engine& e, const RowMatrix& Q, const RowMatrix& NU,
-                          const RowMatrix& TAU, int rounds) {
-        return timing(released([&] { return e.time_rk4(Q, NU, TAU, rounds); }));
-      })
-      .def("time_rk4_floor", [](Engine& e, const RowMatrix& Q, const RowMatrix& NU, int rounds) {
-        return timing(released([&] { return e.time_rk4_floor(Q, NU, rounds); }));
-      })
-      .def("time_run_floor", [](Engine& e, const RowMatrix& Q, const RowMatrix& NU) {
-        nb::gil_scoped_release release;
-        return e.time_run_floor(Q, NU);
-      });
+      .def(
+          "run",
+          [](Engine& e, const RunSpec& spec) {
+            std::string interrupt_type;
+            auto interrupted = [&interrupt_type](std::string& why) {
+              nb::gil_scoped_acquire acquire;
+              if (PyErr_CheckSignals() == 0) return false;
+              nb::python_error error;  // takes and clears the exception the handler raised
+              interrupt_type = nb::cast<std::string>(error.type().attr("__name__"));
+              why = nb::cast<std::string>(nb::str(error.value()));
+              return true;
+            };
+            RunOutput out;
+            {
+              nb::gil_scoped_release release;
+              out = e.run(spec, interrupted);
+            }
+            out.interrupt_type = interrupt_type;
+            return out;
+          },
+          "spec"_a);
+
+  // ------------------------------------------------------------------------- timings
+  nb::module_ timings = m.def_submodule("bench", "Timings made and measured inside C++.");
+  const auto released = nb::call_guard<nb::gil_scoped_release>();
+  timings.def("time_step", &bench::time_step, "engine"_a, "Q"_a, "NU"_a, "rounds"_a, released)
+      .def("time_step_floor", &bench::time_step_floor, "engine"_a, "Q"_a, "NU"_a, "rounds"_a,
+           released)
+      .def("time_forward_dynamics", &bench::time_forward_dynamics, "engine"_a, "Q"_a, "NU"_a,
+           "TAU"_a, "rounds"_a, released)
+      .def("time_forward_dynamics_floor", &bench::time_forward_dynamics_floor, "engine"_a,
+           "Q"_a, "NU"_a, "rounds"_a, released)
+      .def("time_rk4", &bench::time_rk4, "engine"_a, "Q"_a, "NU"_a, "TAU"_a, "rounds"_a,
+           released)
+      .def("time_rk4_floor", &bench::time_rk4_floor, "engine"_a, "Q"_a, "NU"_a, "rounds"_a,
+           released)
+      .def("time_run_floor", &bench::time_run_floor, "engine"_a, "Q"_a, "NU"_a, released);
 }

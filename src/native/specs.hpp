@@ -1,15 +1,11 @@
-// The native core of wmm: the terms, the laws, the model plant and the closed loop in C++,
-// against the pin wheel's Pinocchio. It mirrors the Python path function by function (see
-// wmm/native.py); the Python path stays the reference the tests compare it with.
+// The descriptions the native core is built and run from, and the records it returns
+// (wmm/native.py builds the descriptions from a robot, a controller and a run's parts).
 //
-// This header is free of Pinocchio so that the bindings compile quickly; the engine's state
-// lives behind a pointer (Engine::Impl, core.cpp).
+// Free of Pinocchio, as engine.hpp and bench.hpp, so that the bindings compile quickly.
 #pragma once
 
 #include <Eigen/Core>
 
-#include <functional>
-#include <memory>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -19,6 +15,11 @@ namespace wmm_native {
 using Vector = Eigen::VectorXd;
 using Matrix = Eigen::MatrixXd;
 using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+// The kinds of task (wmm.tasks), of trajectory (wmm.trajectories) and of law (controllers).
+enum class TaskKind { position, orientation, posture };
+enum class TrajectoryKind { none, line, circle, figure_eight };
+enum class LawKind { computed_torque, integral, observer };
 
 // One joint of the model, as Pinocchio's Python side describes it (wmm/native.py).
 struct JointSpec {
@@ -50,13 +51,12 @@ struct ModelSpec {
   Matrix S;                            // nv x nu
   std::vector<int> arm_idx_q, arm_nq;  // the paper's theta_i: position in q, 1 or 2 entries
   std::vector<int> joint_idx_q, joint_nq;  // every joint after the root (encoders)
-  double max_condition = 1e8;
 };
 
 // One block of task rows (wmm.tasks): a frame position (some axes), an orientation held at
 // the first call or fixed, or a joint posture.
 struct TaskSpec {
-  int kind = 0;  // 0 position, 1 orientation, 2 posture
+  TaskKind kind = TaskKind::position;
   int frame = -1;
   std::vector<int> rows;  // position: the world axes
   bool held = true;       // orientation: hold the first orientation, else `target`
@@ -67,20 +67,22 @@ struct TaskSpec {
 
 // A reference with exact derivatives (wmm.trajectories), from its precomputed constants.
 struct TrajectorySpec {
-  int kind = -1;  // -1 none, 0 line, 1 circle, 2 figure-eight
+  TrajectoryKind kind = TrajectoryKind::none;
   double ramp = 0.0, w = 0.0, lead = 0.0;
   Vector a, b, c, d;  // line: start, rate; circle: radii, centre, radii w, -radii w^2;
                       // figure-eight: base, first, second
 };
 
+// A law and its parameters as the controller has them at a run's start.
 struct LawSpec {
-  int kind = 0;  // 0 computed torque, 1 integral, 2 disturbance observer
-  Vector kp, kd, ki;
+  LawKind kind = LawKind::computed_torque;
+  Vector kp, kd, ki;  // one per task row (ki: the integral law's)
   double null_damping = 2.0;
   Vector posture;  // empty: damping only
   double posture_gain = 1.0;
   double observer_gain = 20.0;
   Vector limits;  // the law's knowledge of the effort limits (empty: none)
+  double max_condition = 1e8;  // the controller robot's limit on a task matrix's condition
 };
 
 struct DisturbanceSpec {
@@ -108,6 +110,7 @@ struct RunSpec {
 struct RunOutput {
   int count = 0;
   std::string status = "completed", message;
+  std::string interrupt_type;  // the exception's type name when interrupted
   double failed_at = 0.0, condition = 0.0, limit = 0.0;
   std::string what;  // the singular matrix's name
   Vector t;
@@ -127,62 +130,13 @@ struct Terms {
 
 // Timings measured inside C++ [ns per call]: the median and every sample.
 struct Timing {
-  double median = 0.0;
-  std::vector<double> samples;
+  double median_ns = 0.0;
+  Vector samples_ns;
 };
 
 // A malformed argument, named in the message (wmm.exceptions.InvalidArgumentError in Python).
 struct InvalidArgument : std::invalid_argument {
   using std::invalid_argument::invalid_argument;
-};
-
-class Engine {
- public:
-  Engine(const ModelSpec& controller, const ModelSpec& plant, std::vector<TaskSpec> tasks,
-         TrajectorySpec trajectory, LawSpec law);
-  ~Engine();
-  Engine(const Engine&) = delete;
-  Engine& operator=(const Engine&) = delete;
-
-  int nq() const;
-  int nv() const;
-  int nu() const;
-  int dim() const;
-  int reference_dim() const;
-
-  // Throws InvalidArgument unless q and nu have the model's sizes, finite entries and
-  // unit cos/sin pairs (wmm.robot.MobileManipulator.check_state), and a vector its size.
-  void check_state(const Vector& q, const Vector& nu) const;
-  static void check_vector(const Vector& value, int size, const char* name);
-
-  // Each on a state its caller checked (check_state).
-  Terms control_terms(const Vector& q, const Vector& nu, double t);
-  Vector torque(const Vector& q, const Vector& nu, double t);  // the law, from its reset
-  Vector forward_dynamics(const Vector& q, const Vector& nu, const Vector& tau);
-  void rk4_step(const Vector& q, const Vector& nu, const Vector& tau, double t, double dt,
-                const std::vector<DisturbanceSpec>& disturbances, Vector& q_next,
-                Vector& nu_next);
-  void reset_law();
-
-  // The closed loop; `interrupted` is polled every `check_every` steps (it may take the
-  // interpreter's lock to look at its signals) and stops the run when it returns true.
-  RunOutput run(const RunSpec& spec, const std::function<bool(std::string&)>& interrupted);
-
-  // Timings inside C++ over the given states (rows of Q, NU, TAU), `rounds` times each.
-  Timing time_step(const RowMatrix& Q, const RowMatrix& NU, int rounds);
-  Timing time_step_floor(const RowMatrix& Q, const RowMatrix& NU, int rounds);
-  Timing time_forward_dynamics(const RowMatrix& Q, const RowMatrix& NU, const RowMatrix& TAU,
-                               int rounds);
-  Timing time_forward_dynamics_floor(const RowMatrix& Q, const RowMatrix& NU, int rounds);
-  Timing time_rk4(const RowMatrix& Q, const RowMatrix& NU, const RowMatrix& TAU, int rounds);
-  Timing time_rk4_floor(const RowMatrix& Q, const RowMatrix& NU, int rounds);
-  // The Pinocchio calls of a whole run, alone, along the states a run recorded.
-  double time_run_floor(const RowMatrix& Q, const RowMatrix& NU);
-
-  struct Impl;
-
- private:
-  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace wmm_native

@@ -1,0 +1,155 @@
+// See laws.hpp. Each function names the Python function it mirrors.
+#include "laws.hpp"
+
+#include <string>
+
+namespace wmm_native {
+
+const Vector& MomentumIntegrator::update(double t, const Vector& p, const Vector& beta,
+                                         const Vector& u) {
+  if (!started) {
+    started = true;
+    t_last = t;
+    p0 = p;
+    beta_last = beta;
+    integral = Vector::Zero(p.size());
+    r = Vector::Zero(p.size());
+    return r;
+  }
+  if (t == t_last) return r;
+  integral += (t - t_last) * (u + 0.5 * (beta + beta_last) + r);
+  r = gain * (p - p0 - integral);
+  t_last = t;
+  beta_last = beta;
+  return r;
+}
+
+namespace {
+
+void check_law_size(const Vector& value, Eigen::Index size, const char* name, const char* what) {
+  if (value.size() != size)
+    throw InvalidArgument(std::string(name) + ": expected " + std::to_string(size) + " " +
+                          what + ", got " + std::to_string(value.size()));
+}
+
+}  // namespace
+
+Law::Law(LawSpec s, const Robot& robot_, int dim)
+    : spec(std::move(s)), robot(&robot_), redundant(robot_.nu > dim) {
+  check_law_size(spec.kp, dim, "kp", "gains (one per task row)");
+  check_law_size(spec.kd, dim, "kd", "gains (one per task row)");
+  if (spec.kind == LawKind::integral)
+    check_law_size(spec.ki, dim, "ki", "gains (one per task row)");
+  if (spec.posture.size())
+    check_law_size(spec.posture, static_cast<Eigen::Index>(robot_.arm_idx_q.size()), "posture",
+                   "joint positions (one per arm joint)");
+  if (spec.limits.size()) check_law_size(spec.limits, robot_.nu, "limits", "effort limits");
+  observer.gain = spec.observer_gain;
+  reset(dim);
+}
+
+void Law::reset(int dim) {
+  have_sample = false;
+  xi = Vector::Zero(dim);
+  held_steps = 0;
+  observer.reset();
+  tau_last = Vector::Zero(robot->nu);
+  estimate = Vector::Zero(robot->nu);
+}
+
+void Law::torque(const Vector& q, const Vector& nu, const Matrix& J, const Vector& a,
+                 const Matrix& H, const Vector& h) {
+  if (!redundant) {
+    checked_inverse(J, spec.max_condition, "task Jacobian J", lu, inverse);
+    work.noalias() = inverse.lazyProduct(a);
+    tau = h;
+    tau.noalias() += H.lazyProduct(work);
+    return;
+  }
+  acceleration0 = nu * -spec.null_damping;
+  if (spec.posture.size()) {
+    for (std::size_t i = 0; i < robot->arm_idx_q.size(); ++i) {
+      const double theta = robot->joint_position(q, robot->arm_idx_q[i], robot->arm_nq[i]);
+      acceleration0[2 + i] -= spec.posture_gain * (theta - spec.posture[i]);
+    }
+  }
+  tau0.noalias() = H.lazyProduct(acceleration0);
+  if (!cholesky.compute(H))
+    throw Failure("controller-error", "Hbar is not positive definite (Cholesky)");
+  H_inv_JT = J.transpose();
+  cholesky.solve_in_place(H_inv_JT);
+  inverse_lambda.noalias() = J * H_inv_JT;
+  checked_inverse(inverse_lambda, spec.max_condition * spec.max_condition, "J Hbar^-1 J^T", lu,
+                  inverse);
+  work = a;
+  work.noalias() -= H_inv_JT.transpose() * tau0;
+  tau = h + tau0;
+  tau.noalias() += J.transpose() * (inverse * work);
+}
+
+const Vector& Law::compute(double t, const Vector& q, const Vector& nu, Terms& terms,
+                           Dynamics& dyn, const Vector& v) {
+  dyn.mass(q);
+  dyn.bias(q, v);
+  if (spec.kind == LawKind::computed_torque) {
+    command = -spec.kd.cwiseProduct(terms.error_rate) - spec.kp.cwiseProduct(terms.error) -
+              terms.drift;
+    torque(q, nu, terms.J, command, dyn.H, dyn.h);
+    return tau;
+  }
+  if (spec.kind == LawKind::integral) {
+    const Vector& e = terms.error;
+    const Vector& e_dot = terms.error_rate;
+    Vector held = Vector::Zero(e.size());
+    Vector xi_new = held;
+    bool integrated = false;
+    if (have_sample) {
+      held = sample_xi;
+      if (t == sample_t) {
+        xi_new = held;
+      } else {
+        xi_new = held + (e_dot - sample_e_dot) + spec.kd.cwiseProduct(e - sample_e) +
+                 spec.kp.cwiseProduct((0.5 * (t - sample_t)) * (e + sample_e));
+        integrated = true;
+      }
+    }  // the first sample: xi is the held (zero) integrator, nothing to hold back
+    base = -spec.kd.cwiseProduct(e_dot) - spec.kp.cwiseProduct(e) - terms.drift;
+    command = base - spec.ki.cwiseProduct(xi_new);
+    torque(q, nu, terms.J, command, dyn.H, dyn.h);
+    if (spec.limits.size() && integrated &&
+        (tau.cwiseAbs().array() > spec.limits.array()).any()) {
+      xi_new = held;
+      ++held_steps;
+      command = base - spec.ki.cwiseProduct(xi_new);
+      torque(q, nu, terms.J, command, dyn.H, dyn.h);
+    }
+    have_sample = true;
+    sample_t = t;
+    sample_e = e;
+    sample_e_dot = e_dot;
+    sample_xi = xi_new;
+    xi = xi_new;
+    return tau;
+  }
+  // the disturbance observer
+  dyn.coriolis_gravity(q, v);
+  const Vector p = dyn.H * nu;
+  const Vector beta = dyn.C.transpose() * nu - dyn.g;
+  estimate = observer.update(t, p, beta, tau_last);
+  command = -spec.kd.cwiseProduct(terms.error_rate) - spec.kp.cwiseProduct(terms.error) -
+            terms.drift;
+  torque(q, nu, terms.J, command, dyn.H, dyn.h);
+  tau -= estimate;
+  tau_last = spec.limits.size() ? Vector(tau.cwiseMax(-spec.limits).cwiseMin(spec.limits))
+                                : tau;
+  return tau;
+}
+
+int Law::series_size() const {
+  return spec.kind == LawKind::integral ? static_cast<int>(xi.size())
+                                        : (spec.kind == LawKind::observer ? robot->nu : 0);
+}
+
+const Vector& Law::series() const { return spec.kind == LawKind::integral ? xi : estimate; }
+
+}  // namespace wmm_native

@@ -1,0 +1,62 @@
+// The laws (controllers): task-space computed torque, its integral law with anti-windup,
+// and its disturbance observer with the momentum integrator.
+#pragma once
+
+#include "linalg.hpp"
+#include "robot.hpp"
+
+#include <vector>
+
+namespace wmm_native {
+
+// controllers.observer.MomentumIntegrator
+struct MomentumIntegrator {
+  double gain = 20.0;
+  bool started = false;
+  double t_last = 0.0;
+  Vector p0, beta_last, integral, r;
+
+  void reset() { started = false; }
+
+  const Vector& update(double t, const Vector& p, const Vector& beta, const Vector& u);
+};
+
+struct Law {
+  LawSpec spec;
+  const Robot* robot;
+  bool redundant;
+  // integral (controllers.integral.ComputedTorqueIntegral)
+  bool have_sample = false;
+  double sample_t = 0.0;
+  Vector sample_e, sample_e_dot, sample_xi, xi;
+  int held_steps = 0;
+  // observer (controllers.observer.DisturbanceObserver)
+  MomentumIntegrator observer;
+  Vector tau_last, estimate;
+  // work
+  std::vector<double> lu;
+  Cholesky cholesky;
+  Matrix inverse, H_inv_JT, inverse_lambda;
+  Vector command, base, acceleration0, tau0, work, tau;
+
+  // Throws InvalidArgument unless the parameters have the sizes of `dim` task rows and of
+  // `robot`.
+  Law(LawSpec s, const Robot& robot_, int dim);
+
+  void reset(int dim);
+
+  // controllers.computed_torque.TaskSpaceComputedTorque.torque
+  // Writes the torque into `tau`.
+  void torque(const Vector& q, const Vector& nu, const Matrix& J, const Vector& a,
+              const Matrix& H, const Vector& h);
+
+  // The law's compute: `terms` of the (measured) state, `dyn` its dynamics.
+  const Vector& compute(double t, const Vector& q, const Vector& nu, Terms& terms,
+                        Dynamics& dyn, const Vector& v);
+
+  // The law's own series (the integral state, the disturbance estimate), or none.
+  int series_size() const;
+  const Vector& series() const;
+};
+
+}  // namespace wmm_native

@@ -1,0 +1,33 @@
+// The model plant (wmm.plants.model.ModelPlant): the reduced forward dynamics under held
+// torques and external wrenches, integrated by RK4 on the configuration manifold.
+#pragma once
+
+#include "linalg.hpp"
+#include "robot.hpp"
+
+#include <vector>
+
+namespace wmm_native {
+
+struct Plant {
+  const Robot* robot;
+  pin::Data data;
+  Matrix H, frame_J;
+  Vector k_chart[4], k_nu[4];  // the RK4 slopes of the chart displacement and of nu
+  Vector u, v, rhs, q_stage, q_next, nu_stage, tangent;
+  Cholesky cholesky;
+  double max_lateral = 0.0;
+  std::vector<DisturbanceSpec> disturbances;
+
+  explicit Plant(const Robot& robot_);
+
+  // wmm.terms.reduced_forward_dynamics, with the disturbances at time t
+  void acceleration(const Vector& q, const Vector& tau, const Vector& vel, double t,
+                    Vector& out);
+
+  // ModelPlant.step with held torques: y = (chart displacement, nu), slopes k_s.
+  void step(const Vector& q, const Vector& nu, const Vector& tau, double t, double dt,
+            Vector& q_out, Vector& nu_out);
+};
+
+}  // namespace wmm_native
