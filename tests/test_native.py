@@ -336,6 +336,85 @@ def test_any_layout_and_dtype_gives_the_same_numbers(robot):
     close(fast.torque(q, [0, 1, 2, 3, 4], 0.5), law(0.5, q, nu), 1e-12)
 
 
+# --------------------------------------------------------------------------- kept engines
+def _native_run(law, setup, duration):
+    result = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, duration, backend="native",
+                          raise_on_failure=False)
+    assert result.meta["backend"] == "native", result.meta.get("backend_notice")
+    return result
+
+
+def _same_record(a, b):
+    assert a.status == b.status
+    for name in ("t", "q_pin", "nu", "tau", "tau_commanded", "x", "xd", "error", *a.series):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_a_run_takes_the_gains_the_controller_has_now():
+    """The engines kept on a controller are built with its first run's description; a later
+    run takes the gains it has now (reassigned or changed in place), as a fresh controller's
+    run does, bit for bit."""
+    setup = PAPER.setup()
+    law = PAPER.controller("integral", setup)
+    first = _native_run(law, setup, 0.5)
+    law.kp = law.kp * 4.0  # reassigned
+    law.ki[:] = 2.0  # in place
+    law.kd = 3.0  # a scalar, as the Python law takes it
+    again = _native_run(law, setup, 0.5)
+    fresh = _native_run(PAPER.controller("integral", setup, kp=law.kp, ki=2.0, kd=3.0), setup,
+                        0.5)
+    _same_record(again, fresh)
+    assert np.abs(again.tau - first.tau).max() > 1e-3  # the gains matter
+
+
+def test_a_run_takes_the_task_targets_the_controller_has_now(tiago_level):
+    """A task's fixed target and the law's posture changed after a run: the next run takes
+    them, as a controller built with them does."""
+    from controllers import TaskSpaceComputedTorque
+
+    scenario, setup = tiago_level
+    law = scenario.controller(setup=setup)
+    first = _native_run(law, setup, 0.3)
+    orientation = law.tasks.tasks[1]
+    turned = pin.exp3(np.array([0.0, 0.0, 0.2])) @ orientation.target
+    orientation.target = turned
+    law.posture[0] += 0.1
+    again = _native_run(law, setup, 0.3)
+    robot = setup.robot
+    stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(robot.ee_frame, turned),
+                       PlanarPoint(robot.c_frame)])
+    options = {**scenario.controller_options(robot)["computed-torque"], "posture": law.posture}
+    fresh = _native_run(TaskSpaceComputedTorque(robot, setup.trajectory, tasks=stack, **options),
+                        setup, 0.3)
+    _same_record(again, fresh)
+    assert np.abs(again.error - first.error).max() > 1e-3
+
+
+def test_a_run_takes_the_condition_limit_the_robot_has_now():
+    """The law's limit on a task matrix's condition number is the robot's at each run."""
+    robot = wmm.paper_robot()
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+    assert _native_run(law, setup, 0.1).completed
+    robot.max_condition = 1.0
+    python = wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, backend="python",
+                          raise_on_failure=False)
+    fast = _native_run(law, setup, 0.1)
+    assert python.status == fast.status == "singular"
+    assert fast.meta["cause"] == python.meta["cause"]
+
+
+def test_a_law_that_no_longer_fits_its_stack_is_refused_naming_the_gain():
+    setup = PAPER.setup()
+    law = PAPER.controller(setup=setup)
+    _native_run(law, setup, 0.01)
+    law.kp = np.ones(3)
+    with pytest.raises(wmm.SimulationError) as caught:
+        wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.01, backend="native")
+    assert isinstance(caught.value.__cause__, wmm.InvalidArgumentError)
+    assert str(caught.value.__cause__) == "kp: expected 5 gains (one per task row), got 3"
+
+
 # --------------------------------------------------------------------------- descriptions
 def test_the_descriptions_are_typed_and_name_a_field_they_cannot_take():
     core = native._native

@@ -179,6 +179,16 @@ def _law_spec(controller) -> _native.LawSpec:
 law_spec = _law_spec
 
 
+def _control_specs(controller) -> tuple:
+    """The tasks, the trajectory and the law as ``controller`` has them now.
+
+    Described again for every run and every reset: a controller's gains, its tasks' targets
+    and its stack's trajectory are plain attributes a user may change between runs.
+    """
+    tasks = controller.tasks
+    return task_specs(tasks), _trajectory_spec(tasks.trajectory), _law_spec(controller)
+
+
 #: Guards every controller's pools of engines (taken and given back by concurrent runs).
 _LOCK = threading.Lock()
 
@@ -189,26 +199,30 @@ class _Engines:
     An engine holds the law's state, its stacks' and its plant's, which a run changes with the
     interpreter's lock released: two runs of one controller in two threads must not share
     one. A run borrows an idle engine (:func:`_borrowed`), or a new one when every engine is
-    busy, and gives it back; a single thread reuses one engine run after run. The
-    descriptions are built once, with the first engine.
+    busy, and gives it back; a single thread reuses one engine run after run. The robots'
+    descriptions are built once, with the pool; the control part is the one each run takes.
     """
 
     def __init__(self, controller, plant_robot) -> None:
         self.plant_robot = plant_robot
-        tasks = controller.tasks
-        self.specs = (model_spec(controller.robot), model_spec(plant_robot), task_specs(tasks),
-                      _trajectory_spec(tasks.trajectory), _law_spec(controller))
+        self.models = (model_spec(controller.robot), model_spec(plant_robot))
         self.idle: list = []
         self.built = 0
 
-    def take(self):
-        """Return an idle engine, or a new one."""
+    def take(self, control: tuple):
+        """Return an idle engine or a new one, configured with ``control`` (_control_specs)."""
         with _LOCK:
-            if self.idle:
-                return self.idle.pop()
-        engine = _native.Engine(*self.specs)
-        with _LOCK:
-            self.built += 1
+            engine = self.idle.pop() if self.idle else None
+        if engine is None:
+            engine = _native.Engine(*self.models, *control)
+            with _LOCK:
+                self.built += 1
+            return engine
+        try:
+            engine.configure(*control)
+        except BaseException:
+            self.give_back(engine)
+            raise
         return engine
 
     def give_back(self, engine) -> None:
@@ -236,14 +250,14 @@ def _engines(controller, plant_robot) -> _Engines:
 
 def _engine(controller, plant_robot):
     """Return an engine of ``controller`` on ``plant_robot`` for the caller's use alone."""
-    return _engines(controller, plant_robot).take()
+    return _engines(controller, plant_robot).take(_control_specs(controller))
 
 
 @contextlib.contextmanager
-def _borrowed(controller, plant_robot) -> Iterator:
-    """Lend an engine of ``controller`` on ``plant_robot`` for one run."""
+def _borrowed(controller, plant_robot, control: tuple) -> Iterator:
+    """Lend an engine of ``controller`` on ``plant_robot``, configured with ``control``."""
     pool = _engines(controller, plant_robot)
-    engine = pool.take()
+    engine = pool.take(control)
     try:
         yield engine
     finally:
@@ -267,8 +281,9 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
         return "runs task-space laws only, not a plain function"
     try:
         pool = _engines(controller, robot)
-        if not pool.built:  # the first engine, built now (an unsupported part refused here)
-            pool.give_back(pool.take())
+        control = _control_specs(controller)  # as it is now: refused here when unsupported
+        if not pool.built:  # the first engine, built now
+            pool.give_back(pool.take(control))
     except Unsupported as exc:
         return str(exc)
     return None
@@ -277,6 +292,9 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
 # --------------------------------------------------------------------------- per state
 class NativeController:
     """A controller's terms and law, and a model plant, in C++, one state at a time.
+
+    It takes the controller's description (gains, tasks, trajectory) when built and at each
+    :meth:`reset` (not at each call: a call costs a few microseconds).
 
     Args:
         controller: Computed torque, its integral law or its observer, on a task stack.
@@ -311,8 +329,11 @@ class NativeController:
             return self._checked(self.engine.torque, self.robot, q, nu, float(t))
 
     def reset(self) -> None:
-        """Reset the law's state (an integrator, an observer)."""
-        self.engine.reset_law()
+        """Reset the law's state (an integrator, an observer).
+
+        The engine takes the controller's description (gains, tasks, trajectory) as it is now.
+        """
+        self.engine.configure(*_control_specs(self.controller))
 
     def forward_dynamics(self, q: np.ndarray, nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Return the plant's ``nudot``."""
@@ -352,8 +373,9 @@ def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator
         shared: bool) -> _native.RunOutput:
     """Run the closed loop in C++ (the interpreter's lock released); return its record.
 
-    The sensor's noise is drawn in Python (``sensor.reset``) so both loops see the same. The
-    record's fields are read by attribute (or by key, as wmm.loop reads them).
+    The run takes the controller's description as it is now (_control_specs). The sensor's
+    noise is drawn in Python (``sensor.reset``) so both loops see the same. The record's
+    fields are read by attribute (or by key, as wmm.loop reads them).
     """
     if sensor.exact is False:
         sensor.reset(steps, dt)
@@ -378,7 +400,7 @@ def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator
             spec.limits = np.where(np.isfinite(actuator.limits), actuator.limits, 1e300)
         spec.rate_limit = actuator.rate_limit or 0.0
         spec.lag = actuator.time_constant or 0.0
-    with _borrowed(controller, robot) as engine:
+    with _borrowed(controller, robot, _control_specs(controller)) as engine:
         out = engine.run(spec)
     plant.max_lateral_velocity = out.max_lateral_velocity
     if isinstance(actuator, Motors):
