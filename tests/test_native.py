@@ -7,6 +7,7 @@ failure status with its partial record.
 
 from __future__ import annotations
 
+import gc
 import threading
 
 import numpy as np
@@ -338,3 +339,137 @@ def test_any_layout_and_dtype_gives_the_same_numbers(robot):
     close(fast.torque(strided_q, nu.astype(np.float32), 0.5), law(0.5, q, nu.astype(np.float32)),
           1e-9)
     close(fast.torque(q, [0, 1, 2, 3, 4], 0.5), law(0.5, q, nu), 1e-12)
+
+
+# --------------------------------------------------------------------------- kept engines
+def _native_run(law, setup, duration):
+    result = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, duration, backend="native",
+                          raise_on_failure=False)
+    assert result.meta["backend"] == "native", result.meta.get("backend_notice")
+    return result
+
+
+def _same_record(a, b):
+    assert a.status == b.status
+    for name in ("t", "q_pin", "nu", "tau", "tau_commanded", "x", "xd", "error", *a.series):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+
+
+def test_a_run_takes_the_gains_the_controller_has_now():
+    """The engines kept on a controller are built with its first run's description; a later
+    run takes the gains it has now (reassigned or changed in place), as a fresh controller's
+    run does, bit for bit."""
+    setup = PAPER.setup()
+    law = PAPER.controller("integral", setup)
+    first = _native_run(law, setup, 0.5)
+    law.kp = law.kp * 4.0  # reassigned
+    law.ki[:] = 2.0  # in place
+    law.kd = 3.0  # a scalar, as the Python law takes it
+    again = _native_run(law, setup, 0.5)
+    fresh = _native_run(PAPER.controller("integral", setup, kp=law.kp, ki=2.0, kd=3.0), setup,
+                        0.5)
+    _same_record(again, fresh)
+    assert np.abs(again.tau - first.tau).max() > 1e-3  # the gains matter
+
+
+def test_a_run_takes_the_task_targets_the_controller_has_now(tiago_level):
+    """A task's fixed target and the law's posture changed after a run: the next run takes
+    them, as a controller built with them does."""
+    from controllers import TaskSpaceComputedTorque
+
+    scenario, setup = tiago_level
+    law = scenario.controller(setup=setup)
+    first = _native_run(law, setup, 0.3)
+    orientation = law.tasks.tasks[1]
+    turned = pin.exp3(np.array([0.0, 0.0, 0.2])) @ orientation.target
+    orientation.target = turned
+    law.posture[0] += 0.1
+    again = _native_run(law, setup, 0.3)
+    robot = setup.robot
+    stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(robot.ee_frame, turned),
+                       PlanarPoint(robot.c_frame)])
+    options = {**scenario.controller_options(robot)["computed-torque"], "posture": law.posture}
+    fresh = _native_run(TaskSpaceComputedTorque(robot, setup.trajectory, tasks=stack, **options),
+                        setup, 0.3)
+    _same_record(again, fresh)
+    assert np.abs(again.error - first.error).max() > 1e-3
+
+
+def test_a_run_takes_the_condition_limit_the_robot_has_now():
+    """The law's limit on a task matrix's condition number is the robot's at each run."""
+    robot = wmm.paper_robot()
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+    assert _native_run(law, setup, 0.1).completed
+    robot.max_condition = 1.0
+    python = wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, backend="python",
+                          raise_on_failure=False)
+    fast = _native_run(law, setup, 0.1)
+    assert python.status == fast.status == "singular"
+    assert fast.meta["cause"] == python.meta["cause"]
+
+
+def test_a_law_that_no_longer_fits_its_stack_is_refused_naming_the_gain():
+    setup = PAPER.setup()
+    law = PAPER.controller(setup=setup)
+    _native_run(law, setup, 0.01)
+    law.kp = np.ones(3)
+    with pytest.raises(wmm.SimulationError) as caught:
+        wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.01, backend="native")
+    assert isinstance(caught.value.__cause__, wmm.InvalidArgumentError)
+    assert str(caught.value.__cause__) == "kp: expected 5 gains (one per task row), got 3"
+
+
+# --------------------------------------------------------------------------- descriptions
+def test_the_descriptions_are_typed_and_name_a_field_they_cannot_take():
+    core = native._native
+    law = core.LawSpec()
+    law.kp = np.array([1, 2])
+    np.testing.assert_array_equal(law.kp, [1.0, 2.0])
+    law.kind = core.LawKind.observer
+    assert law.kind is core.LawKind.observer and law["kind"] == 2  # wmm.loop reads it so
+    for spec, field, value, expected in [
+            (law, "kp", "fast", "a vector of real numbers"),
+            (law, "kind", 1.5, "a LawKind"),
+            (law, "null_damping", "x", "a real number"),
+            (core.TaskSpec(), "rows", [0, 2**40], "a list of 32-bit integers"),
+            (core.TaskSpec(), "target", np.eye(2), "a 3 x 3 matrix of real numbers"),
+            (core.ModelSpec(), "joints", [core.FrameSpec()], "a list of JointSpec"),
+            (core.DisturbanceSpec(), "wrench", np.zeros(5), "6 real numbers"),
+            (core.RunSpec(), "exact_sensor", None, "True or False")]:
+        with pytest.raises(ValueError, match=rf"^native spec: '{field}' cannot be taken as "
+                                             rf"{expected}, got "):
+            setattr(spec, field, value)
+
+
+def test_the_engine_refuses_tasks_that_do_not_fit_its_robot(robot):
+    core = native._native
+    model = native.model_spec(robot)
+    law = native.law_spec(PAPER.controller(setup=PAPER.setup(robot)))
+    line = native._trajectory_spec(PAPER.setup(robot).trajectory)
+    position = core.TaskSpec()
+    position.kind, position.frame, position.rows = core.TaskKind.position, 10**6, [0, 1, 2]
+    with pytest.raises(wmm.InvalidArgumentError,
+                       match=r"^tasks\[0\]: expected a frame index in \[0, \d+\), got 1000000$"):
+        core.Engine(model, model, [position], line, law)
+    position.frame = robot.model.getFrameId(robot.ee_frame)
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^trajectory: the stack takes 3 rows from "
+                                                       r"a trajectory, and its description gives "
+                                                       r"none$"):
+        core.Engine(model, model, [position], core.TrajectorySpec(), law)
+
+
+def test_a_run_s_record_is_read_by_attribute_and_by_key(robot):
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+    out = native.run(robot, law, ModelPlant(robot), wmm.sensors.ExactSensor(),
+                     wmm.actuators.ExactActuator(), setup.q0, setup.nu0, 10, 1e-3,
+                     wmm.DivergenceLimits(), True)
+    assert out.status == out["status"] == "completed" and out.count == out["count"] == 11
+    with pytest.raises(KeyError):
+        out["nothing"]
+    q = out["q"]
+    assert q.shape == (11, robot.nq) and q.flags.writeable
+    del out
+    gc.collect()
+    np.testing.assert_array_equal(q[0], setup.q0)  # the array keeps the record alive
