@@ -462,8 +462,8 @@ def test_the_engine_refuses_tasks_that_do_not_fit_its_robot(robot):
 def test_a_run_s_record_is_read_by_attribute_and_by_key(robot):
     setup = PAPER.setup(robot)
     law = PAPER.controller(setup=setup)
-    out = native.run(robot, law, ModelPlant(robot), wmm.sensors.ExactSensor(),
-                     wmm.actuators.ExactActuator(), setup.q0, setup.nu0, 10, 1e-3,
+    out = native.run(robot, law, ModelPlant(robot), wmm.sim.sensors.ExactSensor(),
+                     wmm.sim.actuators.ExactActuator(), setup.q0, setup.nu0, 10, 1e-3,
                      wmm.DivergenceLimits(), True)
     assert out.status == out["status"] == "completed" and out.count == out["count"] == 11
     with pytest.raises(KeyError):
