@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 from scipy.linalg import lapack
 
@@ -10,6 +12,7 @@ from wmm._validation import as_positive_gains, as_vector, check_positive
 from wmm.dynamics import terms
 from wmm.dynamics.state import State
 from wmm.model.robot import MobileManipulator
+from wmm.specs import LawKind, LawSpec, gains
 from wmm.tasks import TaskStack
 from wmm.trajectories import Trajectory
 
@@ -60,6 +63,9 @@ class TaskSpaceComputedTorque(TaskSpaceController):
 
     name = "computed-torque"
     parameter_names = ("kp", "kd", "null_damping", "posture", "posture_gain")
+    #: The native core's name of this very class (a subclass is native only if it sets its
+    #: own: one that changes the law must not inherit the core's).
+    _native_kind: ClassVar[LawKind | None] = "computed_torque"
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
@@ -73,6 +79,23 @@ class TaskSpaceComputedTorque(TaskSpaceController):
         self.posture = (None if posture is None  # a copy: the caller's array stays theirs
                         else as_vector("posture", posture, robot.paper_size - 3).copy())
         self.posture_gain = check_positive("posture_gain", posture_gain)
+
+    def native_spec(self) -> LawSpec | None:
+        """The native core's description of this law as it is now (None for a subclass)."""
+        kind = type(self).__dict__.get("_native_kind")
+        if kind is None:
+            return None
+        dim = self.tasks.dim
+        return LawSpec(kind, kp=gains(self.kp, dim), kd=gains(self.kd, dim),
+                       max_condition=float(self.robot.max_condition),
+                       null_damping=float(self.null_damping),
+                       posture_gain=float(self.posture_gain),
+                       posture=None if self.posture is None else np.array(self.posture),
+                       **self._native_extras())
+
+    def _native_extras(self) -> dict:
+        """The fields of :class:`~wmm.specs.LawSpec` a variant of the law adds."""
+        return {}
 
     def acceleration_command(self, t: float, state: State) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(J, a)`` with ``a = -K_d edot - K_p e - b``: the law asks ``J nudot = a``."""

@@ -10,6 +10,7 @@ from wmm.dynamics import terms
 from wmm.dynamics.state import State
 from wmm.model.limits import effort_limits
 from wmm.model.robot import MobileManipulator
+from wmm.specs import gains
 from wmm.tasks import TaskStack
 from wmm.trajectories import Trajectory
 
@@ -48,6 +49,7 @@ class ComputedTorqueIntegral(TaskSpaceComputedTorque):
     """
 
     name = "integral"
+    _native_kind = "integral"
     stateful = True
     parameter_names = ("kp", "kd", "ki", "null_damping", "posture", "posture_gain")
 
@@ -59,6 +61,10 @@ class ComputedTorqueIntegral(TaskSpaceComputedTorque):
         self.ki = as_positive_gains("ki", ki, self.dim)
         self.limits = None if effort_limit is None else effort_limits(robot, effort_limit)
         self.reset()
+
+    def _native_extras(self) -> dict:
+        return {"ki": gains(self.ki, self.dim),
+                "limits": None if self.limits is None else np.array(self.limits, dtype=float)}
 
     def reset(self) -> None:
         """Empty the integrator (a run starts)."""

@@ -88,6 +88,7 @@ class DisturbanceObserver(TaskSpaceComputedTorque):
     """
 
     name = "observer"
+    _native_kind = "observer"
     stateful = True
     parameter_names = ("kp", "kd", "observer_gain", "null_damping", "posture", "posture_gain")
 
@@ -100,6 +101,10 @@ class DisturbanceObserver(TaskSpaceComputedTorque):
         self.limits = None if effort_limit is None else effort_limits(robot, effort_limit)
         self.observer = MomentumIntegrator(self.observer_gain)
         self.reset()
+
+    def _native_extras(self) -> dict:
+        return {"observer_gain": float(self.observer_gain),
+                "limits": None if self.limits is None else np.array(self.limits, dtype=float)}
 
     def reset(self) -> None:
         """Forget the estimate (a run starts)."""

@@ -446,7 +446,7 @@ def test_the_engine_refuses_tasks_that_do_not_fit_its_robot(robot):
     core = native._native
     model = native.model_spec(robot)
     law = native.law_spec(PAPER.controller(setup=PAPER.setup(robot)))
-    line = native._trajectory_spec(PAPER.setup(robot).trajectory)
+    line = native.trajectory_spec(PAPER.setup(robot).trajectory)
     position = core.TaskSpec()
     position.kind, position.frame, position.rows = core.TaskKind.position, 10**6, [0, 1, 2]
     with pytest.raises(wmm.InvalidArgumentError,

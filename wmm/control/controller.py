@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from wmm.dynamics.state import State
+from wmm.specs import LawSpec
 
 if TYPE_CHECKING:
     from wmm.model.robot import MobileManipulator
@@ -51,6 +52,14 @@ class Controller(abc.ABC):
             value = getattr(self, name, None)
             out[name] = value.tolist() if isinstance(value, np.ndarray) else value
         return out
+
+    def native_spec(self) -> LawSpec | None:
+        """The native core's description of this law as it is now, or None if it has none.
+
+        A law the core does not implement returns None (the default): its runs keep to the
+        Python loop.
+        """
+        return None
 
     def observe(self) -> dict[str, np.ndarray]:
         """Return the law's internal estimates now (recorded as series once per sample)."""

@@ -32,6 +32,10 @@ class Actuator(abc.ABC):
     def apply(self, k: int, tau: np.ndarray) -> np.ndarray:
         """Return the torques applied over period ``k`` for the command ``tau`` [N m]."""
 
+    def native_spec(self) -> dict | None:
+        """The native loop's fields of this actuator (``RunSpec``), or None if it has none."""
+        return None
+
     @property
     def exact(self) -> bool:
         """Whether the applied torque is the command."""
@@ -48,6 +52,10 @@ class ExactActuator(Actuator):
     def apply(self, k: int, tau: np.ndarray) -> np.ndarray:
         """Return ``tau``."""
         return tau
+
+    def native_spec(self) -> dict | None:
+        """The native loop's exact actuator."""
+        return {} if type(self) is ExactActuator else None
 
     @property
     def exact(self) -> bool:
@@ -135,6 +143,15 @@ class Motors(Actuator):
             self.saturated_steps += 1
         self._previous = applied
         return applied
+
+    def native_spec(self) -> dict | None:
+        """The native loop's fields: the limits (1e300 for none), rate limit and lag."""
+        if type(self) is not Motors:
+            return None
+        spec: dict = {"rate_limit": self.rate_limit or 0.0, "lag": self.time_constant or 0.0}
+        if np.any(np.isfinite(self.limits)):
+            spec["limits"] = np.where(np.isfinite(self.limits), self.limits, 1e300)
+        return spec
 
     def checks(self) -> dict:
         """The time spent in saturation [s] and the limits."""

@@ -57,6 +57,11 @@ class Wrench:
                                         f"{robot.name or 'the robot'}")
         return robot.model.getFrameId(name)
 
+    def native_spec(self, robot) -> dict:
+        """The native loop's wrench: its frame on ``robot``, its components and window."""
+        return {"frame": self.frame_id(robot), "wrench": self.wrench, "start": float(self.start),
+                "end": float(self.end) if math.isfinite(self.end) else 1e300}
+
     def active(self, t: float) -> bool:
         """Whether it acts at time ``t``."""
         return self.start <= t < self.end

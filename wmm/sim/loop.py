@@ -662,8 +662,8 @@ def _run_native(robot: MobileManipulator, controller, plant, sensor: Sensor,
                     "nu_measured": out["nu_measured"] if measured else None,
                     **{name: out[name] for name in ("t", "nu", "tau", "tau_commanded", "x",
                                                     "xd", "error")}}, n)
-    series = {1: "integral_state", 2: "disturbance_estimate"}.get(
-        native.law_spec(controller)["kind"])
+    series = {"integral": "integral_state", "observer": "disturbance_estimate"}.get(
+        controller.native_spec().kind)
     if series is not None and n:
         recorder.observed[series] = out["law_series"]
     if out["status"] == "completed":

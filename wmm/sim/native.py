@@ -14,6 +14,7 @@ the extension is absent, :data:`AVAILABLE` is False, and the Python path serves 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import threading
 from collections.abc import Iterator
 
@@ -21,12 +22,11 @@ import numpy as np
 
 from wmm._validation import as_vector
 from wmm.exceptions import InvalidArgumentError
-from wmm.sim.actuators import Actuator, ExactActuator, Motors
+from wmm.sim.actuators import Actuator, Motors
 from wmm.sim.plants.base import Plant
 from wmm.sim.plants.model import ModelPlant
-from wmm.sim.sensors import ExactSensor, RobotSensor, Sensor
-from wmm.tasks import FrameOrientation, FramePosition, JointPosture, PlanarPoint, TaskStack
-from wmm.trajectories import Circle, FigureEight, PaperLine
+from wmm.sim.sensors import Sensor
+from wmm.tasks import TaskStack
 
 try:
     from wmm import _native
@@ -85,98 +85,51 @@ def model_spec(robot) -> _native.ModelSpec:
                  joint_nq=[a.nq for a in after_root])
 
 
-def _task_spec(task, robot) -> _native.TaskSpec:
-    """Describe one bound task (a position, a held or fixed orientation, a posture).
-
-    The one reader of a task's private fields (resolved when bound).
-    """
-    kinds, kind = _native.TaskKind, type(task)
-    if kind in (FramePosition, PlanarPoint):
-        rows = task.rows
-        rows = list(range(rows.start, rows.stop)) if isinstance(rows, slice) else list(rows)
-        return _spec("TaskSpec", kind=kinds.position, frame=task._frame_index,
-                     rows=[int(r) for r in rows])
-    if kind is FrameOrientation and not callable(task.target):
-        spec = _spec("TaskSpec", kind=kinds.orientation, frame=task._frame_index,
-                     held=task.target is None)
-        if task.target is not None:
-            spec.target = np.array(task.target)
-        return spec
-    if kind is JointPosture and not callable(task.target):
-        model = robot.model
-        return _spec("TaskSpec", kind=kinds.posture, columns=[int(c) for c in task._columns],
-                     idx_q=[model.joints[j].idx_q for j in task._ids],
-                     nq=[model.joints[j].nq for j in task._ids],
-                     wrap=[int(w) for w in task._wrap],
-                     posture=np.array(task.target, dtype=float))
-    raise Unsupported(f"has no task {task!r} (with its target)")
+def _typed(spec: object, kinds: object = None):
+    """The core's typed structure of a description of :mod:`wmm.specs` (same name, fields)."""
+    fields = {}
+    for field in dataclasses.fields(spec):
+        value = getattr(spec, field.name)
+        if value is None:
+            continue  # the core's default: none
+        if field.name == "kind":
+            value = getattr(kinds, value)
+        elif isinstance(value, tuple):
+            value = [int(v) for v in value]
+        fields[field.name] = value
+    return _spec(type(spec).__name__, **fields)
 
 
-def task_specs(stack: TaskStack) -> list[_native.TaskSpec]:
-    """Describe a bound stack's tasks, in order."""
-    return [_task_spec(task, stack.robot) for task in stack.tasks]
-
-
-def _trajectory_spec(trajectory) -> _native.TrajectorySpec:
-    """Describe a trajectory of wmm.trajectories (or None) by its precomputed constants.
-
-    The one reader of a trajectory's private fields (frozen, computed when built).
-    """
-    kinds = _native.TrajectoryKind
-    if trajectory is None:
-        return _spec("TrajectorySpec", kind=kinds.none)
-    kind = type(trajectory)
-    if kind is PaperLine:
-        return _spec("TrajectorySpec", kind=kinds.line, ramp=float(trajectory.ramp),
-                     a=trajectory._start, b=trajectory._rate)
-    if kind is Circle:
-        return _spec("TrajectorySpec", kind=kinds.circle, ramp=float(trajectory.ramp),
-                     w=float(trajectory._w), lead=float(trajectory.lead), a=trajectory._radii,
-                     b=trajectory._centre, c=trajectory._radii_w, d=trajectory._radii_w2)
-    if kind is FigureEight:
-        return _spec("TrajectorySpec", kind=kinds.figure_eight, w=float(trajectory._w),
-                     a=trajectory._base, b=trajectory._first, c=trajectory._second)
-    raise Unsupported(f"has no trajectory {type(trajectory).__name__} (a Python callable)")
-
-
-def _gains(value, dim: int) -> np.ndarray:
-    """Gains one per task row (a scalar, as the Python laws take it, for every row)."""
-    gains = np.asarray(value, dtype=float)
-    return np.full(dim, float(gains)) if gains.ndim == 0 else gains
-
-
-def _law_spec(controller) -> _native.LawSpec:
-    """Describe computed torque, its integral law or its disturbance observer as they are now.
-
-    The gains and limits they have now, and their robot's limit on a matrix's condition number.
-    """
-    from controllers import ComputedTorqueIntegral, DisturbanceObserver, TaskSpaceComputedTorque
-
-    kinds = _native.LawKind
-    kind = {TaskSpaceComputedTorque: kinds.computed_torque, ComputedTorqueIntegral: kinds.integral,
-            DisturbanceObserver: kinds.observer}.get(type(controller))
-    if kind is None:
-        raise Unsupported(f"has no law {getattr(controller, 'name', type(controller).__name__)}"
-                          " (computed torque, integral and observer only)")
-    dim = controller.tasks.dim
-    spec = _spec("LawSpec", kind=kind, kp=_gains(controller.kp, dim),
-                 kd=_gains(controller.kd, dim), null_damping=controller.null_damping,
-                 posture_gain=controller.posture_gain,
-                 max_condition=controller.robot.max_condition)
-    if controller.posture is not None:
-        spec.posture = np.array(controller.posture)
-    if kind == kinds.integral:
-        spec.ki = _gains(controller.ki, dim)
-    if kind == kinds.observer:
-        spec.observer_gain = controller.observer_gain
-    limits = getattr(controller, "limits", None)
-    if limits is not None:
-        spec.limits = np.array(limits, dtype=float)
+def _described(part: object, what: str):
+    """``part.native_spec()``, or :class:`Unsupported` naming the part when it has none."""
+    describe = getattr(part, "native_spec", None)
+    spec = describe() if callable(describe) else None
+    if spec is None:
+        name = getattr(part, "name", None) if what == "law" else None
+        raise Unsupported(f"has no {what} {name or repr(part)}"
+                          + (" (computed torque, integral and observer only)"
+                             if what == "law" else ""))
     return spec
 
 
-#: wmm.loop's name for :func:`_law_spec` (it reads the law's kind).
-law_spec = _law_spec
+def task_specs(stack: TaskStack) -> list[_native.TaskSpec]:
+    """Describe a bound stack's tasks, in order (each through its ``native_spec``)."""
+    return [_typed(_described(task, "task"), _native.TaskKind) for task in stack.tasks]
+
+
+def trajectory_spec(trajectory) -> _native.TrajectorySpec:
+    """Describe a trajectory through its ``native_spec`` (None: no reference)."""
+    if trajectory is None:
+        return _spec("TrajectorySpec", kind=_native.TrajectoryKind.none)
+    describe = getattr(trajectory, "native_spec", None)
+    if not callable(describe):
+        raise Unsupported(f"has no trajectory {type(trajectory).__name__} (a Python callable)")
+    return _typed(describe(), _native.TrajectoryKind)
+
+
+def law_spec(controller) -> _native.LawSpec:
+    """Describe a law through its ``native_spec``, with its gains and limits as they are now."""
+    return _typed(_described(controller, "law"), _native.LawKind)
 
 
 def _control_specs(controller) -> tuple:
@@ -186,7 +139,7 @@ def _control_specs(controller) -> tuple:
     and its stack's trajectory are plain attributes a user may change between runs.
     """
     tasks = controller.tasks
-    return task_specs(tasks), _trajectory_spec(tasks.trajectory), _law_spec(controller)
+    return task_specs(tasks), trajectory_spec(tasks.trajectory), law_spec(controller)
 
 
 #: Guards every controller's pools of engines (taken and given back by concurrent runs).
@@ -266,17 +219,18 @@ def _borrowed(controller, plant_robot, control: tuple) -> Iterator:
 
 def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actuator,
                 mode: str) -> str | None:
-    """Why the native loop cannot run this combination, or None when it can."""
+    """Why the native loop cannot run this combination, or None when it can.
+
+    Each part says whether the core implements it (its ``native_spec`` is not None).
+    """
     if not AVAILABLE:
         return REASON
     if mode != "zoh":
         return f"runs mode 'zoh' only, not {mode!r}"
-    if type(plant) is not ModelPlant:
-        return f"has no plant {type(plant).__name__} (the model plant only)"
-    if type(sensor) not in (ExactSensor, RobotSensor):
-        return f"has no sensor {type(sensor).__name__}"
-    if type(actuator) not in (ExactActuator, Motors):
-        return f"has no actuator {type(actuator).__name__}"
+    for part, what in ((plant, "plant"), (sensor, "sensor"), (actuator, "actuator")):
+        if part.native_spec() is None:
+            return f"has no {what} {type(part).__name__}" + (
+                " (the model plant only)" if what == "plant" else "")
     if getattr(controller, "tasks", None) is None or getattr(controller, "robot", None) is None:
         return "runs task-space laws only, not a plain function"
     try:
@@ -362,9 +316,7 @@ class NativeController:
 
 
 def _disturbances(robot, wrenches) -> list[_native.DisturbanceSpec]:
-    return [_spec("DisturbanceSpec", frame=w.frame_id(robot), wrench=w.wrench,
-                  start=float(w.start), end=float(w.end) if np.isfinite(w.end) else 1e300)
-            for w in wrenches]
+    return [_spec("DisturbanceSpec", **w.native_spec(robot)) for w in wrenches]
 
 
 # --------------------------------------------------------------------------- the loop
@@ -380,26 +332,11 @@ def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator
     if sensor.exact is False:
         sensor.reset(steps, dt)
     actuator.reset(steps, dt)
+    parts = {**plant.native_spec(), **sensor.native_spec(), **actuator.native_spec()}
+    parts["disturbances"] = [_spec("DisturbanceSpec", **d) for d in parts["disturbances"]]
     spec = _spec("RunSpec", steps=int(steps), dt=float(dt), q0=np.array(q), nu0=np.array(nu),
                  max_torque=float(limits.max_torque), max_rate=float(limits.max_rate),
-                 max_distance=float(limits.max_distance), exact_sensor=bool(sensor.exact),
-                 delay=0, quantization=0.0, rate_limit=0.0, lag=0.0,
-                 disturbances=_disturbances(robot, plant.disturbances and
-                                            [w for w, _ in plant.disturbances]),
-                 shared=bool(shared))
-    if isinstance(sensor, RobotSensor):
-        spec.delay, spec.quantization = sensor.delay, sensor.quantization
-        if sensor.position_noise:
-            spec.noise_q = np.ascontiguousarray(sensor.noise_q)
-        if sensor.rate_noise:
-            spec.noise_nu = np.ascontiguousarray(sensor.noise_nu)
-    if isinstance(actuator, Motors):
-        if np.all(np.isfinite(actuator.limits)):
-            spec.limits = np.array(actuator.limits, dtype=float)
-        elif np.any(np.isfinite(actuator.limits)):
-            spec.limits = np.where(np.isfinite(actuator.limits), actuator.limits, 1e300)
-        spec.rate_limit = actuator.rate_limit or 0.0
-        spec.lag = actuator.time_constant or 0.0
+                 max_distance=float(limits.max_distance), shared=bool(shared), **parts)
     with _borrowed(controller, robot, _control_specs(controller)) as engine:
         out = engine.run(spec)
     plant.max_lateral_velocity = out.max_lateral_velocity

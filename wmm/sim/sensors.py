@@ -31,6 +31,14 @@ class Sensor(abc.ABC):
     def measure(self, k: int, q: np.ndarray, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return the measured ``(q, nu)`` at sample ``k`` from the true ones."""
 
+    def native_spec(self) -> dict | None:
+        """The native loop's fields of this sensor (``RunSpec``), or None if it has none.
+
+        Called after :meth:`reset`, so that a noise drawn in Python is the one the core
+        uses. A sensor of one's own (the default) returns None: its runs keep to Python.
+        """
+        return None
+
     @property
     def exact(self) -> bool:
         """Whether the measurement is the true state (the loop then records it once)."""
@@ -47,6 +55,10 @@ class ExactSensor(Sensor):
     def measure(self, k: int, q: np.ndarray, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(q, nu)`` as they are."""
         return q, nu
+
+    def native_spec(self) -> dict | None:
+        """The native loop's exact sensor."""
+        return {"exact_sensor": True} if type(self) is ExactSensor else None
 
     @property
     def exact(self) -> bool:
@@ -178,6 +190,18 @@ class RobotSensor(Sensor):
             q, nu = self._quantized(q, nu)
         self._history.append((q, nu))
         return self._history[max(0, len(self._history) - 1 - self.delay)]
+
+    def native_spec(self) -> dict | None:
+        """The native loop's fields: delay, resolution, and the noise drawn at reset."""
+        if type(self) is not RobotSensor:
+            return None
+        spec: dict = {"exact_sensor": self.exact, "delay": self.delay,
+                      "quantization": self.quantization}
+        if self.position_noise:
+            spec["noise_q"] = np.ascontiguousarray(self.noise_q)
+        if self.rate_noise:
+            spec["noise_nu"] = np.ascontiguousarray(self.noise_nu)
+        return spec
 
     def checks(self) -> dict:
         """The sensor's settings, for the record."""

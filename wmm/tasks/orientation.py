@@ -16,6 +16,7 @@ from wmm.trajectories import Reference
 if TYPE_CHECKING:
     from wmm.dynamics.state import State
     from wmm.model.robot import MobileManipulator
+from wmm.specs import TaskSpec
 from wmm.tasks.task import Task, TaskTerms
 
 #: ``t -> (R_d, omega_d, omegadot_d)``: a desired orientation, world angular velocity and
@@ -129,6 +130,15 @@ class FrameOrientation(Task):
         rest = R.T.dot(_cross(omega, omega_d) + state.frame_drift(frame_id)[3:] - omegadot_d)
         return TaskTerms(pin.log3(R), pin.log3(R_d), e, e_dot, A.dot(R.T).dot(J_ang),
                          A_dot_w + A.dot(rest))
+
+    def native_spec(self) -> TaskSpec | None:
+        """The native core's orientation rows: a held or fixed target (None for a function)."""
+        if callable(self.target):
+            return None
+        if self.target is None:
+            return TaskSpec("orientation", frame=self._frame_index, held=True)
+        return TaskSpec("orientation", frame=self._frame_index, held=False,
+                        target=np.array(self.target))
 
     def describe(self) -> dict:
         """Return a JSON-ready description, with the frame."""

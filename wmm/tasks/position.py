@@ -12,6 +12,7 @@ from wmm.trajectories import Reference
 if TYPE_CHECKING:
     from wmm.dynamics.state import State
     from wmm.model.robot import MobileManipulator
+from wmm.specs import TaskSpec
 from wmm.tasks.task import Task, TaskTerms
 
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -62,6 +63,12 @@ class FramePosition(Task):
         xd, xd_dot, xd_ddot = reference
         return TaskTerms(x, xd, x - xd, J.dot(state.nu) - xd_dot, J,
                          state.frame_drift(frame_id)[rows] - xd_ddot)
+
+    def native_spec(self) -> TaskSpec | None:
+        """The native core's position rows: the frame and its world axes."""
+        rows = self.rows
+        axes = range(rows.start, rows.stop) if isinstance(rows, slice) else rows
+        return TaskSpec("position", frame=self._frame_index, rows=tuple(int(r) for r in axes))
 
     def describe(self) -> dict:
         """Return a JSON-ready description, with the frame and axes."""

@@ -14,6 +14,7 @@ from wmm.trajectories import Reference, evaluate
 if TYPE_CHECKING:
     from wmm.dynamics.state import State
     from wmm.model.robot import MobileManipulator
+from wmm.specs import TaskSpec
 from wmm.tasks.task import Task, TaskTerms
 
 
@@ -38,6 +39,7 @@ class JointPosture(Task):
     _ids: list[int]  # set when bound, with the two below
     _columns: np.ndarray
     _wrap: np.ndarray
+    _coordinates: tuple[tuple[int, int], ...]  # (idx_q, nq) of each joint
 
     def __init__(self, joints: Sequence[str], target: object, name: str = "posture",
                  title: str | None = None) -> None:
@@ -69,6 +71,7 @@ class JointPosture(Task):
         column_of = {int(v): i for i, v in enumerate(robot.independent_v)}
         self._columns = np.array([column_of[model.joints[j].idx_v] for j in ids])
         self._wrap = np.array([model.joints[j].nq == 2 for j in ids])
+        self._coordinates = tuple((model.joints[j].idx_q, model.joints[j].nq) for j in ids)
 
     def compute(self, state: State, t: float, reference: Reference | None) -> TaskTerms:
         """Return the posture error terms (see the class)."""
@@ -84,6 +87,16 @@ class JointPosture(Task):
         J[np.arange(self.dim), self._columns] = 1.0
         return TaskTerms(theta, np.array(theta_d), e, state.nu[self._columns] - theta_d_dot, J,
                          -np.asarray(theta_d_ddot))
+
+    def native_spec(self) -> TaskSpec | None:
+        """The native core's posture rows: fixed targets (None for a function of time)."""
+        if callable(self.target):
+            return None
+        return TaskSpec("posture", columns=tuple(int(c) for c in self._columns),
+                        idx_q=tuple(i for i, _ in self._coordinates),
+                        nq=tuple(n for _, n in self._coordinates),
+                        wrap=tuple(bool(w) for w in self._wrap),
+                        posture=np.array(self.target, dtype=float))
 
     def describe(self) -> dict:
         """Return a JSON-ready description, with the joints."""

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 
 from wmm.exceptions import InvalidArgumentError, RobotDescriptionError
+from wmm.specs import TaskSpec
 from wmm.trajectories import Reference
 
 if TYPE_CHECKING:
@@ -99,6 +100,14 @@ class Task(abc.ABC):
 
     def reset(self) -> None:  # noqa: B027 - optional hook
         """Forget what the task held from earlier calls (a run starts)."""
+
+    def native_spec(self) -> TaskSpec | None:
+        """The native core's description of this bound task, or None if it has none.
+
+        A task the core does not implement (a subclass of one's own, a target given as a
+        function of time) returns None: a run with it keeps to the Python loop.
+        """
+        return None
 
     def describe(self) -> dict:
         """Return a JSON-ready description (kind, names, labels, units)."""

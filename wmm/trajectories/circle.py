@@ -9,6 +9,7 @@ import numpy as np
 
 from wmm._validation import check_positive
 from wmm.exceptions import InvalidArgumentError
+from wmm.specs import TrajectorySpec
 from wmm.trajectories.base import Reference, _check_ramp, _freeze, _ramped_time
 
 
@@ -59,6 +60,12 @@ class Circle:
                            self.start[0], self.start[1] + self.radius])
         _freeze(self, w=w, radii=radii, centre=centre, radii_w=radii * w,
                 radii_w2=-radii * w * w)
+
+    def native_spec(self) -> TrajectorySpec:
+        """The native core's circle: its rate, lead, radii and centre, and the ramp."""
+        return TrajectorySpec("circle", ramp=float(self.ramp), w=float(self._w),
+                              lead=float(self.lead), a=self._radii, b=self._centre,
+                              c=self._radii_w, d=self._radii_w2)
 
     def __call__(self, t: float) -> Reference:
         """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s]."""

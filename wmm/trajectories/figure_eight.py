@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from wmm._validation import check_positive
+from wmm.specs import TrajectorySpec
 from wmm.trajectories.base import Reference, _freeze
 
 
@@ -49,6 +50,11 @@ class FigureEight:
         _freeze(self, w=w, base=np.array([sx + ox, sy + oy, self.height, sx, sy]),
                 first=np.array([a, 0.0, self.bob, a, 0.0]),
                 second=np.array([0.0, b, 0.0, 0.0, b]))
+
+    def native_spec(self) -> TrajectorySpec:
+        """The native core's figure-eight: its rate and its two harmonics."""
+        return TrajectorySpec("figure_eight", w=float(self._w), a=self._base, b=self._first,
+                              c=self._second)
 
     def __call__(self, t: float) -> Reference:
         """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s]."""

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wmm.specs import TrajectorySpec
 from wmm.trajectories.base import Reference, _check_ramp, _freeze, _ramped_time
 
 
@@ -38,6 +39,10 @@ class PaperLine:
         _check_ramp("PaperLine", self.ramp)
         _freeze(self, start=np.array([self.ee_x, self.ee_y, self.ee_z, 0.0, self.platform_y]),
                 rate=np.array([self.speed, 0.0, 0.0, self.speed, 0.0]), zero=np.zeros(5))
+
+    def native_spec(self) -> TrajectorySpec:
+        """The native core's line: its start, rate and ramp."""
+        return TrajectorySpec("line", ramp=float(self.ramp), a=self._start, b=self._rate)
 
     def __call__(self, t: float) -> Reference:
         """Return ``(xd, xd_dot, xd_ddot)`` at time ``t`` [s] (read-only once at speed)."""

@@ -50,6 +50,10 @@ class Plant(abc.ABC):
     def nu(self) -> np.ndarray:
         """The true independent velocities (a read-only array)."""
 
+    def native_spec(self) -> dict | None:
+        """The native loop's fields of this plant (``RunSpec``), or None if it has none."""
+        return None
+
     def checks(self) -> dict:
         """Return the plant's run checks for the result's metadata (e.g. slip)."""
         return {}

@@ -123,6 +123,12 @@ class ModelPlant(Plant):
         self.steps += 1
         self.t = self.steps * dt  # not a running sum: the same times as the loop's k dt
 
+    def native_spec(self) -> dict | None:
+        """The native loop's model plant: its wrenches, each on its frame of the robot."""
+        if type(self) is not ModelPlant:
+            return None
+        return {"disturbances": [w.native_spec(self.robot) for w, _ in self.disturbances]}
+
     def checks(self) -> dict:
         """The largest lateral velocity of P over a step [m/s]."""
         return {"max_lateral_velocity": self.max_lateral_velocity}

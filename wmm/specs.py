@@ -1,0 +1,111 @@
+"""What a part tells the native core about itself: plain, frozen descriptions.
+
+Each task, trajectory, law and loop part that the native core implements describes itself
+through a public ``native_spec()`` method returning one of these (None: the core has no such
+part, and the run keeps to the Python loop). :mod:`wmm.sim.native` turns them into the core's
+typed structures (``wmm._native``); nothing reads a part's private fields. The fields mirror
+``src/native/specs.hpp``; arrays are in the units of the part they describe.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+TaskKind = Literal["position", "orientation", "posture"]
+TrajectoryKind = Literal["none", "line", "circle", "figure_eight"]
+LawKind = Literal["computed_torque", "integral", "observer"]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """One bound task's rows.
+
+    Attributes:
+        kind: ``position`` (some world axes of a frame's origin), ``orientation`` (a frame's
+            rotation error) or ``posture`` (joint positions).
+        frame: The frame's index (position, orientation).
+        rows: The world axes of a position task, 0 to 2.
+        held: Orientation: hold the first orientation (else ``target``).
+        target: Orientation: the fixed desired rotation ``(3, 3)``.
+        columns: Posture: each row's index in ``nu``.
+        idx_q: Posture: each joint's index in ``q``.
+        nq: Posture: each joint's number of ``q`` entries (1, or 2 for a cos/sin pair).
+        wrap: Posture: whether each joint's error wraps to ``(-pi, pi]``.
+        posture: Posture: the target positions [rad, m].
+    """
+
+    kind: TaskKind
+    frame: int = -1
+    rows: tuple[int, ...] = ()
+    held: bool = True
+    target: np.ndarray | None = None
+    columns: tuple[int, ...] = ()
+    idx_q: tuple[int, ...] = ()
+    nq: tuple[int, ...] = ()
+    wrap: tuple[bool, ...] = ()
+    posture: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """A reference by its precomputed constants.
+
+    Attributes:
+        kind: ``line``, ``circle`` or ``figure_eight`` (``none``: no reference).
+        ramp: Length of the smooth start from rest [s].
+        w: Angular rate [rad/s] (circle, figure-eight).
+        lead: Angle of E ahead of C on the circle [rad].
+        a, b, c, d: The constant vectors: line (start, rate); circle (radii, centre, radii w,
+            -radii w^2); figure-eight (base, first harmonic, second harmonic).
+    """
+
+    kind: TrajectoryKind
+    ramp: float = 0.0
+    w: float = 0.0
+    lead: float = 0.0
+    a: np.ndarray | None = None
+    b: np.ndarray | None = None
+    c: np.ndarray | None = None
+    d: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class LawSpec:
+    """A law of the computed-torque family, as its gains are now.
+
+    Attributes:
+        kind: ``computed_torque``, ``integral`` or ``observer``.
+        kp: Proportional gains, one per task row [1/s^2].
+        kd: Derivative gains, one per task row [1/s].
+        max_condition: Largest condition number of a task matrix the law inverts.
+        null_damping: Null-space damping of a redundant robot [1/s].
+        posture_gain: Null-space posture gain [1/s^2].
+        posture: Null-space posture (the joints after ``phi``) [rad, m], or None.
+        ki: The integral law's gains, one per row [1/s].
+        observer_gain: The observer's gain [1/s].
+        limits: The law's knowledge of the effort limits [N m, N], or None.
+    """
+
+    kind: LawKind
+    kp: np.ndarray
+    kd: np.ndarray
+    max_condition: float
+    null_damping: float = 2.0
+    posture_gain: float = 1.0
+    posture: np.ndarray | None = None
+    ki: np.ndarray | None = None
+    observer_gain: float = 20.0
+    limits: np.ndarray | None = None
+
+
+def gains(value: object, dim: int) -> np.ndarray:
+    """Gains one per task row (a scalar, as the laws take it, for every row)."""
+    array = np.asarray(value, dtype=float)
+    return np.full(dim, float(array)) if array.ndim == 0 else array.copy()
+
+
+__all__ = ["LawKind", "LawSpec", "TaskKind", "TaskSpec", "TrajectoryKind", "TrajectorySpec",
+           "gains"]
