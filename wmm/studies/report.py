@@ -121,52 +121,69 @@ def _figures(frame, report: Path, grid: list[str], drawn: list[str], metric: str
     import matplotlib.pyplot as plt
 
     units = METRICS[metric][1]
-    written = []
     if len(grid) == 2:
-        for controller, group in frame.groupby("controller"):
-            if group[grid].isna().any(axis=None):
-                continue  # a controller that does not use an axis of the grid
-            table = summarize(group, grid, metric).pivot(index=grid[0], columns=grid[1],
-                                                         values="median")
-            figure, ax = plt.subplots(figsize=(6, 4.5))
-            image = ax.imshow(table.to_numpy(dtype=float), origin="lower", aspect="auto",
-                              cmap="viridis")
-            ax.set_xticks(range(table.shape[1]), [_label(v) for v in table.columns])
-            ax.set_yticks(range(table.shape[0]), [_label(v) for v in table.index])
-            ax.set_xlabel(grid[1])
-            ax.set_ylabel(grid[0])
-            ax.set_title(f"{controller}: median {metric}")
-            figure.colorbar(image, ax=ax, label=f"[{units}]")
-            name = f"heatmap_{grid[0]}_{grid[1]}_{controller}.png"
-            written.append(_png(report / name, figure))
+        written = _heatmaps(plt, frame, report, grid, metric, units)
     else:
-        for axis in grid:
-            figure, ax = plt.subplots(figsize=(6, 4))
-            for controller, group in frame.groupby("controller"):
-                table = summarize(group, [axis], metric).dropna(subset=[axis])
-                if table.empty:
-                    continue
-                ax.plot(table[axis], table["median"], "o-", label=controller)
-                if (table["runs"] > 1).any():
-                    ax.fill_between(table[axis], table["median"], table["p90"], alpha=0.2)
-            ax.set_xlabel(axis)
-            ax.set_ylabel(f"{metric} [{units}]")
-            ax.set_yscale("log")
-            ax.grid(True, which="both", alpha=0.3)
-            ax.legend()
-            written.append(_png(report / f"curve_{axis}.png", figure))
+        written = [_curve(plt, frame, report, axis, metric, units) for axis in grid]
     if drawn:
-        figure, ax = plt.subplots(figsize=(6, 4))
-        for controller, group in frame.groupby("controller"):
-            values = group.loc[group["status"] == "completed", metric].to_numpy(dtype=float)
-            values = values[np.isfinite(values) & (values > 0)]
-            if values.size:
-                bins = np.logspace(np.log10(values.min()), np.log10(values.max()) + 1e-9, 30)
-                ax.hist(values, bins=bins, alpha=0.5, label=f"{controller} ({values.size})")
-        ax.set_xscale("log")
-        ax.set_xlabel(f"{metric} [{units}]")
-        ax.set_ylabel("runs")
-        ax.set_title(f"distribution over {', '.join(drawn)}")
-        ax.legend()
-        written.append(_png(report / "distribution.png", figure))
+        written.append(_distribution(plt, frame, report, drawn, metric, units))
     return written
+
+
+def _heatmaps(plt, frame, report: Path, grid: list[str], metric: str, units: str
+              ) -> list[Path]:
+    """A two-axis grid: one heatmap of the median per controller that uses both axes."""
+    written = []
+    for controller, group in frame.groupby("controller"):
+        if group[grid].isna().any(axis=None):
+            continue  # a controller that does not use an axis of the grid
+        table = summarize(group, grid, metric).pivot(index=grid[0], columns=grid[1],
+                                                     values="median")
+        figure, ax = plt.subplots(figsize=(6, 4.5))
+        image = ax.imshow(table.to_numpy(dtype=float), origin="lower", aspect="auto",
+                          cmap="viridis")
+        ax.set_xticks(range(table.shape[1]), [_label(v) for v in table.columns])
+        ax.set_yticks(range(table.shape[0]), [_label(v) for v in table.index])
+        ax.set_xlabel(grid[1])
+        ax.set_ylabel(grid[0])
+        ax.set_title(f"{controller}: median {metric}")
+        figure.colorbar(image, ax=ax, label=f"[{units}]")
+        name = f"heatmap_{grid[0]}_{grid[1]}_{controller}.png"
+        written.append(_png(report / name, figure))
+    return written
+
+
+def _curve(plt, frame, report: Path, axis: str, metric: str, units: str) -> Path:
+    """One grid axis: the median against the axis per controller, shaded up to the p90."""
+    figure, ax = plt.subplots(figsize=(6, 4))
+    for controller, group in frame.groupby("controller"):
+        table = summarize(group, [axis], metric).dropna(subset=[axis])
+        if table.empty:
+            continue
+        ax.plot(table[axis], table["median"], "o-", label=controller)
+        if (table["runs"] > 1).any():
+            ax.fill_between(table[axis], table["median"], table["p90"], alpha=0.2)
+    ax.set_xlabel(axis)
+    ax.set_ylabel(f"{metric} [{units}]")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    return _png(report / f"curve_{axis}.png", figure)
+
+
+def _distribution(plt, frame, report: Path, drawn: list[str], metric: str, units: str
+                  ) -> Path:
+    """Random draws: a histogram of the completed runs' metric per controller."""
+    figure, ax = plt.subplots(figsize=(6, 4))
+    for controller, group in frame.groupby("controller"):
+        values = group.loc[group["status"] == "completed", metric].to_numpy(dtype=float)
+        values = values[np.isfinite(values) & (values > 0)]
+        if values.size:
+            bins = np.logspace(np.log10(values.min()), np.log10(values.max()) + 1e-9, 30)
+            ax.hist(values, bins=bins, alpha=0.5, label=f"{controller} ({values.size})")
+    ax.set_xscale("log")
+    ax.set_xlabel(f"{metric} [{units}]")
+    ax.set_ylabel("runs")
+    ax.set_title(f"distribution over {', '.join(drawn)}")
+    ax.legend()
+    return _png(report / "distribution.png", figure)

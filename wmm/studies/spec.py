@@ -41,6 +41,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
 import numpy as np
 import tomllib
@@ -51,6 +52,9 @@ from wmm.scenarios import controller_class
 from wmm.studies.axes import AXES, Axis
 from wmm.studies.metrics import METRICS
 from wmm.studies.run import Run, arguments, setup
+
+if TYPE_CHECKING:
+    from wmm.scenarios import Scenario
 
 PLANTS = ("model", "mujoco")
 BACKENDS = ("auto", "python", "native")
@@ -369,8 +373,35 @@ class _Reader:
         return start + 1
 
     def spec(self, max_runs: int | None = None) -> Spec:
-        from wmm import scenarios
+        """The validated study: its keys, its values, its size and its runs, in that order."""
+        study = self.study()
+        name, scenario = self.scenario(study)
+        plant = self.choice("plant", study.get("plant", "model"), PLANTS)
+        backend = self.choice("backend", study.get("backend", "auto"), BACKENDS)
+        controllers = self.controllers(study.get("controllers", ["computed-torque"]))
+        duration, dt, periods = self.timing(study, scenario)
+        transient = self.transient(
+            study.get("transient", min(scenario.transient, duration / 2)), duration)
+        metrics = self.metrics(study.get("metrics", list(METRICS)))
+        seed = self.integer("study", "seed", study.get("seed", 0), 0)
+        save_series = self.boolean("save_series", study.get("save_series", False))
+        cap = self.integer("study", "max_runs", study.get("max_runs", DEFAULT_MAX_RUNS), 1)
+        grid, random, fixed = self.axis_tables(plant)
+        self.check_set_once(grid, random, fixed)
+        self.check_used(controllers, grid, random, fixed)
+        spec = Spec(scenario=name, controllers=controllers, duration=float(duration),
+                    dt=float(dt), transient=transient,
+                    name=str(study.get("name", "")), plant=plant, backend=backend,
+                    metrics=metrics, seed=seed, save_series=save_series, grid=grid,
+                    random=random, fixed=fixed, max_runs=max_runs or cap, source=self.text)
+        self.check_size(spec, study)
+        self.check_ranges(spec, periods)
+        self.check_runs(spec)
+        return spec
 
+    # ----------------------------------------------------------------- the [study] table
+    def study(self) -> dict:
+        """The ``[study]`` table, once every table's name and every key of it is known."""
         for table in self.data:
             if table not in ("study", "grid", "random", "fixed"):
                 raise self.fail(table, None, "unknown table; expected [study], [grid], "
@@ -384,6 +415,12 @@ class _Reader:
             if key not in _STUDY_KEYS:
                 raise self.fail("study", key, f"unknown key; expected one of "
                                               f"{', '.join(_STUDY_KEYS)}")
+        return study
+
+    def scenario(self, study: dict) -> tuple[str, Scenario]:
+        """The scenario's name and the scenario."""
+        from wmm import scenarios
+
         if "scenario" not in study:
             raise self.fail("study", None, "missing 'scenario' (one of "
                                            f"{', '.join(scenarios.names())})")
@@ -391,10 +428,10 @@ class _Reader:
         if name not in scenarios.names():
             raise self.fail("study", "scenario", f"unknown {name!r}; expected one of "
                                                  f"{', '.join(scenarios.names())}")
-        scenario = scenarios.get(name)
-        plant = self.choice("plant", study.get("plant", "model"), PLANTS)
-        backend = self.choice("backend", study.get("backend", "auto"), BACKENDS)
-        controllers = self.controllers(study.get("controllers", ["computed-torque"]))
+        return name, scenarios.get(name)
+
+    def timing(self, study: dict, scenario: Scenario) -> tuple[float, float, int]:
+        """``(duration [s], dt [s], periods)``: the scenario's where the study sets none."""
         duration = self.positive("duration", study.get("duration", scenario.duration))
         dt = self.positive("dt", study.get("dt", scenario.dt))
         if dt > duration:
@@ -403,57 +440,71 @@ class _Reader:
         if duration / dt > 10_000_000:
             raise self.fail("study", "duration", f"{duration / dt:.3g} periods per run; "
                                                  f"expected at most 1e7")
-        periods = self.periods(duration, dt)
-        transient = study.get("transient", min(scenario.transient, duration / 2))
-        if not _number(transient) or not 0 <= transient < duration:
+        return duration, dt, self.periods(duration, dt)
+
+    def transient(self, value: object, duration: float) -> float:
+        """The start of the after-transient window [s], inside the run."""
+        if not _number(value) or not 0 <= value < duration:
             raise self.fail("study", "transient", f"expected 0 <= transient < duration "
-                                                  f"({duration:g} s), got {transient!r}")
-        metrics = study.get("metrics", list(METRICS))
-        if (not isinstance(metrics, list) or not metrics
-                or any(not isinstance(m, str) or m not in METRICS for m in metrics)
-                or len(set(metrics)) != len(metrics)):
+                                                  f"({duration:g} s), got {value!r}")
+        return float(value)
+
+    def metrics(self, value: object) -> tuple[str, ...]:
+        """Distinct names of :data:`~wmm.studies.metrics.METRICS`."""
+        if (not isinstance(value, list) or not value
+                or any(not isinstance(m, str) or m not in METRICS for m in value)
+                or len(set(value)) != len(value)):
             raise self.fail("study", "metrics", f"expected a list of distinct names among "
-                                                f"{', '.join(METRICS)}; got {metrics!r}")
-        seed = study.get("seed", 0)
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise self.fail("study", "seed", f"expected an integer >= 0, got {seed!r}")
-        save_series = study.get("save_series", False)
-        if not isinstance(save_series, bool):
-            raise self.fail("study", "save_series", f"expected true or false, got "
-                                                    f"{save_series!r}")
-        cap = study.get("max_runs", DEFAULT_MAX_RUNS)
-        if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
-            raise self.fail("study", "max_runs", f"expected an integer >= 1, got {cap!r}")
+                                                f"{', '.join(METRICS)}; got {value!r}")
+        return tuple(value)
+
+    def integer(self, table: str, key: str, value: object, least: int) -> int:
+        """An integer ``>= least`` (a bool is none)."""
+        if isinstance(value, bool) or not isinstance(value, int) or value < least:
+            raise self.fail(table, key, f"expected an integer >= {least}, got {value!r}")
+        return value
+
+    def boolean(self, key: str, value: object) -> bool:
+        """``true`` or ``false``."""
+        if not isinstance(value, bool):
+            raise self.fail("study", key, f"expected true or false, got {value!r}")
+        return value
+
+    # ----------------------------------------------------------------- the axes' tables
+    def axis_tables(self, plant: str) -> tuple[dict, dict, dict]:
+        """``(grid, random, fixed)``, each value checked against its axis."""
         grid = {key: self.values("grid", key, values, plant)
                 for key, values in self.data.get("grid", {}).items()}
-        fixed = {}
-        for key, value in self.data.get("fixed", {}).items():
-            fixed[key] = self.values("fixed", key, [value], plant)[0]
+        fixed = {key: self.values("fixed", key, [value], plant)[0]
+                 for key, value in self.data.get("fixed", {}).items()}
         random = self.random(self.data.get("random"), plant)
+        return grid, random, fixed
+
+    def check_set_once(self, grid: dict, random: dict, fixed: dict) -> None:
+        """Refuse an axis in more than one of [grid], [random] and [fixed]."""
         for table, keys in (("fixed", fixed), ("random", random.get("axes", {}))):
             for key in keys:
                 if key in grid or (table == "random" and key in fixed):
                     raise self.fail(table, key, "set twice (in [grid], [random] or [fixed])")
+
+    def check_used(self, controllers: tuple[str, ...], grid: dict, random: dict,
+                   fixed: dict) -> None:
+        """Refuse an axis that no controller of the study uses."""
         for table, keys in (("grid", grid), ("random", random.get("axes", {})),
                             ("fixed", fixed)):
             for key in keys:
                 if not any(AXES[key].applies(c) for c in controllers):
                     raise self.fail(table, key, f"no controller of the study uses it (it "
                                                 f"applies to {', '.join(AXES[key].controllers)})")
-        spec = Spec(scenario=name, controllers=controllers, duration=float(duration),
-                    dt=float(dt), transient=float(transient),
-                    name=str(study.get("name", "")), plant=plant, backend=backend,
-                    metrics=tuple(metrics), seed=seed, save_series=save_series, grid=grid,
-                    random=random, fixed=fixed, max_runs=max_runs or cap, source=self.text)
-        try:  # counted, before anything is expanded
+
+    def check_size(self, spec: Spec, study: dict) -> None:
+        """Refuse more runs than ``max_runs``, counted before anything is expanded."""
+        try:
             spec.check_count()
         except SpecError as exc:
             table, key = (("study", "max_runs") if "max_runs" in study else
-                          ("grid", None) if grid else ("random", "count"))
+                          ("grid", None) if spec.grid else ("random", "count"))
             raise self.fail(table, key, str(exc)) from None
-        self.check_ranges(spec, periods)
-        self.check_runs(spec)
-        return spec
 
     def periods(self, duration: float, dt: float) -> int:
         """The run's number of control periods; dt must divide the duration."""
@@ -472,40 +523,43 @@ class _Reader:
         A delay of the whole run or longer, a half-track error that leaves no half-track, a
         normal draw outside its axis's range.
         """
+        normal = self.check_normal_draws(spec)
+        self.check_delay(spec, normal, periods)
+        if "half_track_error" in spec.axes:
+            self.check_half_track(spec, normal)
+
+    def check_normal_draws(self, spec: Spec) -> dict[str, list]:
+        """Refuse a normal draw outside its axis's range; return the normal draws by axis."""
         drawn = spec.random.get("axes", {})
-        columns = {}
-        if any(d == "normal" for d, _ in drawn.values()):
-            rows = spec.draws()
-            columns = {name: [row[name] for row in rows] for name, (d, _) in drawn.items()
-                       if d == "normal"}
-            for name, values in columns.items():
-                for i, value in enumerate(values):
-                    problem = AXES[name].check(value)
-                    if problem:
-                        raise self.fail("random", name, f"normal: draw {i}: {problem} "
-                                                        f"[{AXES[name].units}]")
+        if not any(d == "normal" for d, _ in drawn.values()):
+            return {}
+        rows = spec.draws()
+        columns = {name: [row[name] for row in rows] for name, (d, _) in drawn.items()
+                   if d == "normal"}
+        for name, values in columns.items():
+            for i, value in enumerate(values):
+                problem = AXES[name].check(value)
+                if problem:
+                    raise self.fail("random", name, f"normal: draw {i}: {problem} "
+                                                    f"[{AXES[name].units}]")
+        return columns
 
-        def extremes(name: str) -> list[tuple[str, object]]:
-            if name in spec.grid:
-                return [("grid", v) for v in spec.grid[name]]
-            if name in spec.fixed:
-                return [("fixed", spec.fixed[name])]
-            if name in drawn:
-                return [("random", v) for v in columns.get(name, drawn[name][1])]
-            return []
-
-        for table, value in extremes("delay"):
+    def check_delay(self, spec: Spec, normal: dict[str, list], periods: int) -> None:
+        """Refuse a delay of the whole run or longer."""
+        for table, value in _extremes(spec, normal, "delay"):
             if value >= periods:
                 raise self.fail(table, "delay", f"a delay of {value} periods is the whole run "
                                                 f"or longer ({periods} periods of "
                                                 f"{spec.dt:g} s); expected < {periods}")
-        if "half_track_error" in spec.axes:
-            half_track = setup(spec.scenario).robot.half_track
-            for table, value in extremes("half_track_error"):
-                if value <= -half_track:
-                    raise self.fail(table, "half_track_error", f"expected > {-half_track:g} "
-                                    f"(the half-track of {spec.scenario}'s robot is "
-                                    f"{half_track:g} m), got {value!r} [m]")
+
+    def check_half_track(self, spec: Spec, normal: dict[str, list]) -> None:
+        """Refuse a half-track error that leaves the scenario's robot no half-track."""
+        half_track = setup(spec.scenario).robot.half_track
+        for table, value in _extremes(spec, normal, "half_track_error"):
+            if value <= -half_track:
+                raise self.fail(table, "half_track_error", f"expected > {-half_track:g} "
+                                f"(the half-track of {spec.scenario}'s robot is "
+                                f"{half_track:g} m), got {value!r} [m]")
 
     def check_runs(self, spec: Spec) -> None:
         """Build every run's perturbations: combinations refused here, not mid-study.
@@ -610,48 +664,92 @@ class _Reader:
 
     def distribution(self, key: str, axis: Axis, distribution: str, parameters: object
                      ) -> list:
+        """The checked parameters of a ``[random]`` axis's distribution."""
+        self.check_parameter_count(key, distribution, parameters)
+        if distribution == "choice":
+            return self.choices(key, axis, parameters)
+        if not all(_number(p) for p in parameters):
+            raise self.fail("random", key, f"{distribution}: expected numbers, got "
+                                           f"{parameters!r}")
+        if distribution == "normal":
+            return self.normal(key, axis, parameters)
+        return self.interval(key, axis, distribution, parameters)
+
+    def check_parameter_count(self, key: str, distribution: str, parameters: object) -> None:
+        """Refuse parameters that are no list of the distribution's size."""
         size = DISTRIBUTIONS[distribution]
         if not isinstance(parameters, list) or not parameters or (
                 size and len(parameters) != size):
             shape = "a non-empty list" if not size else f"{size} numbers"
             raise self.fail("random", key, f"{distribution}: expected {shape}, got "
                                            f"{parameters!r}")
-        if distribution == "choice":
-            for value in parameters:
-                problem = axis.check(value)
-                if problem:
-                    raise self.fail("random", key, f"choice: {problem} [{axis.units}]")
-            return [_canonical(axis, v) for v in parameters]
-        if not all(_number(p) for p in parameters):
-            raise self.fail("random", key, f"{distribution}: expected numbers, got "
-                                           f"{parameters!r}")
-        a, b = parameters
-        if distribution == "normal":
-            if b < 0:
-                raise self.fail("random", key, f"normal: expected a sigma >= 0, got {b!r}")
-            if not axis.symmetric or axis.kind == "int":
-                raise self.fail("random", key, f"normal: unbounded draws for an axis that "
-                                               f"must be {'>' if axis.strict else '>='} "
-                                               f"{axis.lower:g}; use uniform or loguniform")
-            problem = axis.check(float(a))
+
+    def choices(self, key: str, axis: Axis, parameters: list) -> list:
+        """The values of a ``choice``, each admissible, in one spelling."""
+        for value in parameters:
+            problem = axis.check(value)
             if problem:
-                raise self.fail("random", key, f"normal: the mean: {problem} [{axis.units}]")
-            return [float(a), float(b)]
+                raise self.fail("random", key, f"choice: {problem} [{axis.units}]")
+        return [_canonical(axis, v) for v in parameters]
+
+    def normal(self, key: str, axis: Axis, parameters: list) -> list:
+        """``[mean, sigma]`` of a ``normal``, for a real axis of range ``[-a, a]``."""
+        a, b = parameters
+        if b < 0:
+            raise self.fail("random", key, f"normal: expected a sigma >= 0, got {b!r}")
+        if not axis.symmetric or axis.kind == "int":
+            raise self.fail("random", key, f"normal: unbounded draws for an axis that "
+                                           f"must be {'>' if axis.strict else '>='} "
+                                           f"{axis.lower:g}; use uniform or loguniform")
+        problem = axis.check(float(a))
+        if problem:
+            raise self.fail("random", key, f"normal: the mean: {problem} [{axis.units}]")
+        return [float(a), float(b)]
+
+    def interval(self, key: str, axis: Axis, distribution: str, parameters: list) -> list:
+        """``[low, high]`` of a ``uniform``, ``loguniform`` or ``integers``, both admissible."""
+        a, b = parameters
         if b < a:
             raise self.fail("random", key, f"{distribution}: expected low <= high, got "
                                            f"{parameters!r}")
-        if distribution == "integers" and not all(isinstance(p, int) for p in parameters):
-            raise self.fail("random", key, f"integers: expected integers, got {parameters!r}")
-        if distribution == "loguniform" and a <= 0:
-            raise self.fail("random", key, f"loguniform: expected 0 < low, got {a!r}")
-        if distribution in ("uniform", "loguniform") and axis.kind == "int":
-            raise self.fail("random", key, f"{distribution}: {key} takes integers; use "
-                                           f"integers = [low, high]")
+        self.check_interval_kind(key, axis, distribution, parameters)
         for end in (a, b):
             problem = axis.check(int(end) if axis.kind == "int" else float(end))
             if problem:
                 raise self.fail("random", key, f"{distribution}: {problem} [{axis.units}]")
         return [a, b] if distribution == "integers" else [float(a), float(b)]
+
+    def check_interval_kind(self, key: str, axis: Axis, distribution: str,
+                            parameters: list) -> None:
+        """Refuse ends of the wrong kind for the distribution.
+
+        Integers' ends that are not integers, loguniform's ``low <= 0``, and a real
+        distribution over an integer axis.
+        """
+        if distribution == "integers" and not all(isinstance(p, int) for p in parameters):
+            raise self.fail("random", key, f"integers: expected integers, got {parameters!r}")
+        if distribution == "loguniform" and parameters[0] <= 0:
+            raise self.fail("random", key, f"loguniform: expected 0 < low, got "
+                                           f"{parameters[0]!r}")
+        if distribution in ("uniform", "loguniform") and axis.kind == "int":
+            raise self.fail("random", key, f"{distribution}: {key} takes integers; use "
+                                           f"integers = [low, high]")
+
+
+def _extremes(spec: Spec, normal: dict[str, list], name: str) -> list[tuple[str, object]]:
+    """``(table, value)`` pairs that bound the values of axis ``name`` in ``spec``.
+
+    Each grid value, the fixed value, or the normal draws (else the distribution's
+    parameters: a uniform's ends, a choice's values).
+    """
+    if name in spec.grid:
+        return [("grid", v) for v in spec.grid[name]]
+    if name in spec.fixed:
+        return [("fixed", spec.fixed[name])]
+    drawn = spec.random.get("axes", {})
+    if name in drawn:
+        return [("random", v) for v in normal.get(name, drawn[name][1])]
+    return []
 
 
 def _canonical(axis: Axis, value: object) -> object:
