@@ -8,6 +8,7 @@ result's arrays by hand, independently of :mod:`wmm.studies.metrics`.
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -197,6 +198,50 @@ def test_run_ids_depend_on_what_determines_the_run_only():
     assert ids == [r.run_id for r in renamed.runs()]
     assert not set(ids) & {r.run_id for r in longer.runs()}
 
+
+
+def _documented_units(text: str, keyword: str) -> str | None:
+    """The first ``[units]`` on the line of argument ``keyword`` in a docstring or help."""
+    for line in text.splitlines():
+        found = re.match(rf"\s*{re.escape(keyword)}: [^[]*\[([^\]]+)\]", line)
+        if found:
+            return found.group(1)
+    return None
+
+
+def test_each_gain_axis_has_the_units_its_laws_and_the_cli_document():
+    """The axes table, each law's docstring (``ki: ... [1/s]``) and ``wmm simulate --help``
+    give a gain one unit: a study's column means what the law's argument means."""
+    import inspect
+
+    from wmm.cli.commands import simulate
+    from wmm.scenarios import controller_class
+    from wmm.studies.axes import AXES
+
+    gains = [axis for axis in AXES.values() if axis.target == "gain"]
+    assert {a.name for a in gains} == {"kp", "kd", "ki", "observer_gain", "pd_kp", "pd_kd",
+                                       "rate_gain", "velocity_gain"}
+    helps = {p.name: p.help for p in simulate.params if getattr(p, "help", None)}
+    checked = 0
+    for axis in gains:
+        for controller in axis.controllers:
+            law = controller_class(controller)
+            doc = f"{inspect.getdoc(law)}\n{inspect.getdoc(law.__init__) or ''}"
+            assert _documented_units(doc, axis.keyword) == axis.units, (axis.name, controller)
+            checked += 1
+        if axis.name in helps:  # --kp, --ki, --pd-kp, --rate-gain...
+            assert re.search(rf"\[{re.escape(axis.units)}\]", helps[axis.name]), axis.name
+            checked += 1
+    assert checked == 22
+
+
+def test_the_docs_axes_table_gives_each_axis_its_units():
+    from wmm.studies.axes import AXES
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "sweeps.md").read_text()
+    rows = {found.group(1): found.group(2) for found in
+            re.finditer(r"^\| `(\w+)` \| [^|]* \| ([^|]*) \|", text, re.MULTILINE)}
+    assert {name: rows.get(name) for name in AXES} == {n: a.units for n, a in AXES.items()}
 
 # --------------------------------------------------------------------------- parallel = serial
 def _by_hand(result, transient: float) -> dict:

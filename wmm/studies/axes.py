@@ -17,7 +17,7 @@ axis               range                units
 ================== ==================== =========
 kp                 (0, 1e+09]           1/s^2
 kd                 (0, 1e+09]           1/s
-ki                 (0, 1e+09]           1/s^3
+ki                 (0, 1e+09]           1/s
 observer_gain      (0, 1e+09]           1/s
 pd_kp              (0, 1e+09]           N/m
 pd_kd              (0, 1e+09]           N s/m
@@ -147,7 +147,7 @@ _AXES = (
          description="task stiffness of the computed-torque family"),
     Axis("kd", "float", 0.0, True, "1/s", "gain", controllers=_CT, upper=GAIN_MAX,
          description="task damping of the computed-torque family"),
-    Axis("ki", "float", 0.0, True, "1/s^3", "gain", controllers=("integral",),
+    Axis("ki", "float", 0.0, True, "1/s", "gain", controllers=("integral",),
          upper=GAIN_MAX, description="integral gain"),
     Axis("observer_gain", "float", 0.0, True, "1/s", "gain",
          controllers=("observer", "adaptive"), upper=GAIN_MAX,
