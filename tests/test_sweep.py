@@ -200,6 +200,17 @@ def test_run_ids_depend_on_what_determines_the_run_only():
 
 
 
+@pytest.mark.parametrize(("duration", "transient"), [(30.0, 10.0), (20.0, 10.0), (4.0, 2.0),
+                                                     (0.02, 0.01)])
+def test_a_study_without_a_transient_takes_the_scenario_s_within_the_first_half(duration,
+                                                                                 transient):
+    from wmm.studies.metrics import default_transient
+
+    spec = wmm.studies.load_spec(f"[study]\nscenario='paper-line'\nduration={duration}\n")
+    assert spec.transient == transient  # the paper-line scenario's is 10 s
+    assert default_transient(10.0, duration) == transient
+
+
 def _documented_units(text: str, keyword: str) -> str | None:
     """The first ``[units]`` on the line of argument ``keyword`` in a docstring or help."""
     for line in text.splitlines():

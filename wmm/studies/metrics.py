@@ -7,7 +7,8 @@ of the stack's tasks named ``E`` and ``C`` (the paper's), [m]:
 
     e_E(t) = \\lVert p_E(t) - p_{E,d}(t) \\rVert_2
 
-``*_after_transient`` takes ``t >= transient``. A metric a run cannot give (no task of that
+``*_after_transient`` takes ``t >= transient``; a study that sets no ``transient`` takes
+:func:`default_transient` of its scenario's. A metric a run cannot give (no task of that
 name, no sample after the transient) is NaN.
 """
 
@@ -22,6 +23,24 @@ import numpy as np
 
 if TYPE_CHECKING:
     from wmm.io.result import Result
+
+
+def default_transient(transient: float, duration: float) -> float:
+    """The after-transient window's start for a run: the scenario's, within the run's first half.
+
+    ``min(transient, duration / 2)``: a run shorter than twice the scenario's transient still
+    has its second half after the transient, so its ``*_after_transient`` metrics are never
+    empty.
+
+    Args:
+        transient: The scenario's start of the window [s]
+            (:attr:`wmm.scenarios.Scenario.transient`).
+        duration: The run's length [s].
+
+    Returns:
+        The start of the window [s].
+    """
+    return min(transient, duration / 2)
 
 
 def _rows(result: Result, name: str) -> list[int]:

@@ -50,7 +50,7 @@ from wmm.exceptions import InvalidArgumentError
 from wmm.registry import RegistryError
 from wmm.scenarios import controller_class
 from wmm.studies.axes import AXES, Axis
-from wmm.studies.metrics import METRICS
+from wmm.studies.metrics import METRICS, default_transient
 from wmm.studies.run import Run, arguments, setup
 
 if TYPE_CHECKING:
@@ -381,7 +381,7 @@ class _Reader:
         controllers = self.controllers(study.get("controllers", ["computed-torque"]))
         duration, dt, periods = self.timing(study, scenario)
         transient = self.transient(
-            study.get("transient", min(scenario.transient, duration / 2)), duration)
+            study.get("transient", default_transient(scenario.transient, duration)), duration)
         metrics = self.metrics(study.get("metrics", list(METRICS)))
         seed = self.integer("study", "seed", study.get("seed", 0), 0)
         save_series = self.boolean("save_series", study.get("save_series", False))
