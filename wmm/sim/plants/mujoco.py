@@ -163,6 +163,96 @@ def _find_casters(robot: MobileManipulator) -> list[tuple[float, float, float]]:
     return casters
 
 
+def _set_options(spec, mujoco, robot: MobileManipulator, params: MuJoCoParameters) -> None:
+    """The model's name, compiler (explicit inertias, automatic limits), integrator, gravity."""
+    spec.modelname = f"wmm_{robot.name or 'robot'}"
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.compiler.autolimits = True
+    spec.option.integrator = {
+        "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+        "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+        "euler": mujoco.mjtIntegrator.mjINT_EULER,
+        "rk4": mujoco.mjtIntegrator.mjINT_RK4}[params.integrator]
+    spec.option.gravity = np.array(robot.model.gravity.linear)
+
+
+def _soft_contact(geom, params: MuJoCoParameters) -> None:
+    """The contact softness of the parameters, ``solref`` and ``solimp``."""
+    geom.solref, geom.solimp = list(params.solref), list(params.solimp)
+
+
+def _add_floor(spec, mujoco, params: MuJoCoParameters) -> None:
+    """The floor: an infinite plane with the wheels' friction."""
+    floor = spec.worldbody.add_geom()
+    floor.name, floor.type = "floor", mujoco.mjtGeom.mjGEOM_PLANE
+    floor.size = [0.0, 0.0, 1.0]
+    floor.friction = [params.friction, 0.005, 0.0001]
+    floor.condim = 3
+    _soft_contact(floor, params)
+
+
+def _add_body(parent, model: pin.Model, j: int):
+    """Joint ``j``'s body under ``parent``: its placement and explicit inertia."""
+    placement = model.jointPlacements[j] if j > 1 else pin.SE3.Identity()
+    body = parent.add_body()
+    body.name = model.names[j] + "_body"
+    body.pos = placement.translation.copy()
+    body.quat = pin.Quaternion(placement.rotation).coeffs()[[3, 0, 1, 2]]
+    inertia = model.inertias[j]
+    body.explicitinertial = True
+    body.mass = float(inertia.mass)
+    body.ipos = inertia.lever.copy()
+    tensor = inertia.inertia
+    body.fullinertia = [tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1],
+                        tensor[0, 2], tensor[1, 2]]
+    return body
+
+
+def _add_casters(platform, mujoco, casters: Sequence[tuple[float, float, float]],
+                 params: MuJoCoParameters) -> None:
+    """Frictionless massless spheres ``(x, y, radius)`` [m] on the platform, on the floor."""
+    for index, (x, y, radius) in enumerate(casters):
+        geom = platform.add_geom()
+        geom.name, geom.type = f"caster_{index}", mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = [radius, 0.0, 0.0]
+        geom.pos = [x, y, radius]
+        geom.condim, geom.priority, geom.friction = 1, 1, [0.0, 0.0, 0.0]
+        _soft_contact(geom, params)
+        geom.mass = 0.0
+
+
+def _add_motored_joint(spec, body, mujoco, name: str, kind: str, axis: np.ndarray) -> None:
+    """A hinge or slide joint ``name`` on ``body``, and its unlimited motor ``motor_name``."""
+    joint = body.add_joint()
+    joint.name = name
+    joint.type = (mujoco.mjtJoint.mjJNT_HINGE if kind == "hinge"
+                  else mujoco.mjtJoint.mjJNT_SLIDE)
+    joint.axis = axis
+    motor = spec.add_actuator()
+    motor.name, motor.target = f"motor_{name}", name
+    motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
+    motor.ctrllimited = False
+    motor.gear = [1.0, 0, 0, 0, 0, 0]
+
+
+def _add_wheel(body, mujoco, name: str, radius: float, params: MuJoCoParameters) -> None:
+    """The wheel's massless contact geometry: a sphere, or a cylinder of ``wheel_width``."""
+    geom = body.add_geom()
+    geom.name = f"wheel_{name}"
+    if params.wheel_width > 0:
+        geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+        geom.size = [radius, 0.5 * params.wheel_width, 0.0]
+        geom.quat = pin.Quaternion(pin.exp3(np.array([-np.pi / 2, 0, 0]))).coeffs(
+        )[[3, 0, 1, 2]]  # cylinder axis z -> the wheel's y axle
+    else:
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.size = [radius, 0.0, 0.0]
+    geom.friction = [params.friction, 0.005, 0.0001]
+    geom.condim = 3
+    _soft_contact(geom, params)
+    geom.mass = 0.0
+
+
 class MuJoCoPlant(Plant):
     """The robot in MuJoCo, on a floor, driven by motors on the wheels and arm joints.
 
@@ -254,79 +344,25 @@ class MuJoCoPlant(Plant):
         return model, mismatch
 
     def _spec(self, mujoco, robot: MobileManipulator, params: MuJoCoParameters):
+        """The MuJoCo model: the floor, then the truth model's bodies, joints and motors."""
         spec = mujoco.MjSpec()
-        spec.modelname = f"wmm_{robot.name or 'robot'}"
-        spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
-        spec.compiler.autolimits = True
-        spec.option.integrator = {
-            "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-            "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-            "euler": mujoco.mjtIntegrator.mjINT_EULER,
-            "rk4": mujoco.mjtIntegrator.mjINT_RK4}[params.integrator]
-        spec.option.gravity = np.array(robot.model.gravity.linear)
-        floor = spec.worldbody.add_geom()
-        floor.name, floor.type = "floor", mujoco.mjtGeom.mjGEOM_PLANE
-        floor.size = [0.0, 0.0, 1.0]
-        floor.friction = [params.friction, 0.005, 0.0001]
-        floor.condim = 3
-        floor.solref, floor.solimp = list(params.solref), list(params.solimp)
+        _set_options(spec, mujoco, robot, params)
+        _add_floor(spec, mujoco, params)
         model = self.truth
         bodies = {0: spec.worldbody}
         axes = _joint_axes(model)
         casters = params.casters if params.casters is not None else _find_casters(robot)
         for j in range(1, model.njoints):
             name = model.names[j]
-            placement = model.jointPlacements[j] if j > 1 else pin.SE3.Identity()
-            body = bodies[model.parents[j]].add_body()
-            body.name = name + "_body"
-            body.pos = placement.translation.copy()
-            body.quat = pin.Quaternion(placement.rotation).coeffs()[[3, 0, 1, 2]]
-            inertia = model.inertias[j]
-            body.explicitinertial = True
-            body.mass = float(inertia.mass)
-            body.ipos = inertia.lever.copy()
-            tensor = inertia.inertia
-            body.fullinertia = [tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1],
-                                tensor[0, 2], tensor[1, 2]]
-            bodies[j] = body
+            bodies[j] = body = _add_body(bodies[model.parents[j]], model, j)
             if j == 1:
                 body.add_freejoint().name = name
-                for index, (x, y, radius) in enumerate(casters):
-                    geom = body.add_geom()
-                    geom.name, geom.type = f"caster_{index}", mujoco.mjtGeom.mjGEOM_SPHERE
-                    geom.size = [radius, 0.0, 0.0]
-                    geom.pos = [x, y, radius]
-                    geom.condim, geom.priority, geom.friction = 1, 1, [0.0, 0.0, 0.0]
-                    geom.solref, geom.solimp = list(params.solref), list(params.solimp)
-                    geom.mass = 0.0
+                _add_casters(body, mujoco, casters, params)
                 continue
-            kind, axis = axes[j]
-            joint = body.add_joint()
-            joint.name = name
-            joint.type = (mujoco.mjtJoint.mjJNT_HINGE if kind == "hinge"
-                          else mujoco.mjtJoint.mjJNT_SLIDE)
-            joint.axis = axis
-            motor = spec.add_actuator()
-            motor.name, motor.target = f"motor_{name}", name
-            motor.trntype = mujoco.mjtTrn.mjTRN_JOINT
-            motor.ctrllimited = False
-            motor.gear = [1.0, 0, 0, 0, 0, 0]
+            _add_motored_joint(spec, body, mujoco, name, *axes[j])
             if j in robot.wheel_ids:
                 radius = robot.wheel_radius[robot.wheel_ids.index(j)]
-                geom = body.add_geom()
-                geom.name = f"wheel_{name}"
-                if params.wheel_width > 0:
-                    geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
-                    geom.size = [radius, 0.5 * params.wheel_width, 0.0]
-                    geom.quat = pin.Quaternion(pin.exp3(np.array([-np.pi / 2, 0, 0]))).coeffs(
-                    )[[3, 0, 1, 2]]  # cylinder axis z -> the wheel's y axle
-                else:
-                    geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
-                    geom.size = [radius, 0.0, 0.0]
-                geom.friction = [params.friction, 0.005, 0.0001]
-                geom.condim = 3
-                geom.solref, geom.solimp = list(params.solref), list(params.solimp)
-                geom.mass = 0.0
+                _add_wheel(body, mujoco, name, radius, params)
         for frame, site_name in ((robot.ee_frame, "ee"), (robot.c_frame, "C")):
             index = model.getFrameId(frame)
             parent = model.frames[index].parentJoint
