@@ -589,7 +589,7 @@ def test_a_signal_inside_matplotlib_s_initialisation_ends_the_command_in_one_lin
 _SAVE = textwrap.dedent('''
     import signal, sys
     import wmm
-    from wmm.cli import _on_signal
+    from wmm.cli.options import on_signal as _on_signal
 
     signal.signal(signal.SIGTERM, _on_signal)
     result = wmm.Result.load(sys.argv[1])

@@ -562,13 +562,13 @@ def test_the_envelope_bounds_y_as_it_bounds_x(robot, backend):
 
 def test_available_memory_is_mem_available_of_proc_meminfo(meminfo):
     """2048 kB of MemAvailable are 2 MiB; without the file (not Linux) the memory is unknown."""
-    from wmm.sim import loop
+    from wmm.sim import recorder
 
     meminfo.write_text("MemTotal:       4096 kB\nMemFree:        1024 kB\n"
                        "MemAvailable:   2048 kB\n")
-    assert loop._available_memory() == 2048 * 1024
+    assert recorder.available_memory() == 2048 * 1024
     meminfo.unlink()
-    assert loop._available_memory() == math.inf
+    assert recorder.available_memory() == math.inf
 
 
 @pytest.mark.parametrize("backend", ["python", "native"])
@@ -599,7 +599,7 @@ def test_a_signal_in_process_ends_either_loop_as_interrupted(robot, backend, sig
     kept."""
     import threading
 
-    from wmm.cli import _on_signal
+    from wmm.cli.options import on_signal as _on_signal
     from wmm.sim import native
 
     if backend == "native" and not native.AVAILABLE:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 
 import numpy as np
 import pinocchio as pin
@@ -17,6 +18,7 @@ from wmm import trajectories
 from wmm.dynamics.state import State
 from wmm.io.result import ARRAYS
 from wmm.model.coordinates import planar_dexp_inv
+from wmm.sim.loop import Integration
 
 Q0 = np.array(wmm.scenarios.PAPER_QP0)  # the paper's initial pose, written once
 
@@ -132,8 +134,8 @@ def test_rk4_on_the_manifold_is_fourth_order(robot, rng):
     qp, nu0 = random_paper_state(rng)
     q0 = wmm_paper.q_from_paper(robot, qp)
     zero = lambda t, q, nu: np.zeros(5)  # noqa: E731
-    reference = wmm.simulate(robot, zero, q0, nu0, 1.0, 1e-3, mode="solve_ivp", rtol=1e-12,
-                             atol=1e-13)
+    reference = wmm.simulate(robot, zero, q0, nu0, 1.0, 1e-3,
+                             mode=Integration("solve_ivp", rtol=1e-12, atol=1e-13))
     errors = []
     for dt in (0.01, 0.005, 0.0025):
         run = wmm.simulate(robot, zero, q0, nu0, 1.0, dt)
@@ -327,10 +329,10 @@ def test_non_finite_torques_stop_the_run(robot):
     assert info.value.status == "diverged"
 
 
-def test_without_the_native_core_the_python_loop_runs_with_one_notice(robot, monkeypatch):
+def test_without_the_native_core_the_python_loop_runs_with_one_notice(robot, monkeypatch,
+                                                                     caplog):
     """What a build with ``-C cmake.define.WMM_NATIVE=OFF`` sees: the same run, the Python
     loop, and a single one-line notice (not one per run)."""
-    import warnings
 
     from wmm.sim import loop, native
 
@@ -339,11 +341,10 @@ def test_without_the_native_core_the_python_loop_runs_with_one_notice(robot, mon
     monkeypatch.setattr(loop, "_NOTICE_GIVEN", [])
     q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     ctrl = TaskSpaceComputedTorque(robot, trajectories.paper_line())
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with caplog.at_level(logging.INFO, logger="wmm"):
         first = wmm.simulate(robot, ctrl, q0, np.zeros(robot.nu_size), 0.05, 1e-3)
         again = wmm.simulate(robot, ctrl, q0, np.zeros(robot.nu_size), 0.05, 1e-3)
-    notices = [str(w.message) for w in caught if "native" in str(w.message)]
+    notices = [r.getMessage() for r in caplog.records if "native" in r.getMessage()]
     assert notices == ["wmm: the native loop needs the native core, which is not built "
                        "(test); running the Python loop"]
     assert first.meta["backend"] == again.meta["backend"] == "python"
@@ -378,8 +379,9 @@ def test_one_state_per_sample_serves_the_record_and_the_law(robot, monkeypatch, 
     """With an exact sensor the law gets the recorded state, so each sample runs one
     kinematics pass (11 states for 10 steps); a sensor's measurement needs a second."""
     built = []
-    monkeypatch.setattr(wmm.sim.loop, "State",
-                        lambda owner, q, nu: built.append(1) or State(owner, q, nu))
+    for module in (wmm.sim.loop, wmm.sim.law):  # the record's states, and the law's
+        monkeypatch.setattr(module, "State",
+                            lambda owner, q, nu: built.append(1) or State(owner, q, nu))
     law = TaskSpaceComputedTorque(robot, trajectories.paper_line())
     q0 = wmm_paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     sensor = wmm.sim.sensors.RobotSensor(robot, position_noise=1e-6) if noisy else None

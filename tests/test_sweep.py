@@ -204,7 +204,7 @@ def test_run_ids_depend_on_what_determines_the_run_only():
                                                      (0.02, 0.01)])
 def test_a_study_without_a_transient_takes_the_scenario_s_within_the_first_half(duration,
                                                                                  transient):
-    from wmm.studies.metrics import default_transient
+    from wmm.scenarios import default_transient
 
     spec = wmm.studies.load_spec(f"[study]\nscenario='paper-line'\nduration={duration}\n")
     assert spec.transient == transient  # the paper-line scenario's is 10 s

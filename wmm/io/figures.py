@@ -106,14 +106,20 @@ def torques_figure(result: Record) -> Figure:
     fig, (wheels, joints) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
     commanded = result.series.get("tau_commanded")
     differs = commanded is not None and not np.allclose(commanded, result.tau, equal_nan=True)
+    units = result.meta.get("effort_units") or ["N m"] * result.tau.shape[1]
+    mixed = len(set(units[2:])) > 1
     for ax, columns in ((wheels, range(2)), (joints, range(2, result.tau.shape[1]))):
         for i in columns:
             label = ("tau_R", "tau_L")[i] if i < 2 else f"tau_{i - 1}"
+            if mixed:
+                label += f" [{units[i]}]"
             line, = ax.plot(result.t, result.tau[:, i], label=label)
             if differs:
                 ax.plot(result.t, commanded[:, i], "--", lw=0.8, color=line.get_color())
     wheels.set_ylabel("wheel torque [N m]")
-    joints.set_ylabel("joint torque [N m]")
+    joints.set_ylabel("joint torque [N m] and force [N]" if mixed else
+                      f"joint {'force' if units[2:3] == ['N'] else 'torque'} "
+                      f"[{units[2] if len(units) > 2 else 'N m'}]")
     joints.set_xlabel("t [s]")
     for ax in (wheels, joints):
         ax.grid(alpha=0.3)

@@ -96,47 +96,58 @@ class Result(Record):
             path = path / "results.npz"
         if not path.is_file():
             raise InvalidArgumentError(f"path: no results file {str(path)!r}")
-        try:
-            with open(path, "rb") as file:
-                _check_members(path, file)
-                file.seek(0)
-                with np.load(file, allow_pickle=False) as data:
-                    names = list(data.files)
-                    missing = [name for name in ARRAYS if name not in names]
-                    if missing:
-                        raise InvalidArgumentError(f"path: {str(path)!r} is not a wmm result: "
-                                                   f"it lacks the arrays {missing}")
-                    arrays = {name: np.array(data[name], dtype=float) for name in ARRAYS}
-                    series = {name[len("series_"):]: np.array(data[name]) for name in names
-                              if name.startswith("series_")}
-        except MemoryError as exc:
-            raise InvalidArgumentError(f"path: {str(path)!r} holds arrays larger than the "
-                                       "memory available") from exc
-        except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError,
-                TypeError, KeyError, NotImplementedError) as exc:
-            if isinstance(exc, InvalidArgumentError):
-                raise
-            raise InvalidArgumentError(f"path: {str(path)!r} is not a readable wmm result "
-                                       f"(.npz): {type(exc).__name__}: {exc}") from exc
+        arrays, series = _read_arrays(path)
         _check_consistent(path, arrays, series)
-        meta_path = path.with_name("summary.json")
-        meta: dict = {}
-        if meta_path.is_file():
-            try:
-                meta = json.loads(meta_path.read_text())
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise InvalidArgumentError(f"path: {str(meta_path)!r} is not valid JSON: "
-                                           f"{exc}") from exc
-            except RecursionError as exc:
-                raise InvalidArgumentError(f"path: {str(meta_path)!r} is nested too deeply to "
-                                           "be a wmm summary") from exc
-            if not isinstance(meta, dict):
-                raise InvalidArgumentError(f"path: {str(meta_path)!r} holds a JSON "
-                                           f"{type(meta).__name__}, expected an object")
-            _check_meta(meta_path, meta, arrays["x"].shape[1])
+        meta = _read_summary(path.with_name("summary.json"), arrays["x"].shape[1])
         meta.pop("errors", None)
         meta.pop("final_time", None)
         return cls(**arrays, meta=meta, series=series)
+
+
+def _read_arrays(path: Path) -> tuple[dict, dict]:
+    """The arrays of ``results.npz``, each header checked before its data is read."""
+    try:
+        with open(path, "rb") as file:
+            _check_members(path, file)
+            file.seek(0)
+            with np.load(file, allow_pickle=False) as data:
+                names = list(data.files)
+                missing = [name for name in ARRAYS if name not in names]
+                if missing:
+                    raise InvalidArgumentError(f"path: {str(path)!r} is not a wmm result: "
+                                               f"it lacks the arrays {missing}")
+                arrays = {name: np.array(data[name], dtype=float) for name in ARRAYS}
+                series = {name[len("series_"):]: np.array(data[name]) for name in names
+                          if name.startswith("series_")}
+    except MemoryError as exc:
+        raise InvalidArgumentError(f"path: {str(path)!r} holds arrays larger than the "
+                                   "memory available") from exc
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, OSError, ValueError,
+            TypeError, KeyError, NotImplementedError) as exc:
+        if isinstance(exc, InvalidArgumentError):
+            raise
+        raise InvalidArgumentError(f"path: {str(path)!r} is not a readable wmm result "
+                                   f"(.npz): {type(exc).__name__}: {exc}") from exc
+    return arrays, series
+
+
+def _read_summary(meta_path: Path, columns: int) -> dict:
+    """``summary.json`` beside the arrays, checked (an empty one when there is none)."""
+    if not meta_path.is_file():
+        return {}
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise InvalidArgumentError(f"path: {str(meta_path)!r} is not valid JSON: "
+                                   f"{exc}") from exc
+    except RecursionError as exc:
+        raise InvalidArgumentError(f"path: {str(meta_path)!r} is nested too deeply to "
+                                   "be a wmm summary") from exc
+    if not isinstance(meta, dict):
+        raise InvalidArgumentError(f"path: {str(meta_path)!r} holds a JSON "
+                                   f"{type(meta).__name__}, expected an object")
+    _SummaryCheck(meta_path, columns).check(meta)
+    return meta
 
 
 def _check_members(path: Path, file) -> None:
@@ -200,61 +211,79 @@ def _check_consistent(path: Path, arrays: dict, series: dict) -> None:
 _SLUG = re.compile(r"[A-Za-z0-9_-]+")
 
 
-def _check_meta(path: Path, meta: dict, columns: int) -> None:
-    """Check the fields of a loaded summary that the views read: their types and ranges."""
-    def refuse(name: str, value: object, expected: str) -> None:
-        raise InvalidArgumentError(f"path: {str(path)!r} is not a wmm summary: {name} is "
+def _is_number(value: object) -> bool:
+    return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+
+
+def _strings(value: object, count: int) -> bool:
+    return (isinstance(value, list) and len(value) == count
+            and all(isinstance(v, str) for v in value))
+
+
+class _SummaryCheck:
+    """Checks of the fields of a loaded summary that the views read: types and ranges."""
+
+    def __init__(self, path: Path, columns: int) -> None:
+        self.path, self.columns = path, columns
+
+    def refuse(self, name: str, value: object, expected: str) -> None:
+        raise InvalidArgumentError(f"path: {str(self.path)!r} is not a wmm summary: {name} is "
                                    f"{_describe(value)}, expected {expected}")
 
-    def number(value: object) -> bool:
-        return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+    def check(self, meta: dict) -> None:
+        """Refuse a summary whose fields the views could not read."""
+        self.scalars(meta)
+        self.tables(meta)
+        tasks = meta.get("tasks")
+        if tasks is None:
+            return
+        if not isinstance(tasks, list):
+            self.refuse("tasks", tasks, "a list of task objects")
+        for k, task in enumerate(tasks):
+            self.task(f"tasks[{k}]", task)
 
-    def strings(value: object, count: int) -> bool:
-        return (isinstance(value, list) and len(value) == count
-                and all(isinstance(v, str) for v in value))
+    def scalars(self, meta: dict) -> None:
+        for name in ("robot", "cause", "mode", "backend", "controller"):
+            if meta.get(name) is not None and not isinstance(meta[name], str):
+                self.refuse(name, meta[name], "a string")
+        if "status" in meta and meta["status"] not in STATUSES:
+            self.refuse("status", meta["status"], f"one of {', '.join(STATUSES)}")
+        for name in ("failed_at", "transient", "dt", "duration", "max_lateral_velocity"):
+            if not _is_number(meta.get(name)):
+                self.refuse(name, meta[name], "a number")
+        if "labels" in meta and not _strings(meta["labels"], self.columns):
+            self.refuse("labels", meta["labels"],
+                        f"a list of {self.columns} strings (one per task row)")
 
-    for name in ("robot", "cause", "mode", "backend", "controller"):
-        if meta.get(name) is not None and not isinstance(meta[name], str):
-            refuse(name, meta[name], "a string")
-    if "status" in meta and meta["status"] not in STATUSES:
-        refuse("status", meta["status"], f"one of {', '.join(STATUSES)}")
-    for name in ("failed_at", "transient", "dt", "duration", "max_lateral_velocity"):
-        if not number(meta.get(name)):
-            refuse(name, meta[name], "a number")
-    if "labels" in meta and not strings(meta["labels"], columns):
-        refuse("labels", meta["labels"], f"a list of {columns} strings (one per task row)")
-    bounds = meta.get("bounds")
-    if bounds is not None and not (isinstance(bounds, dict)
-                                   and all(number(v) for v in bounds.values())):
-        refuse("bounds", bounds, "an object of numbers by task name")
-    motors = meta.get("motors")
-    if motors is not None and not (isinstance(motors, dict)
-                                   and number(motors.get("saturation_time"))):
-        refuse("motors", motors, "an object with a numeric saturation_time")
-    tasks = meta.get("tasks")
-    if tasks is None:
-        return
-    if not isinstance(tasks, list):
-        refuse("tasks", tasks, "a list of task objects")
-    for k, task in enumerate(tasks):
-        where = f"tasks[{k}]"
+    def tables(self, meta: dict) -> None:
+        bounds = meta.get("bounds")
+        if bounds is not None and not (isinstance(bounds, dict)
+                                       and all(_is_number(v) for v in bounds.values())):
+            self.refuse("bounds", bounds, "an object of numbers by task name")
+        motors = meta.get("motors")
+        if motors is not None and not (isinstance(motors, dict)
+                                       and _is_number(motors.get("saturation_time"))):
+            self.refuse("motors", motors, "an object with a numeric saturation_time")
+
+    def task(self, where: str, task: object) -> None:
         if not isinstance(task, dict):
-            refuse(where, task, "a task object")
+            self.refuse(where, task, "a task object")
+            return
         if not isinstance(task.get("name"), str):
-            refuse(f"{where}.name", task.get("name"), "a string")
+            self.refuse(f"{where}.name", task.get("name"), "a string")
         rows = task.get("rows")
         if not (isinstance(rows, list) and rows and all(
-                isinstance(r, int) and not isinstance(r, bool) and 0 <= r < columns
+                isinstance(r, int) and not isinstance(r, bool) and 0 <= r < self.columns
                 for r in rows)):
-            refuse(f"{where}.rows", rows, f"a list of row indices in [0, {columns})")
+            self.refuse(f"{where}.rows", rows, f"a list of row indices in [0, {self.columns})")
         for name in ("title", "units", "kind", "axes", "frame"):
             if name in task and not isinstance(task[name], str):
-                refuse(f"{where}.{name}", task[name], "a string")
-        if "labels" in task and not strings(task["labels"], len(rows)):
-            refuse(f"{where}.labels", task["labels"], f"a list of {len(rows)} strings")
+                self.refuse(f"{where}.{name}", task[name], "a string")
+        if "labels" in task and not _strings(task["labels"], len(rows)):
+            self.refuse(f"{where}.labels", task["labels"], f"a list of {len(rows)} strings")
         if "slug" in task and not (isinstance(task["slug"], str)
                                    and _SLUG.fullmatch(task["slug"])):
-            refuse(f"{where}.slug", task["slug"], "a name of letters, digits, '_' and '-'")
+            self.refuse(f"{where}.slug", task["slug"], "a name of letters, digits, '_' and '-'")
 
 
 def _describe(value: object) -> str:

@@ -32,6 +32,21 @@ class ResultExistsError(WmmError, RuntimeError):
     """Another process is writing the same result directory."""
 
 
+def _json_scalar(item: object, clean: Callable[[object], object]) -> object:
+    """A value that is not a container, as JSON holds it (``clean`` for NumPy's arrays)."""
+    if item is None or isinstance(item, (bool, int, str)):
+        return item
+    if isinstance(item, float):
+        return item if math.isfinite(item) else None
+    if isinstance(item, np.generic):
+        return clean(item.item())
+    if isinstance(item, np.ndarray):
+        return clean(item.tolist())
+    if isinstance(item, os.PathLike):
+        return os.fspath(item)
+    return repr(item)
+
+
 def strict_json(value: object, what: str = "value") -> str:
     """Return ``value`` as strict JSON.
 
@@ -48,18 +63,11 @@ def strict_json(value: object, what: str = "value") -> str:
     inside: set[int] = set()
 
     def clean(item: object) -> object:
-        if item is None or isinstance(item, (bool, int, str)):
-            return item
-        if isinstance(item, float):
-            return item if math.isfinite(item) else None
-        if isinstance(item, np.generic):
-            return clean(item.item())
-        if isinstance(item, np.ndarray):
-            return clean(item.tolist())
-        if isinstance(item, os.PathLike):
-            return os.fspath(item)
-        if not isinstance(item, (dict, list, tuple)):
-            return repr(item)
+        if isinstance(item, (dict, list, tuple)):
+            return container(item)
+        return _json_scalar(item, clean)
+
+    def container(item: dict | list | tuple) -> object:
         if id(item) in inside:
             raise InvalidArgumentError(f"{what}: contains itself (a {type(item).__name__} "
                                        "inside itself), which JSON cannot hold")

@@ -276,6 +276,13 @@ class MobileManipulator:
         return [self.model.names[j] for j in self.arm_joint_ids]
 
     @property
+    def effort_units(self) -> list[str]:
+        """The unit of each entry of ``tau``: ``N`` for a prismatic joint, else ``N m``."""
+        model = self.model
+        by_v = {model.joints[j].idx_v: model.joints[j].shortname() for j in range(1, model.njoints)}
+        return ["N" if "JointModelP" in by_v.get(v, "") else "N m" for v in self.independent_v]
+
+    @property
     def frame_ids(self) -> tuple[int, int]:
         """Frame indices of the end effector E and of the point C."""
         return self._frame_ids

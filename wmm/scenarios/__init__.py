@@ -17,7 +17,15 @@ from __future__ import annotations
 
 from wmm import registry
 from wmm.paper import PAPER_BOUNDS, PAPER_QP0
-from wmm.scenarios.scenario import Scenario, Setup, controller_class, uses_effort_limit
+from wmm.scenarios.scenario import (
+    Scenario,
+    Setup,
+    check_law_parameters,
+    controller_class,
+    default_transient,
+    law_parameters,
+    uses_effort_limit,
+)
 
 
 def _scenario_check(value: object) -> str | None:
@@ -39,5 +47,6 @@ def names() -> list[str]:
     return registry.names("scenarios")
 
 
-__all__ = ["PAPER_BOUNDS", "PAPER_QP0", "Scenario", "Setup", "controller_class", "get",
-           "names", "uses_effort_limit"]
+__all__ = ["PAPER_BOUNDS", "PAPER_QP0", "Scenario", "Setup", "check_law_parameters",
+           "controller_class", "default_transient", "get", "law_parameters", "names",
+           "uses_effort_limit"]

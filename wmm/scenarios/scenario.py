@@ -15,6 +15,7 @@ import numpy as np
 
 from wmm import paper, registry
 from wmm.control.controller import Controller
+from wmm.exceptions import InvalidArgumentError
 from wmm.sim.perturbations import Perturbations
 from wmm.tasks import TaskStack
 
@@ -39,6 +40,64 @@ def controller_class(name: str) -> type[Controller]:
             that is not a controller class.
     """
     return registry.get("controllers", name, _law_check)
+
+
+def default_transient(transient: float, duration: float) -> float:
+    """The after-transient window's start for a run: the scenario's, within the run's first half.
+
+    ``min(transient, duration / 2)``: a run shorter than twice the scenario's transient still
+    has its second half after the transient, so its ``*_after_transient`` metrics are never
+    empty.
+
+    Args:
+        transient: The scenario's start of the window [s]
+            (:attr:`wmm.scenarios.Scenario.transient`).
+        duration: The run's length [s].
+
+    Returns:
+        The start of the window [s].
+    """
+    return min(transient, duration / 2)
+
+
+#: A law's arguments that a scenario gives, not its user.
+_GIVEN = ("self", "robot", "trajectory", "tasks")
+
+
+def law_parameters(law: type[Controller]) -> dict[str, inspect.Parameter]:
+    """A law's keyword parameters (its gains and options), by name.
+
+    Followed up the class's bases while an ``__init__`` passes ``**options`` on, so a
+    variant's parameters include those of the law it extends.
+    """
+    out: dict[str, inspect.Parameter] = {}
+    for cls in law.__mro__:
+        init = cls.__dict__.get("__init__")
+        if init is None:
+            continue
+        forwards = False
+        for name, parameter in inspect.signature(init).parameters.items():
+            if parameter.kind is inspect.Parameter.VAR_KEYWORD:
+                forwards = True
+            elif parameter.kind is not inspect.Parameter.VAR_POSITIONAL and name not in _GIVEN:
+                out.setdefault(name, parameter)
+        if not forwards:
+            break
+    return out
+
+
+def check_law_parameters(name: str, law: type[Controller], parameters: dict) -> None:
+    """Refuse parameters the law's signature lacks, naming the law and the parameter.
+
+    Raises:
+        InvalidArgumentError: A parameter the law does not take.
+    """
+    known = law_parameters(law)
+    for key in parameters:
+        if key not in known:
+            raise InvalidArgumentError(
+                f"{key}: law {name!r} has no parameter {key!r}; its parameters are "
+                f"{', '.join(known) or 'none'}")
 
 
 def uses_effort_limit(law: type[Controller]) -> bool:

@@ -25,24 +25,6 @@ if TYPE_CHECKING:
     from wmm.io.result import Result
 
 
-def default_transient(transient: float, duration: float) -> float:
-    """The after-transient window's start for a run: the scenario's, within the run's first half.
-
-    ``min(transient, duration / 2)``: a run shorter than twice the scenario's transient still
-    has its second half after the transient, so its ``*_after_transient`` metrics are never
-    empty.
-
-    Args:
-        transient: The scenario's start of the window [s]
-            (:attr:`wmm.scenarios.Scenario.transient`).
-        duration: The run's length [s].
-
-    Returns:
-        The start of the window [s].
-    """
-    return min(transient, duration / 2)
-
-
 def _rows(result: Result, name: str) -> list[int]:
     rows = []
     for task in result.meta.get("tasks", []):

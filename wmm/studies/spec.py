@@ -48,9 +48,9 @@ import tomllib
 
 from wmm.exceptions import InvalidArgumentError
 from wmm.registry import RegistryError
-from wmm.scenarios import controller_class
+from wmm.scenarios import controller_class, default_transient
 from wmm.studies.axes import AXES, Axis
-from wmm.studies.metrics import METRICS, default_transient
+from wmm.studies.metrics import METRICS
 from wmm.studies.run import Run, arguments, setup
 
 if TYPE_CHECKING:
@@ -508,10 +508,10 @@ class _Reader:
 
     def periods(self, duration: float, dt: float) -> int:
         """The run's number of control periods; dt must divide the duration."""
-        from wmm.sim.loop import _step_count
+        from wmm.sim.loop import step_count
 
         try:
-            return _step_count(duration, dt)
+            return step_count(duration, dt)
         except InvalidArgumentError:
             raise self.fail("study", "dt", f"{dt!r} s does not divide the duration "
                                            f"{duration!r} s ({duration / dt:.6g} periods); "

@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from wmm._validation import check_positive
 from wmm.exceptions import InvalidArgumentError, RobotDescriptionError, WmmError
+from wmm.log import notice
 from wmm.sim.disturbances import Wrench
 from wmm.sim.plants.base import Plant
 
@@ -290,6 +291,10 @@ class MuJoCoPlant(Plant):
                     f"wheels: the wheel joint {robot.model.names[joint]!r} has no radius to "
                     f"read (got {radius!r} m); give wheel_radius when loading the robot")
         self.truth, self.mismatch = self._truth_model(robot, params)
+        added = {body: values for body, values in self.mismatch.items() if "mass" in values}
+        if added:
+            notice("the MuJoCo plant adds to the model what MuJoCo needs: " + ", ".join(
+                f"{body} +{values['mass']:g} kg" for body, values in added.items()))
         mujoco.set_mju_user_warning(_collect_warning)
         spec = self._spec(mujoco, robot, params)
         self.model = spec.compile()
