@@ -3,14 +3,14 @@
 ``wmm.scenarios.get(name)`` returns one; the command line, the tests, the benchmarks and
 the examples take them from here, so the paper's initial pose is written once.
 
-=================== =================================================================
-``paper-line``      section 4 of the paper: eq. (16) for 40 s from the paper's pose
-``paper-circle``    the paper's robot: C on a circle, E on a concentric one
+====================== ================================================================
+``paper-line``         section 4 of the paper: eq. (16) for 40 s from the paper's pose
+``paper-circle``       the paper's robot: C on a circle, E on a concentric one
 ``paper-figure-eight`` the paper's robot: both points on figure-eights
-``tiago-line``      TIAGo: E 0.5 m ahead of C at table height while the base drives
-``tiago-circle``    TIAGo: the same on a circle of 1.5 m
-``tiago-level``     TIAGo's line with 8 rows: gripper position, gripper level, and C
-=================== =================================================================
+``tiago-line``         TIAGo: E 0.5 m ahead of C at table height while the base drives
+``tiago-circle``       TIAGo: the same on a circle of 1.5 m
+``tiago-level``        TIAGo's line with 8 rows: gripper position, gripper level, and C
+====================== ================================================================
 """
 
 from __future__ import annotations
