@@ -99,6 +99,8 @@ if hasattr(GoogleDocstring, "_consume_inline_attribute"):
 API_PAGES = {
     "api/exceptions": "wmm.exceptions",
     "api/registry": "wmm.registry",
+    "api/specs": "wmm.specs",
+    "api/log": "wmm.log",
     "api/model": "wmm.model",
     "api/dynamics": "wmm.dynamics",
     "api/tasks": "wmm.tasks",

@@ -1,4 +1,4 @@
-"""Nothing lost, every bad input refused clearly: the faults of issue 10, tried for real.
+"""Nothing lost, every bad input refused clearly: the faults found, tried for real.
 
 Signals go to real ``wmm`` processes; files are checked for completeness, temporary leftovers
 and modes.

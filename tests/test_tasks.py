@@ -471,7 +471,7 @@ def test_an_orientation_task_s_names_and_description():
 
 
 def test_the_public_api_block_of_the_architecture_issue():
-    """As the README and issue 9 write it: TIAGo, the gripper's position and held orientation
+    """As the README writes it: TIAGo, the gripper's position and held orientation
     and C (8 rows), the trajectory feeding 3 + 2 rows, 10 s at 1 kHz.
 
     With the torque held over each 1 ms period (the default), the held orientation departs by
