@@ -42,7 +42,24 @@ option(WMM_NATIVE_UNITY "Compile the native core's files as one unit" ON)
 
 # NOMINSIZE: nanobind builds for size (-Os) by default, 4 x slower here. No -march=native:
 # Eigen's alignment must match the wheel's.
-nanobind_add_module(_native NOMINSIZE ${WMM_NATIVE_CORE} src/native/module.cpp)
+nanobind_add_module(_native NOMINSIZE ${WMM_NATIVE_CORE} src/native/mujoco_plant.cpp
+                    src/native/module.cpp)
+# The MuJoCo plant compiles against MuJoCo's headers where the build environment has the
+# mujoco wheel (pyproject's build requirements bring it); it calls the library the Python
+# module loads, found at run time (no link to one MuJoCo version). Without the headers the
+# core steps the model plant only.
+execute_process(COMMAND "${Python_EXECUTABLE}" -c
+                "import mujoco, os; print(os.path.join(os.path.dirname(mujoco.__file__), 'include'))"
+                OUTPUT_VARIABLE WMM_MUJOCO_INCLUDE OUTPUT_STRIP_TRAILING_WHITESPACE
+                RESULT_VARIABLE WMM_MUJOCO_FOUND ERROR_QUIET)
+if(WMM_MUJOCO_FOUND EQUAL 0 AND EXISTS "${WMM_MUJOCO_INCLUDE}/mujoco/mujoco.h")
+  message(STATUS "wmm: the native core steps MuJoCo (headers in ${WMM_MUJOCO_INCLUDE})")
+  set_source_files_properties(src/native/mujoco_plant.cpp PROPERTIES
+    COMPILE_DEFINITIONS WMM_MUJOCO INCLUDE_DIRECTORIES "${WMM_MUJOCO_INCLUDE}")
+  target_link_libraries(_native PRIVATE ${CMAKE_DL_LIBS})
+else()
+  message(STATUS "wmm: no MuJoCo headers; the native core steps the model plant only")
+endif()
 if(WMM_NATIVE_UNITY)
   set_source_files_properties(${WMM_NATIVE_CORE} PROPERTIES UNITY_GROUP core)
   set_target_properties(_native PROPERTIES UNITY_BUILD ON UNITY_BUILD_MODE GROUP)

@@ -16,6 +16,7 @@ import pytest
 from conftest import random_paper_state, shared
 
 import wmm
+from controllers import TaskSpaceComputedTorque
 from wmm import paper
 from wmm.dynamics import terms
 from wmm.dynamics.state import State
@@ -270,9 +271,10 @@ def test_auto_takes_native_only_where_it_is_the_same(robot):
     assert "mode 'zoh' only" in continuous.meta["backend_notice"]
     plain = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), setup.q0, setup.nu0, 0.1)
     assert plain.meta["backend"] == "python"
-    adaptive = PAPER.controller("adaptive", setup)
-    with pytest.warns(UserWarning, match="has no law adaptive"):
-        result = wmm.simulate(robot, adaptive, setup.q0, setup.nu0, 0.1, backend="native")
+    reference = setup.trajectory
+    by_hand = PAPER.controller(setup=setup._replace(trajectory=lambda t: reference(t)))
+    with pytest.warns(UserWarning, match="has no trajectory function"):
+        result = wmm.simulate(robot, by_hand, setup.q0, setup.nu0, 0.1, backend="native")
     assert result.meta["backend"] == "python" and result.completed
     with pytest.raises(wmm.InvalidArgumentError, match="backend: expected one of"):
         wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, backend="fortran")
@@ -288,9 +290,9 @@ def test_two_loops_in_two_threads(robot, monkeypatch):
     run = native.run
 
     def timed(*args, **kwargs):
-        out = run(*args, **kwargs)
-        spans.append((out["started"], out["started"] + out["elapsed"]))
-        return out
+        out, raised = run(*args, **kwargs)
+        spans.append((out.started, out.started + out.elapsed))
+        return out, raised
 
     monkeypatch.setattr(native, "run", timed)
     barrier = threading.Barrier(2)
@@ -462,9 +464,10 @@ def test_the_engine_refuses_tasks_that_do_not_fit_its_robot(robot):
 def test_a_run_s_record_is_read_by_attribute_and_by_key(robot):
     setup = PAPER.setup(robot)
     law = PAPER.controller(setup=setup)
-    out = native.run(robot, law, ModelPlant(robot), wmm.sim.sensors.ExactSensor(),
-                     wmm.sim.actuators.ExactActuator(), setup.q0, setup.nu0, 10, 1e-3,
-                     wmm.DivergenceLimits(), True)
+    out, raised = native.run(robot, law, ModelPlant(robot), wmm.sim.sensors.ExactSensor(),
+                             wmm.sim.actuators.ExactActuator(), setup.q0, setup.nu0, 10, 1e-3,
+                             wmm.DivergenceLimits(), True)
+    assert raised is None
     assert out.status == out["status"] == "completed" and out.count == out["count"] == 11
     with pytest.raises(KeyError):
         out["nothing"]
@@ -473,3 +476,156 @@ def test_a_run_s_record_is_read_by_attribute_and_by_key(robot):
     del out
     gc.collect()
     np.testing.assert_array_equal(q[0], setup.q0)  # the array keeps the record alive
+
+
+# --------------------------------------------------------------------------- laws in Python
+def _impedance_class():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "custom_controller.py"
+    spec = importlib.util.spec_from_file_location("custom_controller", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.TaskImpedance
+
+
+@pytest.fixture(scope=shared("module"))
+def impedance_runs():
+    """The example's law (written against the public API, no native description) over the
+    paper's 40 s, on both loops."""
+    setup = PAPER.setup()
+    law = _impedance_class()(setup.robot, setup.trajectory)
+    return tuple(wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 40.0, backend=backend)
+                 for backend in ("python", "native"))
+
+
+def test_a_law_written_in_python_runs_on_the_native_loop_as_on_the_python_one(impedance_runs):
+    """The native loop calls the law once per period with terms computed in C++: the same
+    run to 1e-10 over the whole 40 s (observed 2.5e-14 in q)."""
+    python, fast = impedance_runs
+    assert fast.meta["backend"] == "native" and fast.meta["law_in"] == "python"
+    assert python.meta["backend"] == "python" and "law_in" not in python.meta
+    _same_run(python, fast)
+
+
+@pytest.mark.parametrize("controller, perturbations", [
+    ("pd-gravity", None), ("resolved-rate", None), ("adaptive", None),
+    ("adaptive", Perturbations(Mismatch(payload=Payload(0.25)), effort_limit=60.0)),
+    ("pd-gravity", Perturbations(position_noise=1e-4, rate_noise=1e-3, delay=3, seed=2)),
+    ("resolved-rate", Perturbations(disturbances=(Wrench("ee", (0, 0, -3), (0, 0, 0), 0.2,
+                                                         0.6),))),
+])
+def test_every_law_without_a_native_description_runs_the_same_on_both_loops(
+        robot, controller, perturbations):
+    """The built-in laws that have no native description (their code runs in Python, the
+    terms in C++), with perturbations the core implements: the same runs, estimates
+    included."""
+    setup = PAPER.setup(robot)
+    python, fast = _both(PAPER, setup, controller, perturbations, duration=1.0)
+    assert fast.meta["law_in"] == "python"
+    _same_run(python, fast)
+
+
+def test_a_law_in_python_on_tiago_s_eight_rows(tiago_level):
+    """TIAGo's 8-row stack (position, held orientation, C), redundant, with computed torque
+    written again in Python (its null space and posture included): the same on both
+    loops."""
+    scenario, setup = tiago_level
+    options = scenario.controller_options(setup.robot)["computed-torque"]
+    law = _Failing(setup.robot, setup.trajectory, lambda: None, tasks=setup.tasks, **options)
+    runs = [wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 1.0, backend=backend)
+            for backend in ("python", "native")]
+    assert runs[1].meta["law_in"] == "python"
+    _same_run(*runs)
+
+
+def test_the_law_s_state_makes_no_pinocchio_call_for_what_the_core_computed(monkeypatch):
+    """Pinocchio, as the state and the terms see it, refuses every call made while the law
+    computes: the native loop's law in Python runs whole (its stack's terms, Hbar and
+    Cbar nu + Gbar came from C++), while the Python loop fails at once (the check has
+    teeth)."""
+    setup = PAPER.setup()
+    law = _impedance_class()(setup.robot, setup.trajectory)
+
+    inside: list[bool] = []
+
+    class NoPinocchio:  # refuses every call the law's code would make
+        def __getattr__(self, name):
+            if inside:
+                raise AssertionError(f"pinocchio.{name} called from Python")
+            return getattr(pin, name)
+
+    compute = law.compute
+
+    def watched(t, state):
+        inside.append(True)
+        try:
+            return compute(t, state)
+        finally:
+            inside.clear()
+
+    law.compute = watched
+
+    from wmm.dynamics import state as state_mod
+    from wmm.dynamics import terms as terms_mod
+
+    for module in (state_mod, terms_mod):
+        monkeypatch.setattr(module, "pin", NoPinocchio())
+    fast = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.5, backend="native")
+    assert fast.completed and fast.meta["law_in"] == "python"
+    python = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.5, backend="python",
+                          raise_on_failure=False)
+    assert python.status == "controller-error" and "called from Python" in python.meta["cause"]
+
+
+class _Failing(TaskSpaceComputedTorque):
+    """Computed torque written again in Python (no native description), failing at 0.3 s."""
+
+    name = "failing"
+
+    def __init__(self, robot, trajectory, failure, **options):
+        super().__init__(robot, trajectory, **options)
+        self.failure = failure
+
+    def native_spec(self):
+        return None
+
+    def compute(self, t, state):
+        if t >= 0.3:
+            result = self.failure()
+            if result is not None:
+                return result
+        return super().compute(t, state)
+
+
+def _interrupt():
+    raise KeyboardInterrupt("Ctrl-C")
+
+
+def _singular():
+    raise wmm.SingularJacobianError(1e9, 1e8, "task Jacobian J")
+
+
+@pytest.mark.parametrize("failure, status", [
+    (lambda: 1 / 0, "controller-error"),
+    (lambda: "fast", "controller-error"),
+    (lambda: np.full(5, 1e9), "diverged"),
+    (lambda: np.zeros(3), "controller-error"),
+    (_interrupt, "interrupted"),
+    (_singular, "singular"),
+])
+def test_a_law_in_python_that_fails_ends_both_loops_alike(robot, failure, status):
+    """Whatever stops the law (an exception, a string, a torque over the ceiling, a wrong
+    shape, Ctrl-C inside it, a singular matrix) stops both loops at the same sample with the
+    same status and cause, each keeping its whole samples."""
+    setup = PAPER.setup(robot)
+    law = _Failing(robot, setup.trajectory, failure)
+    runs = [wmm.simulate(robot, law, setup.q0, setup.nu0, 1.0, backend=backend,
+                         raise_on_failure=False) for backend in ("python", "native")]
+    assert runs[1].meta["law_in"] == "python"
+    assert runs[0].status == runs[1].status == status
+    assert runs[0].meta["failed_at"] == runs[1].meta["failed_at"]
+    assert runs[0].t.size == runs[1].t.size
+    assert runs[0].meta["cause"] == runs[1].meta["cause"]
+    _same_run(*runs)

@@ -1,5 +1,6 @@
 // See engine.hpp.
 #include "engine_impl.hpp"
+#include "mujoco_plant.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -114,7 +115,8 @@ void Engine::rk4_step(const Vector& q, const Vector& nu, const Vector& tau, doub
 
 // wmm.loop._run_steps with the sensor (wmm.sensors.RobotSensor) and the actuator
 // (wmm.actuators.Motors) inlined.
-RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&)>& interrupted) {
+RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&)>& interrupted,
+                      const PythonLaw* python_law) {
   auto& m = *impl_;
   check_run(spec, nq(), nu());
   const auto start_clock = std::chrono::steady_clock::now();
@@ -143,6 +145,13 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
   m.plant.disturbances = spec.disturbances;
   m.plant.max_lateral = 0.0;
   Vector q = spec.q0, nu = spec.nu0, q_next(nq), nu_next(nu_size);
+  // the MuJoCo plant: its state is MuJoCo's (the Python plant reset it), read as measured
+  std::unique_ptr<MujocoPlant> mujoco;
+  if (spec.mujoco.model != 0) {
+    mujoco = std::make_unique<MujocoPlant>(spec.mujoco);
+    mujoco->read(q, nu);
+    out.observed = RowMatrix::Constant(n, mujoco->observed_size(), nan);
+  }
   Vector q_m(nq), nu_m(nu_size), v_truth(m.plant_robot.model.nv), v_m(m.controller.model.nv);
   Vector noise_v(m.plant_robot.model.nv);
   std::vector<Vector> history_q, history_nu;
@@ -153,6 +162,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
   double t = 0.0;
   int recorded = 0;          // samples whose true state is recorded; out.count: whole ones
   bool have_terms = false;   // m.terms are the current sample's (the law's stack evaluated)
+  Vector python_tau(nu_size);
   try {
     for (int k = 0; k <= spec.steps; ++k) {
       t = k * spec.dt;
@@ -177,6 +187,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       out.t[k] = t;
       out.q.row(k) = q.transpose();
       out.nu.row(k) = nu.transpose();
+      if (mujoco) mujoco->observe(out.observed.row(k).data());
       recorded = k + 1;
       // the sensor
       if (spec.exact_sensor) {
@@ -218,7 +229,17 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       m.kin.pass(q_m, v_m);
       m.stack.compute(m.kin, q_m, nu_m, t, m.terms);
       have_terms = true;
-      const Vector& tau_commanded = m.law.compute(t, q_m, nu_m, m.terms, m.dyn, v_m);
+      if (python_law) {  // the law's terms, then the law in Python
+        m.dyn.mass(q_m);
+        m.dyn.bias(q_m, v_m);
+        m.dyn.gravity(q_m);
+        m.terms.H = m.dyn.H;
+        m.terms.h = m.dyn.h;
+        m.terms.g = m.dyn.g;
+        (*python_law)(k, t, q_m, nu_m, v_m, m.terms, python_tau);
+      }
+      const Vector& tau_commanded =
+          python_law ? python_tau : m.law.compute(t, q_m, nu_m, m.terms, m.dyn, v_m);
       const double peak = tau_commanded.cwiseAbs().maxCoeff();
       if (!(peak <= spec.max_torque)) {
         const std::string what = std::isfinite(peak)
@@ -266,7 +287,12 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       out.tau.row(k) = applied.transpose();
       out.count = k + 1;
       if (k == spec.steps) break;
-      m.plant.step(q, nu, applied, t, spec.dt, q_next, nu_next);
+      if (mujoco) {
+        mujoco->step(applied, t, spec.dt, spec.disturbances);
+        mujoco->read(q_next, nu_next);
+      } else {
+        m.plant.step(q, nu, applied, t, spec.dt, q_next, nu_next);
+      }
       q = q_next;
       nu = nu_next;
     }
@@ -276,6 +302,9 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
     out.condition = failure.condition;
     out.limit = failure.limit;
     out.what = failure.what_matrix;
+  } catch (LawRaised& raised) {  // the Python law's exception is its caller's to report
+    out.status = "law-raised";
+    out.message = raised.what();
   }
   if (recorded > out.count) {
     // Stopped inside sample k (wmm.loop._Recorder.complete): it keeps its true state (q, nu

@@ -15,6 +15,18 @@
 
 namespace wmm_native {
 
+// A law written in Python (wmm.sim.native), called once per control period with the sample
+// k, its time, the measured state (q, nu, v = S nu) and its terms computed here: the law's
+// stack (value, target, e, edot, J, drift), Hbar, Cbar nu + Gbar and Gbar. It writes the
+// torque into `tau`; when the law raises, it keeps the exception and throws LawRaised.
+using PythonLaw = std::function<void(int k, double t, const Vector& q, const Vector& nu,
+                                     const Vector& v, const Terms& terms, Vector& tau)>;
+
+// A Python law raised (its exception is kept by whoever called it): the run stops there.
+struct LawRaised : std::exception {
+  const char* what() const noexcept override { return "the Python law raised"; }
+};
+
 class Engine {
  public:
   // The robots are fixed for the engine's life; the control part (the tasks, the
@@ -52,7 +64,10 @@ class Engine {
   // The closed loop; `interrupted` is polled every `check_every` steps (it may take the
   // interpreter's lock to look at its signals) and stops the run when it returns true.
   // Throws std::invalid_argument on a spec of the wrong sizes.
-  RunOutput run(const RunSpec& spec, const std::function<bool(std::string&)>& interrupted);
+  // With `python_law`, the law is that one (the engine's own law is not used): its status
+  // "law-raised" says the law raised, and the run stopped in that sample.
+  RunOutput run(const RunSpec& spec, const std::function<bool(std::string&)>& interrupted,
+                const PythonLaw* python_law = nullptr);
 
   // The parts, for the timings (bench.hpp).
   struct Impl;

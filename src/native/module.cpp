@@ -4,14 +4,18 @@
 // here; these checks are the last line.
 #include <nanobind/eigen/dense.h>
 #include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
 #include <nanobind/stl/function.h>
 #include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
+
+#include "mujoco_plant.hpp"
 
 #include "bench.hpp"
 #include "engine.hpp"
 #include "specs.hpp"
 
+#include <algorithm>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -45,12 +49,18 @@ std::string expected() {
     return "True or False";
   } else if constexpr (std::is_same_v<T, std::string>) {
     return "a string";
+  } else if constexpr (std::is_same_v<T, std::uintptr_t>) {
+    return "an address (an integer >= 0)";
   } else if constexpr (std::is_enum_v<T>) {
     return "a " + bound_name<T>();
   } else if constexpr (is_list<T>::value) {
     using E = typename is_list<T>::element;
     if constexpr (std::is_same_v<E, int>) return "a list of 32-bit integers";
+    else if constexpr (std::is_same_v<E, double>) return "a list of real numbers";
+    else if constexpr (std::is_base_of_v<Eigen::EigenBase<E>, E>) return "a list of 3-vectors";
     else return "a list of " + bound_name<E>();
+  } else if constexpr (!std::is_base_of_v<Eigen::EigenBase<T>, T>) {  // a bound structure
+    return "a " + bound_name<T>();
   } else {  // an Eigen array
     constexpr int rows = T::RowsAtCompileTime, cols = T::ColsAtCompileTime;
     if constexpr (cols == 1)
@@ -116,6 +126,42 @@ void by_key(nb::class_<S>& cls) {
       throw nb::key_error(key.c_str());
     return nb::borrow(self.attr(key.c_str()));
   });
+}
+
+// Wraps a Python law as the engine's PythonLaw: each call takes the interpreter's lock and
+// hands the law one fresh read-only array (the law may keep it) holding, in C order, q, nu,
+// v, Hbar, Cbar nu + Gbar, Gbar and the stack's value, target, e, edot, J and drift, which
+// the Python side views (wmm.sim.law.native_callback); it takes the torque back. An
+// exception the law raises is kept in `raised`.
+PythonLaw python_law(nb::callable law, nb::object& raised, int nu) {
+  return [law = std::move(law), &raised, nu](int k, double t, const Vector& q, const Vector& n,
+                                             const Vector& v, const Terms& terms, Vector& tau) {
+    nb::gil_scoped_acquire acquire;
+    try {
+      const auto size = static_cast<std::size_t>(
+          q.size() + n.size() + v.size() + terms.H.size() + terms.h.size() + terms.g.size() +
+          4 * terms.value.size() + terms.J.size() + terms.drift.size());
+      double* block = new double[size];
+      nb::capsule owner(block, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+      double* at = block;
+      auto put = [&at](const auto& m) {  // row by row: C order
+        for (Eigen::Index i = 0; i < m.rows(); ++i)
+          for (Eigen::Index j = 0; j < m.cols(); ++j) *at++ = m(i, j);
+      };
+      put(q), put(n), put(v), put(terms.H), put(terms.h), put(terms.g), put(terms.value);
+      put(terms.target), put(terms.error), put(terms.error_rate), put(terms.J), put(terms.drift);
+      const std::size_t shape[1] = {size};
+      nb::object out = law(k, t, nb::ndarray<nb::numpy, const double>(block, 1, shape, owner));
+      tau = nb::cast<Vector>(out);
+      if (tau.size() != nu) throw std::invalid_argument("the law's torques have a wrong size");
+    } catch (nb::python_error& error) {
+      raised = nb::borrow(error.value());
+      throw LawRaised();
+    } catch (const std::exception& error) {  // a torque nanobind cannot take
+      raised = nb::module_::import_("builtins").attr("TypeError")(error.what());
+      throw LawRaised();
+    }
+  };
 }
 
 }  // namespace
@@ -211,6 +257,32 @@ NB_MODULE(_native, m) {
       .field("wrench", &DisturbanceSpec::wrench)
       .field("start", &DisturbanceSpec::start)
       .field("end", &DisturbanceSpec::end);
+  Spec<MujocoSpec>(m, "MujocoSpec",
+                   "A MuJoCo plant the loop steps (wmm.sim.plants.mujoco.MuJoCoPlant).")
+      .field("library", &MujocoSpec::library)
+      .field("model", &MujocoSpec::model)
+      .field("data", &MujocoSpec::data)
+      .field("substeps", &MujocoSpec::substeps)
+      .field("actuator_tau", &MujocoSpec::actuator_tau)
+      .field("joint_qpos", &MujocoSpec::joint_qpos)
+      .field("joint_idx_q", &MujocoSpec::joint_idx_q)
+      .field("joint_nq", &MujocoSpec::joint_nq)
+      .field("nu_dof", &MujocoSpec::nu_dof)
+      .field("wheel_body", &MujocoSpec::wheel_body)
+      .field("wheel_dof", &MujocoSpec::wheel_dof)
+      .field("wheel_radius", &MujocoSpec::wheel_radius)
+      .field("geom_slot", &MujocoSpec::geom_slot)
+      .field("floor_geom", &MujocoSpec::floor_geom)
+      .field("normals", &MujocoSpec::normals)
+      .field("ee_site", &MujocoSpec::ee_site)
+      .field("bad_warnings", &MujocoSpec::bad_warnings)
+      .field("disturbance_body", &MujocoSpec::disturbance_body)
+      .field("disturbance_point", &MujocoSpec::disturbance_point);
+  m.def("mujoco_compiled", &mujoco_compiled,
+        "Whether the core was built with MuJoCo's headers (it can step the MuJoCo plant).");
+  m.def("mujoco_header_version", &mujoco_header_version,
+        "The MuJoCo version (mj_version()) the core was built with, 0 without.");
+
   Spec<RunSpec>(m, "RunSpec", "A closed-loop run: its length, envelope, sensor and motors.")
       .field("steps", &RunSpec::steps)
       .field("dt", &RunSpec::dt)
@@ -229,7 +301,8 @@ NB_MODULE(_native, m) {
       .field("lag", &RunSpec::lag)
       .field("disturbances", &RunSpec::disturbances)
       .field("shared", &RunSpec::shared)
-      .field("check_every", &RunSpec::check_every);
+      .field("check_every", &RunSpec::check_every)
+      .field("mujoco", &RunSpec::mujoco);
 
   // ------------------------------------------------------------------------- records
   by_key(Record<RunOutput>(m, "RunOutput", "A run's record (readable by key too).")
@@ -252,6 +325,7 @@ NB_MODULE(_native, m) {
              .field("q_measured", &RunOutput::q_measured)
              .field("nu_measured", &RunOutput::nu_measured)
              .field("law_series", &RunOutput::law_series)
+             .field("observed", &RunOutput::observed)
              .field("max_lateral_velocity", &RunOutput::max_lateral_velocity)
              .field("saturated_steps", &RunOutput::saturated_steps)
              .field("elapsed", &RunOutput::elapsed)
@@ -319,7 +393,32 @@ NB_MODULE(_native, m) {
             out.interrupt_type = interrupt_type;
             return out;
           },
-          "spec"_a);
+          "spec"_a)
+      .def(
+          "run_with_law",
+          [](Engine& e, const RunSpec& spec, nb::callable law) {
+            // The loop with a law written in Python (called once per period, the lock taken
+            // for it); returns the record and the exception the law raised, or None.
+            std::string interrupt_type;
+            auto interrupted = [&interrupt_type](std::string& why) {
+              nb::gil_scoped_acquire acquire;
+              if (PyErr_CheckSignals() == 0) return false;
+              nb::python_error error;
+              interrupt_type = nb::cast<std::string>(error.type().attr("__name__"));
+              why = nb::cast<std::string>(nb::str(error.value()));
+              return true;
+            };
+            nb::object raised = nb::none();
+            const PythonLaw call = python_law(std::move(law), raised, e.nu());
+            RunOutput out;
+            {
+              nb::gil_scoped_release release;
+              out = e.run(spec, interrupted, &call);
+            }
+            out.interrupt_type = interrupt_type;
+            return nb::make_tuple(out, raised);
+          },
+          "spec"_a, "law"_a);
 
   // ------------------------------------------------------------------------- timings
   nb::module_ timings = m.def_submodule("bench", "Timings made and measured inside C++.");

@@ -163,6 +163,9 @@ struct Dynamics {
   void bias(const Vector& q, const Vector& v) {
     robot->S.project(calls::nle(robot->model, data, q, v), h);
   }
+  void gravity(const Vector& q) {
+    robot->S.project(calls::gravity(robot->model, data, q), g);
+  }
   void coriolis_gravity(const Vector& q, const Vector& v) {
     C.noalias() = robot->S.dense.transpose() *
                   (calls::coriolis(robot->model, data, q, v) * robot->S.dense);

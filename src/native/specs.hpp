@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -91,6 +92,28 @@ struct DisturbanceSpec {
   double start = 0.0, end = 0.0;
 };
 
+// What the Python plant tells the core (MuJoCoPlant.native_spec).
+struct MujocoSpec {
+  std::string library;                // the path of the libmujoco the Python module loaded
+  std::uintptr_t model = 0, data = 0;  // its mjModel* and mjData*
+  int substeps = 2;
+  std::vector<int> actuator_tau;  // index into tau of each actuator
+  // the robot's joints after the root: their qpos and qvel addresses, and their place in q
+  std::vector<int> joint_qpos, joint_idx_q, joint_nq;
+  std::vector<int> nu_dof;  // the qvel index of each entry of nu
+  // the wheels, right then left: body, spin dof, radius
+  std::vector<int> wheel_body, wheel_dof;
+  std::vector<double> wheel_radius;
+  std::vector<int> geom_slot;  // each geom's place among the contact normals, or -1
+  int floor_geom = -1;
+  int normals = 0;             // how many contact normals (two wheels, the casters)
+  int ee_site = -1;
+  std::vector<int> bad_warnings;  // the warnings that end a run (bad qpos, qvel, qacc, ctrl)
+  // the wrenches: each one's body and the frame's point in it
+  std::vector<int> disturbance_body;
+  std::vector<Eigen::Vector3d> disturbance_point;
+};
+
 struct RunSpec {
   int steps = 0;
   double dt = 1e-3;
@@ -105,6 +128,7 @@ struct RunSpec {
   std::vector<DisturbanceSpec> disturbances;
   bool shared = true;  // the controller's model is the plant's and the sensor exact
   int check_every = 250;
+  MujocoSpec mujoco;   // the MuJoCo plant to step (its model 0: the model plant)
 };
 
 struct RunOutput {
@@ -115,6 +139,7 @@ struct RunOutput {
   std::string what;  // the singular matrix's name
   Vector t;
   RowMatrix q, nu, tau, tau_commanded, x, xd, error, q_measured, nu_measured, law_series;
+  RowMatrix observed;  // the MuJoCo plant's observations per sample (MujocoPlant::observe)
   double max_lateral_velocity = 0.0;
   int saturated_steps = 0;
   double elapsed = 0.0;  // [s] of the loop itself
@@ -126,6 +151,7 @@ struct RunOutput {
 struct Terms {
   Matrix H, J;
   Vector h, value, target, error, error_rate, drift;
+  Vector g;  // Gbar: filled for a law written in Python (PythonLaw), which may read it
 };
 
 // Timings measured inside C++ [ns per call]: the median and every sample.

@@ -86,6 +86,20 @@ class State:
         self._kinematics: pin.Data | None = None
         self._dynamics: pin.Data | None = None
 
+    @classmethod
+    def trusted(cls, robot: MobileManipulator, q: np.ndarray, nu: np.ndarray,
+                v: np.ndarray) -> State:
+        """A state from arrays its caller vouches for: read-only, checked, ``v = S nu``.
+
+        For the native loop, which hands a law the state it measured and checked, in fresh
+        read-only arrays: nothing is validated or copied again.
+        """
+        state = cls.__new__(cls)
+        state.robot, state.q, state.nu, state.v = robot, q, nu, v
+        state._cache = {}
+        state._kinematics = state._dynamics = None
+        return state
+
     def __del__(self) -> None:
         try:
             for data in (self._kinematics, self._dynamics):

@@ -46,9 +46,14 @@ def as_law(controller: object, robot: MobileManipulator) -> Callable:
     return lambda t, q, nu, state=None: controller(t, q, nu)
 
 
+#: float64's dtype: a dtype is compared by identity (comparing with ``np.float64`` converts).
+_FLOAT64 = np.dtype(np.float64)
+
+
 def checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
     """Wrap the law: tag its exceptions and check the torques it returns."""
     max_torque = limits.max_torque
+    shape = (size,)
 
     def torque(t: float, q: np.ndarray, nu: np.ndarray, state=None) -> np.ndarray:
         try:
@@ -57,15 +62,20 @@ def checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
             raise
         except Exception as exc:
             raise ControllerFailed(str(exc)) from exc
-        if tau.__class__ is not np.ndarray or tau.dtype != np.float64 or tau.shape != (size,):
+        if tau.__class__ is not np.ndarray or tau.dtype is not _FLOAT64 or tau.shape != shape:
             tau = as_torques(tau, size, t)
-        peak = abs(tau).max()
-        if not peak <= max_torque:  # also NaN
-            what = "non-finite torques" if not math.isfinite(peak) else (
-                f"a torque of {peak:.3g} N m, over the ceiling max_torque = {max_torque:.3g}")
-            raise Diverged(f"the controller returned {what} at t = {t:.6g} s")
+        for value in tau.tolist():  # a few floats: faster than NumPy's reductions
+            if not -max_torque <= value <= max_torque:  # also NaN
+                _over_the_ceiling(tau, max_torque, t)
         return tau
     return torque
+
+
+def _over_the_ceiling(tau: np.ndarray, max_torque: float, t: float) -> None:
+    peak = float(abs(tau).max())
+    what = "non-finite torques" if not math.isfinite(peak) else (
+        f"a torque of {peak:.3g} N m, over the ceiling max_torque = {max_torque:.3g}")
+    raise Diverged(f"the controller returned {what} at t = {t:.6g} s")
 
 
 def as_torques(tau: object, size: int, t: float) -> np.ndarray:
@@ -89,4 +99,48 @@ def as_torques(tau: object, size: int, t: float) -> np.ndarray:
     raise ControllerFailed(message) from InvalidArgumentError(message)
 
 
-__all__ = ["ControllerFailed", "as_law", "as_torques", "checked"]
+def native_callback(controller: Controller, limits: DivergenceLimits,
+                    record: Callable[[int, dict], None] | None) -> Callable:
+    """The law as the native loop calls it, once per period, with terms computed in C++.
+
+    The callback takes the sample ``k``, its time and one fresh read-only array holding the
+    measured state's ``q``, ``nu``, ``v``, ``Hbar``, ``Cbar nu + Gbar``, ``Gbar`` and the law's
+    stack (value, target, error, its rate, ``J`` and drift), builds a
+    :class:`~wmm.dynamics.state.State` on views of it with those already computed, and
+    returns the checked torques of ``controller.compute``: the law's code reads
+    ``self.tasks.compute(state, t)`` and ``terms.mass_matrix(state)`` as on the Python loop,
+    and makes no Pinocchio call for them. ``record(k, estimates)`` gets the law's
+    :meth:`~Controller.observe` after each call.
+    """
+    from wmm.dynamics.terms import BIAS, GRAVITY, HBAR
+    from wmm.tasks import TaskTerms
+
+    model = controller.robot
+    assert model is not None
+    torque = checked(as_law(controller, model), model.nu_size, limits)
+    stack = getattr(controller, "tasks", None)
+    stack_key, dim, n = id(stack), stack.dim, model.nu_size
+    sizes = [model.nq, n, model.nv, n * n, n, n, dim, dim, dim, dim, dim * n, dim]
+    ends = np.cumsum(sizes).tolist()
+    (q_, nu_, v_, H_, h_, g_, value_, target_, error_, rate_, J_, drift_) = [
+        slice(a, b) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
+    trusted, observe = State.trusted, controller.observe
+    if type(controller).observe is Controller.observe:  # the interface's: nothing to record
+        record = None
+
+    def call(k: int, t: float, block: np.ndarray) -> np.ndarray:
+        q, nu = block[q_], block[nu_]
+        state = trusted(model, q, nu, block[v_])
+        cache = state.cache
+        cache[HBAR] = block[H_].reshape(n, n)
+        cache[BIAS], cache[GRAVITY] = block[h_], block[g_]
+        cache[stack_key, t] = TaskTerms(block[value_], block[target_], block[error_],
+                                        block[rate_], block[J_].reshape(dim, n), block[drift_])
+        tau = torque(t, q, nu, state)
+        if record is not None:
+            record(k, observe())
+        return tau
+    return call
+
+
+__all__ = ["ControllerFailed", "as_law", "as_torques", "checked", "native_callback"]

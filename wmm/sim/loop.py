@@ -54,7 +54,7 @@ from wmm.log import notice
 from wmm.model.robot import MobileManipulator
 from wmm.sim.actuators import Actuator, ExactActuator
 from wmm.sim.divergence import Diverged, DivergenceLimits, check_envelope, check_start
-from wmm.sim.law import ControllerFailed, as_law, checked
+from wmm.sim.law import ControllerFailed, as_law, checked, native_callback
 from wmm.sim.plants import ModelPlant, Plant
 from wmm.sim.plants.model import solve_ivp_run
 from wmm.sim.progress import Progress
@@ -439,19 +439,26 @@ def _run_native(run: _Run, recorder: Recorder,
     controller, sensor = run.controller, run.sensor
     run.plant.reset(run.q, run.nu)
     shared = sensor.exact and controller.robot is run.robot
-    out = native.run(run.robot, controller, run.plant, sensor, run.actuator, run.q, run.nu,
-                     run.steps, run.dt, run.limits, shared)
+    in_python = native.runs_in_python(controller)
+    law = native_callback(controller, run.limits, recorder.record_series) if in_python else None
+    out, raised = native.run(run.robot, controller, run.plant, sensor, run.actuator, run.q,
+                             run.nu, run.steps, run.dt, run.limits, shared, law)
     measured = not sensor.exact
     recorder.adopt({"q_pin": out.q, "q_measured": out.q_measured if measured else None,
                     "nu_measured": out.nu_measured if measured else None, "t": out.t,
                     "nu": out.nu, "tau": out.tau, "tau_commanded": out.tau_commanded,
                     "x": out.x, "xd": out.xd, "error": out.error}, out.count)
-    series = _NATIVE_SERIES.get(controller.native_spec().kind)
-    if series is not None and out.count:
-        recorder.observed[series] = out.law_series
+    if in_python:
+        run.meta["law_in"] = "python"
+    else:
+        series = _NATIVE_SERIES.get(controller.native_spec().kind)
+        if series is not None and out.count:
+            recorder.observed[series] = out.law_series
     if out.status == "completed":
         report(run.steps)
         return "completed", None
+    if out.status == "law-raised":
+        return _status_of(raised)
     return out.status, _native_cause(out)
 
 

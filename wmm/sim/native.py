@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -127,8 +127,25 @@ def trajectory_spec(trajectory) -> _native.TrajectorySpec:
     return _typed(describe(), _native.TrajectoryKind)
 
 
+def runs_in_python(controller) -> bool:
+    """Whether the native loop calls this law in Python: it has no native description.
+
+    Such a law gets, once per period, a state whose terms (``Hbar``, ``Cbar nu + Gbar``,
+    ``Gbar``, and its stack's) were computed in C++ (:func:`wmm.sim.law.native_callback`).
+    """
+    describe = getattr(controller, "native_spec", None)
+    return not callable(describe) or describe() is None
+
+
 def law_spec(controller) -> _native.LawSpec:
-    """Describe a law through its ``native_spec``, with its gains and limits as they are now."""
+    """Describe a law through its ``native_spec``, with its gains and limits as they are now.
+
+    A law that runs in Python (:func:`runs_in_python`) gets a stand-in the core never calls.
+    """
+    if runs_in_python(controller):
+        ones = np.ones(controller.tasks.dim)
+        return _spec("LawSpec", kind=_native.LawKind.computed_torque, kp=ones, kd=ones,
+                     max_condition=float(controller.robot.max_condition))
     return _typed(_described(controller, "law"), _native.LawKind)
 
 
@@ -262,6 +279,9 @@ class NativeController:
     def __init__(self, controller, plant_robot=None) -> None:
         if not AVAILABLE:
             raise Unsupported(REASON)
+        if runs_in_python(controller):  # the loop calls such a law; one state has no loop
+            raise Unsupported(f"has no law {getattr(controller, 'name', controller)!r} one "
+                              "state at a time (it runs in Python)")
         self.controller = controller
         self.robot = controller.robot
         self.plant_robot = plant_robot if plant_robot is not None else controller.robot
@@ -321,13 +341,15 @@ def _disturbances(robot, wrenches) -> list[_native.DisturbanceSpec]:
 
 # --------------------------------------------------------------------------- the loop
 def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator,
-        q: np.ndarray, nu: np.ndarray, steps: int, dt: float, limits,
-        shared: bool) -> _native.RunOutput:
+        q: np.ndarray, nu: np.ndarray, steps: int, dt: float, limits, shared: bool,
+        law: Callable | None = None) -> tuple[_native.RunOutput, BaseException | None]:
     """Run the closed loop in C++ (the interpreter's lock released); return its record.
 
     The run takes the controller's description as it is now (_control_specs). The sensor's
-    noise is drawn in Python (``sensor.reset``) so both loops see the same. The record's
-    fields are read by attribute (or by key, as wmm.loop reads them).
+    noise is drawn in Python (``sensor.reset``) so both loops see the same. With ``law`` (a
+    law written in Python, :func:`wmm.sim.law.native_callback`), the core calls it once per
+    period, the lock taken for the call; the record's status ``law-raised`` then says it
+    raised, and the exception returned beside the record is what it raised.
     """
     if sensor.exact is False:
         sensor.reset(steps, dt)
@@ -337,12 +359,16 @@ def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator
     spec = _spec("RunSpec", steps=int(steps), dt=float(dt), q0=np.array(q), nu0=np.array(nu),
                  max_torque=float(limits.max_torque), max_rate=float(limits.max_rate),
                  max_distance=float(limits.max_distance), shared=bool(shared), **parts)
+    raised = None
     with _borrowed(controller, robot, _control_specs(controller)) as engine:
-        out = engine.run(spec)
+        if law is None:
+            out = engine.run(spec)
+        else:
+            out, raised = engine.run_with_law(spec, law)
     plant.max_lateral_velocity = out.max_lateral_velocity
     if isinstance(actuator, Motors):
         actuator.saturated_steps = out.saturated_steps
-    return out
+    return out, raised
 
 
 def check_shapes(name: str, array: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
