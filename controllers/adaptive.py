@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 
@@ -62,12 +64,14 @@ class PayloadRegressor:
     def terms(self, state: State) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``H_i`` ``(4, n, n)``, ``C_i`` ``(4, n, n)`` and ``G_i`` ``(4, n)``."""
         S, ST = self.robot.S_matrix, self.robot.ST_matrix
-        H, C, G = [], [], []
+        Hs: list[np.ndarray] = []
+        Cs: list[np.ndarray] = []
+        Gs: list[np.ndarray] = []
         for model, data in zip(self.models, self.datas, strict=True):
-            H.append(ST.dot(pin.crba(model, data, state.q).dot(S)))
-            C.append(ST.dot(pin.computeCoriolisMatrix(model, data, state.q, state.v).dot(S)))
-            G.append(ST.dot(pin.computeGeneralizedGravity(model, data, state.q)))
-        H, C, G = np.array(H), np.array(C), np.array(G)
+            Hs.append(ST.dot(pin.crba(model, data, state.q).dot(S)))
+            Cs.append(ST.dot(pin.computeCoriolisMatrix(model, data, state.q, state.v).dot(S)))
+            Gs.append(ST.dot(pin.computeGeneralizedGravity(model, data, state.q)))
+        H, C, G = np.array(Hs), np.array(Cs), np.array(Gs)
         H[1:] -= H[0]
         C[1:] -= C[0]
         G[1:] -= G[0]
@@ -129,7 +133,7 @@ class AdaptivePayload(TaskSpaceComputedTorque):
                  forgetting_time: float = 5.0, initial_covariance: float = 1.0,
                  observer_gain: float = 20.0,
                  payload_frame: str | None = None, tasks: TaskStack | None = None,
-                 effort_limit: object = None, **options: object) -> None:
+                 effort_limit: object = None, **options: Any) -> None:
         super().__init__(robot, trajectory, kp, kd, tasks, **options)
         self.limits = None if effort_limit is None else effort_limits(robot, effort_limit)
         self.forgetting_time = check_positive("forgetting_time", forgetting_time)

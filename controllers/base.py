@@ -33,6 +33,8 @@ class TaskSpaceController(Controller):
             the stack has more rows than the robot has independent velocities.
     """
 
+    robot: MobileManipulator
+
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  tasks: TaskStack | None = None) -> None:
         self.robot = robot

@@ -62,7 +62,7 @@ class TaskSpaceComputedTorque(TaskSpaceController):
     """
 
     name = "computed-torque"
-    parameter_names = ("kp", "kd", "null_damping", "posture", "posture_gain")
+    parameter_names: tuple[str, ...] = ("kp", "kd", "null_damping", "posture", "posture_gain")
     #: The native core's name of this very class (a subclass is native only if it sets its
     #: own: one that changes the law must not inherit the core's).
     _native_kind: ClassVar[LawKind | None] = "computed_torque"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from controllers.computed_torque import TaskSpaceComputedTorque
@@ -56,7 +58,7 @@ class ComputedTorqueIntegral(TaskSpaceComputedTorque):
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
                  ki: float | np.ndarray = 5.0, tasks: TaskStack | None = None,
-                 effort_limit: object = None, **options: object) -> None:
+                 effort_limit: object = None, **options: Any) -> None:
         super().__init__(robot, trajectory, kp, kd, tasks, **options)
         self.ki = as_positive_gains("ki", ki, self.dim)
         self.limits = None if effort_limit is None else effort_limits(robot, effort_limit)

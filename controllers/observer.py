@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from controllers.computed_torque import TaskSpaceComputedTorque
@@ -48,6 +50,7 @@ class MomentumIntegrator:
             self._last = (t, p, beta, np.zeros_like(p))
             self.r = np.zeros_like(p)
             return self.r
+        assert self.r is not None  # set with self._last
         t_last, p0, beta_last, integral = self._last
         if t == t_last:
             return self.r
@@ -95,7 +98,7 @@ class DisturbanceObserver(TaskSpaceComputedTorque):
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
                  observer_gain: float = 20.0, tasks: TaskStack | None = None,
-                 effort_limit: object = None, **options: object) -> None:
+                 effort_limit: object = None, **options: Any) -> None:
         super().__init__(robot, trajectory, kp, kd, tasks, **options)
         self.observer_gain = check_positive("observer_gain", observer_gain)
         self.limits = None if effort_limit is None else effort_limits(robot, effort_limit)

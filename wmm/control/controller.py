@@ -75,4 +75,5 @@ class Controller(abc.ABC):
             InvalidArgumentError: If ``q`` or ``nu`` has a wrong shape, a non-finite value,
                 or a cos/sin pair that is not unit length.
         """
+        assert self.robot is not None  # a law is called on its robot
         return self.compute(float(t), State(self.robot, q, nu))
