@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -47,6 +48,13 @@ class Circle:
     lead: float = 0.0
     ramp: float = 0.0
 
+    if TYPE_CHECKING:  # the constants __post_init__ stores (_freeze), not fields
+        _w: float = field(init=False)
+        _radii: np.ndarray = field(init=False)
+        _centre: np.ndarray = field(init=False)
+        _radii_w: np.ndarray = field(init=False)
+        _radii_w2: np.ndarray = field(init=False)
+
     def __post_init__(self) -> None:
         check_positive("Circle.radius", self.radius)
         check_positive("Circle.speed", self.speed)
@@ -86,6 +94,6 @@ class Circle:
 
 
 
-def circle(**kwargs: float) -> Circle:
+def circle(**kwargs: Any) -> Circle:
     """Return a :class:`Circle` (keyword arguments are its fields)."""
     return Circle(**kwargs)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -41,6 +42,12 @@ class FigureEight:
     bob: float = 0.1
     start: tuple[float, float] = (0.0, 0.5)
 
+    if TYPE_CHECKING:  # the constants __post_init__ stores (_freeze), not fields
+        _w: float = field(init=False)
+        _base: np.ndarray = field(init=False)
+        _first: np.ndarray = field(init=False)
+        _second: np.ndarray = field(init=False)
+
     def __post_init__(self) -> None:
         check_positive("FigureEight.period", self.period)
         w = 2 * math.pi / self.period
@@ -68,6 +75,6 @@ class FigureEight:
 
 
 
-def figure_eight(**kwargs: float) -> FigureEight:
+def figure_eight(**kwargs: Any) -> FigureEight:
     """Return a :class:`FigureEight` (keyword arguments are its fields)."""
     return FigureEight(**kwargs)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +35,11 @@ class PaperLine:
     platform_y: float = 0.5
     ee_x: float = 0.0
     ramp: float = 0.0
+
+    if TYPE_CHECKING:  # the constants __post_init__ stores (_freeze), not fields
+        _start: np.ndarray = field(init=False)
+        _rate: np.ndarray = field(init=False)
+        _zero: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
         _check_ramp("PaperLine", self.ramp)
