@@ -19,6 +19,7 @@ import os
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import NoReturn
 from xml.etree import ElementTree
 from xml.parsers import expat
 
@@ -78,7 +79,7 @@ def parse_xml(path: Path) -> tuple[ElementTree.Element, dict[ElementTree.Element
     parser = expat.ParserCreate()
     parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
 
-    def refuse(*args: object) -> None:
+    def refuse(*args: object) -> NoReturn:
         raise _Refused(f"line {parser.CurrentLineNumber}: entity declarations and external "
                        "entities are refused")
 

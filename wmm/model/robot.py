@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import pinocchio as pin
@@ -21,6 +22,9 @@ from wmm.exceptions import InvalidArgumentError, RobotDescriptionError
 from wmm.model import build as model_mod
 from wmm.model import drive as drive_mod
 from wmm.model.coordinates import Coordinates
+
+if TYPE_CHECKING:
+    from wmm.model.params import PaperParameters
 
 #: Name of the frame added at C, a distance d ahead of the axle midpoint P.
 C_FRAME = "C"
@@ -61,6 +65,11 @@ class MobileManipulator:
         arm_joint_ids: Joints after the root other than the wheels (the paper's theta_i).
         wheel_ids: ``(left, right)`` wheel joint ids.
     """
+
+    # Only the robots of wmm.model.robots.paper_robot have these (read them with getattr):
+    # the parameters and the number of links they were generated from.
+    paper_parameters: PaperParameters
+    links: int
 
     def __init__(
         self,
@@ -108,22 +117,25 @@ class MobileManipulator:
             raise InvalidArgumentError(f"d: expected a finite distance >= 0 [m], got {d!r}")
         self.max_condition = check_positive("max_condition", max_condition)
         _check_wheels(wheels)
-        self.wheel_ids = tuple(model_mod.joint_id(model, w, "wheels") for w in wheels)
+        self.wheel_ids = cast("tuple[int, int]", tuple(  # two: _check_wheels
+            model_mod.joint_id(model, w, "wheels") for w in wheels))
         for wheel_name, index in zip(wheels, self.wheel_ids, strict=True):
             if model.joints[index].nv != 1:
                 raise RobotDescriptionError(f"wheels: joint {wheel_name!r} is not a revolute "
                                             "wheel joint (nv = 1)")
+        self.wheel_radius: tuple[float, float]
         if wheel_radius is None:
-            self.wheel_radius = tuple(
+            self.wheel_radius = cast("tuple[float, float]", tuple(
                 model_mod.wheel_radius_from_geometry(collision_model, index, wheel_name)
-                for wheel_name, index in zip(wheels, self.wheel_ids, strict=True))
+                for wheel_name, index in zip(wheels, self.wheel_ids, strict=True)))
         else:
             try:
                 radii = np.broadcast_to(np.asarray(wheel_radius, dtype=float), (2,))
             except (TypeError, ValueError):
                 raise InvalidArgumentError(f"wheel_radius: expected a radius [m] or (left, "
                                            f"right) radii, got {wheel_radius!r}") from None
-            self.wheel_radius = tuple(check_positive("wheel_radius", r) for r in radii)
+            self.wheel_radius = cast("tuple[float, float]", tuple(
+                check_positive("wheel_radius", r) for r in radii))
 
         self._source = dict(model=model.copy(), ee_frame=ee_frame, wheels=tuple(wheels),
                             d=self.d, visual_model=visual_model,
@@ -153,8 +165,8 @@ class MobileManipulator:
                 "the arm")
         self._frame_ids = (ee, self.model.getFrameId(C_FRAME))
 
-        self._wheels = tuple(drive_mod.Wheel(j, r)
-                             for j, r in zip(self.wheel_ids, self.wheel_radius, strict=True))
+        self._wheels = cast("tuple[drive_mod.Wheel, drive_mod.Wheel]", tuple(
+            drive_mod.Wheel(j, r) for j, r in zip(self.wheel_ids, self.wheel_radius, strict=True)))
         q0 = pin.neutral(self.model)
         self.half_track = self._check_half_track(half_track, q0, data)
         self.drive = drive_mod.derive_drive(self.model, data, q0, self._wheels)

@@ -7,6 +7,7 @@ specific beyond file locations, joint names and a comfortable posture.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -90,7 +91,8 @@ def example_robot_data_share() -> Path:
     marker = "example-robot-data/robots/tiago_description/robots/tiago.urdf"
     for file in distribution.files or ():
         if str(file).replace("\\", "/").endswith(marker):
-            return Path(distribution.locate_file(file)).parents[4]
+            # a path (typeshed's SimplePath lacks __fspath__)
+            return Path(cast(Path, distribution.locate_file(file))).parents[4]
     raise RobotDescriptionError(
         f"example-robot-data {distribution.version}: no {marker} among its files")
 
@@ -116,7 +118,8 @@ def tiago(hand: bool = False, d: float = 0.2, max_condition: float = 1e8) -> Mob
     share = example_robot_data_share()
     name = "tiago.urdf" if hand else "tiago_no_hand.urdf"
     path = share / "example-robot-data" / "robots" / "tiago_description" / "robots" / name
-    movable = [joint.get("name") for joint in parse_xml(path)[0].findall("joint")
+    movable = [cast(str, joint.get("name"))  # URDF joints are named
+               for joint in parse_xml(path)[0].findall("joint")
                if joint.get("type") not in ("fixed", None)]
     locked = {name: 0.0 for name in movable if name not in TIAGO_JOINTS}
     robot = MobileManipulator.from_urdf(
