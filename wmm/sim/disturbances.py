@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -91,4 +92,5 @@ def parse(text: str) -> Wrench:
                                    f"torque), got {len(numbers)} in {text!r}")
     force = [*numbers, 0.0][:3] if len(numbers) == 2 else numbers[:3]
     torque = numbers[3:6] if len(numbers) == 6 else [0.0, 0.0, 0.0]
-    return Wrench(target, tuple(force), tuple(torque), start, end)
+    return Wrench(target, cast("tuple[float, float, float]", tuple(force)),  # 3 each
+                  cast("tuple[float, float, float]", tuple(torque)), start, end)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -16,6 +17,9 @@ from wmm.dynamics.state import State
 from wmm.exceptions import InvalidArgumentError, SingularJacobianError
 from wmm.model.robot import MobileManipulator
 from wmm.sim.divergence import Diverged, DivergenceLimits
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
 
 
 class ControllerFailed(Exception):
@@ -71,7 +75,7 @@ def checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
 def as_torques(tau: object, size: int, t: float) -> np.ndarray:
     """Return a law's output as ``size`` real torques, or raise naming what it returned."""
     what = None
-    if np.iscomplexobj(tau):  # refused, not truncated to its real part
+    if np.iscomplexobj(cast("npt.ArrayLike", tau)):  # refused, not truncated to its real part
         what, expected = f"complex torques (dtype {np.asarray(tau).dtype})", "real numbers"
     else:
         try:

@@ -35,7 +35,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import Literal, NamedTuple, Protocol, cast
 
 import numpy as np
 
@@ -60,6 +60,7 @@ from wmm.sim.plants.model import solve_ivp_run
 from wmm.sim.progress import Progress
 from wmm.sim.recorder import Recorder, recording_stack
 from wmm.sim.sensors import ExactSensor, Sensor
+from wmm.specs import LawSpec
 from wmm.tasks import TaskStack
 from wmm.trajectories import Trajectory
 
@@ -398,6 +399,7 @@ def _run_steps(run: _Run, recorder: Recorder, report: Progress) -> None:
             q_m, nu_m = q_true, nu_true
         else:
             q_m, nu_m = sensor.measure(k, q_true, nu_true)
+            assert recorder.q_measured is not None and recorder.nu_measured is not None
             recorder.q_measured[k], recorder.nu_measured[k] = q_m, nu_m
         tau_commanded = torque(t, q_m, nu_m, truth if shared else None)
         _record_tasks(recorder, k, t, truth, estimates)
@@ -405,7 +407,10 @@ def _run_steps(run: _Run, recorder: Recorder, report: Progress) -> None:
         recorder.record_torques(k, tau_commanded, tau)
         if k == run.steps:
             break
-        plant.step((lambda s, qs, nus: torque(s, qs, nus)) if continuous else tau, run.dt)
+        if continuous:  # the model plant (_check_mode), the law in every RK4 stage
+            cast(ModelPlant, plant).step(lambda s, qs, nus: torque(s, qs, nus), run.dt)
+        else:
+            plant.step(tau, run.dt)
         report(k + 1)
 
 
@@ -424,6 +429,15 @@ def _record_tasks(recorder: Recorder, k: int, t: float, truth: State,
         raise ControllerFailed(str(exc)) from exc
 
 
+class _NativeLaw(Protocol):
+    """What the native loop reads of a law it runs (:func:`wmm.sim.native.unsupported`)."""
+
+    robot: MobileManipulator
+
+    def native_spec(self) -> LawSpec:
+        """The core's description of the law (never None for a law the core runs)."""
+
+
 #: The law's series of the native loop's record, by the law's kind.
 _NATIVE_SERIES = {"integral": "integral_state", "observer": "disturbance_estimate"}
 
@@ -436,11 +450,12 @@ def _run_native(run: _Run, recorder: Recorder,
     """
     from wmm.sim import native
 
-    controller, sensor = run.controller, run.sensor
+    # a law and a plant the core runs: native.unsupported() said so
+    controller, sensor = cast(_NativeLaw, run.controller), run.sensor
     run.plant.reset(run.q, run.nu)
     shared = sensor.exact and controller.robot is run.robot
-    out = native.run(run.robot, controller, run.plant, sensor, run.actuator, run.q, run.nu,
-                     run.steps, run.dt, run.limits, shared)
+    out = native.run(run.robot, controller, cast(ModelPlant, run.plant), sensor, run.actuator,
+                     run.q, run.nu, run.steps, run.dt, run.limits, shared)
     measured = not sensor.exact
     recorder.adopt({"q_pin": out.q, "q_measured": out.q_measured if measured else None,
                     "nu_measured": out.nu_measured if measured else None, "t": out.t,

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 import pinocchio as pin
@@ -167,8 +167,8 @@ class Mismatch:
                 placement.translation = placement.translation + np.array(
                     [0.0, side * self.half_track_error, 0.0])
                 model.jointPlacements[j] = placement
-        true = robot.derive(model=model, wheel_radius=tuple(
-            r * (1 + self.wheel_radius_error) for r in robot.wheel_radius))
+        true = robot.derive(model=model, wheel_radius=cast("tuple[float, float]", tuple(
+            r * (1 + self.wheel_radius_error) for r in robot.wheel_radius)))
         return self._with_payload(true, model)
 
     def _with_payload(self, robot: MobileManipulator, model: pin.Model) -> MobileManipulator:

@@ -17,6 +17,7 @@ import contextlib
 import dataclasses
 import threading
 from collections.abc import Iterator
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,8 +29,11 @@ from wmm.sim.plants.model import ModelPlant
 from wmm.sim.sensors import Sensor
 from wmm.tasks import TaskStack
 
+if TYPE_CHECKING:
+    from wmm.specs import LawSpec, TaskSpec, TrajectorySpec
+
 try:
-    from wmm import _native
+    import wmm._native as _native  # as a module, for the type checker too
 except ImportError as exc:  # built with WMM_NATIVE=OFF, or no compiler at install
     _native = None
     REASON = f"needs the native core, which is not built ({exc})"
@@ -85,7 +89,7 @@ def model_spec(robot) -> _native.ModelSpec:
                  joint_nq=[a.nq for a in after_root])
 
 
-def _typed(spec: object, kinds: object = None):
+def _typed(spec: TaskSpec | TrajectorySpec | LawSpec, kinds: object = None):
     """The core's typed structure of a description of :mod:`wmm.specs` (same name, fields)."""
     fields = {}
     for field in dataclasses.fields(spec):
@@ -332,7 +336,11 @@ def run(robot, controller, plant: ModelPlant, sensor: Sensor, actuator: Actuator
     if sensor.exact is False:
         sensor.reset(steps, dt)
     actuator.reset(steps, dt)
-    parts = {**plant.native_spec(), **sensor.native_spec(), **actuator.native_spec()}
+    plant_part, sensor_part, actuator_part = (plant.native_spec(), sensor.native_spec(),
+                                              actuator.native_spec())
+    # each part has one: unsupported() said so
+    assert plant_part is not None and sensor_part is not None and actuator_part is not None
+    parts = {**plant_part, **sensor_part, **actuator_part}
     parts["disturbances"] = [_spec("DisturbanceSpec", **d) for d in parts["disturbances"]]
     spec = _spec("RunSpec", steps=int(steps), dt=float(dt), q0=np.array(q), nu0=np.array(nu),
                  max_torque=float(limits.max_torque), max_rate=float(limits.max_rate),

@@ -36,6 +36,7 @@ class Progress:
             if self._callback is not None:
                 self._callback(step, self.steps)
             else:
+                assert self._bar is not None  # not silent, no callback: the bar
                 self._bar.n = step
                 self._bar.refresh()
         except Exception as exc:

@@ -107,8 +107,10 @@ class Recorder:
         self.x = np.full((rows, stack.dim), np.nan)
         self.xd = np.full((rows, stack.dim), np.nan)
         self.error = np.full((rows, stack.dim), np.nan)
-        self.q_measured = np.full((rows, robot.nq), np.nan) if measured else None
-        self.nu_measured = np.full((rows, robot.nu_size), np.nan) if measured else None
+        self.q_measured: np.ndarray | None = (np.full((rows, robot.nq), np.nan) if measured
+                                              else None)
+        self.nu_measured: np.ndarray | None = (np.full((rows, robot.nu_size), np.nan)
+                                               if measured else None)
 
     def adopt(self, arrays: dict[str, np.ndarray | None], count: int) -> None:
         """Take ``arrays`` (``n`` rows each, NaN after ``count``) as the record."""
@@ -157,6 +159,7 @@ class Recorder:
                 self.record_series(k, estimates())
         if self.q_measured is not None and k > 0 and np.isnan(self.q_measured[k]).any():
             # the sensor stopped the run: the controller's last measurement stands
+            assert self.nu_measured is not None  # set with q_measured
             self.q_measured[k] = self.q_measured[k - 1]
             self.nu_measured[k] = self.nu_measured[k - 1]
         held = k - 1 if k > 0 else None
@@ -192,6 +195,7 @@ class Recorder:
             error[:] = np.nan
         series = {"error": error, "tau_commanded": samples(self.tau_commanded)}
         if self.q_measured is not None:
+            assert self.nu_measured is not None  # set with q_measured
             series["q_measured"] = samples(self.q_measured)
             series["nu_measured"] = samples(self.nu_measured)
         series.update({name: samples(array) for name, array in self.observed.items()})

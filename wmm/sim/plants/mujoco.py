@@ -151,7 +151,7 @@ def _find_casters(robot: MobileManipulator) -> list[tuple[float, float, float]]:
     """
     geometry = robot.collision_model if robot.collision_model is not None else \
         robot.visual_model
-    casters = []
+    casters: list[tuple[float, float, float]] = []
     if geometry is None:
         return casters
     for item in geometry.geometryObjects:
