@@ -22,6 +22,7 @@ def run() -> None:
     """Run the ``wmm`` command line; an interrupt while it loads ends it in one line."""
     held: list[int] = []
     previous: dict[int, Any] = {}
+    sig: int
     try:
         try:
             for sig in SIGNALS:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import contextlib
 import math
 import signal
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import click
 import numpy as np
@@ -121,7 +121,8 @@ def _mismatch(payload: str | None, mass_scale: float | None,
     if payload is not None:
         values = numbers(payload, "--payload", (1, 4))
         try:
-            options["payload"] = Payload(values[0], tuple(values[1:4]) or (0, 0, 0))
+            options["payload"] = Payload(values[0], cast(  # 1 or 4 numbers
+                "tuple[float, float, float]", tuple(values[1:4]) or (0, 0, 0)))
         except WmmError as exc:
             _refuse(exc, "--payload")
     if mass_scale is not None:

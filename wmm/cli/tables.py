@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from collections.abc import Mapping
+
     from wmm.io.record import Record
 
 
@@ -31,7 +33,7 @@ def summary_table(result: Record, transient: float) -> str:
     return "\n".join(lines)
 
 
-def comparison_table(results: dict[str, Record], transient: float) -> str:
+def comparison_table(results: Mapping[str, Record], transient: float) -> str:
     """One line per controller: each task's largest error after the transient, and status."""
     first = next(iter(results.values()))
     tasks = first.meta.get("tasks", [])
