@@ -8,6 +8,7 @@ paper's figures 2 (``paths.png``), 3 (``errors_end_effector.png``) and 4
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from pathlib import Path
@@ -115,6 +116,7 @@ def torques_figure(result: Record) -> Figure:
                 label += f" [{units[i]}]"
             line, = ax.plot(result.t, result.tau[:, i], label=label)
             if differs:
+                assert commanded is not None  # differs: there are commanded torques
                 ax.plot(result.t, commanded[:, i], "--", lw=0.8, color=line.get_color())
     wheels.set_ylabel("wheel torque [N m]")
     joints.set_ylabel("joint torque [N m] and force [N]" if mixed else
@@ -151,8 +153,8 @@ def save_figures(result: Record, directory: str | Path, transient: float = 10.0)
     """Write the PNG figures of :func:`figure_names` into ``directory``."""
     out = Path(directory)
     figures = [("paths.png", lambda: paths_figure(result))]
-    figures += [(f"errors_{task['slug']}.png", lambda task=task: error_figure(result, task,
-                                                                             transient))
+    figures += [(f"errors_{task['slug']}.png",  # a partial: mypy infers no lambda with defaults
+                 functools.partial(error_figure, result, task, transient))
                 for task in _tasks(result)]
     figures.append(("torques.png", lambda: torques_figure(result)))
     if "slip_lateral" in result.series:

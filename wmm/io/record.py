@@ -145,5 +145,5 @@ def _max(values: np.ndarray) -> float:
     return float(values.max()) if values.size else math.nan
 
 
-def _number(value: object) -> float:
+def _number(value: float | None) -> float:
     return math.nan if value is None else float(value)

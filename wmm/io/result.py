@@ -15,6 +15,7 @@ import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -226,7 +227,7 @@ class _SummaryCheck:
     def __init__(self, path: Path, columns: int) -> None:
         self.path, self.columns = path, columns
 
-    def refuse(self, name: str, value: object, expected: str) -> None:
+    def refuse(self, name: str, value: object, expected: str) -> NoReturn:
         raise InvalidArgumentError(f"path: {str(self.path)!r} is not a wmm summary: {name} is "
                                    f"{_describe(value)}, expected {expected}")
 

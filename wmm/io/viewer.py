@@ -242,6 +242,7 @@ class Viewer:
                 raise ViewerError(f"the meshcat server did not start (exit code "
                                   f"{self._server.poll()}): "
                                   f"{detail[-1] if detail else 'no output'}")
+        assert self._server.stdout is not None  # stdout=PIPE
         self._server.stdout.close()
         return lines[0].removeprefix("zmq_url="), lines[1].removeprefix("web_url=")
 
@@ -388,6 +389,7 @@ def _read_lines(process: subprocess.Popen, count: int, timeout: float) -> list[s
 
     Fewer if it closes its stdout or ``timeout`` [s] passes first.
     """
+    assert process.stdout is not None  # stdout=PIPE
     fd, data = process.stdout.fileno(), b""
     deadline = time.monotonic() + timeout
     while data.count(b"\n") < count:
