@@ -60,6 +60,7 @@ class FramePosition(Task):
         rows, frame_id = self.rows, self._frame_index
         x = state.frame_position(frame_id)[rows]
         J = state.frame_jacobian(frame_id)[rows]
+        assert reference is not None  # the stack gives a position task its rows
         xd, xd_dot, xd_ddot = reference
         return TaskTerms(x, xd, x - xd, J.dot(state.nu) - xd_dot, J,
                          state.frame_drift(frame_id)[rows] - xd_ddot)
