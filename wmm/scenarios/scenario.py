@@ -9,7 +9,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -177,7 +177,8 @@ class Scenario:
             model: The controller's own robot model, when it differs from the truth.
             overrides: Gains and options passed to the controller.
         """
-        law = controller_class(name)
+        # built as law(robot, trajectory, tasks=..., **options): the laws' contract
+        law: Callable[..., Controller] = controller_class(name)
         setup = setup if setup is not None else self.setup()
         robot = model if model is not None else setup.robot
         options = {**self.controller_options(robot).get(name, {}), **overrides}
@@ -191,7 +192,7 @@ class Scenario:
             plant: str = "model", plant_options: dict | None = None,
             duration: float | None = None, dt: float | None = None,
             gains: dict | None = None, setup: Setup | None = None, plants: dict | None = None,
-            **simulate_options: object) -> Result:
+            **simulate_options: Any) -> Result:
         """Run this scenario with a controller on a perturbed plant; return the result.
 
         The controller keeps the scenario's nominal robot; the plant simulates the true one
