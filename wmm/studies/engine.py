@@ -22,6 +22,7 @@ import time
 import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from distributed import WorkerPlugin
 
@@ -165,7 +166,8 @@ def _interrupts_held() -> Iterator[None]:
     def note(signum: int, frame: object) -> None:
         noted.append(signum)
 
-    handlers = {}
+    handlers: dict[int, Any] = {}  # what signal.signal returned: a handler, SIG_DFL, SIG_IGN
+    sig: int
     for sig in _HELD:
         handler = signal.getsignal(sig)
         if handler not in (signal.SIG_IGN, None):  # ignored (nohup), or not Python's

@@ -9,8 +9,12 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from wmm.studies.axes import AXES
+
+if TYPE_CHECKING:
+    from wmm.sim.perturbations import Perturbations
 
 
 @dataclass(frozen=True)
@@ -62,7 +66,7 @@ PLANTS: dict = {}
 MAX_PLANTS = 64
 
 
-def arguments(run: Run) -> tuple[object, dict, dict]:
+def arguments(run: Run) -> tuple[Perturbations, dict, dict]:
     """Return the run's ``(Perturbations, gains, plant options)`` from its parameters."""
     from wmm.sim.disturbances import Wrench
     from wmm.sim.mismatch import Mismatch, Payload
@@ -77,7 +81,7 @@ def arguments(run: Run) -> tuple[object, dict, dict]:
     if payload:
         mismatch["payload"] = Payload(payload.get("mass", 0.0),
                                       tuple(payload.get(f"payload_{a}", 0.0) for a in "xyz"))
-    disturbances = ()
+    disturbances: tuple[Wrench, ...] = ()
     push = by_target.get("disturbance")
     if push and any(push.get(f"ee_force_{a}", 0.0) for a in "xyz"):
         disturbances = (Wrench("ee", tuple(push.get(f"ee_force_{a}", 0.0) for a in "xyz"),

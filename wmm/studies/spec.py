@@ -41,7 +41,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 import numpy as np
 import tomllib
@@ -221,7 +221,8 @@ class Spec:
         points = [dict(zip(names, values, strict=True))
                   for values in itertools.product(*(self.grid[n] for n in names))]
         draws = self.draws()
-        runs, seen = [], set()
+        runs: list[Run] = []
+        seen: set[str] = set()
         for controller in self.controllers:
             for point in points:
                 for draw in draws:
@@ -266,6 +267,7 @@ def _draw(rng: np.random.Generator, axis: Axis, distribution: str, parameters: l
     if distribution == "choice":
         return [parameters[i] for i in rng.integers(0, len(parameters), size=count)]
     a, b = parameters
+    values: np.ndarray
     if distribution == "uniform":
         values = rng.uniform(a, b, size=count)
     elif distribution == "loguniform":
@@ -666,6 +668,7 @@ class _Reader:
                      ) -> list:
         """The checked parameters of a ``[random]`` axis's distribution."""
         self.check_parameter_count(key, distribution, parameters)
+        assert isinstance(parameters, list)  # check_parameter_count refuses the rest
         if distribution == "choice":
             return self.choices(key, axis, parameters)
         if not all(_number(p) for p in parameters):
@@ -736,7 +739,7 @@ class _Reader:
                                            f"integers = [low, high]")
 
 
-def _extremes(spec: Spec, normal: dict[str, list], name: str) -> list[tuple[str, object]]:
+def _extremes(spec: Spec, normal: dict[str, list], name: str) -> list[tuple[str, Any]]:
     """``(table, value)`` pairs that bound the values of axis ``name`` in ``spec``.
 
     Each grid value, the fixed value, or the normal draws (else the distribution's
@@ -752,13 +755,13 @@ def _extremes(spec: Spec, normal: dict[str, list], name: str) -> list[tuple[str,
     return []
 
 
-def _canonical(axis: Axis, value: object) -> object:
+def _canonical(axis: Axis, value: float | str) -> object:
     """One spelling per value: floats for real axes and numeric limits, no ``-0.0``."""
     if axis.kind == "int" or value == "urdf":
         return value
     return float(value) + 0.0
 
 
-def _number(value: object) -> bool:
+def _number(value: object) -> TypeGuard[float]:
     return (isinstance(value, (int, float)) and not isinstance(value, bool)
             and math.isfinite(value))

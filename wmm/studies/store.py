@@ -27,7 +27,7 @@ import time
 import uuid
 from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -223,7 +223,7 @@ class Store:
         except OSError as exc:
             raise InvalidArgumentError(f"out: cannot create {str(self.path)!r}: "
                                        f"{exc.strerror or exc}") from None
-        self._lock = self._acquire()
+        self._lock: int | None = self._acquire()
         #: Temporary files of killed writers removed on opening.
         self.removed: list[Path] = []
         #: Unreadable parts moved to ``quarantine/`` on opening, with why.
@@ -287,9 +287,8 @@ class Store:
                                "wmm_version": self.version, "spec": self.spec.normalized()},
                               indent=2)
             write_whole(study, lambda f: f.write(text.encode()))
-            if self.spec.source is not None:
-                write_whole(self.path / "spec.toml",
-                            lambda f: f.write(self.spec.source.encode()))
+            if (source := self.spec.source) is not None:
+                write_whole(self.path / "spec.toml", lambda f: f.write(source.encode()))
         self.runs_dir.mkdir(exist_ok=True)
         self.stored = set()
         for part in _parts(self.path):
@@ -310,7 +309,8 @@ class Store:
         if not rows:
             return None
         text = [f.name for f in self.schema if f.type == pa.string()]
-        full = [{name: row.get(name) for name in self.schema.names} for row in rows]
+        full: list[dict[str, Any]] = [{name: row.get(name) for name in self.schema.names}
+                                      for row in rows]
         for row in full:
             row["study"], row["wmm_version"] = self.spec.fingerprint, self.version
             for name in text:  # a limit column holding "urdf" and numbers: "20.0", "urdf"
