@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -16,6 +17,9 @@ from wmm.dynamics.state import State
 from wmm.exceptions import InvalidArgumentError, SingularJacobianError
 from wmm.model.robot import MobileManipulator
 from wmm.sim.divergence import Diverged, DivergenceLimits
+
+if TYPE_CHECKING:
+    import numpy.typing as npt
 
 
 class ControllerFailed(Exception):
@@ -81,7 +85,7 @@ def _over_the_ceiling(tau: np.ndarray, max_torque: float, t: float) -> None:
 def as_torques(tau: object, size: int, t: float) -> np.ndarray:
     """Return a law's output as ``size`` real torques, or raise naming what it returned."""
     what = None
-    if np.iscomplexobj(tau):  # refused, not truncated to its real part
+    if np.iscomplexobj(cast("npt.ArrayLike", tau)):  # refused, not truncated to its real part
         what, expected = f"complex torques (dtype {np.asarray(tau).dtype})", "real numbers"
     else:
         try:
@@ -119,6 +123,7 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
     assert model is not None
     torque = checked(as_law(controller, model), model.nu_size, limits)
     stack = getattr(controller, "tasks", None)
+    assert stack is not None  # the native loop runs task-space laws only
     stack_key, dim, n = id(stack), stack.dim, model.nu_size
     sizes = [model.nq, n, model.nv, n * n, n, n, dim, dim, dim, dim, dim * n, dim]
     ends = np.cumsum(sizes).tolist()

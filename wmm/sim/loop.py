@@ -35,7 +35,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import Literal, NamedTuple, cast
 
 import numpy as np
 
@@ -398,6 +398,7 @@ def _run_steps(run: _Run, recorder: Recorder, report: Progress) -> None:
             q_m, nu_m = q_true, nu_true
         else:
             q_m, nu_m = sensor.measure(k, q_true, nu_true)
+            assert recorder.q_measured is not None and recorder.nu_measured is not None
             recorder.q_measured[k], recorder.nu_measured[k] = q_m, nu_m
         tau_commanded = torque(t, q_m, nu_m, truth if shared else None)
         _record_tasks(recorder, k, t, truth, estimates)
@@ -405,7 +406,10 @@ def _run_steps(run: _Run, recorder: Recorder, report: Progress) -> None:
         recorder.record_torques(k, tau_commanded, tau)
         if k == run.steps:
             break
-        plant.step((lambda s, qs, nus: torque(s, qs, nus)) if continuous else tau, run.dt)
+        if continuous:  # the model plant (_check_mode), the law in every RK4 stage
+            cast(ModelPlant, plant).step(lambda s, qs, nus: torque(s, qs, nus), run.dt)
+        else:
+            plant.step(tau, run.dt)
         report(k + 1)
 
 
@@ -436,7 +440,8 @@ def _run_native(run: _Run, recorder: Recorder,
     """
     from wmm.sim import native
 
-    controller, sensor = run.controller, run.sensor
+    # a law and a plant the core runs: native.unsupported() said so
+    controller, sensor = cast(Controller, run.controller), run.sensor
     run.plant.reset(run.q, run.nu)
     shared = sensor.exact and controller.robot is run.robot
     in_python = native.runs_in_python(controller)
@@ -451,13 +456,16 @@ def _run_native(run: _Run, recorder: Recorder,
     if in_python:
         run.meta["law_in"] = "python"
     else:
-        series = _NATIVE_SERIES.get(controller.native_spec().kind)
+        spec = controller.native_spec()
+        assert spec is not None  # not in Python: described
+        series = _NATIVE_SERIES.get(spec.kind)
         if series is not None and out.count:
             recorder.observed[series] = out.law_series
     if out.status == "completed":
         report(run.steps)
         return "completed", None
     if out.status == "law-raised":
+        assert raised is not None  # the record says the law raised: here is what
         return _status_of(raised)
     return out.status, _native_cause(out)
 
