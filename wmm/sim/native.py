@@ -25,6 +25,7 @@ from wmm._validation import as_vector
 from wmm.exceptions import InvalidArgumentError
 from wmm.sim.actuators import Actuator, Motors
 from wmm.sim.plants.base import Plant
+from wmm.sim.plants.model import ModelPlant
 from wmm.sim.sensors import Sensor
 from wmm.tasks import TaskStack
 
