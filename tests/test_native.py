@@ -629,3 +629,78 @@ def test_a_law_in_python_that_fails_ends_both_loops_alike(robot, failure, status
     assert runs[0].t.size == runs[1].t.size
     assert runs[0].meta["cause"] == runs[1].meta["cause"]
     _same_run(*runs)
+
+
+# --------------------------------------------------------------------------- MuJoCo
+mujoco = pytest.importorskip("mujoco")
+needs_mujoco_core = pytest.mark.skipif(not native._native.mujoco_compiled(),
+                                       reason="the core was built without MuJoCo's headers")
+
+
+def _both_on_mujoco(scenario, controller="computed-torque", perturbations=None, duration=1.0,
+                    plant_options=None, **options):
+    runs = [scenario.run(controller, perturbations, "mujoco", plant_options, duration,
+                         backend=backend, **options) for backend in ("python", "native")]
+    assert runs[0].meta["backend"] == "python"
+    assert runs[1].meta["backend"] == "native", runs[1].meta.get("backend_notice")
+    return runs
+
+
+@needs_mujoco_core
+@pytest.mark.parametrize("name, controller, perturbations, duration", [
+    ("paper-line", "computed-torque", None, 1.0),
+    ("paper-line", "pd-gravity", None, 1.0),  # a law in Python, MuJoCo stepped in C++
+    ("paper-line", "observer", Perturbations(
+        effort_limit=80.0, position_noise=1e-5, delay=2, seed=3,
+        disturbances=(Wrench("ee", (0, 0, -3), (0, 0, 0), 0.3, 0.7),)), 0.5),
+    ("tiago-line", "computed-torque", None, 1.0),
+])
+def test_the_native_loop_steps_the_mujoco_plant_as_the_python_one(name, controller,
+                                                                  perturbations, duration):
+    """MuJoCo stepped from C++, through the library the mujoco module loaded: the same run
+    as the Python loop's (states, torques, tasks, and the plant's truth: slip, contact
+    normals, tilt, the end effector), with a law native or in Python, perturbed or not.
+
+    The delayed, noisy observer on MuJoCo amplifies a difference of one rounding (the
+    terms in C++ and in Python differ there) about tenfold every 0.1 s: 4e-16 at 0.1 s,
+    7e-12 at 0.6 s, 4e-9 at 1 s, as it would amplify any perturbation; its run is 0.5 s."""
+    python, fast = _both_on_mujoco(wmm.scenarios.get(name), controller, perturbations,
+                                   duration)
+    _same_run(python, fast, atol=1e-9)  # the normals carry MuJoCo's solver tolerance
+
+
+@needs_mujoco_core
+def test_a_bad_value_in_mujoco_ends_both_loops_alike(robot):
+    """Torques MuJoCo calls huge (it would zero the controls and carry on) end both loops
+    as diverged at the same sample, with the same message, MuJoCo's own text included."""
+    setup = PAPER.setup(robot)
+
+    class Huge(TaskSpaceComputedTorque):
+        def native_spec(self):
+            return None
+
+        def compute(self, t, state):
+            return super().compute(t, state) * (1e25 if t > 0.05 else 1.0)
+
+    runs = []
+    for backend in ("python", "native"):
+        parts = Perturbations().parts(robot, "mujoco")
+        runs.append(wmm.simulate(parts.truth, Huge(robot, setup.trajectory), setup.q0,
+                                 setup.nu0, 0.2, plant=parts.plant, backend=backend,
+                                 raise_on_failure=False,
+                                 divergence=wmm.DivergenceLimits(1e300, 1e300, 1e300)))
+    assert runs[1].meta["backend"] == "native"
+    assert runs[0].status == runs[1].status == "diverged"
+    assert runs[0].meta["cause"] == runs[1].meta["cause"]
+    assert "Nan, Inf or huge value in CTRL" in runs[1].meta["cause"]
+    assert runs[0].t.size == runs[1].t.size
+
+
+@needs_mujoco_core
+def test_a_mujoco_of_another_version_keeps_the_python_loop(robot, monkeypatch):
+    """The core reads MuJoCo's structures as its headers lay them out: a library of another
+    version is refused, and the run goes to the Python loop, saying why."""
+    monkeypatch.setattr(mujoco, "mj_version", lambda: 1)
+    result = PAPER.run(plant="mujoco", duration=0.05, setup=PAPER.setup(robot))
+    assert result.meta["backend"] == "python" and result.completed
+    assert "has no MuJoCo plant of version 1" in result.meta["backend_notice"]

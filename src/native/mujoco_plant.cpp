@@ -190,6 +190,7 @@ void MujocoPlant::step(const Vector& tau, double t, double dt,
     }
   }
   for (int s = 0; s < p.spec.substeps; ++s) {
+    const double before = d->time;  // a warning inside mj_step prints the time it started at
     p.api.step(p.m, d);
     const int count = p.bad_count();
     if (count != p.warnings) {
@@ -198,7 +199,7 @@ void MujocoPlant::step(const Vector& tau, double t, double dt,
       for (int kind : p.spec.bad_warnings) {
         if (d->warning[kind].number > 0) {
           char buffer[64];
-          std::snprintf(buffer, sizeof buffer, " Time = %.4f.", d->time);
+          std::snprintf(buffer, sizeof buffer, " Time = %.4f.", before);
           text = std::string(p.api.warning_text(kind, d->warning[kind].lastinfo)) + buffer;
         }
       }

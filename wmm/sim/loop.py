@@ -453,6 +453,9 @@ def _run_native(run: _Run, recorder: Recorder,
                     "nu_measured": out.nu_measured if measured else None, "t": out.t,
                     "nu": out.nu, "tau": out.tau, "tau_commanded": out.tau_commanded,
                     "x": out.x, "xd": out.xd, "error": out.error}, out.count)
+    observe = getattr(run.plant, "native_observations", None)
+    if observe is not None and out.observed.size:
+        recorder.observed.update(observe(out.observed))
     if in_python:
         run.meta["law_in"] = "python"
     else:

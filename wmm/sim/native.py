@@ -251,7 +251,10 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
     for part, what in ((plant, "plant"), (sensor, "sensor"), (actuator, "actuator")):
         if part.native_spec() is None:
             return f"has no {what} {type(part).__name__}" + (
-                " (the model plant only)" if what == "plant" else "")
+                " (the model and MuJoCo plants only)" if what == "plant" else "")
+    why = _mujoco_unsupported(plant)
+    if why is not None:
+        return why
     if getattr(controller, "tasks", None) is None or getattr(controller, "robot", None) is None:
         return "runs task-space laws only, not a plain function"
     try:
@@ -261,6 +264,21 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
             pool.give_back(pool.take(control))
     except Unsupported as exc:
         return str(exc)
+    return None
+
+
+def _mujoco_unsupported(plant: Plant) -> str | None:
+    """Why the core cannot step this MuJoCo plant (built without MuJoCo, another version)."""
+    spec = plant.native_spec()
+    if spec is None or "mujoco" not in spec:
+        return None
+    if not _native.mujoco_compiled():
+        return "has no MuJoCo plant (the core was built without MuJoCo's headers)"
+    import mujoco
+
+    if mujoco.mj_version() != _native.mujoco_header_version():
+        return (f"has no MuJoCo plant of version {mujoco.mj_version()} (the core was built "
+                f"with MuJoCo {_native.mujoco_header_version()})")
     return None
 
 
@@ -364,6 +382,9 @@ def run(robot, controller, plant: Plant, sensor: Sensor, actuator: Actuator,
     assert plant_part is not None and sensor_part is not None and actuator_part is not None
     parts = {**plant_part, **sensor_part, **actuator_part}
     parts["disturbances"] = [_spec("DisturbanceSpec", **d) for d in parts["disturbances"]]
+    if "mujoco" in parts:  # the plant's own model and data, stepped at dt / substeps
+        getattr(plant, "set_period")(float(dt))  # noqa: B009 - the MuJoCo plant's own
+        parts["mujoco"] = _spec("MujocoSpec", **parts["mujoco"])
     spec = _spec("RunSpec", steps=int(steps), dt=float(dt), q0=np.array(q), nu0=np.array(nu),
                  max_torque=float(limits.max_torque), max_rate=float(limits.max_rate),
                  max_distance=float(limits.max_distance), shared=bool(shared), **parts)

@@ -61,6 +61,19 @@ def _mujoco():
 _WARNINGS: list[str] = []
 
 
+def _library(mujoco: object) -> str:
+    """The path of the libmujoco the ``mujoco`` module loaded (the native loop calls it)."""
+    import glob
+    import os
+
+    folder = os.path.dirname(getattr(mujoco, "__file__", "") or "")
+    named = os.path.join(folder, f"libmujoco.so.{getattr(mujoco, '__version__', '')}")
+    if os.path.exists(named):
+        return named
+    found = sorted(glob.glob(os.path.join(folder, "libmujoco.so*")))
+    return found[0] if found else named
+
+
 def _collect_warning(message: str) -> None:
     """MuJoCo's warning handler: keep the message; never write MUJOCO_LOG.TXT."""
     _WARNINGS.append(message)
@@ -413,9 +426,7 @@ class MuJoCoPlant(Plant):
                 non-finite state: the run diverged.
         """
         mujoco, m, d = self._mujoco, self.model, self.data
-        if self._dt != dt:
-            m.opt.timestep = dt / self.parameters.substeps
-            self._dt = dt
+        self.set_period(dt)
         d.ctrl[:] = tau[self._actuator_order()]
         self._push(self.t)
         for _ in range(self.parameters.substeps):
@@ -536,6 +547,56 @@ class MuJoCoPlant(Plant):
                 "contact_normal": normals,
                 "tilt": np.array(math.acos(max(-1.0, min(1.0, R[2, 2])))),
                 "ee_world": np.array(d.site("ee").xpos)}
+
+    # ------------------------------------------------------------------ the native loop
+    def native_spec(self) -> dict | None:
+        """The native loop's MuJoCo plant: where MuJoCo's model and data are, how to read them.
+
+        The core steps this plant's own model and data (after :meth:`reset`), through the
+        library the ``mujoco`` module loaded; :meth:`native_observations` turns what it
+        observed per sample into this plant's series.
+        """
+        if type(self) is not MuJoCoPlant:
+            return None
+        robot, m = self.robot, self.model
+        joints = list(self._joint_address.items())
+        right_left = list(robot.wheel_ids[::-1])
+        slots = {f"wheel_{robot.model.names[j]}": i for i, j in enumerate(right_left)}
+        geom_slot = [slots.get(name, 2 + int(name.split("_")[1]) if name.startswith("caster_")
+                               else -1) for name in self._geom_names]
+        bodies = [m.body(robot.model.names[robot.model.frames[frame].parentJoint] + "_body").id
+                  for _, frame in self.disturbances]
+        points = [np.array(robot.model.frames[frame].placement.translation)
+                  for _, frame in self.disturbances]
+        return {"mujoco": {
+            "library": _library(self._mujoco), "model": m._address, "data": self.data._address,
+            "substeps": self.parameters.substeps,
+            "actuator_tau": [int(i) for i in self._actuator_order()],
+            "joint_qpos": [int(qadr) for _, (qadr, _) in joints],
+            "joint_idx_q": [robot.model.joints[j].idx_q for j, _ in joints],
+            "joint_nq": [robot.model.joints[j].nq for j, _ in joints],
+            "nu_dof": [int(i) for i in self._nu_dof],
+            "wheel_body": [self._wheel_bodies[robot.wheel_ids.index(j)] for j in right_left],
+            "wheel_dof": [int(self._joint_address[j][1]) for j in right_left],
+            "wheel_radius": [robot.wheel_radius[robot.wheel_ids.index(j)] for j in right_left],
+            "geom_slot": geom_slot, "floor_geom": self._geom_names.index("floor"),
+            "normals": 2 + sum(name.startswith("caster_") for name in self._geom_names),
+            "ee_site": self.data.site("ee").id, "bad_warnings": [int(k) for k in self._bad_kinds],
+            "disturbance_body": bodies, "disturbance_point": points},
+            "disturbances": [w.native_spec(robot) for w, _ in self.disturbances]}
+
+    def set_period(self, dt: float) -> None:
+        """Make MuJoCo's timestep ``dt / substeps`` (the native loop steps with it)."""
+        if self._dt != dt:
+            self.model.opt.timestep = dt / self.parameters.substeps
+            self._dt = dt
+
+    def native_observations(self, observed: np.ndarray) -> dict[str, np.ndarray]:
+        """This plant's series from the native loop's observations ``(samples, columns)``."""
+        normals = 2 + sum(name.startswith("caster_") for name in self._geom_names)
+        return {"slip_lateral": observed[:, 0], "slip_longitudinal": observed[:, 1:3],
+                "contact_normal": observed[:, 3:3 + normals], "tilt": observed[:, 3 + normals],
+                "ee_world": observed[:, 4 + normals:7 + normals]}
 
     def checks(self) -> dict:
         """MuJoCo's warnings during the run, and what the plant adds to the model."""
