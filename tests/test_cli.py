@@ -59,9 +59,9 @@ def test_simulate_runs_the_backend_asked_for(tmp_path):
     assert runs["native"].meta["backend"] == runs["auto"].meta["backend"] == "native"
     assert np.abs(runs["python"].q_pin - runs["native"].q_pin).max() < 1e-12
     result = CliRunner().invoke(main, ["simulate", "--duration", "0.05", "--no-plots",
-                                       "--no-progress", "--backend", "native", "--plant",
-                                       "mujoco", "--out", str(tmp_path / "mujoco")])
+                                       "--no-progress", "--backend", "native", "--mode",
+                                       "continuous", "--out", str(tmp_path / "continuous")])
     assert result.exit_code == 0, result.output
-    assert ("note: wmm: the native loop has no plant MuJoCoPlant (the model plant only); "
+    assert ("note: wmm: the native loop runs mode 'zoh' only, not 'continuous'; "
             "running the Python loop") in result.output
     assert "(python loop)" in result.output
