@@ -34,6 +34,7 @@ import pinocchio as pin
 from wmm._validation import check_positive
 from wmm.exceptions import InvalidArgumentError, RobotDescriptionError, WmmError
 from wmm.log import notice
+from wmm.model.contacts import find_casters
 from wmm.sim.disturbances import Wrench
 from wmm.sim.plants.base import Plant
 
@@ -42,7 +43,6 @@ if TYPE_CHECKING:
 
 #: Integrators by name.
 INTEGRATORS = ("implicitfast", "implicit", "euler", "rk4")
-_GROUND_TOLERANCE = 1e-3  # [m]: a sphere whose bottom is this close to the floor is a caster
 
 
 class MuJoCoMissingError(WmmError, ImportError):
@@ -84,7 +84,7 @@ class MuJoCoParameters:
         padding: Smallest principal moment of inertia a body gets [kg m^2].
         casters: ``(x, y, radius)`` of frictionless caster spheres in the platform frame [m];
             None finds them in the robot's geometry (spheres on the platform touching the
-            floor).
+            floor, :func:`wmm.model.contacts.find_casters`).
     """
 
     friction: float = 1.0
@@ -141,27 +141,6 @@ def _joint_axes(model: pin.Model) -> dict[int, tuple[str, np.ndarray]]:
         else:
             out[j] = ("slide", linear / np.linalg.norm(linear))
     return out
-
-
-def _find_casters(robot: MobileManipulator) -> list[tuple[float, float, float]]:
-    """Return the spheres on the platform whose bottom touches the floor: the casters.
-
-    Read from the collision geometry (or the visual one when there is none), as
-    ``(x, y, radius)`` in the platform frame.
-    """
-    geometry = robot.collision_model if robot.collision_model is not None else \
-        robot.visual_model
-    casters = []
-    if geometry is None:
-        return casters
-    for item in geometry.geometryObjects:
-        shape = item.geometry
-        if item.parentJoint != 1 or type(shape).__name__ != "Sphere":
-            continue
-        centre = item.placement.translation
-        if abs(centre[2] - shape.radius) < _GROUND_TOLERANCE:
-            casters.append((float(centre[0]), float(centre[1]), float(shape.radius)))
-    return casters
 
 
 def _set_options(spec, mujoco, robot: MobileManipulator, params: MuJoCoParameters) -> None:
@@ -356,7 +335,7 @@ class MuJoCoPlant(Plant):
         model = self.truth
         bodies = {0: spec.worldbody}
         axes = _joint_axes(model)
-        casters = params.casters if params.casters is not None else _find_casters(robot)
+        casters = params.casters if params.casters is not None else find_casters(robot)
         for j in range(1, model.njoints):
             name = model.names[j]
             bodies[j] = body = _add_body(bodies[model.parents[j]], model, j)
