@@ -14,6 +14,7 @@ import pinocchio as pin
 import pytest
 
 import wmm
+from wmm import paper
 from wmm.dynamics import State, terms
 from wmm.dynamics.contacts import (
     LATERAL,
@@ -23,7 +24,6 @@ from wmm.dynamics.contacts import (
     contact_forces,
     ground_wrench_map,
 )
-from wmm.io.figures import cone_usage
 from wmm.model.contacts import find_casters, ground_contacts
 from wmm.model.robot import MobileManipulator
 from wmm.model.robots import tiago
@@ -201,7 +201,7 @@ def test_the_ground_wrench_is_the_rate_of_the_centroidal_momentum(robots, rng, n
             atol=1e-8)
 
 
-@pytest.mark.parametrize("wheel_mass", [None])
+@pytest.mark.parametrize("wheel_mass", [None, 1.0])
 def test_the_longitudinal_forces_are_what_the_wheels_equations_leave_of_the_torque(
         robots, rng, wheel_mass):
     """From the wheel rows of the full model: I omegadot + ... = tau - r f_long."""
@@ -258,7 +258,105 @@ def test_the_force_map_is_the_forces_affine_in_nudot(robots, rng, name):
     np.testing.assert_allclose(W1[[0, 1, 5]], (H @ robot.S_matrix)[:3], atol=1e-9)
 
 
-def test_the_friction_cone_usage_is_the_tangential_force_over_mu_n():
-    usage = cone_usage(np.array([[3.0, 0.0]]), np.array([[4.0, 1.0]]),
-                       np.array([[10.0, 0.0, 5.0]]), 0.5)
-    np.testing.assert_array_equal(usage, [[1.0, np.inf]])
+# --------------------------------------------------------------------------- MuJoCo
+pytest.importorskip("mujoco")
+
+
+def _late(result, start: float = 0.05) -> np.ndarray:
+    return result.t >= start
+
+
+def _assert_within(model: np.ndarray, truth: np.ndarray, relative: float, floor: float) -> float:
+    """|model - truth| <= relative * max(|truth|, floor) sample by sample; the worst ratio."""
+    ratio = np.abs(model - truth) / np.maximum(np.abs(truth), floor)
+    assert ratio.max() <= relative, f"worst {ratio.max():.3g} > {relative}"
+    return float(ratio.max())
+
+
+@pytest.fixture(scope="module")
+def lines():
+    """The paper's and TIAGo's lines, 3 s, on the MuJoCo plant's defaults."""
+    return {name: wmm.scenarios.get(f"{name}-line").run(plant="mujoco", duration=3.0)
+            for name in ("paper", "tiago")}
+
+
+@pytest.mark.parametrize("name", ["paper", "tiago"])
+def test_the_model_s_normals_are_mujoco_s_after_50_ms(lines, name):
+    result = lines[name]
+    late = _late(result)
+    truth, model = result.contact_normal[late], result.contact_normal_model[late]
+    assert result.completed and model.shape == truth.shape == (late.sum(), 3 if name ==
+                                                               "paper" else 6)
+    # within 2 % or 2 N; observed 0.47 % (0.96 N, paper) and 8e-3 N (TIAGo)
+    ratio = np.abs(model - truth) / np.maximum(0.02 * np.abs(truth), 2.0)
+    assert ratio.max() <= 1.0
+    # before, the contacts settle: MuJoCo's forces ring, the model's do not
+    early = ~late
+    assert np.abs(result.contact_normal[early] - result.contact_normal_model[early]).max() > 10
+
+
+@pytest.mark.parametrize("name", ["paper", "tiago"])
+def test_the_model_s_wheel_forces_are_mujoco_s_after_50_ms(lines, name):
+    result = lines[name]
+    late = _late(result)
+    s = result.series
+    # longitudinal, and the lateral sum (what the dynamics determine): within 5 %
+    _assert_within(s["contact_longitudinal_model"][late], s["contact_longitudinal"][late],
+                   0.05, 1.0)  # observed 5e-4 (paper), 5e-5 (TIAGo)
+    _assert_within(s["contact_lateral_model"][late].sum(1), s["contact_lateral"][late].sum(1),
+                   0.05, 1.0)  # observed 1.7e-3, 5e-4
+    # each wheel's lateral force, the equal split: MuJoCo's pyramid splits unequally while a
+    # wheel slides (the paper's, until 62 ms: 82 % off), and a little while one uses most
+    # of its cone (observed 4.6 %, until 0.3 s, at 80-90 % of the cone)
+    split = _late(result, 0.07)
+    _assert_within(s["contact_lateral_model"][split], s["contact_lateral"][split], 0.05, 1.0)
+    assert np.abs(s["contact_longitudinal"][late]).max() > (50.0 if name == "paper" else 1.0)
+
+
+def test_with_the_elliptic_cone_the_lateral_split_is_mujoco_s_after_50_ms():
+    result = wmm.scenarios.get("paper-line").run(plant="mujoco", duration=0.3,
+                                                plant_options={"cone": "elliptic"})
+    late = _late(result)
+    s = result.series
+    # observed 1.8e-3 (0.038 N of 21 N)
+    _assert_within(s["contact_lateral_model"][late], s["contact_lateral"][late], 0.05, 1.0)
+    ratio = np.abs(result.contact_normal_model[late] - result.contact_normal[late])
+    assert ratio.max() < 0.5  # observed 0.084 N
+
+
+@pytest.mark.parametrize("name", ["paper", "tiago"])
+def test_the_wheels_inertia_and_the_floor_s_stiffness_are_needed(lines, robots, name):
+    """The nominal model (the paper's massless wheels) and uniform stiffness (TIAGo) are off."""
+    result = lines[name]
+    robot = robots[name]
+    late = np.flatnonzero(_late(result, 1.0))[::100]
+    nominal = np.array([contact_forces(State(robot, result.q_pin[k], result.nu[k]),
+                                       tau=result.tau[k - 1]).normal for k in late])
+    error = np.abs(nominal - result.contact_normal[late]).max()
+    if name == "paper":
+        assert error > 5.0  # 1 kg wheels: 9.8 N each
+    else:  # TIAGo's wheels have their masses; its six contacts need MuJoCo's stiffness
+        assert error > 20.0  # observed 48 N
+    assert np.abs(result.contact_normal_model[late] - result.contact_normal[late]).max() < 0.01
+
+
+def test_the_plant_s_truth_robot_is_its_truth_model(robots):
+    from wmm.sim.plants.mujoco import MuJoCoPlant
+
+    plant = MuJoCoPlant(robots["paper"])
+    for j in range(1, plant.truth.njoints):
+        truth, robot = plant.truth.inertias[j], plant.truth_robot.model.inertias[j]
+        assert truth.mass == robot.mass
+        np.testing.assert_array_equal(truth.inertia, robot.inertia)
+    assert plant.truth_robot.model.inertias[robots["paper"].wheel_ids[0]].mass == 1.0
+    assert plant.contacts.stiffness[2] > plant.contacts.stiffness[0]  # the caster's body
+    q = paper.q_from_paper(robots["paper"], wmm.scenarios.PAPER_QP0)
+    plant.reset(q, np.zeros(5))
+    hold = terms.gravity(State(plant.truth_robot, q, np.zeros(5)))
+    plant.step(hold, 1e-3)  # held: the model's acceleration is about zero, its load the weight
+    observed = plant.observe()
+    assert observed["contact_normal_model"].sum() == pytest.approx(63 * 9.81, rel=1e-4)
+    expected = contact_forces(State(plant.truth_robot, plant.q, plant.nu), tau=hold,
+                              contacts=plant.contacts)
+    np.testing.assert_array_equal(observed["contact_normal_model"], expected.normal)
+    np.testing.assert_array_equal(observed["contact_lateral_model"], expected.lateral)

@@ -145,13 +145,16 @@ def test_tiago_tracks_its_line_on_mujoco():
     assert result.completed
     assert np.abs(result.error[late]).max() < 1e-4  # observed 4.6e-6
     assert result.contact_normal.shape[1] == 6  # two wheels, four casters
+    assert result.contact_normal_model.shape == result.contact_normal.shape
+    assert result.contact_longitudinal.shape == result.contact_lateral_model.shape == (
+        result.t.size, 2)
     assert np.abs(result.slip_lateral[late]).max() < 1e-4
 
 
 @pytest.mark.parametrize("field, value", [
     ("friction", 0.0), ("friction", np.nan), ("wheel_mass", -1.0), ("substeps", 0),
     ("substeps", 1.5), ("padding", 0.0), ("integrator", "leapfrog"), ("wheel_width", -0.01),
-    ("solref", (0.005, 0.0)),
+    ("solref", (0.005, 0.0)), ("cone", "conical"), ("cone", None),
 ])
 def test_bad_mujoco_parameters_are_named(field, value):
     with pytest.raises(wmm.InvalidArgumentError, match=f"MuJoCoParameters.{field}"):
@@ -222,3 +225,59 @@ def test_perturbations_act_on_the_mujoco_plant_as_on_the_model():
         assert result.completed and result.meta["plant"] == "MuJoCoPlant"
         assert np.abs(result.tau).max() <= 20.0 and result.meta["motors"]["saturation_time"] > 0
         assert result.meta["perturbations"]["mismatch"]["payload"]["mass"] == 0.25
+
+
+def test_the_cone_is_mujoco_s(robot):
+    assert MuJoCoPlant(robot).model.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+    assert MuJoCoPlant(robot, cone="elliptic").model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
+
+
+def _normals_of(plant: MuJoCoPlant, data) -> np.ndarray:
+    """The floor's push on each of the plant's contact geoms, read from ``data``."""
+    names = [plant.model.geom(i).name for i in range(plant.model.ngeom)]
+    order = [f"wheel_{plant.robot.model.names[j]}" for j in plant.robot.wheel_ids[::-1]]
+    order += sorted((n for n in names if n.startswith("caster_")), key=lambda n: int(n[7:]))
+    normals = np.zeros(len(order))
+    force = np.zeros(6)
+    for i in range(data.ncon):
+        contact = data.contact[i]
+        other = names[contact.geom[1]] if names[contact.geom[0]] == "floor" else \
+            names[contact.geom[0]]
+        mujoco.mj_contactForce(plant.model, data, i, force)
+        normals[order.index(other)] += force[0]
+    return normals
+
+
+def test_observe_reads_the_contacts_at_the_state_it_reports(robot):
+    """Not at the start of the last substep (half a millisecond before): MuJoCo's own forces
+    at the reported state, under the torque it holds, and the simulation is unchanged."""
+    q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
+    plants = MuJoCoPlant(robot), MuJoCoPlant(robot)
+    tau = np.array([2.0, -1.0, 0.0, 30.0, 5.0])
+    for plant in plants:
+        plant.reset(q0, np.zeros(5))
+    for _ in range(4):  # the contacts still settle: their forces change fast
+        for plant in plants:
+            plant.step(tau, 1e-3)
+        observed = plants[0].observe()
+        data = mujoco.MjData(plants[0].model)
+        data.qpos[:], data.qvel[:], data.ctrl[:] = (plants[0].data.qpos, plants[0].data.qvel,
+                                                    plants[0].data.ctrl)
+        mujoco.mj_forward(plants[0].model, data)
+        np.testing.assert_allclose(observed["contact_normal"], _normals_of(plants[0], data),
+                                   rtol=1e-6)
+    np.testing.assert_array_equal(plants[0].data.qpos, plants[1].data.qpos)
+    np.testing.assert_array_equal(plants[0].data.qvel, plants[1].data.qvel)
+
+
+def test_a_robot_without_casters_runs_without_the_model_s_contact_forces(robot):
+    from wmm.model.robot import MobileManipulator
+
+    bare = MobileManipulator(robot.source_model(), ee_frame=robot.ee_frame,
+                             wheels=("wheel_left_joint", "wheel_right_joint"), d=robot.d,
+                             wheel_radius=robot.wheel_radius)
+    plant = MuJoCoPlant(bare)
+    assert plant.contacts is None
+    plant.reset(paper.q_from_paper(bare, wmm.scenarios.PAPER_QP0), np.zeros(5))
+    observed = plant.observe()
+    assert observed["contact_normal"].shape == (2,) and "contact_normal_model" not in observed

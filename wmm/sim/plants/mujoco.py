@@ -32,9 +32,11 @@ import numpy as np
 import pinocchio as pin
 
 from wmm._validation import check_positive
+from wmm.dynamics import State
+from wmm.dynamics.contacts import contact_forces
 from wmm.exceptions import InvalidArgumentError, RobotDescriptionError, WmmError
 from wmm.log import notice
-from wmm.model.contacts import find_casters
+from wmm.model.contacts import GroundContacts, find_casters, ground_contacts
 from wmm.sim.disturbances import Wrench
 from wmm.sim.plants.base import Plant
 
@@ -43,6 +45,8 @@ if TYPE_CHECKING:
 
 #: Integrators by name.
 INTEGRATORS = ("implicitfast", "implicit", "euler", "rk4")
+#: Friction cones by name.
+CONES = ("pyramidal", "elliptic")
 
 
 class MuJoCoMissingError(WmmError, ImportError):
@@ -85,6 +89,9 @@ class MuJoCoParameters:
         casters: ``(x, y, radius)`` of frictionless caster spheres in the platform frame [m];
             None finds them in the robot's geometry (spheres on the platform touching the
             floor, :func:`wmm.model.contacts.find_casters`).
+        cone: MuJoCo's friction cone, ``pyramidal`` (MuJoCo's default: four edges with
+            world-aligned tangents, ``|f_x| + |f_y| <= mu N`` in world axes) or
+            ``elliptic`` (the Coulomb cone ``|f_t| <= mu N``).
     """
 
     friction: float = 1.0
@@ -96,6 +103,7 @@ class MuJoCoParameters:
     solimp: tuple[float, float, float, float, float] = (0.99, 0.999, 1e-4, 0.5, 2.0)
     padding: float = 1e-6
     casters: tuple[tuple[float, float, float], ...] | None = field(default=None)
+    cone: str = "pyramidal"
 
     def __post_init__(self) -> None:
         check_positive("MuJoCoParameters.friction", self.friction)
@@ -118,6 +126,9 @@ class MuJoCoParameters:
             for value in getattr(self, name):
                 check_positive(f"MuJoCoParameters.{name}", value)
         check_positive("MuJoCoParameters.padding", self.padding)
+        if self.cone not in CONES:
+            raise InvalidArgumentError(f"MuJoCoParameters.cone: expected one of {CONES}, got "
+                                       f"{self.cone!r}")
 
 
 def _disc(mass: float, radius: float, width: float) -> np.ndarray:
@@ -154,6 +165,8 @@ def _set_options(spec, mujoco, robot: MobileManipulator, params: MuJoCoParameter
         "euler": mujoco.mjtIntegrator.mjINT_EULER,
         "rk4": mujoco.mjtIntegrator.mjINT_RK4}[params.integrator]
     spec.option.gravity = np.array(robot.model.gravity.linear)
+    spec.option.cone = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
+                        "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}[params.cone]
 
 
 def _soft_contact(geom, params: MuJoCoParameters) -> None:
@@ -245,6 +258,12 @@ class MuJoCoPlant(Plant):
         model: The compiled ``mujoco.MjModel``.
         data: Its ``mujoco.MjData``.
         truth: A Pinocchio model with the inertias MuJoCo simulates (wheels, padding).
+        truth_robot: The robot with those inertias, a
+            :class:`~wmm.model.robot.MobileManipulator` whose model is ``truth``.
+        contacts: The truth robot's ground contacts
+            (:class:`~wmm.model.contacts.GroundContacts`) with MuJoCo's floor stiffness, the
+            model behind the ``*_model`` contact series; None when the robot's casters
+            cannot be found (no such series then).
         mismatch: What MuJoCo has that the robot's model lacks, by body, [kg, kg m^2].
 
     The ``disturbances`` (:mod:`wmm.sim.disturbances`) push the frames' bodies over their windows.
@@ -290,7 +309,12 @@ class MuJoCoPlant(Plant):
         self._wheel_bodies = [self.model.body(robot.model.names[j] + "_body").id
                               for j in robot.wheel_ids]
         self._geom_names = [self.model.geom(i).name for i in range(self.model.ngeom)]
+        self._floor = self.model.geom("floor").id
+        self._slot = self._contact_slots()
         self._q = self._nu = np.zeros(0)
+        self._tau = np.zeros(robot.nu_size)
+        self.truth_robot = self._truth_robot(robot)
+        self.contacts = self._model_contacts(params)
         self._warnings = 0
         self.t, self.steps = 0.0, 0
 
@@ -355,6 +379,61 @@ class MuJoCoPlant(Plant):
             site.pos = model.frames[index].placement.translation.copy()
         return spec
 
+    def _truth_robot(self, robot: MobileManipulator) -> MobileManipulator:
+        """The robot with the inertias MuJoCo simulates (:attr:`truth`), as a robot."""
+        source = robot.source_model()
+        for j in range(1, source.njoints):
+            source.inertias[j] = self.truth.inertias[j]
+        return robot.derive(model=source)
+
+    def _contact_slots(self) -> dict[int, int]:
+        """The contact slot (right wheel, left wheel, casters...) of each robot geom."""
+        slots = {self.model.geom(f"wheel_{self.robot.model.names[j]}").id: k
+                 for k, j in enumerate(self.robot.wheel_ids[::-1])}
+        for i, name in enumerate(self._geom_names):
+            if name.startswith("caster_"):
+                slots[i] = 2 + int(name.split("_")[1])
+        return slots
+
+    def _floor_stiffness(self, size: int) -> np.ndarray | None:
+        """Each contact's vertical stiffness in MuJoCo's soft contact [N/m], or None.
+
+        MuJoCo's contact at rest is a spring: each constraint row pushes ``K I |depth| / R``
+        (``efc_KBIP``, ``efc_R``), and a contact's rows add up to its normal force. Read from
+        the robot standing level 1 um deep in the floor (the regulariser ``R`` comes from the
+        bodies' inverse weights at ``qpos0``, so it does not change as the robot moves).
+        """
+        mujoco, m = self._mujoco, self.model
+        d = mujoco.MjData(m)
+        d.qpos[2] = -1e-6
+        mujoco.mj_forward(m, d)
+        kappa = np.zeros(size)
+        pyramidal = m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+        for i in range(d.ncon):
+            contact = d.contact[i]
+            slot = self._slot.get(int(contact.geom[1] if contact.geom[0] == self._floor
+                                      else contact.geom[0]))
+            if slot is None or contact.efc_address < 0:
+                continue
+            rows = 2 * (contact.dim - 1) if pyramidal and contact.dim > 1 else contact.dim
+            for row in range(contact.efc_address, contact.efc_address + rows):
+                kappa[slot] += d.efc_KBIP[row, 0] * d.efc_KBIP[row, 2] / d.efc_R[row]
+        return kappa if np.all(kappa > 0) else None
+
+    def _model_contacts(self, params: MuJoCoParameters) -> GroundContacts | None:
+        """The truth robot's ground contacts with MuJoCo's floor stiffness, or None."""
+        try:
+            contacts = ground_contacts(self.truth_robot, casters=params.casters)
+        except RobotDescriptionError as exc:
+            notice(f"the MuJoCo plant records no model contact forces: {exc}")
+            return None
+        kappa = self._floor_stiffness(contacts.size)
+        if kappa is None:
+            notice("the MuJoCo plant could not read its floor stiffness; the model's contact "
+                   "forces assume a uniform one")
+            return contacts
+        return contacts.with_stiffness(kappa)
+
     def _joint_of_v(self, v_index: int) -> int:
         for j in range(2, self.robot.model.njoints):
             if self.robot.model.joints[j].idx_v == v_index:
@@ -379,6 +458,7 @@ class MuJoCoPlant(Plant):
             d.qpos[qadr] = coordinates.joint_position(q0, j)
             d.qvel[dadr] = v[self.robot.model.joints[j].idx_v]
         mujoco.mj_forward(m, d)
+        self._tau = np.zeros(self.robot.nu_size)
         self._warnings = self._bad_count()
         self.t, self.steps = 0.0, 0
         self._dt = None
@@ -396,6 +476,7 @@ class MuJoCoPlant(Plant):
             m.opt.timestep = dt / self.parameters.substeps
             self._dt = dt
         d.ctrl[:] = tau[self._actuator_order()]
+        self._tau = np.array(tau, dtype=float)
         self._push(self.t)
         for _ in range(self.parameters.substeps):
             mujoco.mj_step(m, d)
@@ -473,16 +554,26 @@ class MuJoCoPlant(Plant):
 
     # ------------------------------------------------------------------ the truth
     def observe(self) -> dict[str, np.ndarray]:
-        """What the reduced model lacks, now.
+        """What the reduced model lacks, now, and the model's contact forces beside MuJoCo's.
+
+        Everything is read at the state the plant reports (one ``mj_forward`` there, with
+        the torque held over the last period; it leaves the simulation unchanged).
 
         Returns:
             ``slip_lateral`` [m/s]: P's sideways velocity in the platform frame;
             ``slip_longitudinal`` [m/s] ``(right, left)``: ``r omega`` minus the ground speed
             of each wheel's centre along the heading; ``contact_normal`` [N] ``(right, left,
-            casters...)``; ``tilt`` [rad]: the platform's z axis from the vertical;
-            ``ee_world`` [m]: the end effector's true world position.
+            casters...)``, and MuJoCo's frictional forces on the wheels in the platform's
+            axes, ``contact_longitudinal`` and ``contact_lateral`` [N] ``(right, left)``;
+            ``tilt`` [rad]: the platform's z axis from the vertical; ``ee_world`` [m]: the end
+            effector's true world position. Beside them, the same forces as the model
+            predicts them, ``contact_normal_model``, ``contact_longitudinal_model`` and
+            ``contact_lateral_model``: :func:`wmm.dynamics.contacts.contact_forces` of
+            :attr:`truth_robot` at the reported state under the torque MuJoCo holds, with
+            MuJoCo's floor stiffness (:attr:`contacts`) and the equal lateral split.
         """
         mujoco, m, d = self._mujoco, self.model, self.data
+        mujoco.mj_forward(m, d)
         R = d.xmat[1].reshape(3, 3)
         velocity = np.zeros(6)
         mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_XBODY, 1, velocity, 1)  # platform frame
@@ -495,26 +586,49 @@ class MuJoCoPlant(Plant):
             radius = self.robot.wheel_radius[self.robot.wheel_ids.index(joint)]
             spin = d.qvel[self._joint_address[joint][1]]
             longitudinal[k] = radius * spin - velocity[3:].dot(heading)
-        normals = np.zeros(2 + sum(name.startswith("caster_") for name in self._geom_names))
-        slots = {f"wheel_{self.robot.model.names[j]}": i
-                 for i, j in enumerate(self.robot.wheel_ids[::-1])}
+        normals, tangential = self._contact_forces()
+        out = {"slip_lateral": np.array(lateral), "slip_longitudinal": longitudinal,
+               "contact_normal": normals, "contact_longitudinal": tangential[:2, 0],
+               "contact_lateral": tangential[:2, 1],
+               "tilt": np.array(math.acos(max(-1.0, min(1.0, R[2, 2])))),
+               "ee_world": np.array(d.site("ee").xpos)}
+        if self.contacts is not None:
+            model = contact_forces(State(self.truth_robot, self._q, self._nu), tau=self._tau,
+                                   contacts=self.contacts)
+            out.update(contact_normal_model=model.normal,
+                       contact_longitudinal_model=model.longitudinal,
+                       contact_lateral_model=model.lateral)
+        return out
+
+    def _contact_forces(self) -> tuple[np.ndarray, np.ndarray]:
+        """MuJoCo's floor forces on the robot by contact slot (right, left, casters...).
+
+        Returns:
+            The normals ``(n,)`` [N] (push-apart, summed over a geom's contacts) and the
+            tangential forces ``(n, 2)`` [N] along the platform's heading and its left.
+        """
+        mujoco, m, d = self._mujoco, self.model, self.data
+        size = 2 + len(self._slot) - len(self.robot.wheel_ids)
+        normals, tangential = np.zeros(size), np.zeros((size, 2))
+        R = d.xmat[1].reshape(3, 3)
+        norm = math.hypot(R[0, 0], R[1, 0])
+        cos, sin = R[0, 0] / norm, R[1, 0] / norm
         force = np.zeros(6)
         for i in range(d.ncon):
             contact = d.contact[i]
-            names = (self._geom_names[contact.geom1], self._geom_names[contact.geom2])
-            other = names[1] if names[0] == "floor" else names[0]
-            if other in slots:
-                slot = slots[other]
-            elif other.startswith("caster_"):
-                slot = 2 + int(other.split("_")[1])
-            else:
+            first, second = int(contact.geom[0]), int(contact.geom[1])
+            if self._floor not in (first, second):
+                continue
+            robot_geom, sign = (second, 1.0) if first == self._floor else (first, -1.0)
+            slot = self._slot.get(robot_geom)
+            if slot is None:
                 continue
             mujoco.mj_contactForce(m, d, i, force)
             normals[slot] += force[0]
-        return {"slip_lateral": np.array(lateral), "slip_longitudinal": longitudinal,
-                "contact_normal": normals,
-                "tilt": np.array(math.acos(max(-1.0, min(1.0, R[2, 2])))),
-                "ee_world": np.array(d.site("ee").xpos)}
+            world = sign * contact.frame.reshape(3, 3).T.dot(force[:3])  # on the robot
+            tangential[slot] += (cos * world[0] + sin * world[1],
+                                 -sin * world[0] + cos * world[1])
+        return normals, tangential
 
     def checks(self) -> dict:
         """MuJoCo's warnings during the run, and what the plant adds to the model."""
