@@ -24,6 +24,7 @@ from wmm.dynamics.contacts import (
     contact_forces,
     ground_wrench_map,
 )
+from wmm.io.figures import cone_usage
 from wmm.model.contacts import find_casters, ground_contacts
 from wmm.model.robot import MobileManipulator
 from wmm.model.robots import tiago
@@ -256,6 +257,12 @@ def test_the_force_map_is_the_forces_affine_in_nudot(robots, rng, name):
     _, W1 = ground_wrench_map(state)
     H = pin.crba(robot.model, robot.model.createData(), state.q)
     np.testing.assert_allclose(W1[[0, 1, 5]], (H @ robot.S_matrix)[:3], atol=1e-9)
+
+
+def test_the_friction_cone_usage_is_the_tangential_force_over_mu_n():
+    usage = cone_usage(np.array([[3.0, 0.0]]), np.array([[4.0, 1.0]]),
+                       np.array([[10.0, 0.0, 5.0]]), 0.5)
+    np.testing.assert_array_equal(usage, [[1.0, np.inf]])
 
 
 # --------------------------------------------------------------------------- MuJoCo

@@ -168,6 +168,7 @@ def test_the_cli_runs_the_mujoco_plant(tmp_path):
     assert result.exit_code == 0, result.output
     assert "plant mujoco" in result.output and "lateral of P" in result.output
     assert (tmp_path / "m" / "slip.png").stat().st_size > 10_000
+    assert (tmp_path / "m" / "contacts.png").stat().st_size > 10_000
     loaded = wmm.Result.load(tmp_path / "m")
     assert loaded.meta["plant"] == "MuJoCoPlant" and loaded.meta["mujoco"]["friction"] == 0.9
     assert loaded.slip_longitudinal.shape == (1001, 2)

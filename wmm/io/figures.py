@@ -3,7 +3,8 @@
 Views read a :class:`~wmm.io.record.Record` (its arrays and the task stack described in its
 metadata); they never recompute the dynamics. For the paper's stack the figures are the
 paper's figures 2 (``paths.png``), 3 (``errors_end_effector.png``) and 4
-(``errors_platform.png``), with ``torques.png``.
+(``errors_platform.png``), with ``torques.png``; a MuJoCo run adds ``slip.png`` and
+``contacts.png``.
 """
 
 from __future__ import annotations
@@ -45,7 +46,8 @@ def _tasks(result: Record) -> list[dict]:
 def figure_names(result: Record) -> list[str]:
     """File names of the figures :func:`save_figures` writes for ``result``."""
     return (["paths.png"] + [f"errors_{task['slug']}.png" for task in _tasks(result)]
-            + ["torques.png"] + (["slip.png"] if "slip_lateral" in result.series else []))
+            + ["torques.png"] + (["slip.png"] if "slip_lateral" in result.series else [])
+            + (["contacts.png"] if _has_contact_forces(result) else []))
 
 
 def paths_figure(result: Record) -> Figure:
@@ -147,6 +149,67 @@ def slip_figure(result: Record) -> Figure:
     return fig
 
 
+def _has_contact_forces(result: Record) -> bool:
+    return all(name in result.series for name in ("contact_normal", "contact_longitudinal",
+                                                  "contact_lateral"))
+
+
+def cone_usage(longitudinal: np.ndarray, lateral: np.ndarray, normal: np.ndarray,
+               friction: float) -> np.ndarray:
+    """Each wheel's use of its friction cone, ``|f_t| / (mu N)`` [-] (1: about to slide).
+
+    Args:
+        longitudinal: Wheel forces along the heading ``(samples, 2)`` [N].
+        lateral: Wheel forces across it ``(samples, 2)`` [N].
+        normal: Normal forces ``(samples, 2 + casters)`` [N]; the first two are the wheels'.
+        friction: The friction coefficient mu [-].
+
+    Returns:
+        ``(samples, 2)``; infinite where a wheel's normal force is not positive.
+    """
+    wheel_normal = normal[:, :2]
+    tangential = np.hypot(longitudinal, lateral)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        usage = tangential / (friction * wheel_normal)
+    return np.where(wheel_normal > 0, usage, np.inf)
+
+
+def contacts_figure(result: Record) -> Figure:
+    """A MuJoCo run's contact forces: each wheel's friction-cone use, the smallest normal.
+
+    MuJoCo's forces (solid) beside the model's prediction (dashed, ``*_model`` series: the
+    reduced model with MuJoCo's inertias, at the same state, under the same torque).
+    """
+    series = result.series
+    friction = float((result.meta.get("mujoco") or {}).get("friction", 1.0))
+    fig, (cone, normal) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    sources = [("", "-", "MuJoCo")]
+    if all(f"contact_{name}_model" in series for name in ("normal", "longitudinal",
+                                                         "lateral")):
+        sources.append(("_model", "--", "model"))
+    for suffix, style, who in sources:
+        usage = cone_usage(series[f"contact_longitudinal{suffix}"],
+                           series[f"contact_lateral{suffix}"],
+                           series[f"contact_normal{suffix}"], friction)
+        for column, wheel in enumerate(("right", "left")):
+            cone.plot(result.t, usage[:, column], style, color=f"C{column}", lw=1,
+                      label=f"{wheel} wheel, {who}")
+        normal.plot(result.t, series[f"contact_normal{suffix}"].min(axis=1), style,
+                    color="C2", lw=1, label=who)
+    cone.axhline(1.0, color="r", ls=":", lw=1)
+    cone.set_ylabel(f"|f_t| / (mu N), mu = {friction:g}")
+    cone.set_ylim(0.0, 1.2)
+    normal.axhline(0.0, color="k", lw=0.5)
+    normal.set_ylabel("smallest normal force [N]")
+    normal.set_xlabel("t [s]")
+    for ax in (cone, normal):
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, ncol=2)
+    fig.suptitle("Contact forces (MuJoCo plant; dashed: the model's)")
+    fig.tight_layout()
+    return fig
+
+
 def save_figures(result: Record, directory: str | Path, transient: float = 10.0) -> list[Path]:
     """Write the PNG figures of :func:`figure_names` into ``directory``."""
     out = Path(directory)
@@ -157,6 +220,8 @@ def save_figures(result: Record, directory: str | Path, transient: float = 10.0)
     figures.append(("torques.png", lambda: torques_figure(result)))
     if "slip_lateral" in result.series:
         figures.append(("slip.png", lambda: slip_figure(result)))
+    if _has_contact_forces(result):
+        figures.append(("contacts.png", lambda: contacts_figure(result)))
     written = []
     for name, make in figures:
         fig = make()
