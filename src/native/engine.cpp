@@ -147,10 +147,22 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
   Vector q = spec.q0, nu = spec.nu0, q_next(nq), nu_next(nu_size);
   // the MuJoCo plant: its state is MuJoCo's (the Python plant reset it), read as measured
   std::unique_ptr<MujocoPlant> mujoco;
+  // and the model's contact forces beside MuJoCo's, from the robot with MuJoCo's inertias
+  std::unique_ptr<Robot> contact_robot;
+  std::unique_ptr<Plant> contact_plant;
+  Vector held = Vector::Zero(nu_size), contact_nudot(nu_size), contact_v, contact_a;
+  int observed = 0;
   if (spec.mujoco.model != 0) {
     mujoco = std::make_unique<MujocoPlant>(spec.mujoco);
     mujoco->read(q, nu);
-    out.observed = RowMatrix::Constant(n, mujoco->observed_size(), nan);
+    observed = mujoco->observed_size();
+    int columns = observed;
+    if (spec.mujoco.wrench_to_forces.size()) {
+      contact_robot = std::make_unique<Robot>(spec.mujoco.truth);
+      contact_plant = std::make_unique<Plant>(*contact_robot);
+      columns += static_cast<int>(spec.mujoco.wrench_to_forces.rows());
+    }
+    out.observed = RowMatrix::Constant(n, columns, nan);
   }
   Vector q_m(nq), nu_m(nu_size), v_truth(m.plant_robot.model.nv), v_m(m.controller.model.nv);
   Vector noise_v(m.plant_robot.model.nv);
@@ -188,6 +200,14 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       out.q.row(k) = q.transpose();
       out.nu.row(k) = nu.transpose();
       if (mujoco) mujoco->observe(out.observed.row(k).data());
+      if (contact_plant) {  // MuJoCoPlant.observe's model: under the torque MuJoCo holds
+        contact_robot->S.velocity(nu, contact_v);
+        contact_plant->acceleration(q, held, contact_v, 0.0, contact_nudot);
+        contact_robot->S.velocity(contact_nudot, contact_a);
+        calls::rnea(contact_robot->model, contact_plant->data, q, contact_v, contact_a);
+        const Vector forces = spec.mujoco.wrench_to_forces * contact_plant->data.f[1].toVector();
+        out.observed.row(k).segment(observed, forces.size()) = forces.transpose();
+      }
       recorded = k + 1;
       // the sensor
       if (spec.exact_sensor) {
@@ -288,6 +308,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       out.count = k + 1;
       if (k == spec.steps) break;
       if (mujoco) {
+        held = applied;
         mujoco->step(applied, t, spec.dt, spec.disturbances);
         mujoco->read(q_next, nu_next);
       } else {

@@ -277,7 +277,9 @@ NB_MODULE(_native, m) {
       .field("ee_site", &MujocoSpec::ee_site)
       .field("bad_warnings", &MujocoSpec::bad_warnings)
       .field("disturbance_body", &MujocoSpec::disturbance_body)
-      .field("disturbance_point", &MujocoSpec::disturbance_point);
+      .field("disturbance_point", &MujocoSpec::disturbance_point)
+      .field("truth", &MujocoSpec::truth)
+      .field("wrench_to_forces", &MujocoSpec::wrench_to_forces);
   m.def("mujoco_compiled", &mujoco_compiled,
         "Whether the core was built with MuJoCo's headers (it can step the MuJoCo plant).");
   m.def("mujoco_header_version", &mujoco_header_version,

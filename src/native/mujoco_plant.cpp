@@ -41,6 +41,7 @@ namespace {
 struct Api {
   int (*version)() = nullptr;
   void (*step)(const mjModel*, mjData*) = nullptr;
+  void (*forward)(const mjModel*, mjData*) = nullptr;
   void (*kinematics)(const mjModel*, mjData*) = nullptr;
   void (*com_pos)(const mjModel*, mjData*) = nullptr;
   void (*object_velocity)(const mjModel*, const mjData*, int, int, mjtNum*, int) = nullptr;
@@ -88,6 +89,7 @@ MujocoPlant::MujocoPlant(const MujocoSpec& spec) : impl_(new Impl) {
                           std::to_string(loaded));
   }
   find(p.library, "mj_step", p.api.step);
+  find(p.library, "mj_forward", p.api.forward);
   find(p.library, "mj_kinematics", p.api.kinematics);
   find(p.library, "mj_comPos", p.api.com_pos);
   find(p.library, "mj_objectVelocity", p.api.object_velocity);
@@ -102,7 +104,7 @@ MujocoPlant::~MujocoPlant() {
   if (impl_ && impl_->library != nullptr) dlclose(impl_->library);
 }
 
-int MujocoPlant::observed_size() const { return 1 + 2 + impl_->spec.normals + 1 + 3; }
+int MujocoPlant::observed_size() const { return 1 + 2 + impl_->spec.normals + 4 + 1 + 3; }
 
 // MuJoCoPlant._read
 void MujocoPlant::read(Vector& q, Vector& nu) const {
@@ -127,9 +129,10 @@ void MujocoPlant::read(Vector& q, Vector& nu) const {
   for (std::size_t i = 0; i < p.spec.nu_dof.size(); ++i) nu[i] = p.d->qvel[p.spec.nu_dof[i]];
 }
 
-// MuJoCoPlant.observe
+// MuJoCoPlant.observe (and _contact_forces): everything at the state the plant reports
 void MujocoPlant::observe(double* row) const {
   const auto& p = *impl_;
+  p.api.forward(p.m, p.d);
   const mjtNum* R = p.d->xmat + 9;  // the platform, body 1 (row-major)
   mjtNum velocity[6];
   p.api.object_velocity(p.m, p.d, mjOBJ_XBODY, 1, velocity, 1);  // in the platform's frame
@@ -141,23 +144,39 @@ void MujocoPlant::observe(double* row) const {
                           velocity[5] * heading[2];
     row[1 + k] = p.spec.wheel_radius[k] * p.d->qvel[p.spec.wheel_dof[k]] - ground;
   }
+  const int n = p.spec.normals;
   double* normals = row + 3;
-  for (int i = 0; i < p.spec.normals; ++i) normals[i] = 0.0;
+  double* longitudinal = normals + n;  // the wheels', in the platform's axes
+  double* lateral = longitudinal + 2;
+  for (int i = 0; i < n; ++i) normals[i] = 0.0;
+  for (int i = 0; i < 2; ++i) longitudinal[i] = lateral[i] = 0.0;
+  const double norm = std::hypot(R[0], R[3]);
+  const double cos = R[0] / norm, sin = R[3] / norm;
   mjtNum force[6];
   const int geoms = static_cast<int>(p.spec.geom_slot.size());
   for (int i = 0; i < p.d->ncon; ++i) {
     const mjContact& contact = p.d->contact[i];
-    const int other = contact.geom[0] == p.spec.floor_geom ? contact.geom[1] : contact.geom[0];
-    const int slot = other >= 0 && other < geoms ? p.spec.geom_slot[other] : -1;
+    const int first = contact.geom[0], second = contact.geom[1];
+    if (first != p.spec.floor_geom && second != p.spec.floor_geom) continue;
+    const int robot_geom = first == p.spec.floor_geom ? second : first;
+    const double sign = first == p.spec.floor_geom ? 1.0 : -1.0;
+    const int slot = robot_geom >= 0 && robot_geom < geoms ? p.spec.geom_slot[robot_geom] : -1;
     if (slot < 0) continue;  // neither a wheel nor a caster
     p.api.contact_force(p.m, p.d, i, force);
     normals[slot] += force[0];
+    if (slot >= 2) continue;  // a caster's tangential force is not recorded
+    const mjtNum* F = contact.frame;  // rows: the normal, then the two tangents
+    double world[3];
+    for (int r = 0; r < 3; ++r)
+      world[r] = sign * (F[r] * force[0] + F[3 + r] * force[1] + F[6 + r] * force[2]);
+    longitudinal[slot] += cos * world[0] + sin * world[1];
+    lateral[slot] += -sin * world[0] + cos * world[1];
   }
-  row[3 + p.spec.normals] = std::acos(std::max(-1.0, std::min(1.0, R[8])));
+  row[3 + n + 4] = std::acos(std::max(-1.0, std::min(1.0, R[8])));
   const mjtNum* ee = p.d->site_xpos + 3 * p.spec.ee_site;
-  row[4 + p.spec.normals] = ee[0];
-  row[5 + p.spec.normals] = ee[1];
-  row[6 + p.spec.normals] = ee[2];
+  row[4 + n + 4] = ee[0];
+  row[5 + n + 4] = ee[1];
+  row[6 + n + 4] = ee[2];
 }
 
 // MuJoCoPlant.step (and _push)

@@ -33,6 +33,10 @@ inline void crba(const pin::Model& m, pin::Data& d, const Vector& q) {
 inline const Vector& nle(const pin::Model& m, pin::Data& d, const Vector& q, const Vector& v) {
   return pin::nonLinearEffects(m, d, CRef(q), CRef(v));
 }
+inline const Vector& rnea(const pin::Model& m, pin::Data& d, const Vector& q, const Vector& v,
+                          const Vector& a) {
+  return pin::rnea(m, d, CRef(q), CRef(v), CRef(a));
+}
 inline void kinematics(const pin::Model& m, pin::Data& d, const Vector& q, const Vector& v,
                        const Vector& a) {
   pin::forwardKinematics(m, d, CRef(q), CRef(v), CRef(a));

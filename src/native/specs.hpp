@@ -112,6 +112,11 @@ struct MujocoSpec {
   // the wrenches: each one's body and the frame's point in it
   std::vector<int> disturbance_body;
   std::vector<Eigen::Vector3d> disturbance_point;
+  // the model's contact forces beside MuJoCo's (wmm.dynamics.contacts.contact_forces): the
+  // robot with MuJoCo's inertias, and its contact set's map from the ground wrench at P to
+  // the forces [f_long R L, f_lat R L, normals...]; none when wrench_to_forces is empty
+  ModelSpec truth;
+  RowMatrix wrench_to_forces;
 };
 
 struct RunSpec {

@@ -384,7 +384,9 @@ def run(robot, controller, plant: Plant, sensor: Sensor, actuator: Actuator,
     parts["disturbances"] = [_spec("DisturbanceSpec", **d) for d in parts["disturbances"]]
     if "mujoco" in parts:  # the plant's own model and data, stepped at dt / substeps
         getattr(plant, "set_period")(float(dt))  # noqa: B009 - the MuJoCo plant's own
-        parts["mujoco"] = _spec("MujocoSpec", **parts["mujoco"])
+        mujoco = dict(parts["mujoco"])
+        mujoco["truth"] = model_spec(mujoco["truth"])
+        parts["mujoco"] = _spec("MujocoSpec", **mujoco)
     spec = _spec("RunSpec", steps=int(steps), dt=float(dt), q0=np.array(q), nu0=np.array(nu),
                  max_torque=float(limits.max_torque), max_rate=float(limits.max_rate),
                  max_distance=float(limits.max_distance), shared=bool(shared), **parts)

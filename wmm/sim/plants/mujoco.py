@@ -675,7 +675,11 @@ class MuJoCoPlant(Plant):
             "geom_slot": geom_slot, "floor_geom": self._geom_names.index("floor"),
             "normals": 2 + sum(name.startswith("caster_") for name in self._geom_names),
             "ee_site": self.data.site("ee").id, "bad_warnings": [int(k) for k in self._bad_kinds],
-            "disturbance_body": bodies, "disturbance_point": points},
+            "disturbance_body": bodies, "disturbance_point": points,
+            # the model's contact forces: the robot with MuJoCo's inertias, its contact map
+            "truth": self.truth_robot,
+            "wrench_to_forces": (np.zeros((0, 6)) if self.contacts is None
+                                 else np.array(self.contacts.wrench_to_forces))},
             "disturbances": [w.native_spec(robot) for w, _ in self.disturbances]}
 
     def set_period(self, dt: float) -> None:
@@ -686,10 +690,17 @@ class MuJoCoPlant(Plant):
 
     def native_observations(self, observed: np.ndarray) -> dict[str, np.ndarray]:
         """This plant's series from the native loop's observations ``(samples, columns)``."""
-        normals = 2 + sum(name.startswith("caster_") for name in self._geom_names)
-        return {"slip_lateral": observed[:, 0], "slip_longitudinal": observed[:, 1:3],
-                "contact_normal": observed[:, 3:3 + normals], "tilt": observed[:, 3 + normals],
-                "ee_world": observed[:, 4 + normals:7 + normals]}
+        n = 2 + sum(name.startswith("caster_") for name in self._geom_names)
+        out = {"slip_lateral": observed[:, 0], "slip_longitudinal": observed[:, 1:3],
+               "contact_normal": observed[:, 3:3 + n],
+               "contact_longitudinal": observed[:, 3 + n:5 + n],
+               "contact_lateral": observed[:, 5 + n:7 + n], "tilt": observed[:, 7 + n],
+               "ee_world": observed[:, 8 + n:11 + n]}
+        if self.contacts is not None:  # the model's: [f_long R L, f_lat R L, normals]
+            model = observed[:, 11 + n:]
+            out.update(contact_longitudinal_model=model[:, 0:2],
+                       contact_lateral_model=model[:, 2:4], contact_normal_model=model[:, 4:])
+        return out
 
     def checks(self) -> dict:
         """MuJoCo's warnings during the run, and what the plant adds to the model."""
