@@ -78,6 +78,22 @@ class PayloadRegressor:
         return H, C, G
 
 
+def physical_payload(theta: np.ndarray, max_offset: float) -> np.ndarray:
+    """The physical payload nearest ``theta = [m, m c]`` (Euclidean): ``|m c| <= r m``.
+
+    The projection onto the second-order cone of the payloads whose mass is not negative
+    and whose centre lies within ``r = max_offset`` [m] of the carrying joint.
+    """
+    m, moment = float(theta[0]), theta[1:]
+    norm, r = float(np.linalg.norm(moment)), max_offset
+    if norm <= r * m:
+        return theta
+    if r * norm <= -m:  # in the polar cone: the nearest physical payload is none
+        return np.zeros_like(theta)
+    mass = (m + r * norm) / (1.0 + r * r)
+    return np.concatenate(([mass], (r * mass / norm) * moment))
+
+
 class AdaptivePayload(TaskSpaceComputedTorque):
     r"""Computed torque that learns an unknown payload's mass and first moment.
 
@@ -95,7 +111,13 @@ class AdaptivePayload(TaskSpaceComputedTorque):
         P \leftarrow (P - K W P) / \lambda, \quad \lambda = e^{-dt / T_f},
 
     with the trace of ``P`` capped at its initial value (no blow-up where ``W`` does not
-    excite a direction, which then keeps its estimate),
+    excite a direction, which then keeps its estimate), and each estimate projected onto the
+    physical payloads, ``|m c| <= m r_max`` (a mass >= 0 whose centre lies within
+    ``max_offset`` of the carrying joint): the nearest one in the Euclidean sense, the
+    projection onto a second-order cone. Where the plant differs from the model in a way
+    no payload explains (MuJoCo's wheels carry inertia and slip), the projection keeps the
+    estimate physical instead of fitting a negative mass that turns the adapted model
+    singular,
 
     and computed torque runs on the adapted model ``Hbar + sum theta_i H_i``,
     ``h + sum theta_i (C_i nu + G_i)``. With an exact model ``r = 0`` and the estimates stay
@@ -113,6 +135,8 @@ class AdaptivePayload(TaskSpaceComputedTorque):
             kilogram).
         observer_gain: The filter's K_O [1/s] (default 20).
         payload_frame: The frame carrying the payload; the end effector when None.
+        max_offset: The farthest the payload's centre may lie from the carrying joint,
+            ``r_max`` [m] (default 0.5).
         tasks: The task stack; the paper's when None.
         effort_limit: The actuators' limits (``"urdf"``, numbers) or None: the filter then
             sees the torque the motors can give, so saturation is not taken for a payload.
@@ -126,19 +150,21 @@ class AdaptivePayload(TaskSpaceComputedTorque):
     name = "adaptive"
     stateful = True
     parameter_names = ("kp", "kd", "forgetting_time", "initial_covariance", "observer_gain",
-                       "null_damping", "posture", "posture_gain")
+                       "max_offset", "null_damping", "posture", "posture_gain")
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
                  forgetting_time: float = 5.0, initial_covariance: float = 1.0,
                  observer_gain: float = 20.0,
                  payload_frame: str | None = None, tasks: TaskStack | None = None,
+                 max_offset: float = 0.5,
                  effort_limit: object = None, **options: Any) -> None:
         super().__init__(robot, trajectory, kp, kd, tasks, **options)
         self.limits = None if effort_limit is None else effort_limits(robot, effort_limit)
         self.forgetting_time = check_positive("forgetting_time", forgetting_time)
         self.initial_covariance = check_positive("initial_covariance", initial_covariance)
         self.observer_gain = check_positive("observer_gain", observer_gain)
+        self.max_offset = check_positive("max_offset", max_offset)
         frame = payload_frame if payload_frame is not None else robot.ee_frame
         if not robot.model.existFrame(frame):
             raise RobotDescriptionError(f"payload_frame: no frame named {frame!r}")
@@ -173,6 +199,7 @@ class AdaptivePayload(TaskSpaceComputedTorque):
                                -(np.einsum("kji,j->ik", C_i, nu) - G_i.T))
         if self._t is not None and t > self._t:
             self._least_squares(W, r, np.exp(-(t - self._t) / self.forgetting_time))
+            self.theta = physical_payload(self.theta, self.max_offset)
         self._t = t
         H_hat = H + np.tensordot(self.theta, H_i, 1)
         h_hat = terms.bias(state) + np.tensordot(self.theta, np.einsum("kij,j->ki", C_i, nu)

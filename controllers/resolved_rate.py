@@ -21,16 +21,21 @@ class ResolvedRate(TaskSpaceController):
     .. math::
 
         \nu_{ref} = J^{-1} (r - K e), \qquad
-        \tau = K_v (\nu_{ref} - \nu) + \bar G .
+        \tau = \bar H K_v (\nu_{ref} - \nu) + \bar G .
 
-    The classical kinematic scheme: the dynamics enter only through gravity compensation.
-    For a redundant robot ``J^{-1}`` is the least-norm right inverse ``J^T (J J^T)^{-1}``.
+    The classical kinematic scheme, its velocity loop weighted by the model's inertia: each
+    joint's loop has the bandwidth ``K_v`` [1/s] whatever its inertia (a wrist's 1e-6 kg m^2
+    or a platform's), and stays stable at the control period on a plant whose joints carry
+    more inertia than the model (MuJoCo's wheels, whose own spin inertia alone turns a wheel
+    that slips: ``K_v dt Hbar_jj / I_wheel < 2``, 1.4 for the paper's robot at the default
+    20 /s, 1 ms and 1 kg wheels). For a redundant robot ``J^{-1}`` is the least-norm right
+    inverse ``J^T (J J^T)^{-1}``.
 
     Args:
         robot: The robot.
         trajectory: Desired ``traj(t) -> (xd, xd_dot, xd_ddot)``.
         kp: Task position gain K [1/s], a scalar or one per task row.
-        kd: Velocity-loop gain K_v [N m s/rad], a scalar or one per independent velocity.
+        kd: Velocity-loop bandwidth K_v [1/s], a scalar or one per independent velocity.
         tasks: The task stack; the paper's when None.
     """
 
@@ -59,4 +64,4 @@ class ResolvedRate(TaskSpaceController):
             factors = terms.factor_task_jacobian(J.dot(J.T), self.robot.max_condition ** 2,
                                                  "J J^T")
             nu_ref = J.T.dot(factors.solve(rate))
-        return self.kd * (nu_ref - state.nu) + terms.gravity(state)
+        return terms.mass_matrix(state).dot(self.kd * (nu_ref - state.nu)) + terms.gravity(state)

@@ -32,7 +32,7 @@ def main(argv: list[str] | None = None) -> wmm.Result:
     target = setup.tasks.tasks[1].target  # the levelled initial orientation
     stack = TaskStack([FramePosition("arm_tool_link"), FrameOrientation("arm_tool_link", target),
                        PlanarPoint(robot.c_frame)])
-    posture = scenario.controller_options(robot)["computed-torque"]
+    posture = scenario.options_for("computed-torque", robot)
     controller = TaskSpaceComputedTorque(robot, setup.trajectory, kp=4.0, kd=4.0, tasks=stack,
                                          **posture)
     result = wmm.simulate(robot, controller, setup.q0, setup.nu0, duration=args.duration)

@@ -62,14 +62,15 @@ def test_pd_gravity_and_resolved_rate_formulas(robot, rng):
         q = paper.q_from_paper(robot, qp)
         t = rng.uniform(0, 40)
         task = paper.task(robot, q, nu)
-        G = paper.reduced_dynamics(robot, q, np.zeros(5)).G
+        reduced = paper.reduced_dynamics(robot, q, np.zeros(5))
+        G = reduced.G
         xd, xd_dot, _ = TRAJ(t)
         e, e_dot = task.x - xd, task.J @ nu - xd_dot
         np.testing.assert_allclose(pd(t, q, nu), task.J.T @ (-300 * e - 50 * e_dot) + G,
                                    atol=1e-10)
         nu_ref = np.linalg.solve(task.J, xd_dot - 3.0 * e)
-        np.testing.assert_allclose(rr(t, q, nu), 15.0 * (nu_ref - nu) + G, rtol=1e-9,
-                                   atol=1e-9)
+        np.testing.assert_allclose(rr(t, q, nu), reduced.H @ (15.0 * (nu_ref - nu)) + G,
+                                   rtol=1e-9, atol=1e-9)
 
 
 def test_gravity_compensation_holds_the_arm_still(robot):
@@ -330,7 +331,7 @@ DOCUMENTED_DEFAULTS = {
     "integral": dict(kp=4.0, kd=4.0, ki=5.0),
     "observer": dict(kp=4.0, kd=4.0, observer_gain=20.0),
     "adaptive": dict(kp=4.0, kd=4.0, forgetting_time=5.0, initial_covariance=1.0,
-                     observer_gain=20.0),
+                     observer_gain=20.0, max_offset=0.5),
     "pd-gravity": dict(kp=400.0, kd=200.0),
     "resolved-rate": dict(kp=2.0, kd=20.0),
 }
@@ -344,7 +345,7 @@ def test_each_law_s_defaults_are_the_documented_ones(robot, name):
     text = (Path(__file__).parent.parent / "docs" / "laws.md").read_text()
     assert "Defaults `Kp = 4 [1/s^2]`, `Kd = 4 [1/s]`" in text
     assert "Default `Ki = 5 [1/s]`" in text and "Default `K_O = 20 [1/s]`" in text
-    assert "Defaults `T_f = 5 s`, `p_0 = 1 kg^2`, `K_O = 20 1/s`" in text
+    assert "Defaults `T_f = 5 s`, `p_0 = 1 kg^2`, `K_O = 20 1/s`, `r_max = 0.5 m`" in text
 
 
 @pytest.mark.parametrize("name", ["integral", "observer", "adaptive"])

@@ -390,7 +390,7 @@ def test_a_run_takes_the_task_targets_the_controller_has_now(tiago_level):
     robot = setup.robot
     stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(robot.ee_frame, turned),
                        PlanarPoint(robot.c_frame)])
-    options = {**scenario.controller_options(robot)["computed-torque"], "posture": law.posture}
+    options = {**scenario.options_for("computed-torque", robot), "posture": law.posture}
     fresh = _native_run(TaskSpaceComputedTorque(robot, setup.trajectory, tasks=stack, **options),
                         setup, 0.3)
     _same_record(again, fresh)
@@ -532,7 +532,7 @@ def test_a_law_in_python_on_tiago_s_eight_rows(tiago_level):
     written again in Python (its null space and posture included): the same on both
     loops."""
     scenario, setup = tiago_level
-    options = scenario.controller_options(setup.robot)["computed-torque"]
+    options = scenario.options_for("computed-torque", setup.robot)
     law = _Failing(setup.robot, setup.trajectory, lambda: None, tasks=setup.tasks, **options)
     runs = [wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 1.0, backend=backend)
             for backend in ("python", "native")]

@@ -179,8 +179,8 @@ def test_every_controller_tracks_without_diverging(robot, name, traj_name):
     # Observed after 20 s (line, circle) [m]; bounds 10 x those: the model-based laws reach
     # 1e-10, the model-light ones (PD, resolved rate) lag on the circle.
     observed = {"computed-torque": (4.7e-10, 8.8e-11), "pd-gravity": (3.7e-8, 3.8e-3),
-                "resolved-rate": (4.4e-9, 3.8e-4), "integral": (3.4e-10, 1.3e-11),
-                "observer": (4.7e-10, 8.8e-11), "adaptive": (2.5e-9, 2.6e-9)}
+                "resolved-rate": (6.9e-9, 5.3e-4), "integral": (3.4e-10, 1.3e-11),
+                "observer": (4.7e-10, 8.8e-11), "adaptive": (3.4e-9, 2.6e-9)}
     bound = 10 * observed[name][traj_name == "circle"]
     assert np.abs(result.error[result.t >= 20.0]).max() < bound
     deviation = departure(robot, result, traj).max()

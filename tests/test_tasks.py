@@ -233,7 +233,7 @@ def test_the_redundant_resolved_rate_branch_is_the_least_norm_solution(robot, rn
         terms = ctrl.tasks.compute(state, 1.5)
         r = terms.jacobian @ nu - terms.error_rate
         nu_ref = np.linalg.lstsq(terms.jacobian, r - 3.0 * terms.error, rcond=None)[0]
-        expected = 15.0 * (nu_ref - nu) + wmm_terms.gravity(
+        expected = wmm_terms.mass_matrix(state) @ (15.0 * (nu_ref - nu)) + wmm_terms.gravity(
             State(robot, q, np.zeros(robot.nu_size)))
         np.testing.assert_allclose(ctrl(1.5, q, nu), expected, atol=1e-9)
 

@@ -77,7 +77,7 @@ def test_the_tiago_run_follows_the_linear_ode_and_the_posture_stays_out_of_the_t
     scenario = wmm.scenarios.get("tiago-line")
     setup = scenario.setup(robot)
     traj = setup.trajectory
-    posture = scenario.controller_options(robot)["computed-torque"]
+    posture = scenario.options_for("computed-torque", robot)
     runs = {}
     for name, kwargs in (("damping", {}), ("posture", posture)):
         ctrl = TaskSpaceComputedTorque(robot, traj, **kwargs)

@@ -149,7 +149,7 @@ class Writes:
 @click.option("--rate-gain", default=None, type=Gains(),
               help="Resolved rate: task gain K [1/s].")
 @click.option("--velocity-gain", default=None, type=Gains(),
-              help="Resolved rate: velocity-loop gain Kv [N m s/rad].")
+              help="Resolved rate: velocity-loop bandwidth Kv [1/s] (on the model's inertia).")
 @click.option("--param", "params", multiple=True, metavar="NAME=VALUE",
               help="A parameter of the law, by its name in the law's signature (e.g. "
               "null_damping=3, kp=4,4,4,4,4); repeat for more.")

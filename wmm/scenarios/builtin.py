@@ -40,8 +40,11 @@ def _tiago_initial(robot: MobileManipulator) -> np.ndarray:
 
 
 def _tiago_options(robot: MobileManipulator) -> dict[str, dict]:
-    """The null space pulls TIAGo's arm to a comfortable posture, away from its limits."""
-    return {"computed-torque": {"posture": _tiago_posture(robot), "null_damping": 10.0,
+    """The null space pulls TIAGo's arm to a comfortable posture, away from its limits.
+
+    For every law with a null space (computed torque and the laws built on it).
+    """
+    return {"*": {"posture": _tiago_posture(robot), "null_damping": 10.0,
                                 "posture_gain": 25.0}}
 
 

@@ -140,7 +140,8 @@ class Scenario:
         initial: The initial paper coordinates ``qp0`` of a robot (velocities are zero).
         trajectory: Builds the reference.
         tasks: Builds the task stack of a robot.
-        controller_options: Extra keyword arguments per controller name (e.g. a posture).
+        controller_options: Extra keyword arguments per controller name (e.g. a posture);
+            those under ``"*"`` go to every law whose signature takes them.
         duration: Length of the run [s].
         dt: Control period [s].
         transient: Start of the after-transient window of the summary [s].
@@ -181,8 +182,18 @@ class Scenario:
         law: Callable[..., Controller] = controller_class(name)
         setup = setup if setup is not None else self.setup()
         robot = model if model is not None else setup.robot
-        options = {**self.controller_options(robot).get(name, {}), **overrides}
+        options = {**self.options_for(name, robot), **overrides}
         return law(robot, setup.trajectory, tasks=setup.tasks, **options)
+
+    def options_for(self, name: str, robot: MobileManipulator) -> dict:
+        """The options this scenario gives law ``name`` on ``robot``.
+
+        Those under ``"*"`` that the law's signature takes, then those under its name.
+        """
+        table = self.controller_options(robot)
+        known = law_parameters(controller_class(name))
+        shared = {key: value for key, value in table.get("*", {}).items() if key in known}
+        return {**shared, **table.get(name, {})}
 
     def meta(self) -> dict:
         """The scenario's entries for a result's metadata (name, bounds)."""

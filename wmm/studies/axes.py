@@ -22,7 +22,7 @@ observer_gain      (0, 1e+09]           1/s
 pd_kp              (0, 1e+09]           N/m
 pd_kd              (0, 1e+09]           N s/m
 rate_gain          (0, 1e+09]           1/s
-velocity_gain      (0, 1e+09]           N m s/rad
+velocity_gain      (0, 1e+09]           1/s
 payload            [0, 10000]           kg
 payload_x          [-100, 100]          m
 payload_y          [-100, 100]          m
@@ -159,7 +159,7 @@ _AXES = (
     Axis("rate_gain", "float", 0.0, True, "1/s", "gain", option="kp",
          controllers=("resolved-rate",), upper=GAIN_MAX,
          description="resolved-rate position gain"),
-    Axis("velocity_gain", "float", 0.0, True, "N m s/rad", "gain", option="kd",
+    Axis("velocity_gain", "float", 0.0, True, "1/s", "gain", option="kd",
          controllers=("resolved-rate",), upper=GAIN_MAX,
          description="resolved-rate velocity gain"),
     Axis("payload", "float", 0.0, False, "kg", "payload", option="mass", upper=1e4,
