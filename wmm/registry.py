@@ -96,8 +96,8 @@ def load_reference(reference: str, what: str = "object") -> Any:
     try:
         value: Any = importlib.import_module(module_name)
     except Exception as exc:  # an ImportError, or any error the module raises
-        raise RegistryError(f"{what} {reference!r}: module {module_name!r} does not import: "
-                            f"{type(exc).__name__}: {exc}") from exc
+        raise RegistryError(f"{what} {reference!r}: module {module_name!r} (for attribute "
+                            f"{attribute!r}) does not import: {_one_line(exc)}") from exc
     for part in attribute.split("."):
         try:
             value = getattr(value, part)
@@ -105,6 +105,12 @@ def load_reference(reference: str, what: str = "object") -> Any:
             raise RegistryError(f"{what} {reference!r}: module {module_name!r} has no "
                                 f"attribute {attribute!r}") from None
     return value
+
+
+def _one_line(exc: BaseException) -> str:
+    """``Type: message``, on one line (a multi-line message keeps its first line)."""
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
 
 
 def get(kind: str, name: str, check: Callable[[Any], str | None] | None = None) -> Any:
@@ -137,8 +143,10 @@ def get(kind: str, name: str, check: Callable[[Any], str | None] | None = None) 
         try:
             value = point.load()
         except Exception as exc:
-            raise RegistryError(f"{what} {name!r}: its entry point {point.value!r} does not "
-                                f"import: {type(exc).__name__}: {exc}") from exc
+            module_name, _, attribute = point.value.partition(":")
+            raise RegistryError(f"{what} {name!r}: its entry point {point.value!r} (module "
+                                f"{module_name.strip()!r}, attribute {attribute.strip()!r}) "
+                                f"does not load: {_one_line(exc)}") from exc
     why = check(value) if check is not None else None
     if why:
         raise RegistryError(f"{what} {name!r}: {why}")

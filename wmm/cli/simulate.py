@@ -127,8 +127,8 @@ class Writes:
 # --------------------------------------------------------------------------- the command
 @click.command()
 @click.option("--scenario", default=None,
-              help="A registered scenario (see `wmm scenarios`), or module:attr; else --robot "
-              "and --trajectory.")
+              help="A registered scenario (see `wmm scenarios`), a scenario file "
+              "(path/to/file.toml), or module:attr; else --robot and --trajectory.")
 @click.option("--robot", "robot_name", default="paper", show_default=True,
               type=click.Choice(["paper", "tiago"]),
               help="The paper's robot, or TIAGo from example-robot-data.")
@@ -165,9 +165,9 @@ class Writes:
               type=click.Choice(["auto", "python", "native"]),
               help="The loop: native (C++) when it serves the run, or the Python reference.")
 @click.option("--plant", "plant_name", default="model", show_default=True,
-              type=click.Choice(["model", "mujoco"]),
-              help="The reduced model (what the law was derived from) or MuJoCo (a free "
-              "platform whose wheels roll on a floor by friction).")
+              help="model: the reduced model (what the law was derived from); mujoco: a free "
+              "platform whose wheels roll on a floor by friction; or an installed plant, or "
+              "module:attr.")
 @click.option("--friction", default=None, type=float, callback=positive,
               help="MuJoCo plant: wheel-floor friction coefficient [default 1].")
 @click.option("--wheel-mass", default=None, type=float, callback=positive,
@@ -290,7 +290,13 @@ def _scenario(scenario: str | None, robot: str, trajectory: str) -> Scenario:
 
 
 def _plant(options: dict) -> tuple[str, dict]:
+    from wmm.sim.perturbations import plant_class
+
     plant = options["plant_name"]
+    try:
+        plant_class(plant)
+    except WmmError as exc:
+        raise click.BadParameter(str(exc), param_hint="--plant") from exc
     extras = {k: options[k] for k in ("friction", "wheel_mass") if options[k] is not None}
     if plant != "mujoco" and extras:
         raise click.BadParameter("--friction and --wheel-mass set the MuJoCo plant; add "

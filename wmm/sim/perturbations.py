@@ -10,10 +10,13 @@ robot, the plant, the sensor and the actuator that ``wmm.simulate`` takes.
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
+from wmm import registry
 from wmm.exceptions import InvalidArgumentError
 from wmm.sim.actuators import Actuator, ExactActuator, Motors
 from wmm.sim.disturbances import Wrench
@@ -24,7 +27,52 @@ if TYPE_CHECKING:
     from wmm.model.robot import MobileManipulator
     from wmm.sim.plants import Plant
 
+#: The built-in plants (``wmm.registry.names("plants")`` lists every registered one).
 PLANTS = ("model", "mujoco")
+
+
+def _plant_check(value: object) -> str | None:
+    from wmm.sim.plants.base import Plant
+
+    if isinstance(value, type) and issubclass(value, Plant):
+        return None
+    return (f"is {value!r}, not a plant class (a subclass of wmm.sim.plants.Plant, built as "
+            "cls(robot, disturbances=(), **plant_options))")
+
+
+def plant_class(name: str) -> type[Plant]:
+    """Return the plant registered as ``name`` (or named ``module:attr``).
+
+    A plant class is built as ``cls(robot, disturbances=(), **plant_options)``.
+
+    Raises:
+        wmm.registry.RegistryError: An unknown name (the known ones listed), an import that
+            fails (naming the module, the attribute and the error), or an object that is not
+            a plant class.
+    """
+    if not isinstance(name, str):
+        raise InvalidArgumentError(f"plant: expected a plant's name, got {name!r}")
+    return registry.get("plants", name, _plant_check)
+
+
+def check_plant_options(name: str, cls: Callable[..., Any], options: dict) -> None:
+    """Refuse options that the plant's constructor does not take, naming them.
+
+    Raises:
+        InvalidArgumentError: An option the signature lacks (a ``**options`` takes any).
+    """
+    if not options:
+        return
+    parameters = inspect.signature(cls).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
+        return
+    known = [key for key, p in parameters.items() if key not in ("robot", "disturbances")
+             and p.kind is not inspect.Parameter.VAR_POSITIONAL]
+    unknown = sorted(key for key in options if key not in known)
+    if unknown:
+        takes = f"it takes {', '.join(known)}" if known else "it takes none"
+        raise InvalidArgumentError(f"plant_options: the {name} plant has no option "
+                                   f"{', '.join(map(repr, unknown))}; {takes}")
 
 
 class Parts(NamedTuple):
@@ -102,35 +150,31 @@ class Perturbations:
 
         Args:
             robot: The nominal robot (the controller's).
-            plant: ``"model"`` or ``"mujoco"``.
-            plant_options: Options of the MuJoCo plant.
+            plant: A registered plant (``"model"``, ``"mujoco"``, or one of
+                ``wmm.registry.names("plants")``) or ``module:attr``: a class built as
+                ``cls(robot, disturbances=(), **plant_options)``.
+            plant_options: Keyword arguments of the plant (the MuJoCo plant's ``friction``...).
             plants: A cache of plants (and their true robots) to reuse across runs, keyed by
                 the robot, plant, options, mismatch and disturbances; a plant restarts from
                 scratch at each run's ``reset``. None builds a new one.
 
         Raises:
-            InvalidArgumentError: A bad plant name or option, naming it.
+            InvalidArgumentError: A bad plant name or option, naming it (an unknown name or
+                one that does not import: :class:`wmm.registry.RegistryError`).
         """
-        if plant not in PLANTS:
-            raise InvalidArgumentError(f"plant: expected one of {PLANTS}, got {plant!r}")
+        cls: Callable[..., Plant] = plant_class(plant)  # built as cls(robot, disturbances...)
         if plant == "model" and plant_options:
             raise InvalidArgumentError(f"plant_options: the model plant takes none, got "
                                        f"{sorted(plant_options)}")
+        check_plant_options(plant, cls, plant_options or {})
         # the robot itself (kept alive by the cache), not its id, which a new robot may reuse
         key = (robot, plant, repr(sorted((plant_options or {}).items())),
                repr(self.mismatch.describe()), self.disturbances)
         physics = plants.get(key) if plants is not None else None
         if physics is None:
             truth = self.mismatch.apply(robot)
-            if plant == "mujoco":
-                from wmm.sim.plants.mujoco import MuJoCoPlant
-
-                physics = MuJoCoPlant(truth, disturbances=self.disturbances,
-                                      **(plant_options or {}))
-            else:
-                from wmm.sim.plants import ModelPlant
-
-                physics = ModelPlant(truth, self.disturbances)
+            options: dict[str, Any] = dict(plant_options or {})
+            physics = cls(truth, disturbances=self.disturbances, **options)
             if plants is not None:
                 plants[key] = physics
         truth = physics.robot
