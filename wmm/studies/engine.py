@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import logging
 import os
 import queue
 import signal
@@ -134,11 +135,48 @@ def _client(client, workers: int | None, scheduler: str | None, retries: int) ->
             local.register_plugin(IgnoreInterrupts(), name="wmm-ignore-interrupts")
         yield local
     finally:
-        with _interrupts_held():  # a second Ctrl-C does not stop the closing halfway
+        # a second Ctrl-C does not stop the closing halfway, and what Dask logs while its
+        # workers and scheduler close under one another (a heartbeat cut short) is not shown
+        with _interrupts_held(), _dask_quiet():
             if local is not None:
                 local.close()
             if cluster is not None:
                 cluster.close()
+
+
+#: The loggers of what a local cluster runs: the scheduler, the nannies, the workers.
+_DASK_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+def _dask_loggers() -> list[logging.Logger]:
+    names = [name for name in logging.root.manager.loggerDict
+             if any(name == top or name.startswith(f"{top}.") for top in _DASK_LOGGERS)]
+    return [logging.getLogger(name) for name in dict.fromkeys([*_DASK_LOGGERS, *names])]
+
+
+def silence_dask() -> dict[str, int]:
+    """Silence this process's Dask loggers (and tornado's, asyncio's); return their levels.
+
+    A cluster that closes logs what its parts see of one another going away: a worker's
+    heartbeat cut short by its own closing comes as an ERROR with a traceback, though
+    nothing failed. Every run's row is stored by then.
+    """
+    levels = {}
+    for logger in _dask_loggers():
+        levels[logger.name] = logger.level
+        logger.setLevel(logging.CRITICAL + 1)
+    return levels
+
+
+@contextlib.contextmanager
+def _dask_quiet() -> Iterator[None]:
+    """Silence this process's Dask loggers while a local cluster closes (then as before)."""
+    levels = silence_dask()
+    try:
+        yield
+    finally:
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
 
 
 #: The signals held back while a local cluster starts or stops.
@@ -191,7 +229,7 @@ def _interrupts_held() -> Iterator[None]:
 
 
 class IgnoreInterrupts(WorkerPlugin):
-    """The local cluster's workers ignore SIGINT; the client handles it.
+    """The local cluster's workers ignore SIGINT; the client handles it; they close quietly.
 
     Ctrl-C reaches the terminal's whole process group, and the client stores the rows and
     closes the cluster. Registered as a plugin, it holds for workers the nanny restarts too.
@@ -201,6 +239,16 @@ class IgnoreInterrupts(WorkerPlugin):
         """Ignore SIGINT in this worker process (and drop one held back at its start)."""
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+    def teardown(self, worker) -> None:
+        """Silence the worker's Dask loggers as it closes.
+
+        A worker tears its plugins down before it stops its heartbeat and closes its comms,
+        so a heartbeat still on its way then fails and logs a traceback at ERROR ("Failed to
+        communicate with scheduler during heartbeat"), on the terminal of the ``wmm sweep``
+        that a Ctrl-C stopped: not an error of the study.
+        """
+        silence_dask()
 
 
 def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_seconds: float,
