@@ -11,6 +11,9 @@ the examples take them from here, so the paper's initial pose is written once.
 ``tiago-circle``       TIAGo: the same on a circle of 1.5 m
 ``tiago-level``        TIAGo's line with 8 rows: gripper position, gripper level, and C
 ====================== ================================================================
+
+Besides these names: ``module:attr`` names a :class:`Scenario` in one's own module, and a
+path ending in ``.toml`` a scenario file (:mod:`wmm.scenarios.file`).
 """
 
 from __future__ import annotations
@@ -34,11 +37,20 @@ def _scenario_check(value: object) -> str | None:
 
 
 def get(name: str) -> Scenario:
-    """Return the scenario registered as ``name`` (or named ``module:attr``).
+    """Return the scenario registered as ``name``, named ``module:attr``, or in a file.
+
+    A ``name`` ending in ``.toml`` is a scenario file's path (:mod:`wmm.scenarios.file`).
 
     Raises:
-        wmm.registry.RegistryError: An unknown name, listing the known ones.
+        wmm.registry.RegistryError: An unknown name (listing the known ones), or a
+            ``module:attr`` that does not import or is no Scenario.
+        wmm.scenarios.file.ScenarioFileError: A scenario file that cannot be read, naming
+            its line and key.
     """
+    from wmm.scenarios import file
+
+    if file.is_scenario_file(name):
+        return file.load(name)
     return registry.get("scenarios", name, _scenario_check)
 
 
