@@ -40,7 +40,23 @@ def run() -> None:
         sys.stderr.write(f"error: interrupted by {str(exc) or 'Ctrl-C'} while wmm was "
                          "starting; nothing was run\n")
         raise SystemExit(1) from None
+    with_working_directory()
     commands.main()
+
+
+def with_working_directory() -> None:
+    """Put the working directory at the end of ``sys.path``.
+
+    ``--controller mylab:Impedance`` (and a study's ``controllers``, a scenario's
+    ``module:attr``) then import ``mylab.py`` of the folder the command runs in, as
+    ``python -m wmm`` would; last, so it never shadows an installed package. The local Dask
+    cluster's workers start with this ``sys.path``.
+    """
+    import os
+
+    cwd = os.getcwd()
+    if cwd not in sys.path and "" not in sys.path:
+        sys.path.append(cwd)
 
 
 def __getattr__(name: str) -> Any:

@@ -57,8 +57,12 @@ half-track ``b`` of the scenario's robot.
 
 from __future__ import annotations
 
+import inspect
 import math
-from dataclasses import dataclass
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
 
 #: The computed-torque family: the laws that take the task-space gains kp, kd [1/s^2, 1/s].
 COMPUTED_TORQUE_FAMILY = ("computed-torque", "integral", "observer", "adaptive")
@@ -70,7 +74,9 @@ class Axis:
 
     Attributes:
         name: Its name in the spec and its column in the table.
-        kind: ``"float"``, ``"int"`` or ``"limit"`` (a positive number or ``"urdf"``).
+        kind: ``"float"``, ``"int"``, ``"limit"`` (a positive number or ``"urdf"``), and
+            for a law's own parameters also ``"bool"``, ``"str"`` or ``"any"`` (a number, a
+            boolean or a string: a parameter whose type the law does not say).
         lower: Smallest admissible value.
         strict: Whether ``lower`` itself is excluded.
         units: Units, for the docs and the report.
@@ -108,6 +114,9 @@ class Axis:
         """Return why ``value`` is not admissible, or None when it is."""
         if self.kind == "limit" and value == "urdf":
             return None
+        if self.kind in ("bool", "str") or (self.kind == "any" and (
+                isinstance(value, (bool, str)) or not isinstance(value, (int, float)))):
+            return self._check_other(value)
         if self.kind == "int":
             if isinstance(value, bool) or not isinstance(value, int):
                 return f"expected an integer, got {value!r}"
@@ -122,9 +131,22 @@ class Axis:
             return f"expected <= {self.upper:g}, got {value!r}"
         return None
 
+    def _check_other(self, value: object) -> str | None:
+        """Why ``value`` does not suit a boolean, string or untyped axis, or None."""
+        if self.kind == "bool":
+            return None if isinstance(value, bool) else f"expected true or false, got {value!r}"
+        if self.kind == "str":
+            return None if isinstance(value, str) else f"expected a string, got {value!r}"
+        if isinstance(value, (bool, str)):
+            return None
+        return f"expected a number, a boolean or a string, got {value!r}"
+
     @property
     def range(self) -> str:
         """Its admissible values in words, e.g. ``(0, 1e+04]`` (as the module's table)."""
+        if self.kind in ("bool", "str", "any"):
+            return {"bool": "true or false", "str": "a string",
+                    "any": "a number, boolean or string"}[self.kind]
         upper = f"{self.upper:g}]" if math.isfinite(self.upper) else "inf)"
         text = f"{'(' if self.strict else '['}{self.lower:g}, {upper}"
         return f"{text} or \"urdf\"" if self.kind == "limit" else text
@@ -214,3 +236,99 @@ _AXES = (
 
 #: Every axis, by name.
 AXES: dict[str, Axis] = {axis.name: axis for axis in _AXES}
+
+#: The laws the built-in axes name; a built-in gain axis applies to any other law whose
+#: signature has a parameter of the axis's name.
+BUILTIN_LAWS = tuple(dict.fromkeys(c for axis in _AXES for c in axis.controllers))
+_RANGE = re.compile(r"^\s*([\[(])\s*([^,\s]+)\s*,\s*([^\])\s]+)\s*([\])])\s*$")
+_KINDS = {"float": "float", "int": "int", "bool": "bool", "str": "str"}
+
+
+class LawParameterError(ValueError):
+    """A law's declared units or range of a parameter that cannot be read."""
+
+
+def parse_range(text: object) -> tuple[float, bool, float]:
+    """Read ``"(0, 1e6]"``-style text: ``(lower, lower excluded, upper)``.
+
+    The upper end is always included when finite (``inf)`` leaves it open).
+
+    Raises:
+        LawParameterError: Text that is no such interval.
+    """
+    match = _RANGE.match(text) if isinstance(text, str) else None
+    if match is None:
+        raise LawParameterError(f"expected an interval like \"(0, 1e6]\" or \"[0, inf)\", "
+                                f"got {text!r}")
+    left, low, high, right = match.groups()
+    try:
+        lower, upper = float(low), float(high)
+    except ValueError:
+        raise LawParameterError(f"expected numbers at the ends of {text!r}") from None
+    if not lower <= upper or math.isnan(lower):
+        raise LawParameterError(f"expected lower <= upper in {text!r}")
+    if right == ")" and math.isfinite(upper):
+        raise LawParameterError(f"the upper end of {text!r} is included: write "
+                                f"{left}{low}, {high}]")
+    return lower, left == "(", upper
+
+
+def _kind(parameter: inspect.Parameter) -> str:
+    """A parameter's kind: from its annotation, else from its default."""
+    annotation = parameter.annotation
+    if isinstance(annotation, type):
+        annotation = annotation.__name__
+    if isinstance(annotation, str):
+        parts = {p.strip() for p in annotation.replace("Optional[", "").rstrip("]").split("|")}
+        parts.discard("None")
+        if len(parts) == 1 and next(iter(parts)) in _KINDS:
+            return _KINDS[next(iter(parts))]
+    default = parameter.default
+    if isinstance(default, bool):
+        return "bool"
+    if isinstance(default, int):
+        return "int"
+    if isinstance(default, float):
+        return "float"
+    if isinstance(default, str):
+        return "str"
+    return "any"
+
+
+def _declared(law: type, attribute: str) -> Mapping[str, Any]:
+    value = getattr(law, attribute, None) or {}
+    if not isinstance(value, Mapping):
+        raise LawParameterError(f"{law.__name__}.{attribute}: expected a mapping of parameter "
+                                f"names, got {value!r}")
+    return value
+
+
+def law_axis(name: str, law: type, parameter: inspect.Parameter,
+             controllers: tuple[str, ...]) -> Axis:
+    """The axis of a law's own parameter ``name`` (a gain the built-in axes do not name).
+
+    Its kind comes from the parameter's annotation (``float``, ``int``, ``bool``, ``str``)
+    or else its default; its units and range from the law's optional class attributes
+    ``parameter_units = {"stiffness": "N/m"}`` and ``parameter_ranges = {"stiffness":
+    "(0, 1e6]"}``; a number without a declared range need only be finite.
+
+    Raises:
+        LawParameterError: A declared range that cannot be read.
+    """
+    kind = _kind(parameter)
+    units = str(_declared(law, "parameter_units").get(name, ""))
+    declared = _declared(law, "parameter_ranges").get(name)
+    lower, strict, upper = -math.inf, False, math.inf
+    if declared is not None:
+        try:
+            lower, strict, upper = parse_range(declared)
+        except LawParameterError as exc:
+            raise LawParameterError(f"{law.__name__}.parameter_ranges[{name!r}]: "
+                                    f"{exc}") from None
+    return Axis(name, kind, lower, strict, units, "gain", controllers=controllers, upper=upper,
+                description=f"parameter of {', '.join(controllers)}")
+
+
+def extend(axis: Axis, controllers: tuple[str, ...]) -> Axis:
+    """``axis`` applying to ``controllers`` as well (laws whose signature has its name)."""
+    return replace(axis, controllers=tuple(dict.fromkeys((*axis.controllers, *controllers))))

@@ -24,14 +24,15 @@ class Run:
     Attributes:
         run_id: Hex digest of everything that determines the run.
         index: Its place in the study's order.
-        scenario: The scenario's name.
+        scenario: The scenario: a registered name, ``module:attr`` or a file's path.
         plant: ``"model"`` or ``"mujoco"``.
         controller: The controller's name.
         duration: Length [s].
         dt: Control period [s].
         transient: Start of the after-transient window of the metrics [s].
         backend: The loop backend asked for.
-        parameters: The axes' values, by axis name (only those that apply).
+        parameters: The axes' values, by axis name (only those that apply); a name that is
+            no built-in axis is a keyword parameter of the law.
         seed: Seed of the sensor noise.
         metrics: The metrics to record.
         save_series: Whether its arrays are kept (npz).
@@ -74,8 +75,11 @@ def arguments(run: Run) -> tuple[Perturbations, dict, dict]:
 
     by_target: dict[str, dict] = {}
     for name, value in run.parameters.items():
-        axis = AXES[name]
-        by_target.setdefault(axis.target, {})[axis.keyword] = value
+        axis = AXES.get(name)
+        if axis is None:  # a law's own parameter: a keyword of its constructor
+            by_target.setdefault("gain", {})[name] = value
+        else:
+            by_target.setdefault(axis.target, {})[axis.keyword] = value
     mismatch = dict(by_target.get("mismatch", {}))
     payload = by_target.get("payload")
     if payload:

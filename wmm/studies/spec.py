@@ -20,7 +20,18 @@
     [fixed]                              # one value for every run
     effort_limit = "urdf"
 
-The runs are the product of the controllers, the grid points and the random draws. An
+    [zip]                                # lists of one length that advance together
+    kp = [4.0, 9.0, 16.0]                # 3 runs, not 9, for every grid point
+    kd = [4.0, 6.0, 8.0]
+
+``scenario`` is a registered name, ``module:attr``, or the path of a scenario file
+(:mod:`wmm.scenarios.file`, relative to the spec's file); ``controllers`` are registered
+names or ``module:attr``. Besides the axes of :mod:`wmm.studies.axes`, every keyword
+parameter of a study's law is an axis of its own (checked against the law's signature;
+units and range where the law declares them).
+
+The runs are the product of the controllers, the grid points, the zipped rows and the
+random draws. An
 axis (:mod:`wmm.studies.axes`) that a controller does not use is null in its runs, and equal
 runs are run once. Each run has an id from its parameters and its noise seed alone, so the
 same study gives the same ids on any machine and any number of workers, and the draws of a
@@ -33,6 +44,7 @@ otherwise) is refused, naming the sizes of its axes, before anything is expanded
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -54,7 +66,14 @@ else:  # the same parser, before it joined the standard library
 from wmm.exceptions import InvalidArgumentError
 from wmm.registry import RegistryError
 from wmm.scenarios import controller_class, default_transient
-from wmm.studies.axes import AXES, Axis
+from wmm.studies.axes import (
+    AXES,
+    BUILTIN_LAWS,
+    Axis,
+    LawParameterError,
+    extend,
+    law_axis,
+)
 from wmm.studies.metrics import METRICS
 from wmm.studies.run import Run, arguments, setup
 
@@ -66,6 +85,7 @@ BACKENDS = ("auto", "python", "native")
 #: Distributions of ``[random]`` axes: name -> number of parameters.
 DISTRIBUTIONS = MappingProxyType({"uniform": 2, "loguniform": 2, "normal": 2,
                                   "integers": 2, "choice": 0})
+_TABLES = ("study", "grid", "zip", "random", "fixed")
 _STUDY_KEYS = ("name", "scenario", "plant", "controllers", "duration", "dt", "transient",
                "backend", "metrics", "seed", "save_series", "max_runs")
 #: The most runs a study may have unless its spec or the caller allows more.
@@ -84,7 +104,8 @@ class Spec:
 
     Attributes:
         name: A name for the study.
-        scenario: The scenario (``wmm.scenarios``).
+        scenario: The scenario: a registered name, ``module:attr``, or a scenario file's
+            absolute path (:func:`wmm.scenarios.get` takes each).
         plant: ``"model"`` or ``"mujoco"``.
         controllers: The controllers' names.
         duration: Length of every run [s].
@@ -95,11 +116,15 @@ class Spec:
         seed: Noise seed of the runs without a drawn or gridded one.
         save_series: Keep every run's arrays as compressed npz beside the table.
         grid: Axis name -> values.
+        zip: Axis name -> values, all of one length: row ``i`` takes the ``i``-th value of
+            each, and the rows are crossed with the grid.
         random: ``{"count": n, "seed": s, "axes": {name: (distribution, parameters)}}``.
         fixed: Axis name -> one value.
         max_runs: The most runs it may have (:meth:`runs` refuses more); not part of its
             identity, so a study resumed with a higher cap is the same study.
         source: The TOML text it was read from (None from a dict); not part of its identity.
+        scenario_digest: The digest of a scenario file's text ("" for a registered
+            scenario): part of the identity in place of the file's path.
     """
 
     scenario: str
@@ -118,11 +143,25 @@ class Spec:
     fixed: dict = field(default_factory=dict)
     max_runs: int = field(default=DEFAULT_MAX_RUNS, compare=False)
     source: str | None = field(default=None, compare=False, repr=False)
+    zip: dict = field(default_factory=dict)
+    scenario_digest: str = ""
 
     # ----------------------------------------------------------------- identity
+    @property
+    def scenario_key(self) -> str:
+        """The scenario in the study's identity: its name, or a file's name and digest.
+
+        A file's path is not part of it (the same file elsewhere is the same study); its
+        text is (an edited file is another study).
+        """
+        if not self.scenario_digest:
+            return self.scenario
+        return f"{Path(self.scenario).name}#{self.scenario_digest[:16]}"
+
     def normalized(self) -> dict:
         """The spec as plain JSON-ready data (what its fingerprint hashes)."""
-        return {"scenario": self.scenario, "plant": self.plant,
+        extra = {"zip": [[k, list(v)] for k, v in self.zip.items()]} if self.zip else {}
+        return {"scenario": self.scenario_key, "plant": self.plant,
                 "controllers": list(self.controllers), "duration": self.duration,
                 "dt": self.dt, "transient": self.transient, "backend": self.backend,
                 "metrics": list(self.metrics), "seed": self.seed,
@@ -133,7 +172,7 @@ class Spec:
                            "seed": self.random.get("seed", 0),
                            "axes": [[k, d, list(p)] for k, (d, p) in
                                     self.random.get("axes", {}).items()]},
-                "fixed": dict(self.fixed)}
+                "fixed": dict(self.fixed), **extra}
 
     @property
     def fingerprint(self) -> str:
@@ -142,9 +181,40 @@ class Spec:
 
     @property
     def axes(self) -> tuple[str, ...]:
-        """The axes the study sets, in the order of :data:`~wmm.studies.axes.AXES`."""
-        named = set(self.grid) | set(self.random.get("axes", {})) | set(self.fixed)
-        return tuple(name for name in AXES if name in named)
+        """The axes the study sets.
+
+        In the order of :data:`~wmm.studies.axes.AXES`, then the laws' own parameters in the
+        spec's order.
+        """
+        named = [*self.grid, *self.zip, *self.random.get("axes", {}), *self.fixed]
+        return (tuple(name for name in AXES if name in named)
+                + tuple(dict.fromkeys(name for name in named if name not in AXES)))
+
+    def axis(self, name: str) -> Axis:
+        """The study's axis ``name``.
+
+        A built-in one (applying also to the laws whose signature has its name, for a gain)
+        or a law's own parameter.
+
+        Raises:
+            SpecError: No axis of that name for the study's controllers.
+        """
+        axis = self._axes.get(name)
+        if axis is None:
+            axis = study_axis(name, self.controllers)
+            if axis is None:
+                raise SpecError(f"{name}: no axis of that name, nor a parameter of "
+                                f"{', '.join(self.controllers)}")
+            self._axes[name] = axis
+        return axis
+
+    @functools.cached_property
+    def _axes(self) -> dict[str, Axis]:
+        return {}
+
+    def applies(self, name: str, controller: str) -> bool:
+        """Whether axis ``name`` applies to the runs of ``controller``."""
+        return self.axis(name).applies(controller)
 
     # ----------------------------------------------------------------- runs
     @property
@@ -165,9 +235,11 @@ class Spec:
         drawn = self.random.get("axes", {})
         for controller in self.controllers:
             points = math.prod(len(values) for name, values in self.grid.items()
-                               if AXES[name].applies(controller))
+                               if self.applies(name, controller))
+            if any(self.applies(name, controller) for name in self.zip):
+                points *= self.zip_length
             varies = draws and (self.drawn_seeds
-                                or any(AXES[name].applies(controller) for name in drawn))
+                                or any(self.applies(name, controller) for name in drawn))
             total += points * (draws if varies else 1)
         return total
 
@@ -175,9 +247,16 @@ class Spec:
         """The factors of :meth:`count` in words: controllers, grid axes, draws."""
         parts = [f"{len(self.controllers)} controller{'s' * (len(self.controllers) > 1)}"]
         parts += [f"grid.{name} {len(values)}" for name, values in self.grid.items()]
+        if self.zip:
+            parts.append(f"zip {self.zip_length}")
         if self.random.get("count"):
             parts.append(f"random.count {self.random['count']}")
         return " x ".join(parts)
+
+    @property
+    def zip_length(self) -> int:
+        """The number of rows of ``[zip]`` (1 without one)."""
+        return len(next(iter(self.zip.values()))) if self.zip else 1
 
     def check_count(self) -> int:
         """Return :meth:`count`, or raise if it exceeds ``max_runs``.
@@ -209,7 +288,7 @@ class Spec:
         if count > self.max_runs:
             self.check_count()
         rng = np.random.default_rng(self.random.get("seed", 0))
-        columns = {name: _draw(rng, AXES[name], distribution, parameters, count)
+        columns = {name: _draw(rng, self.axis(name), distribution, parameters, count)
                    for name, (distribution, parameters) in self.random["axes"].items()}
         if self.drawn_seeds:
             columns["seed"] = _distinct_seeds(rng, count)
@@ -223,9 +302,13 @@ class Spec:
         """
         self.check_count()
         names = list(self.grid)
-        points = [dict(zip(names, values, strict=True))
-                  for values in itertools.product(*(self.grid[n] for n in names))]
+        rows = [dict(zip(self.zip, values, strict=True))
+                for values in zip(*self.zip.values(), strict=True)] or [{}]
+        points = [{**dict(zip(names, values, strict=True)), **row}
+                  for values in itertools.product(*(self.grid[n] for n in names))
+                  for row in rows]
         draws = self.draws()
+        order = self.axes
         runs: list[Run] = []
         seen: set[str] = set()
         for controller in self.controllers:
@@ -233,9 +316,9 @@ class Spec:
                 for draw in draws:
                     values = {**self.fixed, **point, **draw}
                     seed = int(values.pop("seed", self.seed))
-                    parameters = {name: values[name] for name in AXES
-                                  if name in values and AXES[name].applies(controller)}
-                    identity = {"scenario": self.scenario, "plant": self.plant,
+                    parameters = {name: values[name] for name in order
+                                  if name in values and self.applies(name, controller)}
+                    identity = {"scenario": self.scenario_key, "plant": self.plant,
                                 "controller": controller, "duration": self.duration,
                                 "dt": self.dt, "transient": self.transient,
                                 "parameters": parameters, "seed": seed}
@@ -247,6 +330,34 @@ class Spec:
                                     self.duration, self.dt, self.transient, self.backend,
                                     parameters, seed, self.metrics, self.save_series))
         return runs
+
+
+def study_axis(name: str, controllers: tuple[str, ...]) -> Axis | None:
+    """Axis ``name`` of a study of ``controllers``, or None when there is none.
+
+    A built-in axis (:data:`~wmm.studies.axes.AXES`); a gain among them also applies to a
+    law of one's own whose signature has a parameter of its name. Any other name is a
+    keyword parameter of some of the laws (:func:`wmm.scenarios.law_parameters`), an axis
+    of the laws that take it.
+
+    Raises:
+        RegistryError: A controller that does not load.
+        LawParameterError: A law's declared range that cannot be read.
+    """
+    from wmm.scenarios import law_parameters
+
+    laws = {c: controller_class(c) for c in controllers}
+    parameters = {c: law_parameters(law) for c, law in laws.items()}
+    builtin = AXES.get(name)
+    if builtin is not None:
+        if builtin.target != "gain":
+            return builtin
+        users = tuple(c for c in controllers if c not in BUILTIN_LAWS and name in parameters[c])
+        return extend(builtin, users) if users else builtin
+    users = tuple(c for c in controllers if name in parameters[c])
+    if not users:
+        return None
+    return law_axis(name, laws[users[0]], parameters[users[0]][name], users)
 
 
 def _digest(data: object) -> str:
@@ -310,7 +421,8 @@ def load(source: str | Path | dict, *, max_runs: int | None = None) -> Spec:
             raise SpecError(f"{where}: not valid TOML: {exc}") from None
     else:
         data = source
-    return _Reader(data, text, where).spec(max_runs)
+    base = Path(where).parent if text is not None and where != "spec" else None
+    return _Reader(data, text, where, base).spec(max_runs)
 
 
 def check_max_runs(max_runs: object) -> int:
@@ -348,8 +460,11 @@ def read(source: str | Path | dict) -> tuple[str | None, str]:
 class _Reader:
     """Validates parsed TOML, naming ``table.key`` and its line in every message."""
 
-    def __init__(self, data: dict, text: str | None, where: str) -> None:
+    def __init__(self, data: dict, text: str | None, where: str,
+                 base: Path | None = None) -> None:
         self.data, self.text, self.where = data, text, where
+        self.base = base  # where a relative scenario file is (the spec's folder)
+        self.controller_names: tuple[str, ...] = ()
 
     def fail(self, table: str, key: str | None, message: str) -> SpecError:
         name = table if key is None else f"{table}.{key}"
@@ -382,10 +497,11 @@ class _Reader:
     def spec(self, max_runs: int | None = None) -> Spec:
         """The validated study: its keys, its values, its size and its runs, in that order."""
         study = self.study()
-        name, scenario = self.scenario(study)
+        name, scenario, digest = self.scenario(study)
         plant = self.choice("plant", study.get("plant", "model"), PLANTS)
         backend = self.choice("backend", study.get("backend", "auto"), BACKENDS)
         controllers = self.controllers(study.get("controllers", ["computed-torque"]))
+        self.controller_names = controllers
         duration, dt, periods = self.timing(study, scenario)
         transient = self.transient(
             study.get("transient", default_transient(scenario.transient, duration)), duration)
@@ -393,26 +509,27 @@ class _Reader:
         seed = self.integer("study", "seed", study.get("seed", 0), 0)
         save_series = self.boolean("save_series", study.get("save_series", False))
         cap = self.integer("study", "max_runs", study.get("max_runs", DEFAULT_MAX_RUNS), 1)
-        grid, random, fixed = self.axis_tables(plant)
-        self.check_set_once(grid, random, fixed)
-        self.check_used(controllers, grid, random, fixed)
+        grid, zipped, random, fixed = self.axis_tables(plant)
+        self.check_set_once(grid, zipped, random, fixed)
         spec = Spec(scenario=name, controllers=controllers, duration=float(duration),
                     dt=float(dt), transient=transient,
                     name=str(study.get("name", "")), plant=plant, backend=backend,
                     metrics=metrics, seed=seed, save_series=save_series, grid=grid,
-                    random=random, fixed=fixed, max_runs=max_runs or cap, source=self.text)
+                    random=random, fixed=fixed, max_runs=max_runs or cap, source=self.text,
+                    zip=zipped, scenario_digest=digest)
         self.check_size(spec, study)
         self.check_ranges(spec, periods)
         self.check_runs(spec)
+        self.check_laws(spec)
         return spec
 
     # ----------------------------------------------------------------- the [study] table
     def study(self) -> dict:
         """The ``[study]`` table, once every table's name and every key of it is known."""
         for table in self.data:
-            if table not in ("study", "grid", "random", "fixed"):
+            if table not in _TABLES:
                 raise self.fail(table, None, "unknown table; expected [study], [grid], "
-                                             "[random] or [fixed]")
+                                             "[zip], [random] or [fixed]")
             if not isinstance(self.data[table], dict):
                 raise self.fail(table, None, "expected a table")
         study = self.data.get("study")
@@ -424,18 +541,43 @@ class _Reader:
                                               f"{', '.join(_STUDY_KEYS)}")
         return study
 
-    def scenario(self, study: dict) -> tuple[str, Scenario]:
-        """The scenario's name and the scenario."""
-        from wmm import scenarios
+    def scenario(self, study: dict) -> tuple[str, Scenario, str]:
+        """The scenario as runs name it, the scenario, and a file's digest ("" if none).
+
+        A registered name, ``module:attr``, or a scenario file (relative to the spec's
+        folder), which the runs name by its absolute path.
+        """
+        from wmm import registry, scenarios
+        from wmm.exceptions import WmmError
+        from wmm.scenarios.file import is_scenario_file
 
         if "scenario" not in study:
             raise self.fail("study", None, "missing 'scenario' (one of "
-                                           f"{', '.join(scenarios.names())})")
+                                           f"{', '.join(scenarios.names())}, module:attr, or "
+                                           "a scenario file's path)")
         name = study["scenario"]
-        if name not in scenarios.names():
+        if not isinstance(name, str):
+            raise self.fail("study", "scenario", f"expected a scenario's name, module:attr "
+                                                 f"or a file's path, got {name!r}")
+        digest = ""
+        if is_scenario_file(name):
+            path = Path(name).expanduser()
+            if not path.is_absolute() and self.base is not None:
+                path = self.base / path
+            name = str(path.absolute())
+            try:
+                digest = hashlib.sha256(path.read_bytes()).hexdigest()
+            except OSError as exc:
+                raise self.fail("study", "scenario", f"cannot read the scenario file {path}: "
+                                                     f"{exc.strerror or exc}") from None
+        elif name not in scenarios.names() and not registry.is_reference(name):
             raise self.fail("study", "scenario", f"unknown {name!r}; expected one of "
-                                                 f"{', '.join(scenarios.names())}")
-        return name, scenarios.get(name)
+                                                 f"{', '.join(scenarios.names())}, "
+                                                 "module:attr, or a scenario file's path")
+        try:
+            return name, scenarios.get(name), digest
+        except WmmError as exc:
+            raise self.fail("study", "scenario", str(exc)) from None
 
     def timing(self, study: dict, scenario: Scenario) -> tuple[float, float, int]:
         """``(duration [s], dt [s], periods)``: the scenario's where the study sets none."""
@@ -478,31 +620,47 @@ class _Reader:
         return value
 
     # ----------------------------------------------------------------- the axes' tables
-    def axis_tables(self, plant: str) -> tuple[dict, dict, dict]:
-        """``(grid, random, fixed)``, each value checked against its axis."""
+    def axis_tables(self, plant: str) -> tuple[dict, dict, dict, dict]:
+        """``(grid, zip, random, fixed)``, each value checked against its axis."""
         grid = {key: self.values("grid", key, values, plant)
                 for key, values in self.data.get("grid", {}).items()}
+        zipped = self.zipped(self.data.get("zip"), plant)
         fixed = {key: self.values("fixed", key, [value], plant)[0]
                  for key, value in self.data.get("fixed", {}).items()}
         random = self.random(self.data.get("random"), plant)
-        return grid, random, fixed
+        return grid, zipped, random, fixed
 
-    def check_set_once(self, grid: dict, random: dict, fixed: dict) -> None:
-        """Refuse an axis in more than one of [grid], [random] and [fixed]."""
-        for table, keys in (("fixed", fixed), ("random", random.get("axes", {}))):
-            for key in keys:
-                if key in grid or (table == "random" and key in fixed):
-                    raise self.fail(table, key, "set twice (in [grid], [random] or [fixed])")
+    def zipped(self, table: dict | None, plant: str) -> dict:
+        """The ``[zip]`` lists: each checked as a grid's, all of one length."""
+        if table is None:
+            return {}
+        if not table:
+            raise self.fail("zip", None, "no axis to zip (e.g. kp = [4.0, 9.0] and "
+                                         "kd = [4.0, 6.0])")
+        zipped: dict[str, list] = {}
+        for key, values in table.items():
+            zipped[key] = self.values("zip", key, values, plant, distinct=False)
+            first, length = next(iter(zipped.items()))
+            if len(zipped[key]) != len(length):
+                raise self.fail("zip", key, f"{len(zipped[key])} values, but zip.{first} has "
+                                            f"{len(length)}: the lists of [zip] advance "
+                                            "together and need one length")
+        rows = [json.dumps(row) for row in zip(*zipped.values(), strict=True)]
+        if len(set(rows)) != len(rows):
+            raise self.fail("zip", None, "a row listed twice (the same value of every "
+                                         "axis at two places)")
+        return zipped
 
-    def check_used(self, controllers: tuple[str, ...], grid: dict, random: dict,
-                   fixed: dict) -> None:
-        """Refuse an axis that no controller of the study uses."""
-        for table, keys in (("grid", grid), ("random", random.get("axes", {})),
+    def check_set_once(self, grid: dict, zipped: dict, random: dict, fixed: dict) -> None:
+        """Refuse an axis in more than one of [grid], [zip], [random] and [fixed]."""
+        seen: set[str] = set()
+        for table, keys in (("grid", grid), ("zip", zipped), ("random", random.get("axes", {})),
                             ("fixed", fixed)):
             for key in keys:
-                if not any(AXES[key].applies(c) for c in controllers):
-                    raise self.fail(table, key, f"no controller of the study uses it (it "
-                                                f"applies to {', '.join(AXES[key].controllers)})")
+                if key in seen:
+                    raise self.fail(table, key, "set twice (in [grid], [zip], [random] or "
+                                                "[fixed])")
+                seen.add(key)
 
     def check_size(self, spec: Spec, study: dict) -> None:
         """Refuse more runs than ``max_runs``, counted before anything is expanded."""
@@ -545,10 +703,10 @@ class _Reader:
                    if d == "normal"}
         for name, values in columns.items():
             for i, value in enumerate(values):
-                problem = AXES[name].check(value)
+                problem = spec.axis(name).check(value)
                 if problem:
-                    raise self.fail("random", name, f"normal: draw {i}: {problem} "
-                                                    f"[{AXES[name].units}]")
+                    raise self.fail("random", name, f"normal: draw {i}: {problem}"
+                                                    f"{_units(spec.axis(name))}")
         return columns
 
     def check_delay(self, spec: Spec, normal: dict[str, list], periods: int) -> None:
@@ -582,7 +740,7 @@ class _Reader:
         for run in spec.runs():
             groups: dict[str, dict] = {}
             for name, value in run.parameters.items():
-                groups.setdefault(AXES[name].target, {})[name] = value
+                groups.setdefault(spec.axis(name).target, {})[name] = value
             for target, parameters in groups.items():
                 key = (target, tuple(sorted(parameters.items())))
                 if key in seen:
@@ -593,6 +751,34 @@ class _Reader:
                 except WmmError as exc:
                     raise SpecError(f"{self.where}: run {run.index} ({run.controller}, "
                                     f"{run.parameters}): {exc}") from None
+
+    def check_laws(self, spec: Spec) -> None:
+        """Build each law with each distinct value of its own parameters.
+
+        Those of no built-in axis: a value its constructor refuses is refused here, not
+        mid-study.
+        """
+        from wmm.exceptions import WmmError
+
+        own = [name for name in spec.axes if name not in AXES]
+        if not own:
+            return
+        scenario = setup(spec.scenario)
+        from wmm import scenarios
+
+        recipe = scenarios.get(spec.scenario)
+        seen: set[tuple] = set()
+        for run in spec.runs():
+            gains = {name: run.parameters[name] for name in own if name in run.parameters}
+            key = (run.controller, json.dumps(gains, sort_keys=True))
+            if not gains or key in seen:
+                continue
+            seen.add(key)
+            try:
+                recipe.controller(run.controller, scenario, **gains)
+            except (WmmError, TypeError, ValueError) as exc:
+                raise SpecError(f"{self.where}: run {run.index} ({run.controller}, {gains}): "
+                                f"the law refuses it: {type(exc).__name__}: {exc}") from None
 
     # ----------------------------------------------------------------- values
     def choice(self, key: str, value: object, options: tuple[str, ...]) -> str:
@@ -622,24 +808,36 @@ class _Reader:
         return tuple(value)
 
     def axis(self, table: str, key: str, plant: str) -> Axis:
-        axis = AXES.get(key)
+        from wmm.scenarios import law_parameters
+
+        try:
+            axis = study_axis(key, self.controller_names)
+        except LawParameterError as exc:
+            raise self.fail(table, key, str(exc)) from None
         if axis is None:
-            raise self.fail(table, key, f"unknown axis; expected one of {', '.join(AXES)}")
+            own = "; ".join(f"{c} takes {', '.join(law_parameters(controller_class(c))) or 'none'}"
+                            for c in self.controller_names)
+            raise self.fail(table, key, f"unknown axis: neither a parameter of the study's "
+                                        f"laws ({own}) nor one of {', '.join(AXES)}")
+        if not any(axis.applies(c) for c in self.controller_names):
+            raise self.fail(table, key, f"no controller of the study uses it (it applies to "
+                                        f"{', '.join(axis.controllers)})")
         if axis.plants and plant not in axis.plants:
             raise self.fail(table, key, f"applies to the {', '.join(axis.plants)} plant, "
                                         f"not {plant!r}")
         return axis
 
-    def values(self, table: str, key: str, values: object, plant: str) -> list:
+    def values(self, table: str, key: str, values: object, plant: str,
+               distinct: bool = True) -> list:
         axis = self.axis(table, key, plant)
         if not isinstance(values, list) or not values:
             raise self.fail(table, key, f"expected a non-empty list of values, got {values!r}")
         for value in values:
             problem = axis.check(value)
             if problem:
-                raise self.fail(table, key, f"{problem} [{axis.units}]")
+                raise self.fail(table, key, f"{problem}{_units(axis)}")
         values = [_canonical(axis, v) for v in values]
-        if len({json.dumps(v) for v in values}) != len(values):
+        if distinct and len({json.dumps(v) for v in values}) != len(values):
             raise self.fail(table, key, f"a value listed twice: {values!r}")
         return values
 
@@ -663,6 +861,9 @@ class _Reader:
             if distribution not in DISTRIBUTIONS:
                 raise self.fail("random", key, f"unknown distribution {distribution!r}; "
                                                f"expected {', '.join(DISTRIBUTIONS)}")
+            if axis.kind in ("bool", "str", "any") and distribution != "choice":
+                raise self.fail("random", key, f"{distribution}: {key} is no number axis; "
+                                               "draw it with choice = [...]")
             axes[key] = (distribution, self.distribution(key, axis, distribution, parameters))
         if not axes:
             raise self.fail("random", None, "no axis to draw (e.g. payload = "
@@ -697,7 +898,7 @@ class _Reader:
         for value in parameters:
             problem = axis.check(value)
             if problem:
-                raise self.fail("random", key, f"choice: {problem} [{axis.units}]")
+                raise self.fail("random", key, f"choice: {problem}{_units(axis)}")
         return [_canonical(axis, v) for v in parameters]
 
     def normal(self, key: str, axis: Axis, parameters: list) -> list:
@@ -711,7 +912,7 @@ class _Reader:
                                            f"{axis.lower:g}; use uniform or loguniform")
         problem = axis.check(float(a))
         if problem:
-            raise self.fail("random", key, f"normal: the mean: {problem} [{axis.units}]")
+            raise self.fail("random", key, f"normal: the mean: {problem}{_units(axis)}")
         return [float(a), float(b)]
 
     def interval(self, key: str, axis: Axis, distribution: str, parameters: list) -> list:
@@ -724,7 +925,7 @@ class _Reader:
         for end in (a, b):
             problem = axis.check(int(end) if axis.kind == "int" else float(end))
             if problem:
-                raise self.fail("random", key, f"{distribution}: {problem} [{axis.units}]")
+                raise self.fail("random", key, f"{distribution}: {problem}{_units(axis)}")
         return [a, b] if distribution == "integers" else [float(a), float(b)]
 
     def check_interval_kind(self, key: str, axis: Axis, distribution: str,
@@ -752,6 +953,8 @@ def _extremes(spec: Spec, normal: dict[str, list], name: str) -> list[tuple[str,
     """
     if name in spec.grid:
         return [("grid", v) for v in spec.grid[name]]
+    if name in spec.zip:
+        return [("zip", v) for v in spec.zip[name]]
     if name in spec.fixed:
         return [("fixed", spec.fixed[name])]
     drawn = spec.random.get("axes", {})
@@ -762,9 +965,14 @@ def _extremes(spec: Spec, normal: dict[str, list], name: str) -> list[tuple[str,
 
 def _canonical(axis: Axis, value: float | str) -> object:
     """One spelling per value: floats for real axes and numeric limits, no ``-0.0``."""
-    if axis.kind == "int" or value == "urdf":
+    if axis.kind in ("int", "bool", "str") or value == "urdf" or (
+            axis.kind == "any" and not _number(value)):
         return value
     return float(value) + 0.0
+
+
+def _units(axis: Axis) -> str:
+    return f" [{axis.units}]" if axis.units else ""
 
 
 def _number(value: object) -> TypeGuard[float]:

@@ -35,7 +35,6 @@ import pyarrow.parquet as pq
 from wmm._files import umask
 from wmm._version import __version__
 from wmm.exceptions import InvalidArgumentError, WmmError
-from wmm.studies.axes import AXES
 from wmm.studies.spec import Spec
 
 STORE_FORMAT = "wmm-sweep/1"
@@ -176,8 +175,10 @@ def schema(spec: Spec) -> pa.Schema:
     for name in spec.axes:
         if name == "seed":
             continue
-        kind = AXES[name].kind
-        if kind == "limit" and "urdf" in values.get(name, ()):
+        kind = spec.axis(name).kind
+        if kind == "bool":
+            fields.append((name, pa.bool_()))
+        elif kind in ("str", "any") or (kind == "limit" and "urdf" in values.get(name, ())):
             fields.append((name, pa.string()))  # "urdf", or the number as text
         else:
             fields.append((name, pa.int64() if kind == "int" else pa.float64()))
@@ -192,6 +193,8 @@ def schema(spec: Spec) -> pa.Schema:
 
 def _values(spec: Spec) -> dict[str, list]:
     values = {name: list(v) for name, v in spec.grid.items()}
+    for name, value in spec.zip.items():
+        values[name] = list(value)
     for name, value in spec.fixed.items():
         values[name] = [value]
     for name, (distribution, parameters) in spec.random.get("axes", {}).items():
