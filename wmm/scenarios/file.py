@@ -179,6 +179,8 @@ class _Reader:
              ) -> ScenarioFileError:
         name = table if index is None else f"{table}[{index}]"
         name = name if key is None else f"{name}.{key}"
+        if index is None and isinstance(self.data.get(table), list):  # [[tasks]]: the first
+            index = 0
         line = toml_line(self.text, table, key, index)
         at = f"{self.path}, line {line}" if line else str(self.path)
         return ScenarioFileError(f"{at}: {name}: {message}")
