@@ -84,7 +84,8 @@ def write(out: str | Path, metric: str = "ee_error_max_after_transient",
     written = [_csv(report / "by_controller.csv", summarize(frame, ["controller"], metric))]
     grid = [name for name, _ in spec.get("grid", [])]
     drawn = [name for name, *_ in spec.get("random", {}).get("axes", [])]
-    for axis in grid + [a for a in spec.get("fixed", {}) if a in frame.columns]:
+    zipped = [name for name, _ in spec.get("zip", [])]
+    for axis in grid + zipped + [a for a in spec.get("fixed", {}) if a in frame.columns]:
         if axis in frame.columns:
             written.append(_csv(report / f"by_{axis}.csv",
                                 summarize(frame, ["controller", axis], metric)))
