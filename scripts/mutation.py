@@ -129,7 +129,7 @@ def prepare(group: str, workdir: Path, multiplier: float = 3.0) -> Path:
         f"only_mutate = {json.dumps(modules)}",
         f"also_copy = {json.dumps(also_copy)}",
         'pytest_add_cli_args = ["-p", "mutation_isolation", "-p", "no:cacheprovider", "-q", '
-        '"-m", "not process"]',
+        '"-m", "not process", "-n", "0"]',
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
         # mutmut times a test's call, not its fixtures' setup (a closed-loop run shared by a
         # few tests): the constant [s] covers the longest setup, so no timeout is spurious

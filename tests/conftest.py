@@ -22,6 +22,23 @@ def shared(default: str):
     return scope
 
 
+#: Fixtures that run long closed loops or start a cluster, shared by the tests of a module.
+SHARED_RUNS = frozenset({"closed_form", "report", "lines", "paper_on_mujoco", "tiago_level",
+                         "paper_runs", "impedance_runs", "unperturbed", "payload_runs",
+                         "paper", "cluster", "run", "html", "setups"})
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Keep a module's tests that use one of its long runs on one xdist worker.
+
+    Under ``--dist loadgroup`` a group runs on one worker, so each long run is computed
+    once, not once per worker that happens to receive one of its tests.
+    """
+    for item in items:
+        if SHARED_RUNS & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+
+
 @pytest.fixture(scope=shared("session"))
 def robot() -> wmm.MobileManipulator:
     return wmm.paper_robot()

@@ -137,20 +137,21 @@ def test_saturation_clips_and_the_integral_law_does_not_wind_up(setup):
 
 # --------------------------------------------------------------------------- delay and noise
 @pytest.mark.parametrize("name", ["computed-torque", *NEW_LAWS])
-def test_degradation_is_monotone_in_delay_and_noise(setup, name):
-    for axis, levels in (("delay", (0, 10, 30)), ("position_noise", (0.0, 1e-4, 1e-3))):
-        errors = []
-        for level in levels:
-            extra = {"rate_noise": 10 * level, "seed": 3} if axis == "position_noise" else {}
-            result = SCENARIO.run(name, Perturbations(**{axis: level}, **extra), setup=setup,
-                                  duration=12.0)
-            if result.status != "completed":
-                assert result.status == "diverged" and result.meta["cause"]
-                errors.append(np.inf)
-            else:
-                errors.append(late_error(result, 10.0, slice(None)))
-        assert errors == sorted(errors), (axis, errors)
-        assert errors[0] < errors[-1]
+@pytest.mark.parametrize(("axis", "levels"), [("delay", (0, 10, 30)),
+                                              ("position_noise", (0.0, 1e-4, 1e-3))])
+def test_degradation_is_monotone_in_delay_and_noise(setup, name, axis, levels):
+    errors = []
+    for level in levels:
+        extra = {"rate_noise": 10 * level, "seed": 3} if axis == "position_noise" else {}
+        result = SCENARIO.run(name, Perturbations(**{axis: level}, **extra), setup=setup,
+                              duration=12.0)
+        if result.status != "completed":
+            assert result.status == "diverged" and result.meta["cause"]
+            errors.append(np.inf)
+        else:
+            errors.append(late_error(result, 10.0, slice(None)))
+    assert errors == sorted(errors), (axis, errors)
+    assert errors[0] < errors[-1]
 
 
 def test_a_long_delay_ends_as_diverged_with_its_cause(setup):
