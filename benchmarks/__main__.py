@@ -12,7 +12,7 @@ from benchmarks import registry
 
 def load_cases() -> None:
     """Import the modules that register cases."""
-    from benchmarks import baselines, cases, native  # noqa: F401
+    from benchmarks import baselines, cases, native, platform  # noqa: F401
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,21 +25,33 @@ from wmm.dynamics.state import State
 
 
 class TaskImpedance(TaskSpaceController):
-    """Task-space impedance: stiffness K [N/m], damping D [N s/m], apparent mass M [kg]."""
+    """Task-space impedance: stiffness K [N/m], damping D [N s/m], apparent mass M [kg].
+
+    On a redundant robot (more velocities than task rows) the law asks for the least-norm
+    acceleration and damps the null-space velocity at ``null_damping`` [1/s].
+    """
 
     name = "impedance"
 
-    def __init__(self, robot, trajectory, stiffness=40.0, damping=40.0, mass=10.0, tasks=None):
+    def __init__(self, robot, trajectory, stiffness=40.0, damping=40.0, mass=10.0, tasks=None,
+                 null_damping=10.0):
         super().__init__(robot, trajectory, tasks)
         self.stiffness, self.damping, self.mass = stiffness, damping, mass
+        self.null_damping = null_damping
 
     def compute(self, t: float, state: State) -> np.ndarray:
         """Return the torques at time ``t`` and ``state``."""
         task = self.tasks.compute(state, t)  # e, edot, J, drift at this state and time
         force = -self.stiffness * task.error - self.damping * task.error_rate
         acceleration = force / self.mass - task.drift  # the J nudot the law asks for
-        J_inverse = terms.factor_task_jacobian(task.jacobian, self.robot.max_condition)
-        return terms.mass_matrix(state) @ J_inverse.solve(acceleration) + terms.bias(state)
+        J = task.jacobian
+        if J.shape[0] == J.shape[1]:
+            nudot = terms.factor_task_jacobian(J, self.robot.max_condition).solve(acceleration)
+        else:  # more velocities than rows: the least-norm nudot, the null space damped
+            JJt = terms.factor_task_jacobian(J @ J.T, self.robot.max_condition ** 2, "J J^T")
+            null_velocity = state.nu - J.T @ JJt.solve(J @ state.nu)
+            nudot = J.T @ JJt.solve(acceleration) - self.null_damping * null_velocity
+        return terms.mass_matrix(state) @ nudot + terms.bias(state)
 
 
 def main(argv: list[str] | None = None) -> dict[str, wmm.Result]:
