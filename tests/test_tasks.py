@@ -404,11 +404,11 @@ def test_the_paper_stack_s_names_rows_and_description(robot):
     assert stack.labels == ("x_E", "y_E", "z_E", "x_C", "y_C")
     assert stack.describe() == [
         {"kind": "FramePosition", "name": "E", "title": "end effector",
-         "labels": ["x_E", "y_E", "z_E"], "units": "m", "frame": robot.ee_frame, "axes": "xyz",
-         "rows": [0, 1, 2], "slug": "end_effector"},
+         "labels": ["x_E", "y_E", "z_E"], "units": "m", "weight": 1.0, "priority": 0,
+         "frame": robot.ee_frame, "axes": "xyz", "rows": [0, 1, 2], "slug": "end_effector"},
         {"kind": "PlanarPoint", "name": "C", "title": "platform", "labels": ["x_C", "y_C"],
-         "units": "m", "frame": robot.c_frame, "axes": "xy", "rows": [3, 4],
-         "slug": "platform"}]
+         "units": "m", "weight": 1.0, "priority": 0, "frame": robot.c_frame, "axes": "xy",
+         "rows": [3, 4], "slug": "platform"}]
     assert repr(stack) == f"TaskStack([FramePosition({robot.ee_frame!r}, axes='xyz'), " \
                           f"PlanarPoint({robot.c_frame!r})])"
     assert len(stack) == 2 and list(stack) == list(stack.tasks)
@@ -431,7 +431,8 @@ def test_a_posture_task_s_names(robot):
     titled = JointPosture(["joint2"], [0.1], name="hold", title="elbow held")
     assert (titled.name, titled.title) == ("hold", "elbow held")
     assert titled.describe() == {"kind": "JointPosture", "name": "hold", "title": "elbow held",
-                                 "labels": ["joint2"], "units": "rad", "joints": ["joint2"]}
+                                 "labels": ["joint2"], "units": "rad", "weight": 1.0,
+                                 "priority": 0, "joints": ["joint2"]}
 
 
 def test_a_continuous_joint_s_posture_error_is_wrapped(tmp_path):
@@ -466,7 +467,8 @@ def test_an_orientation_task_s_names_and_description():
     assert [entry["rows"] for entry in three] == [[0], [1, 2], [3]]
     assert TaskStack([FramePosition("ee_link", "z"), task]).describe()[1] == {
         "kind": "FrameOrientation", "name": "ee_link", "title": "ee_link",
-        "labels": ["rx_ee_link", "ry_ee_link", "rz_ee_link"], "units": "rad",
+        "labels": ["rx_ee_link", "ry_ee_link", "rz_ee_link"], "units": "rad", "weight": 1.0,
+        "priority": 0,
         "frame": "ee_link", "rows": [1, 2, 3], "slug": "ee_link"}
 
 

@@ -69,6 +69,8 @@ class FrameOrientation(Task):
             tracks a moving reference (world angular velocity and acceleration).
         name: Label suffix (labels ``rx_<name>``...); the frame name by default.
         title: Name for figures and tables.
+        weight: Weight inside its priority level (positive; default 1).
+        priority: Priority level, an integer >= 0 (0, the default, is the highest).
     """
 
     units = "rad"
@@ -76,8 +78,10 @@ class FrameOrientation(Task):
     _held: np.ndarray | None  # the held orientation; None until the first call after reset
 
     def __init__(self, frame: str, target: np.ndarray | OrientationReference | None = None,
-                 name: str | None = None, title: str | None = None) -> None:
-        super().__init__(name if name is not None else str(frame), title)
+                 name: str | None = None, title: str | None = None, *, weight: float = 1.0,
+                 priority: int = 0) -> None:
+        super().__init__(name if name is not None else str(frame), title, weight=weight,
+                         priority=priority)
         self.frame = frame
         self.dim = 3
         self.labels = tuple(f"r{a}_{self.name}" for a in "xyz")

@@ -32,14 +32,17 @@ class FramePosition(Task):
         axes: World axes to track, in order, e.g. ``"xyz"`` or ``"xz"``.
         name: Label suffix (labels ``x_<name>``...); the frame name by default.
         title: Name for figures and tables.
+        weight: Weight inside its priority level (positive; default 1).
+        priority: Priority level, an integer >= 0 (0, the default, is the highest).
     """
 
     units = "m"
     _frame_index: int  # set when bound
 
     def __init__(self, frame: str, axes: str = "xyz", name: str | None = None,
-                 title: str | None = None) -> None:
-        super().__init__(name if name is not None else str(frame), title)
+                 title: str | None = None, *, weight: float = 1.0, priority: int = 0) -> None:
+        super().__init__(name if name is not None else str(frame), title, weight=weight,
+                         priority=priority)
         if (not isinstance(axes, str) or not axes or any(a not in _AXES for a in axes)
                 or len(set(axes)) != len(axes)):
             raise InvalidArgumentError(f"{type(self).__name__}.axes: expected distinct letters "
@@ -86,10 +89,13 @@ class PlanarPoint(FramePosition):
         frame: Frame name.
         name: Label suffix; the frame name by default.
         title: Name for figures and tables.
+        weight: Weight inside its priority level (positive; default 1).
+        priority: Priority level, an integer >= 0 (0, the default, is the highest).
     """
 
-    def __init__(self, frame: str, name: str | None = None, title: str | None = None) -> None:
-        super().__init__(frame, "xy", name, title)
+    def __init__(self, frame: str, name: str | None = None, title: str | None = None, *,
+                 weight: float = 1.0, priority: int = 0) -> None:
+        super().__init__(frame, "xy", name, title, weight=weight, priority=priority)
 
     def __repr__(self) -> str:
         return f"PlanarPoint({self.frame!r})"

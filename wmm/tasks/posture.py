@@ -33,6 +33,8 @@ class JointPosture(Task):
             ``t -> (theta_d, thetadot_d, thetaddot_d)``.
         name: Label suffix; ``posture`` by default (labels ``<joint>``).
         title: Name for figures and tables.
+        weight: Weight inside its priority level (positive; default 1).
+        priority: Priority level, an integer >= 0 (0, the default, is the highest).
     """
 
     units = "rad"
@@ -42,8 +44,8 @@ class JointPosture(Task):
     _coordinates: tuple[tuple[int, int], ...]  # (idx_q, nq) of each joint
 
     def __init__(self, joints: Sequence[str], target: object, name: str = "posture",
-                 title: str | None = None) -> None:
-        super().__init__(name, title)
+                 title: str | None = None, *, weight: float = 1.0, priority: int = 0) -> None:
+        super().__init__(name, title, weight=weight, priority=priority)
         if isinstance(joints, str) or not joints:
             raise InvalidArgumentError(f"JointPosture.joints: expected a list of joint names, "
                                        f"got {joints!r}")

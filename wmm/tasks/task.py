@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import abc
 import copy
+import math
+import numbers
 import re
 from typing import TYPE_CHECKING, NamedTuple
 
@@ -40,6 +42,32 @@ class TaskTerms(NamedTuple):
     drift: np.ndarray
 
 
+def check_weight(owner: str, weight: object) -> float:
+    """Return a task's weight as a float, or refuse it naming ``owner`` and ``weight``.
+
+    Raises:
+        InvalidArgumentError: Not a positive finite number.
+    """
+    value = float(weight) if isinstance(weight, numbers.Real) and not isinstance(
+        weight, bool) else math.nan
+    if not (math.isfinite(value) and value > 0.0):
+        raise InvalidArgumentError(f"{owner}.weight: expected a positive finite number, got "
+                                   f"{weight!r}")
+    return value
+
+
+def check_priority(owner: str, priority: object) -> int:
+    """Return a task's priority level as an int, or refuse it naming ``owner`` and ``priority``.
+
+    Raises:
+        InvalidArgumentError: Not an integer >= 0 (a float such as 1.0 is refused too).
+    """
+    if not isinstance(priority, numbers.Integral) or isinstance(priority, bool) or priority < 0:
+        raise InvalidArgumentError(f"{owner}.priority: expected an integer >= 0 (0 is the "
+                                   f"highest level), got {priority!r}")
+    return int(priority)
+
+
 def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", text).strip("_") or "task"
 
@@ -56,6 +84,15 @@ class Task(abc.ABC):
         labels: One label per row.
         units: Unit of the rows' values, e.g. ``m`` or ``rad``.
         reference_dim: Rows taken from the trajectory (0: the task holds its own target).
+        weight: The task's weight inside its priority level (a positive number; a law that
+            weighs tasks, such as ``qp``, minimizes the weighted sum of squared residuals).
+        priority: The task's priority level, an integer >= 0; 0 is the highest (a law with
+            strict priorities, such as ``qp``, holds each level's optimum while it solves the
+            next; the other laws take the stack as one block).
+
+    Raises:
+        InvalidArgumentError: A bad name, weight or priority, naming the task and the
+            argument.
     """
 
     name: str
@@ -65,12 +102,19 @@ class Task(abc.ABC):
     units: str = "m"
     reference_dim: int = 0
 
-    def __init__(self, name: str, title: str | None = None) -> None:
+    weight: float = 1.0
+    priority: int = 0
+
+    def __init__(self, name: str, title: str | None = None, *, weight: float = 1.0,
+                 priority: int = 0) -> None:
         if not isinstance(name, str) or not name:
             raise InvalidArgumentError(f"{type(self).__name__}.name: expected a non-empty "
                                        f"string, got {name!r}")
         self.name = name
         self.title = title if title is not None else name
+        owner = f"{type(self).__name__}({name!r})"
+        self.weight = check_weight(owner, weight)
+        self.priority = check_priority(owner, priority)
 
     def bind(self, robot: MobileManipulator) -> Task:
         """Return a copy of the task resolved on ``robot``.
@@ -110,9 +154,10 @@ class Task(abc.ABC):
         return None
 
     def describe(self) -> dict:
-        """Return a JSON-ready description (kind, names, labels, units)."""
+        """Return a JSON-ready description (kind, names, labels, units, weight, priority)."""
         return {"kind": type(self).__name__, "name": self.name, "title": self.title,
-                "labels": list(self.labels), "units": self.units}
+                "labels": list(self.labels), "units": self.units, "weight": self.weight,
+                "priority": self.priority}
 
     def _error(self, what: str) -> RobotDescriptionError:
         return RobotDescriptionError(f"{self!r}: {what}")
