@@ -24,6 +24,7 @@ _EXPORTS = {
     "SimulationError": "wmm.exceptions",
     "SimulationInterrupted": "wmm.exceptions",
     "SingularJacobianError": "wmm.exceptions",
+    "QPSolverError": "wmm.exceptions",
     "PaperParameters": "wmm.model.params",
     "MobileManipulator": "wmm.model.robot",
     "paper_robot": "wmm.model.robots",
@@ -48,6 +49,7 @@ __all__ = [
     "MobileManipulator",
     "OperationalSpace",
     "PaperParameters",
+    "QPSolverError",
     "ReducedDynamics",
     "Result",
     "RobotDescriptionError",
@@ -108,6 +110,7 @@ if TYPE_CHECKING:
     from wmm.dynamics.terms import FullDynamics, OperationalSpace, ReducedDynamics, TaskKinematics
     from wmm.exceptions import (
         InvalidArgumentError,
+        QPSolverError,
         RobotDescriptionError,
         SimulationError,
         SimulationInterrupted,

@@ -42,6 +42,27 @@ class SingularJacobianError(WmmError, ArithmeticError):
         )
 
 
+class QPSolverError(WmmError, ArithmeticError):
+    """A quadratic program of a QP law was not solved (not a conflict: a solver failure).
+
+    Every QP of the ``qp`` law's cascade is feasible by construction, so this means that the
+    solver and its fallbacks all failed the optimality check. The loop ends the run as
+    ``controller-error`` with this exception as its cause.
+
+    Attributes:
+        level: The level of the cascade that failed, in words.
+        status: The solver's last status (e.g. ``PROXQP_MAX_ITER_REACHED``).
+        residuals: The KKT residuals of the last candidate, by name.
+    """
+
+    def __init__(self, level: str, status: str, residuals: dict[str, float]):
+        self.level, self.status = level, status
+        self.residuals = dict(residuals)
+        text = ", ".join(f"{k} {v:.2g}" for k, v in self.residuals.items())
+        super().__init__(f"{level}: not solved (solver status {status}; KKT residuals of "
+                         f"the last candidate: {text or 'none'})")
+
+
 class SimulationError(WmmError, RuntimeError):
     """A simulation stopped before its end.
 
