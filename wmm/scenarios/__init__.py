@@ -5,11 +5,13 @@ the examples take them from here, so the paper's initial pose is written once.
 
 ====================== ================================================================
 ``paper-line``         section 4 of the paper: eq. (16) for 40 s from the paper's pose
+``paper-line-limited`` the line with motors limited to 3 N m (wheels), 8, 17.5, 8 N m
 ``paper-circle``       the paper's robot: C on a circle, E on a concentric one
 ``paper-figure-eight`` the paper's robot: both points on figure-eights
 ``tiago-line``         TIAGo: E 0.5 m ahead of C at table height while the base drives
 ``tiago-circle``       TIAGo: the same on a circle of 1.5 m
 ``tiago-level``        TIAGo's line with 8 rows: gripper position, gripper level, and C
+``tiago-limits``       TIAGo at 0.5 m/s, arm_4 asked past its limit: CT leaves its limits
 ====================== ================================================================
 """
 

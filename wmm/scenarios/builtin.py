@@ -1,4 +1,7 @@
-"""The built-in scenarios: the paper's robot on three references, TIAGo on three.
+"""The built-in scenarios: the paper's robot on four references, TIAGo on four.
+
+The paper's robot on its line, circle and figure-eight, and on its line with limited motors;
+TIAGo on its line, circle and level line, and on a line faster than its wrist allows.
 
 They are registered in ``wmm``'s own ``pyproject.toml`` under the ``wmm.scenarios`` entry
 points, as a researcher's package registers its own.
@@ -16,7 +19,7 @@ from wmm import trajectories as tr
 from wmm.dynamics.state import State
 from wmm.paper import PAPER_BOUNDS, PAPER_QP0
 from wmm.scenarios.scenario import Scenario
-from wmm.tasks import FrameOrientation, FramePosition, PlanarPoint, TaskStack
+from wmm.tasks import FrameOrientation, FramePosition, JointPosture, PlanarPoint, TaskStack
 
 if TYPE_CHECKING:
     from wmm.model.robot import MobileManipulator
@@ -41,8 +44,8 @@ def _tiago_initial(robot: MobileManipulator) -> np.ndarray:
 
 def _tiago_options(robot: MobileManipulator) -> dict[str, dict]:
     """The null space pulls TIAGo's arm to a comfortable posture, away from its limits."""
-    return {"computed-torque": {"posture": _tiago_posture(robot), "null_damping": 10.0,
-                                "posture_gain": 25.0}}
+    posture = {"posture": _tiago_posture(robot), "null_damping": 10.0, "posture_gain": 25.0}
+    return {"computed-torque": posture, "qp": dict(posture)}
 
 
 #: TIAGo's gripper starts 0.5 m ahead of C at table height (0.8 m); both move from rest with
@@ -54,6 +57,25 @@ _TIAGO_LEAD, _TIAGO_RADIUS = 0.5, 1.5
 def _tiago_line() -> tr.PaperLine:
     return tr.PaperLine(speed=0.2, ee_x=_TIAGO_LEAD, ee_y=0.0, ee_z=0.8, platform_y=0.0,
                         ramp=4.0)
+
+
+def _tiago_fast_line() -> tr.PaperLine:
+    """TIAGo's line at 0.5 m/s, reached in 2 s."""
+    return tr.PaperLine(speed=0.5, ee_x=_TIAGO_LEAD, ee_y=0.0, ee_z=0.8, platform_y=0.0,
+                        ramp=2.0)
+
+
+def _tiago_limits_stack(robot: MobileManipulator) -> TaskStack:
+    """The gripper and C (priority 0), and arm_4 asked to 2.6 rad (priority 1).
+
+    2.6 rad is 0.24 rad past arm_4's upper limit. Computed torque, which takes the stack as
+    one block, drives the wrist past its position and velocity limits; the qp law keeps
+    every joint inside them.
+    """
+    return TaskStack([FramePosition(robot.ee_frame, name="E", title="gripper position"),
+                      PlanarPoint(robot.c_frame, name="C", title="platform"),
+                      JointPosture(["arm_4_joint"], [2.6], name="elbow",
+                                   title="elbow past its limit", priority=1)])
 
 
 def _tiago_circle() -> tr.Circle:
@@ -100,6 +122,15 @@ def _paper(name: str, description: str, trajectory: Callable[[], Trajectory]) ->
 
 
 PAPER_LINE = _paper("paper-line", "the paper's section 4: eq. (16) for 40 s", tr.paper_line)
+#: The motor torque limits of ``paper-line-limited`` [N m]: 3 on the wheels (about a fifth
+#: of what computed torque asks at the start), 8, 17.5 and 8 on the joints (17.5 just above
+#: the 17.2 that holds the arm up against gravity). The motors slow the approach: the
+#: transient is 12 s (the errors are below 1e-6 m from there, with either law).
+PAPER_LIMITS = (3.0, 3.0, 8.0, 17.5, 8.0)
+PAPER_LINE_LIMITED = Scenario(
+    "paper-line-limited", "the paper's line with motors limited to 3 N m (wheels) and "
+    "8, 17.5, 8 N m (joints)", _paper_robot, lambda robot: np.array(PAPER_QP0), tr.paper_line,
+    bounds=PAPER_BOUNDS, effort_limit=PAPER_LIMITS, transient=12.0)
 PAPER_CIRCLE = _paper("paper-circle", "the paper's robot: C on a circle, E on a concentric one",
                       tr.circle)
 PAPER_FIGURE_EIGHT = _paper("paper-figure-eight",
@@ -115,3 +146,9 @@ TIAGO_LEVEL = Scenario("tiago-level",
                        "TIAGo's line with 8 rows: gripper position, gripper level, C",
                        _tiago, _tiago_initial, _tiago_line, tasks=_tiago_level_stack,
                        controller_options=_tiago_options, duration=20.0)
+TIAGO_LIMITS = Scenario("tiago-limits",
+                        "TIAGo's line at 0.5 m/s, arm_4 asked past its limit: computed torque "
+                        "leaves the arm's limits", _tiago, _tiago_initial,
+                        _tiago_fast_line, tasks=_tiago_limits_stack,
+                        controller_options=_tiago_options, duration=10.0,
+                        effort_limit="urdf")

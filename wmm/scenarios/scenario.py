@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import inspect
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -100,15 +100,21 @@ def check_law_parameters(name: str, law: type[Controller], parameters: dict) -> 
                 f"{', '.join(known) or 'none'}")
 
 
-def uses_effort_limit(law: type[Controller]) -> bool:
-    """Whether a law takes the actuators' effort limits (``effort_limit=``).
-
-    Such laws use them for anti-windup, and to know the torque the motors really give.
-    """
+def takes(law: Callable[..., Controller], parameter: str) -> bool:
+    """Whether a law's constructor takes ``parameter`` (by name)."""
     try:
-        return "effort_limit" in inspect.signature(law).parameters
+        return parameter in inspect.signature(law).parameters
     except (TypeError, ValueError):
         return False
+
+
+def uses_effort_limit(law: Callable[..., Controller]) -> bool:
+    """Whether a law takes the actuators' effort limits (``effort_limit=``).
+
+    Such laws use them for anti-windup, to know the torque the motors really give, or (the
+    ``qp`` law) as the torque bounds they respect.
+    """
+    return takes(law, "effort_limit")
 
 
 class Setup(NamedTuple):
@@ -146,6 +152,9 @@ class Scenario:
         transient: Start of the after-transient window of the summary [s].
         bounds: Error bounds after the transient by task name [task units], where a source
             gives them (the paper).
+        effort_limit: The actuators' effort limits (``"urdf"``, a number or one per ``nu``
+            entry [N m, N]) or None: a run's motors saturate there unless its perturbations
+            say otherwise, and the laws that take ``effort_limit`` are told them.
     """
 
     name: str
@@ -160,6 +169,7 @@ class Scenario:
     dt: float = 1e-3
     transient: float = 10.0
     bounds: Mapping[str, float] = field(default_factory=dict)
+    effort_limit: object = None
 
     def setup(self, robot: MobileManipulator | None = None) -> Setup:
         """Return the robot (built, or the one given), initial state, trajectory and tasks."""
@@ -182,6 +192,10 @@ class Scenario:
         setup = setup if setup is not None else self.setup()
         robot = model if model is not None else setup.robot
         options = {**self.controller_options(robot).get(name, {}), **overrides}
+        if self.effort_limit is not None and uses_effort_limit(law):
+            options.setdefault("effort_limit", self.effort_limit)
+        if takes(law, "dt"):  # a law planning over the control period (qp's joint limits)
+            options.setdefault("dt", self.dt)
         return law(robot, setup.trajectory, tasks=setup.tasks, **options)
 
     def meta(self) -> dict:
@@ -196,10 +210,12 @@ class Scenario:
         """Run this scenario with a controller on a perturbed plant; return the result.
 
         The controller keeps the scenario's nominal robot; the plant simulates the true one
-        (``perturbations.mismatch``). The laws with internal state (integral, observer,
-        adaptive) are told the actuators' effort limits: anti-windup, and the torque the
-        motors really give. The run's status says how it ended (no exception for a run
-        that stops early, unless ``raise_on_failure=True`` is passed).
+        (``perturbations.mismatch``). The motors saturate at the perturbations' effort limits,
+        or the scenario's when those give none. The laws that take ``effort_limit``
+        (integral, observer, adaptive: anti-windup and the torque the motors really give; qp:
+        its torque bounds) are told them, and a law that takes ``dt`` the run's period. The
+        run's status says how it ended (no exception for a run that stops early, unless
+        ``raise_on_failure=True`` is passed).
 
         Args:
             controller: A registered law (:mod:`wmm.registry`) or ``module:attr``.
@@ -216,11 +232,15 @@ class Scenario:
         from wmm.sim.loop import simulate
 
         perturbations = perturbations if perturbations is not None else Perturbations()
+        if perturbations.effort_limit is None and self.effort_limit is not None:
+            perturbations = replace(perturbations, effort_limit=self.effort_limit)
         setup = setup if setup is not None else self.setup()
         options = dict(gains or {})
-        if uses_effort_limit(controller_class(controller)) and (
-                perturbations.effort_limit is not None):
+        law_class = controller_class(controller)
+        if uses_effort_limit(law_class) and perturbations.effort_limit is not None:
             options.setdefault("effort_limit", perturbations.effort_limit)
+        if takes(law_class, "dt"):
+            options.setdefault("dt", self.dt if dt is None else dt)
         law = self.controller(controller, setup, **options)
         parts = perturbations.parts(setup.robot, plant, plant_options, plants)
         simulate_options.setdefault("raise_on_failure", False)

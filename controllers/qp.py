@@ -1,0 +1,374 @@
+r"""Task-space inverse dynamics as a cascade of QPs: strict priorities under the robot's limits.
+
+Every reduced coordinate is actuated, so the law chooses the acceleration ``x = nudot`` and
+sends ``tau = Hbar x + Cbar nu + Gbar``. Each task asks ``J x + b = a*`` with
+``a* = -K_d edot - K_p e`` (the drift ``b`` holds the reference's acceleration); the tasks of
+one priority level are one weighted least-squares problem, and each level's optimum is held
+while the next is solved. The motor torque bounds are hard; the joint position and velocity
+limits are soft, given up (least violation first) only where the torque bounds leave no
+room. See :mod:`controllers.qp_cascade` for the formulation, :mod:`controllers.qp_bounds`
+for the joint limits as acceleration bounds and :mod:`controllers.qp_solver` for the exact
+solve (ProxQP with an active-set polish and an independent KKT check).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from controllers.base import TaskSpaceController
+from controllers.qp_bounds import acceleration_bounds
+from controllers.qp_cascade import Bounds, Outcome, TaskLevel, solve_cascade
+from wmm._validation import as_positive_gains, as_vector, check_positive
+from wmm.dynamics import terms
+from wmm.dynamics.state import State
+from wmm.exceptions import InvalidArgumentError
+from wmm.model.limits import effort_limits
+from wmm.model.robot import MobileManipulator
+from wmm.tasks import TaskStack
+from wmm.tasks.task import check_priority, check_weight
+from wmm.trajectories import Trajectory
+
+#: A URDF limit at or beyond this magnitude means "none" (Pinocchio's default is DBL_MAX).
+_NO_LIMIT = 1e300
+
+
+def _finite_or_inf(values: np.ndarray, sign: float) -> np.ndarray:
+    """Pinocchio's "no limit" values (``+-DBL_MAX``, NaN) as ``sign * inf``."""
+    return np.where(np.isfinite(values) & (np.abs(values) < _NO_LIMIT), values, sign * np.inf)
+
+
+def joint_columns(robot: MobileManipulator) -> list[tuple[str, int, int, int]]:
+    """``(name, column in nu, idx_q, nq)`` of every joint after the root, in ``nu`` order."""
+    column_of = {int(v): i for i, v in enumerate(robot.independent_v)}
+    model = robot.model
+    out = [(model.names[j], column_of[model.joints[j].idx_v], model.joints[j].idx_q,
+            model.joints[j].nq) for j in range(2, model.njoints)]
+    return sorted(out, key=lambda item: item[1])
+
+
+def urdf_position_limits(robot: MobileManipulator) -> tuple[np.ndarray, np.ndarray]:
+    """The URDF's position limits of the arm joints (``joint_names`` order), ``+-inf`` if none.
+
+    Continuous joints (``nq = 2``) have none.
+    """
+    model = robot.model
+    lower, upper = [], []
+    for j in robot.arm_joint_ids:
+        joint = model.joints[j]
+        if joint.nq != 1:
+            lower.append(-np.inf)
+            upper.append(np.inf)
+            continue
+        lower.append(float(_finite_or_inf(model.lowerPositionLimit[joint.idx_q:][:1], -1)[0]))
+        upper.append(float(_finite_or_inf(model.upperPositionLimit[joint.idx_q:][:1], 1)[0]))
+    return np.array(lower), np.array(upper)
+
+
+def _position_limits(robot: MobileManipulator, limits: object) -> tuple[np.ndarray, np.ndarray]:
+    """Check ``position_limits`` (``"urdf"``, None or ``(lower, upper)`` per arm joint)."""
+    names = robot.joint_names
+    size = len(names)
+    if limits is None:
+        return np.full(size, -np.inf), np.full(size, np.inf)
+    if isinstance(limits, str):
+        if limits != "urdf":
+            raise InvalidArgumentError(f"position_limits: expected 'urdf', None or (lower, "
+                                       f"upper) of {size} joints, got {limits!r}")
+        return urdf_position_limits(robot)
+    expected = f"position_limits: expected (lower, upper) of {size} joints {names}"
+    if not isinstance(limits, (tuple, list)) or len(limits) != 2:
+        raise InvalidArgumentError(f"{expected}, got {limits!r}")
+    try:
+        lower, upper = (np.asarray(side, dtype=float) for side in limits)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(f"{expected}, got {limits!r}") from exc
+    for side, values in (("lower", lower), ("upper", upper)):
+        if values.shape != (size,) or np.isnan(values).any():
+            raise InvalidArgumentError(f"position_limits: expected {side} as {size} numbers "
+                                       f"(joints {names}; +-inf for none), got {values}")
+    crossed = [names[i] for i in np.flatnonzero(lower > upper)]
+    if crossed:
+        raise InvalidArgumentError(f"position_limits: lower > upper for joint(s) {crossed}")
+    continuous = [names[i] for i, j in enumerate(robot.arm_joint_ids)
+                  if robot.model.joints[j].nq != 1 and (np.isfinite(lower[i])
+                                                        or np.isfinite(upper[i]))]
+    if continuous:
+        raise InvalidArgumentError(f"position_limits: joint(s) {continuous} are continuous "
+                                   "and take no position limit (give +-inf)")
+    return lower, upper
+
+
+def _velocity_limits(robot: MobileManipulator, limits: object) -> np.ndarray:
+    """Check ``velocity_limits`` (``"urdf"``, None, a number or ``nu_size`` numbers)."""
+    n = robot.nu_size
+    if limits is None:
+        return np.full(n, np.inf)
+    if isinstance(limits, str):
+        if limits != "urdf":
+            raise InvalidArgumentError(f"velocity_limits: expected 'urdf', None, a number or "
+                                       f"{n} numbers, got {limits!r}")
+        values = robot.model.velocityLimit[np.asarray(robot.independent_v)]
+        return np.where(np.isfinite(values) & (values > 0) & (values < _NO_LIMIT), values,
+                        np.inf)
+    return _positive_or_inf("velocity_limits", limits, n)
+
+
+def _positive_or_inf(name: str, value: object, size: int) -> np.ndarray:
+    """A positive number or ``size`` of them, ``inf`` allowed (no limit)."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidArgumentError(f"{name}: expected a positive number or {size} positive "
+                                   f"numbers (inf for none), got {value!r}") from exc
+    if array.ndim == 0:
+        array = np.full(size, float(array))
+    if array.shape != (size,):
+        raise InvalidArgumentError(f"{name}: expected a scalar or shape ({size},), got shape "
+                                   f"{array.shape}")
+    if np.isnan(array).any() or np.any(array <= 0):
+        raise InvalidArgumentError(f"{name}: expected positive values (inf for none), got "
+                                   f"{array}")
+    return array
+
+
+def _task_levels(stack: TaskStack, priorities: Mapping | None,
+                 weights: Mapping | None) -> None:
+    """Apply the overrides by task name to the (bound) stack's tasks, and check the levels."""
+    names = {task.name for task in stack}
+    for argument, overrides, check in (("priorities", priorities, check_priority),
+                                       ("weights", weights, check_weight)):
+        if overrides is None:
+            continue
+        if not isinstance(overrides, Mapping):
+            raise InvalidArgumentError(f"{argument}: expected a mapping of task names to "
+                                       f"values, got {overrides!r}")
+        for name, value in overrides.items():
+            if name not in names:
+                raise InvalidArgumentError(f"{argument}: no task named {name!r} in the stack "
+                                           f"(its tasks: {', '.join(sorted(names))})")
+            checked = check(f"{argument}[{name!r}]", value)
+            for task in stack:
+                if task.name == name:
+                    setattr(task, argument[:-1] if argument == "weights" else "priority",
+                            checked)
+    used = sorted({task.priority for task in stack})
+    missing = [level for level in range(used[-1] + 1) if level not in used]
+    if missing:
+        where = ", ".join(f"{task.name} {task.priority}" for task in stack)
+        raise InvalidArgumentError(f"priorities: no task holds level {missing[0]} (the levels "
+                                   f"run 0, 1, ... without a gap; the tasks' levels: {where})")
+
+
+def null_space_acceleration(nu: np.ndarray, theta: np.ndarray | None,
+                            posture: np.ndarray | None,
+                            damping: float, gain: float) -> np.ndarray:
+    """``a_0 = -K_null nu``, less ``K_posture (theta - theta_ref)`` on the joints (not wheels).
+
+    Computed torque's null-space acceleration (``tau_0 = Hbar a_0``).
+    """
+    a0 = -damping * nu
+    if posture is not None and theta is not None:
+        a0[2:] -= gain * (theta - posture)
+    return a0
+
+
+class TaskSpaceQP(TaskSpaceController):
+    r"""Task-space inverse dynamics QP: strict priorities, torque bounds, joint limits.
+
+    Per control step, on the reduced model (see :mod:`controllers.qp_cascade`): the torque
+    bounds are hard; the joint limits (as acceleration bounds over the horizon ``dt``, Del
+    Prete's viable form: :mod:`controllers.qp_bounds`) hold unless the torque bounds forbid
+    it, and then give way by the least amount; the tasks follow by priority level (0 first),
+    each level a weighted least-squares problem whose optimum the next ones keep; the
+    directions no task sets follow computed torque's null space (damping ``K_null``, posture).
+    With no bound active it **is** computed torque: on a square stack ``tau = Hbar J^-1 a +
+    h``, on a redundant one the dynamically consistent inverse with the same null-space torque.
+
+    Each task's ``priority`` and ``weight`` come from the task (``FramePosition(...,
+    priority=1)``), or from ``priorities`` and ``weights`` by task name here. A conflict
+    never raises: the law records it (:meth:`observe`). A solver failure raises
+    :class:`wmm.QPSolverError` (the loop ends the run as ``controller-error`` with it).
+
+    The law is not stateful in the loop's sense: it keeps each QP's last active set only to
+    start the next solve from it, and every answer is checked against the KKT conditions, so
+    the torques do not depend on it (beyond rounding).
+
+    Args:
+        robot: The robot (its model is the controller's model).
+        trajectory: Desired ``traj(t) -> (xd, xd_dot, xd_ddot)`` of the stack's position rows.
+        kp: Proportional gains [1/s^2], a scalar or one per task row.
+        kd: Derivative gains [1/s], a scalar or one per task row.
+        tasks: The task stack; the paper's ``[FramePosition(E), PlanarPoint(C)]`` when None.
+        dt: The control period [s]: the horizon of the joint limits' acceleration bounds.
+        effort_limit: Motor torque bounds [N m, N]: ``"urdf"`` (default), a number, one per
+            ``nu`` entry, or None for none.
+        position_limits: ``"urdf"`` (default), None, or ``(lower, upper)`` with one entry per
+            arm joint (``robot.joint_names``) [rad, m], ``+-inf`` for none.
+        velocity_limits: ``"urdf"`` (default), None, a number or one per ``nu`` entry
+            [rad/s, m/s], ``inf`` for none.
+        max_acceleration: The deceleration the viability bounds assume a joint can brake with
+            [rad/s^2, m/s^2], a number or one per ``nu`` entry (default 10; ``inf``: position
+            bounds over one period only).
+        priorities: Priority levels by task name (e.g. ``{"E": 0, "C": 1}``), overriding the
+            tasks' own.
+        weights: Weights by task name, overriding the tasks' own.
+        null_damping: K_null [1/s] of the directions no task sets (default 2).
+        posture: Joint positions ``theta_ref`` (paper coordinates after ``phi``) the null space
+            pulls towards [rad, m]; None for damping only.
+        posture_gain: K_posture [1/s^2] (default 1).
+        limit_margin: The fraction of each limit the law keeps in reserve, in [0, 1)
+            (default 0.02): it plans with the velocity limits times ``1 - limit_margin`` and
+            the position ranges shrunk by ``limit_margin / 2`` of their width at each end.
+            The bounds are exact for an acceleration held over the period; the plant's
+            acceleration drifts inside it (the torque is held, ``Hbar`` and ``h`` are not),
+            and the margin absorbs that (about 0.3 % of the velocity limit on
+            ``tiago-limits``).
+
+    Raises:
+        InvalidArgumentError: A bad gain or limit (wrong length, ``lower > upper``, not
+            positive), a weight or priority that is not positive / an integer >= 0, an unknown
+            task name, or priority levels with a gap, naming the argument and the task.
+    """
+
+    name = "qp"
+    parameter_names = ("kp", "kd", "dt", "torque_limits", "position_lower", "position_upper",
+                       "velocity_limits", "max_acceleration", "limit_margin", "task_priorities",
+                       "task_weights",
+                       "null_damping", "posture", "posture_gain")
+
+    def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
+                 kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
+                 tasks: TaskStack | None = None, dt: float = 1e-3,
+                 effort_limit: object = "urdf", position_limits: object = "urdf",
+                 velocity_limits: object = "urdf", max_acceleration: object = 10.0,
+                 priorities: Mapping[str, int] | None = None,
+                 weights: Mapping[str, float] | None = None, null_damping: float = 2.0,
+                 posture: np.ndarray | None = None, posture_gain: float = 1.0,
+                 limit_margin: float = 0.02) -> None:
+        super().__init__(robot, trajectory, tasks)
+        self.kp = as_positive_gains("kp", kp, self.dim)
+        self.kd = as_positive_gains("kd", kd, self.dim)
+        self.dt = check_positive("dt", dt)
+        self.null_damping = check_positive("null_damping", null_damping)
+        self.posture_gain = check_positive("posture_gain", posture_gain)
+        self.posture = (None if posture is None
+                        else as_vector("posture", posture, robot.paper_size - 3).copy())
+        self.torque_limits = None if effort_limit is None else effort_limits(robot,
+                                                                            effort_limit)
+        margin = float(limit_margin) if isinstance(limit_margin, (int, float)) else math.nan
+        if not 0.0 <= margin < 1.0:
+            raise InvalidArgumentError(f"limit_margin: expected a number in [0, 1), got "
+                                       f"{limit_margin!r}")
+        self.limit_margin = margin
+        lower, upper = _position_limits(robot, position_limits)
+        shrink = np.where(np.isfinite(upper - lower), 0.5 * margin * (upper - lower), 0.0)
+        self.position_lower, self.position_upper = lower + shrink, upper - shrink
+        self.velocity_limits = (1.0 - margin) * _velocity_limits(robot, velocity_limits)
+        self.max_acceleration = _positive_or_inf("max_acceleration", max_acceleration,
+                                                 robot.nu_size)
+        _task_levels(self.tasks, priorities, weights)
+        self.task_priorities = [task.priority for task in self.tasks]
+        self.task_weights = [task.weight for task in self.tasks]
+        self._levels = self._level_rows()
+        self._limits = self._per_column()
+        self.reset()
+
+    def _level_rows(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Each level's task rows and their weights, highest priority first."""
+        starts = np.cumsum([0] + [task.dim for task in self.tasks])
+        levels = []
+        for level in sorted(set(self.task_priorities)):
+            parts = [(np.arange(starts[i], starts[i] + task.dim), np.full(task.dim, task.weight))
+                     for i, task in enumerate(self.tasks) if task.priority == level]
+            levels.append((np.concatenate([p[0] for p in parts]),
+                           np.concatenate([p[1] for p in parts])))
+        return levels
+
+    def _per_column(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(idx_q, q_min, q_max)`` per ``nu`` entry (``+-inf`` where no position limit)."""
+        n = self.robot.nu_size
+        index, lower, upper = np.zeros(n, dtype=int), np.full(n, -np.inf), np.full(n, np.inf)
+        arm = {self.robot.model.names[j]: i for i, j in enumerate(self.robot.arm_joint_ids)}
+        for name, column, idx_q, nq in joint_columns(self.robot):
+            if name in arm and nq == 1:
+                index[column] = idx_q
+                lower[column] = self.position_lower[arm[name]]
+                upper[column] = self.position_upper[arm[name]]
+        return index, lower, upper
+
+    def reset(self) -> None:
+        """Reset the tasks and forget the active sets and the last outcome (a run starts)."""
+        super().reset()
+        self._guesses: dict = {}
+        self._hint = np.zeros(self.robot.nu_size)
+        self._outcome: Outcome | None = None
+
+    def bounds(self, state: State, h: np.ndarray) -> Bounds:
+        """The torque bounds and the joint limits' acceleration bounds at ``state``."""
+        index, q_min, q_max = self._limits
+        lower, upper = acceleration_bounds(state.q[index], state.nu, q_min, q_max,
+                                           self.velocity_limits, self.max_acceleration,
+                                           self.dt)
+        limits = self.torque_limits
+        if limits is None:
+            n = self.robot.nu_size
+            return Bounds(np.full(n, -np.inf), np.full(n, np.inf), lower, upper)
+        return Bounds(-limits, limits, lower, upper)
+
+    def task_levels(self, t: float, state: State) -> list[TaskLevel]:
+        """Each level's ``(J, a* - b, weights)``, highest priority first."""
+        task = self.tasks.compute(state, t)
+        target = -self.kd * task.error_rate - self.kp * task.error - task.drift
+        return [TaskLevel(task.jacobian[rows], target[rows], w) for rows, w in self._levels]
+
+    def compute(self, t: float, state: State) -> np.ndarray:
+        """Return ``tau`` [N m] at time ``t`` and ``state``.
+
+        Raises:
+            QPSolverError: A QP of the cascade was not solved.
+        """
+        H, h = terms.mass_matrix(state), terms.bias(state)
+        theta = (None if self.posture is None else
+                 self.robot.coordinates.paper_from_configurations(state.q[None])[0, 3:])
+        a0 = null_space_acceleration(state.nu, theta, self.posture, self.null_damping,
+                                     self.posture_gain)
+        outcome = solve_cascade(H, h, self.bounds(state, h), self.task_levels(t, state), a0,
+                                self._guesses, self._hint)
+        self._guesses, self._hint, self._outcome = outcome.guesses, outcome.nudot, outcome
+        return outcome.tau
+
+    def observe(self) -> dict[str, np.ndarray]:
+        """The last step's record (zeros before the first).
+
+        * ``qp_active_bounds``: ``[torque bounds reached, joint bounds reached or given up]``;
+        * ``qp_slack``: ``[|v*|, |r_0|, |r_1|, ...]``: the joint bounds' violation [rad/s^2]
+          and each task level's weighted residual ``|W^1/2 (J x - r)|`` (0 when the level is
+          met);
+        * ``qp_iterations``: ProxQP iterations (0 when every level's last active set held);
+        * ``qp_solves``: QPs solved (a task level's proximal steps each count);
+        * ``qp_status``: the worst solver path over the QPs: 0 every QP solved from its
+          guessed active set, 1 ProxQP warm (polished), 2 the primal active-set method, 3
+          ProxQP cold (polished), 4 ProxQP's answer at the loose tolerance (1e-7), 5 a level
+          left unsolved (the previous level's point kept: bounds and higher levels hold);
+        * ``qp_torque_clip``: the rounding clipped off the torque [N m].
+        """
+        outcome = self._outcome
+        if outcome is None:
+            return {"qp_active_bounds": np.zeros(2), "qp_slack": np.zeros(1 + len(self._levels)),
+                    "qp_iterations": np.array(0.0), "qp_solves": np.array(0.0),
+                    "qp_status": np.array(0.0),
+                    "qp_torque_clip": np.array(0.0)}
+        return {"qp_active_bounds": np.array([outcome.active_torque, outcome.active_joint],
+                                             dtype=float),
+                "qp_slack": np.concatenate(([np.linalg.norm(outcome.bound_slack)],
+                                            outcome.residuals)),
+                "qp_iterations": np.array(float(outcome.iterations)),
+                "qp_solves": np.array(float(outcome.solves)),
+                "qp_status": np.array(float(outcome.path)),
+                "qp_torque_clip": np.array(outcome.clipped)}
+
+
+__all__ = ["TaskSpaceQP", "joint_columns", "null_space_acceleration", "urdf_position_limits"]
