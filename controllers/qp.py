@@ -134,8 +134,24 @@ def _positive_or_inf(name: str, value: object, size: int) -> np.ndarray:
     return array
 
 
-def _task_levels(stack: TaskStack, priorities: Mapping | None,
-                 weights: Mapping | None) -> None:
+def _names(task: object, key: object, ee_frame: str) -> bool:
+    """Whether ``key`` names ``task``.
+
+    Its name, or (any case) its title or frame, or ``ee`` for a task on the end effector.
+    """
+    if not isinstance(key, str):
+        return False
+    if key == getattr(task, "name", None):
+        return True
+    folded, frame = key.casefold(), getattr(task, "frame", None)
+    if folded == "ee" and frame == ee_frame:
+        return True
+    return any(isinstance(v, str) and v.casefold() == folded
+               for v in (getattr(task, "title", None), frame))
+
+
+def _task_levels(stack: TaskStack, priorities: Mapping | None, weights: Mapping | None,
+                 ee_frame: str) -> None:
     """Apply the overrides by task name to the (bound) stack's tasks, and check the levels."""
     names = {task.name for task in stack}
     for argument, overrides, check in (("priorities", priorities, check_priority),
@@ -146,14 +162,13 @@ def _task_levels(stack: TaskStack, priorities: Mapping | None,
             raise InvalidArgumentError(f"{argument}: expected a mapping of task names to "
                                        f"values, got {overrides!r}")
         for name, value in overrides.items():
-            if name not in names:
+            chosen = [task for task in stack if _names(task, name, ee_frame)]
+            if not chosen:
                 raise InvalidArgumentError(f"{argument}: no task named {name!r} in the stack "
                                            f"(its tasks: {', '.join(sorted(names))})")
             checked = check(f"{argument}[{name!r}]", value)
-            for task in stack:
-                if task.name == name:
-                    setattr(task, argument[:-1] if argument == "weights" else "priority",
-                            checked)
+            for task in chosen:
+                setattr(task, "weight" if argument == "weights" else "priority", checked)
     used = sorted({task.priority for task in stack})
     missing = [level for level in range(used[-1] + 1) if level not in used]
     if missing:
@@ -212,8 +227,9 @@ class TaskSpaceQP(TaskSpaceController):
         max_acceleration: The deceleration the viability bounds assume a joint can brake with
             [rad/s^2, m/s^2], a number or one per ``nu`` entry (default 10; ``inf``: position
             bounds over one period only).
-        priorities: Priority levels by task name (e.g. ``{"E": 0, "C": 1}``), overriding the
-            tasks' own.
+        priorities: Priority levels by task (e.g. ``{"E": 0, "C": 1}``), overriding the
+            tasks' own; a task is named by its name, or (any case) its title or frame, or
+            ``ee`` for the end effector's (``"ee"``, ``"platform"``).
         weights: Weights by task name, overriding the tasks' own.
         null_damping: K_null [1/s] of the directions no task sets (default 2).
         posture: Joint positions ``theta_ref`` (paper coordinates after ``phi``) the null space
@@ -269,7 +285,7 @@ class TaskSpaceQP(TaskSpaceController):
         self.velocity_limits = (1.0 - margin) * _velocity_limits(robot, velocity_limits)
         self.max_acceleration = _positive_or_inf("max_acceleration", max_acceleration,
                                                  robot.nu_size)
-        _task_levels(self.tasks, priorities, weights)
+        _task_levels(self.tasks, priorities, weights, robot.ee_frame)
         self.task_priorities = [task.priority for task in self.tasks]
         self.task_weights = [task.weight for task in self.tasks]
         self._levels = self._level_rows()
@@ -343,7 +359,10 @@ class TaskSpaceQP(TaskSpaceController):
     def observe(self) -> dict[str, np.ndarray]:
         """The last step's record (zeros before the first).
 
-        * ``qp_active_bounds``: ``[torque bounds reached, joint bounds reached or given up]``;
+        * ``qp_active_bounds``: ``[torque bounds reached, joint bounds reached or given up]``
+          (counts);
+        * ``qp_torque_bound``, ``qp_joint_bound``: per ``nu`` entry, 1 where that bound is
+          reached (the joint's: reached or given up), else 0;
         * ``qp_slack``: ``[|v*|, |r_0|, |r_1|, ...]``: the joint bounds' violation [rad/s^2]
           and each task level's weighted residual ``|W^1/2 (J x - r)|`` (0 when the level is
           met);
@@ -355,14 +374,17 @@ class TaskSpaceQP(TaskSpaceController):
           left unsolved (the previous level's point kept: bounds and higher levels hold);
         * ``qp_torque_clip``: the rounding clipped off the torque [N m].
         """
-        outcome = self._outcome
+        outcome, n = self._outcome, self.robot.nu_size
         if outcome is None:
-            return {"qp_active_bounds": np.zeros(2), "qp_slack": np.zeros(1 + len(self._levels)),
+            return {"qp_active_bounds": np.zeros(2), "qp_torque_bound": np.zeros(n),
+                    "qp_joint_bound": np.zeros(n),
+                    "qp_slack": np.zeros(1 + len(self._levels)),
                     "qp_iterations": np.array(0.0), "qp_solves": np.array(0.0),
-                    "qp_status": np.array(0.0),
-                    "qp_torque_clip": np.array(0.0)}
-        return {"qp_active_bounds": np.array([outcome.active_torque, outcome.active_joint],
-                                             dtype=float),
+                    "qp_status": np.array(0.0), "qp_torque_clip": np.array(0.0)}
+        torque, joint = outcome.active_torque, outcome.active_joint
+        return {"qp_active_bounds": np.array([np.count_nonzero(torque),
+                                              np.count_nonzero(joint)], dtype=float),
+                "qp_torque_bound": torque.astype(float), "qp_joint_bound": joint.astype(float),
                 "qp_slack": np.concatenate(([np.linalg.norm(outcome.bound_slack)],
                                             outcome.residuals)),
                 "qp_iterations": np.array(float(outcome.iterations)),

@@ -102,8 +102,8 @@ class Outcome(NamedTuple):
         bound_slack: ``v*`` ``(n,)``: how far the joint bounds had to give (0 when the
             torque bounds let them hold).
         residuals: ``|W^1/2 (J_k x - r_k)|`` of each task level at ``x`` (the level's slack).
-        active_torque: Torque bounds reached.
-        active_joint: Joint bounds reached or given up.
+        active_torque: Where a torque bound is reached ``(n,)`` (boolean).
+        active_joint: Where a joint bound is reached or given up ``(n,)`` (boolean).
         path: The worst solver path over the levels (``qp_solver.GUESSED`` ... ``LOOSE``).
         iterations: ProxQP iterations over the levels.
         solves: QPs solved (a task level's proximal steps each count).
@@ -115,8 +115,8 @@ class Outcome(NamedTuple):
     clipped: float
     bound_slack: np.ndarray
     residuals: np.ndarray
-    active_torque: int
-    active_joint: int
+    active_torque: np.ndarray
+    active_joint: np.ndarray
     path: int
     iterations: int
     solves: int
@@ -401,14 +401,13 @@ def _reached(value: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> np.ndar
 
 
 def _record(H: np.ndarray, h: np.ndarray, x: np.ndarray, bounds: Bounds,
-            held: Held) -> tuple[np.ndarray, float, int, int]:
+            held: Held) -> tuple[np.ndarray, float, np.ndarray, np.ndarray]:
     """The clipped torque, the clip, and the torque and joint bounds reached at ``x``."""
     raw = H.dot(x) + h
     tau = np.clip(raw, bounds.torque_lower, bounds.torque_upper)
     joint = _reached(x, bounds.lower, bounds.upper) | held.relaxed
     return (tau, float(abs(tau - raw).max()),
-            int(np.count_nonzero(_reached(raw, bounds.torque_lower, bounds.torque_upper))),
-            int(np.count_nonzero(joint)))
+            _reached(raw, bounds.torque_lower, bounds.torque_upper), joint)
 
 
 def solve_cascade(H: np.ndarray, h: np.ndarray, bounds: Bounds, levels: list[TaskLevel],

@@ -313,3 +313,40 @@ def test_a_solver_failure_ends_the_run_with_its_cause_and_keeps_the_partial_resu
     assert "PROXQP_MAX_ITER_REACHED" in result.meta["cause"]
     assert 0.09 < result.last_time < 0.11
     assert np.isfinite(result.series["qp_slack"][:99]).all()
+
+
+def test_the_cli_takes_priorities_and_reports_the_bounds(tmp_path):
+    from click.testing import CliRunner
+
+    from wmm.cli import main
+
+    args = ["simulate", "--scenario", "paper-line-limited", "--controller", "qp",
+            "--duration", "0.3", "--no-progress", "--out", str(tmp_path / "run"),
+            "--priority", "ee,platform", "--weights", "E=2"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    assert "qp: time at a bound" in result.output and "qp: largest slack" in result.output
+    wheel = next(line for line in result.output.splitlines()
+                 if line.startswith("wheel_right_joint") and len(line.split()) == 3)
+    assert float(wheel.split()[1]) == pytest.approx(0.3, abs=2e-3)  # at 3 N m throughout
+    assert (tmp_path / "run" / "qp_bounds.png").is_file()
+    stored = wmm.Result.load(tmp_path / "run")
+    assert stored.meta["controller_parameters"]["task_priorities"] == [0, 1]
+    assert stored.meta["controller_parameters"]["task_weights"] == [2.0, 1.0]
+    bad = CliRunner().invoke(main, [*args[:-4], "--priority", "ee,nothing"])
+    assert bad.exit_code == 2 and "no task named 'nothing'" in bad.output
+
+
+def test_the_kkt_check_sees_a_point_off_its_bound_that_the_residuals_miss():
+    """QP-NOTES' warm-start stop: stationarity and feasibility exact, x 5e-6 inside the bound
+    its multiplier says is active; only complementarity shows it."""
+    n = 5
+    problem = qs.Problem(2 * np.eye(n), np.full(n, -4.0), np.zeros((0, n)), np.zeros(0),
+                         np.zeros((0, n)), np.zeros(0), np.zeros(0), -np.ones(n), np.ones(n))
+    x = np.full(n, 0.999995)
+    z = 4.0 - 2.0 * x  # stationarity: 2 x - 4 + z = 0
+    residuals = qs.kkt_residuals(problem, x, np.zeros(0), z)
+    assert residuals["stationarity"] < 1e-15 and residuals["inequality"] == 0.0
+    assert residuals["complementarity"] > 1e-6
+    assert not qs.kkt_satisfied(residuals)
+    np.testing.assert_allclose(qs.solve(problem, None, x, "toy").x, 1.0, atol=1e-14)

@@ -4,7 +4,7 @@ Views read a :class:`~wmm.io.record.Record` (its arrays and the task stack descr
 metadata); they never recompute the dynamics. For the paper's stack the figures are the
 paper's figures 2 (``paths.png``), 3 (``errors_end_effector.png``) and 4
 (``errors_platform.png``), with ``torques.png``; a MuJoCo run adds ``slip.png`` and
-``contacts.png``.
+``contacts.png``, a ``qp`` run ``qp_bounds.png``.
 """
 
 from __future__ import annotations
@@ -48,7 +48,8 @@ def figure_names(result: Record) -> list[str]:
     """File names of the figures :func:`save_figures` writes for ``result``."""
     return (["paths.png"] + [f"errors_{task['slug']}.png" for task in _tasks(result)]
             + ["torques.png"] + (["slip.png"] if "slip_lateral" in result.series else [])
-            + (["contacts.png"] if _has_contact_forces(result) else []))
+            + (["contacts.png"] if _has_contact_forces(result) else [])
+            + (["qp_bounds.png"] if _torque_limits(result) is not None else []))
 
 
 def paths_figure(result: Record) -> Figure:
@@ -212,6 +213,42 @@ def contacts_figure(result: Record) -> Figure:
     return fig
 
 
+def _torque_limits(result: Record) -> np.ndarray | None:
+    """A ``qp`` run's torque bounds (from its law's parameters), or None."""
+    if "qp_torque_bound" not in result.series:
+        return None
+    limits = (result.meta.get("controller_parameters") or {}).get("torque_limits")
+    return None if limits is None else np.asarray(limits, dtype=float)
+
+
+def qp_bounds_figure(result: Record) -> Figure:
+    """A ``qp`` run's commanded torques against their bounds, one panel per ``nu`` entry."""
+    limits = _torque_limits(result)
+    assert limits is not None
+    tau = result.series.get("tau_commanded", result.tau)
+    n = tau.shape[1]
+    rows = (n + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(8, 1.6 * rows + 1), sharex=True, squeeze=False)
+    units = result.meta.get("effort_units") or ["N m"] * n
+    active = np.nan_to_num(np.asarray(result.series["qp_torque_bound"]))
+    for i in range(n):
+        ax = axes[i // 2, i % 2]
+        ax.plot(result.t, tau[:, i], lw=1)
+        for sign in (-1, 1):
+            ax.axhline(sign * limits[i], color="k", ls="--", lw=0.8)
+        ax.fill_between(result.t, -limits[i], limits[i], where=active[:, i] > 0,
+                        color="tab:red", alpha=0.15, lw=0)
+        ax.set_ylabel(f"tau_{i} [{units[i]}]", fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle("Commanded torques and their bounds (dashed; shaded: at a bound)")
+    fig.tight_layout()
+    return fig
+
+
 def save_figures(result: Record, directory: str | Path, transient: float = 10.0) -> list[Path]:
     """Write the PNG figures of :func:`figure_names` into ``directory``."""
     out = Path(directory)
@@ -224,6 +261,8 @@ def save_figures(result: Record, directory: str | Path, transient: float = 10.0)
         figures.append(("slip.png", lambda: slip_figure(result)))
     if _has_contact_forces(result):
         figures.append(("contacts.png", lambda: contacts_figure(result)))
+    if _torque_limits(result) is not None:
+        figures.append(("qp_bounds.png", lambda: qp_bounds_figure(result)))
     written = []
     for name, make in figures:
         fig = make()

@@ -83,3 +83,28 @@ def limits_table(rows: list[LimitUsage]) -> str:
                         for v in (row.position, row.velocity, row.effort))
         lines.append(f"{row.joint:<20}{cells}  {'VIOLATED' if row.violated else ''}")
     return "\n".join(lines)
+
+
+def qp_table(result: Record, joints: list[str]) -> str | None:
+    """A ``qp`` run's bounds: the time each coordinate spent at each bound, and the slacks.
+
+    Reads the law's series (``qp_torque_bound``, ``qp_joint_bound``, ``qp_slack``,
+    ``qp_status``); None for a run without them. ``joints`` names the ``nu`` entries.
+    """
+    series = result.series
+    if "qp_torque_bound" not in series:
+        return None
+    dt = float(result.t[1] - result.t[0]) if len(result.t) > 1 else 0.0
+    torque = np.nan_to_num(np.asarray(series["qp_torque_bound"]))
+    joint = np.nan_to_num(np.asarray(series["qp_joint_bound"]))
+    lines = [f"{'qp: time at a bound':<20}{'torque':>10}{'joint':>10}  [s]"]
+    for i, name in enumerate(joints):
+        lines.append(f"{name:<20}{torque[:, i].sum() * dt:>10.3f}{joint[:, i].sum() * dt:>10.3f}")
+    slack = np.asarray(series["qp_slack"])
+    largest = np.nanmax(np.abs(slack), axis=0) if np.isfinite(slack).any() else slack[0]
+    levels = ", ".join(f"level {k} {v:.3g}" for k, v in enumerate(largest[1:]))
+    status = np.asarray(series["qp_status"])
+    unexact = int(np.count_nonzero(np.nan_to_num(status) >= 4))
+    lines.append(f"qp: largest slack: joint bounds {largest[0]:.3g} rad/s^2, {levels} "
+                 f"(weighted task residuals); steps not solved exactly: {unexact}")
+    return "\n".join(lines)
