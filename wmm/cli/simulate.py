@@ -153,6 +153,12 @@ class Writes:
 @click.option("--param", "params", multiple=True, metavar="NAME=VALUE",
               help="A parameter of the law, by its name in the law's signature (e.g. "
               "null_damping=3, kp=4,4,4,4,4); repeat for more.")
+@click.option("--priority", "priority", default=None, metavar="TASK,TASK,...",
+              help="qp law: the tasks' priority levels, highest first (e.g. ee,platform; "
+                   "TASK+TASK shares a level); the law's priorities= parameter.")
+@click.option("--weights", "task_weights", default=None, metavar="TASK=W,...",
+              help="qp law: the tasks' weights inside their levels (e.g. E=1,C=0.1); the "
+                   "law's weights= parameter.")
 @click.option("--controller", "controller_names", multiple=True,
               help="Law(s) by registered name (computed-torque, pd-gravity, resolved-rate, "
               "integral, observer, adaptive, and installed ones) or module:attr; repeat, or "
@@ -269,10 +275,34 @@ def build_request(options: dict) -> Request:
     viz = Viz(options["speed"], options["wait"], options["host"]) if options["viz"] else None
     gains = {key: options[key] for key in ("kp", "kd", "ki", "pd_kp", "pd_kd", "rate_gain",
                                            "velocity_gain")}
+    params = dict(parse_param(text) for text in options["params"])
+    params.update(task_levels(options["priority"], options["task_weights"]))
     return Request(scenario, laws, duration, dt, transient, options["mode"], options["backend"],
                    plant, plant_options, perturbations, options["max_torque"], out,
-                   not options["no_plots"], options["progress"], gains,
-                   dict(parse_param(text) for text in options["params"]), viz)
+                   not options["no_plots"], options["progress"], gains, params, viz)
+
+
+def task_levels(priority: str | None, weights: str | None) -> dict:
+    """``--priority`` and ``--weights`` as the ``priorities`` and ``weights`` parameters."""
+    out: dict = {}
+    if priority is not None:
+        levels = [part.strip() for part in priority.split(",")]
+        if not all(levels):
+            raise click.BadParameter(f"expected task names separated by commas, highest "
+                                     f"first, got {priority!r}", param_hint="--priority")
+        out["priorities"] = {name.strip(): level for level, group in enumerate(levels)
+                             for name in group.split("+")}
+    if weights is not None:
+        table = {}
+        for part in weights.split(","):
+            name, _, value = part.partition("=")
+            try:
+                table[name.strip()] = float(value)
+            except ValueError:
+                raise click.BadParameter(f"expected TASK=WEIGHT pairs separated by commas, "
+                                         f"got {weights!r}", param_hint="--weights") from None
+        out["weights"] = table
+    return out
 
 
 def _scenario(scenario: str | None, robot: str, trajectory: str) -> Scenario:
@@ -438,12 +468,15 @@ def _check_mujoco(plant_name: str) -> None:
 def report(result: Result, setup: Setup, request: Request, elapsed: float,
            written: Path | None, out: Path) -> None:
     """Print a run's tables: errors, joint limits, slip, effort, and where it was written."""
-    from wmm.io.limit_report import limit_usage, limits_table
+    from wmm.io.limit_report import limit_usage, limits_table, qp_table
 
     robot = setup.robot
     click.echo(summary_table(result, request.transient))
     usage = limit_usage(robot, result)
     click.echo(limits_table(usage))
+    bounds = qp_table(result, [row.joint for row in usage])
+    if bounds is not None:
+        click.echo(bounds)
     violated = [row.joint for row in usage if row.violated]
     if violated:
         click.echo(f"joint limits exceeded: {', '.join(violated)}")
