@@ -103,6 +103,7 @@ API_PAGES = {
     "api/log": "wmm.log",
     "api/model": "wmm.model",
     "api/dynamics": "wmm.dynamics",
+    "api/testing": "wmm.testing",
     "api/tasks": "wmm.tasks",
     "api/trajectories": "wmm.trajectories",
     "api/paper": "wmm.paper",

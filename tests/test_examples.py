@@ -23,7 +23,8 @@ def load(name: str):
 
 def test_every_example_is_tested():
     tested = {"paper_reproduction", "tiago_level_gripper", "custom_controller", "live_viewer",
-              "compare_plants", "robustness", "monte_carlo_study"}
+              "compare_plants", "robustness", "monte_carlo_study",
+              "custom_task"}  # tests/test_authoring.py
     assert {p.stem for p in EXAMPLES.glob("*.py")} == tested
     assert [p.name for p in EXAMPLES.glob("*.ipynb")] == ["viewer.ipynb"]  # run by nbmake
 

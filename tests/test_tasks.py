@@ -24,51 +24,19 @@ from wmm.tasks import (
     TaskStack,
     TaskTerms,
 )
+from wmm.testing import TaskCheckError, check_task
 
 H = 1e-5  # central differences: truncation ~ H^2, rounding ~ 1e-16 / H
 
 
-def _flow(robot, q, nu, nudot, h):
-    """The state at time h along nu(t) = nu + t nudot: q (+) (h S nu + h^2/2 S nudot), to
-    O(h^3) on the manifold."""
-    S = robot.S()
-    return pin.integrate(robot.model, q, S @ (h * nu + 0.5 * h * h * nudot)), nu + h * nudot
-
-
 def check_task_derivatives(robot, stack: TaskStack, trajectory, rng, states, t_range=(0, 20),
                            atol=1e-7):
-    """The shared checker. For a bound stack at random states and times, with a random
-    nudot, central differences along the motion (pin.integrate) must give
-
-    - de/dt = edot                      (time and state flowing),
-    - de/dt = J nu  - r, J alone        (state flowing along each column of J),
-    - d(edot)/dt = J nudot + drift,     (state, velocity and time flowing),
-    - d(value)/dt = J_value nu for position rows (value's own kinematics).
-    """
-    bound = stack.bind(robot, trajectory)
-    worst = 0.0
-    for q, nu in states:
-        t = rng.uniform(*t_range)
-        nudot = rng.uniform(-2, 2, robot.nu_size)
-        bound.reset()
-        terms = bound.compute(State(robot, q, nu), t)  # holds a None orientation target here
-        plus = [State(robot, *_flow(robot, q, nu, nudot, +H)), t + H]
-        minus = [State(robot, *_flow(robot, q, nu, nudot, -H)), t - H]
-        tp, tm = bound.compute(*plus), bound.compute(*minus)
-        rate = (tp.error - tm.error) / (2 * H)
-        np.testing.assert_allclose(rate, terms.error_rate, atol=atol, err_msg="edot")
-        acceleration = (tp.error_rate - tm.error_rate) / (2 * H)
-        np.testing.assert_allclose(acceleration, terms.jacobian @ nudot + terms.drift, atol=atol,
-                                   err_msg="J nudot + drift")
-        for column in range(robot.nu_size):  # J column by column, time frozen
-            e = np.zeros(robot.nu_size)
-            e[column] = 1.0
-            fp = bound.compute(State(robot, *_flow(robot, q, e, 0 * e, +H)), t)
-            fm = bound.compute(State(robot, *_flow(robot, q, e, 0 * e, -H)), t)
-            np.testing.assert_allclose((fp.error - fm.error) / (2 * H), terms.jacobian[:, column],
-                                       atol=atol, err_msg=f"J column {column}")
-        worst = max(worst, np.abs(acceleration - terms.jacobian @ nudot - terms.drift).max())
-    return worst
+    """The shared checker, :func:`wmm.testing.check_task`: its worst discrepancy of the drift
+    (it raises on any check that fails)."""
+    report = check_task(stack, robot, trajectory, states=states, rng=rng, t_range=t_range,
+                        h=H, atol=atol)
+    assert report.states == len(states)
+    return report.worst["drift"]
 
 
 def _paper_states(robot, rng, count=8):
@@ -161,7 +129,10 @@ def test_the_checker_catches_a_wrong_drift(robot, rng):
             return terms._replace(drift=pin.Jlog3(R_e) @ rest)
 
     stack = TaskStack([MissingTerm(robot.ee_frame, pin.exp3(np.array([0.4, -1.0, 2.0])))])
-    with pytest.raises(AssertionError, match="J nudot \\+ drift"):
+    with pytest.raises(TaskCheckError, match=r"^check_task: drift: row \d \('r[xyz]_ee_link' "
+                       r"of FrameOrientation\('ee_link'\)\): J nudot \+ drift is .*, finite "
+                       r"differences give .*, off by .* \(allowed 1e-07\) at state 0 "
+                       r"\(t = .* s\)$"):
         check_task_derivatives(robot, stack, None, rng, _paper_states(robot, rng, 3))
 
 

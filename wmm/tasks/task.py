@@ -45,9 +45,33 @@ def _slug(text: str) -> str:
 
 
 class Task(abc.ABC):
-    """A block of task rows.
+    r"""A block of task rows: what a subclass implements (the contract).
 
-    Subclasses set ``dim`` and ``labels`` and implement :meth:`compute`.
+    A subclass sets, in ``__init__`` after ``super().__init__(name, title)``, :attr:`dim`,
+    :attr:`labels` (one per row, distinct within a stack), :attr:`units` and
+    :attr:`reference_dim` (0, or ``dim`` when its rows follow the trajectory), and
+    implements :meth:`compute`: from a state ``(q, \nu)`` and the time, the rows' value,
+    target, error ``e``, its rate, its Jacobian ``J`` in the independent velocities and its
+    drift ``b``, with
+
+    .. math::
+
+        \dot e = J \nu - r(t), \qquad \ddot e = J \dot\nu + b, \qquad
+        J = \frac{\partial e}{\partial q} S, \qquad b = \dot J \nu - \dot r(t),
+
+    ``r`` the rate of the reference (``\dot x_d`` for a position) and ``S`` the robot's
+    no-slip null space (``v = S \nu``). Frames: the state's frame quantities are in the
+    world frame (positions [m]) or world-aligned at the frame's origin (Jacobians and
+    drifts, linear rows [m/s] then angular [rad/s]); the rows may be in any coordinates the
+    task chooses, as long as ``e``, ``J`` and ``b`` are consistent (an orientation's rows are
+    in the frame's own axes). Optional: :meth:`_resolve` (names to indices when bound),
+    :meth:`reset` (forget what a run held), :meth:`describe` (fields for a result's
+    metadata) and :meth:`native_spec` (a task the native core implements).
+    :func:`wmm.testing.check_task` checks a subclass's terms by finite differences.
+
+    Args:
+        name: Short name used in the row labels (e.g. ``E`` for ``x_E``).
+        title: Longer name for figures and tables (defaults to ``name``).
 
     Attributes:
         name: Short name used in the row labels (e.g. ``E`` for ``x_E``).
@@ -92,10 +116,14 @@ class Task(abc.ABC):
         """Return the task's terms at ``state`` and time ``t`` [s].
 
         Args:
-            state: The state (of the robot the task is bound to).
+            state: The state (of the robot the task is bound to); its frame quantities are
+                computed once and read-only (copy an array before changing it).
             t: Time [s].
-            reference: The task's rows of the trajectory ``(xd, xd_dot, xd_ddot)``, or None
-                when ``reference_dim`` is 0.
+            reference: The task's rows of the trajectory ``(xd, xd_dot, xd_ddot)`` [m, m/s,
+                m/s^2], already checked, or None when ``reference_dim`` is 0.
+
+        Returns:
+            The terms: ``(dim,)`` arrays and the Jacobian ``(dim, nu_size)``.
         """
 
     def reset(self) -> None:  # noqa: B027 - optional hook
