@@ -128,3 +128,266 @@ def test_the_checker_refuses_bad_arguments(robot):
 
 def test_a_custom_task_term_class_is_the_contract():
     assert TaskTerms._fields == ("value", "target", "error", "error_rate", "jacobian", "drift")
+
+
+# --------------------------------------------------------------------------- partial orientation
+def _tiago_states(robot, setup, rng, count):
+    import pinocchio as pin
+
+    return [(pin.integrate(robot.model, setup.q0, rng.uniform(-0.4, 0.4, robot.nv)),
+             rng.uniform(-1, 1, robot.nu_size)) for _ in range(count)]
+
+
+@pytest.mark.parametrize("axes", ["xy", "yz", "zx", "z"])
+def test_a_partial_orientation_is_those_rows_of_the_full_one(robot, rng, axes):
+    """Each kept row equals the full task's row (value, target, e, edot, J, b), in order."""
+    from wmm.tasks import FrameOrientation
+
+    target = np.array(wmm.scenarios.builtin.level(np.eye(3)))
+    full = TaskStack([FrameOrientation(robot.ee_frame, target)]).bind(robot)
+    part = TaskStack([FrameOrientation(robot.ee_frame, target, axes=axes)]).bind(robot)
+    rows = ["xyz".index(a) for a in axes]
+    assert part.dim == len(axes) and part.labels == tuple(f"r{a}_ee_link" for a in axes)
+    for q, nu in random_states(robot, 4, rng=rng):
+        state = State(robot, q, nu)
+        for a, b in zip(part.compute(state, 1.0), full.compute(state, 1.0), strict=True):
+            np.testing.assert_allclose(a, b[rows], rtol=1e-14, atol=1e-15)
+
+
+@pytest.mark.parametrize("axes", ["xy", "yz", "x"])
+def test_a_partial_orientation_passes_the_checker(robot, axes):
+    import pinocchio as pin
+
+    from wmm.tasks import FrameOrientation
+
+    for target in (None, pin.exp3(np.array([0.4, -1.0, 2.0]))):
+        report = check_task(FrameOrientation(robot.ee_frame, target, axes=axes), robot)
+        assert max(report.worst.values()) < 1e-8
+
+
+def test_two_rows_zero_leave_a_rotation_about_the_third_axis(robot):
+    """axes='xy' at zero error: R_d^T R is a rotation about z, so the frames' z axes agree."""
+    import pinocchio as pin
+
+    from wmm.tasks import FrameOrientation
+
+    R_d = pin.exp3(np.array([0.3, -0.2, 0.5]))
+    task = FrameOrientation(robot.ee_frame, R_d, axes="xy")
+    for angle in (0.3, -1.2, 2.5):
+        R = R_d @ pin.exp3(np.array([0.0, 0.0, angle]))
+        e = pin.log3(R_d.T @ R)[task.rows]
+        np.testing.assert_allclose(e, 0.0, atol=1e-15)
+        np.testing.assert_allclose(R[:, 2], R_d[:, 2], atol=1e-15)
+
+
+@pytest.mark.parametrize("axes", ["x", "yz", "zx"])
+def test_a_partial_orientation_on_the_native_core_equals_python(axes, rng):
+    """TIAGo: gripper position, its orientation's rows held level (from a target, and held
+    from the first call), C: the native terms and torques equal Python's (1e-10)."""
+    from controllers import TaskSpaceComputedTorque
+    from wmm.sim import native
+    from wmm.tasks import FrameOrientation, PlanarPoint
+
+    if not native.AVAILABLE:
+        pytest.skip(native.REASON)
+    scenario = wmm.scenarios.get("tiago-level")
+    setup = scenario.setup()
+    robot = setup.robot
+    target = setup.tasks.tasks[1].target
+    for held in (target, None):
+        stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(
+            robot.ee_frame, held, axes=axes), PlanarPoint(robot.c_frame)])
+        law = TaskSpaceComputedTorque(robot, setup.trajectory, tasks=stack,
+                                      **scenario.controller_options(robot)["computed-torque"])
+        fast = native.NativeController(law)
+        assert fast.engine.dim == 5 + len(axes)
+        for q, nu in _tiago_states(robot, setup, rng, 10):
+            t = rng.uniform(0, 20)
+            law.reset()
+            fast.reset()
+            reference = law.tasks.compute(State(robot, q, nu), t)
+            for a, b in zip(fast.control_terms(q, nu, t)[2], reference, strict=True):
+                np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+            law.reset()
+            fast.reset()
+            scale = max(1.0, np.abs(law(t, q, nu)).max())
+            law.reset()
+            np.testing.assert_allclose(fast.torque(q, nu, t), law(t, q, nu), rtol=0,
+                                       atol=1e-10 * scale)
+
+
+def test_bad_orientation_axes_are_named():
+    from wmm.tasks import FrameOrientation
+
+    for axes in ("xw", "xx", "", 3):
+        with pytest.raises(wmm.InvalidArgumentError,
+                           match=r"^FrameOrientation.axes: expected distinct letters of 'xyz', "
+                                 f"got {axes!r}$"):
+            FrameOrientation("ee_link", axes=axes)
+    task = FrameOrientation("ee_link", axes="yz")
+    assert repr(task) == "FrameOrientation('ee_link', axes='yz')"
+    assert task.describe()["axes"] == "yz" and "axes" not in FrameOrientation("e").describe()
+
+
+# --------------------------------------------------------------------------- splines
+from wmm.trajectories import Spline  # noqa: E402
+
+TIMES = np.array([0.0, 2.0, 5.0, 8.0, 12.0])
+#: Near the paper's line: E ahead of C, bobbing; C weaving in y.
+POINTS = np.array([[0.0, 1.0, 0.5, 0.0, 0.5], [0.4, 1.1, 0.55, 0.35, 0.6],
+                   [1.0, 0.9, 0.45, 0.95, 0.45], [1.6, 1.05, 0.5, 1.55, 0.55],
+                   [2.4, 1.0, 0.5, 2.35, 0.5]])
+
+
+@pytest.mark.parametrize("ends", ["clamped", "natural"])
+def test_a_spline_passes_its_waypoints_with_its_ends_conditions(ends):
+    spline = Spline(TIMES, POINTS, ends)
+    for t, point in zip(TIMES, POINTS, strict=True):
+        np.testing.assert_allclose(spline(t)[0], point, rtol=0, atol=1e-14)
+    start, end = spline(TIMES[0]), spline(TIMES[-1])
+    if ends == "clamped":
+        np.testing.assert_allclose(start[1], 0.0, atol=1e-15)
+        np.testing.assert_allclose(end[1], 0.0, atol=1e-14)
+    else:
+        np.testing.assert_allclose(start[2], 0.0, atol=1e-14)
+        np.testing.assert_allclose(end[2], 0.0, atol=1e-14)
+    assert spline.dim == 5 and "ends=" + repr(ends) in repr(spline)
+
+
+@pytest.mark.parametrize("ends", ["clamped", "natural"])
+def test_a_spline_s_derivatives_against_finite_differences_and_scipy(ends):
+    """Everywhere, the ends and outside them included: xd_dot and xd_ddot are central
+    differences of xd and xd_dot (1e-8), and scipy's own evaluation (1e-12)."""
+    from scipy.interpolate import CubicSpline
+
+    spline, reference = Spline(TIMES, POINTS, ends), CubicSpline(TIMES, POINTS, bc_type=ends)
+    h = 1e-6
+    for t in np.concatenate([np.linspace(-2.0, 14.0, 41), TIMES + 3e-6, TIMES - 3e-6]):
+        xd, xd_dot, xd_ddot = spline(t)
+        if ends == "clamped" and min(abs(t - TIMES[0]), abs(t - TIMES[-1])) < 2 * h:
+            continue  # the acceleration steps to zero there (below)
+        plus, minus = spline(t + h), spline(t - h)
+        np.testing.assert_allclose((plus[0] - minus[0]) / (2 * h), xd_dot, atol=1e-8)
+        np.testing.assert_allclose((plus[1] - minus[1]) / (2 * h), xd_ddot, atol=1e-7)
+        if TIMES[0] <= t <= TIMES[-1]:
+            for order, value in enumerate((xd, xd_dot, xd_ddot)):
+                np.testing.assert_allclose(value, reference(t, order), rtol=0, atol=1e-12)
+    for end in TIMES[[0, -1]]:  # value and velocity continuous at the ends, either kind
+        before, after = spline(end - 1e-9), spline(end + 1e-9)
+        np.testing.assert_allclose(before[0], after[0], atol=1e-8)
+        np.testing.assert_allclose(before[1], after[1], atol=1e-8)
+
+
+def test_outside_its_times_a_spline_goes_straight_on():
+    clamped, natural = Spline(TIMES, POINTS), Spline(TIMES, POINTS, "natural")
+    np.testing.assert_array_equal(clamped(20.0)[0], POINTS[-1])  # at rest: holds
+    np.testing.assert_allclose(clamped(-3.0)[0], POINTS[0], rtol=0, atol=1e-15)
+    end = natural(TIMES[-1])
+    np.testing.assert_allclose(natural(15.0)[0], end[0] + 3.0 * end[1], atol=1e-14)
+    np.testing.assert_array_equal(natural(15.0)[2], 0.0)
+
+
+def test_a_spline_from_a_csv_file(tmp_path):
+    path = tmp_path / "waypoints.csv"
+    path.write_text("# C on a weave\nt, x, y\n0, 0.0, 0.5\n\n2.5, 0.5, 0.7\n5, 1.0, 0.5\n")
+    spline = Spline.from_csv(path, ends="natural")
+    assert spline.columns == ("x", "y") and spline.dim == 2 and spline.ends == "natural"
+    np.testing.assert_array_equal(spline.times, [0.0, 2.5, 5.0])
+    np.testing.assert_allclose(spline(2.5)[0], [0.5, 0.7], atol=1e-15)
+
+
+@pytest.mark.parametrize("text, message", [
+    ("", r": is empty; expected a header"),
+    ("x, y\n0, 1\n", r", line 1: expected a header 't, x, y\[, z\]' .* got 'x, y'"),
+    ("t\n0\n1\n", r", line 1: expected a header"),
+    ("t, x, x\n0, 1, 2\n1, 2, 3\n", r", line 1: expected distinct, non-empty column names"),
+    ("t, x, y\n0, 1, 2\n1, 2\n", r", line 3: expected 3 values \(t, x, y\), got 2"),
+    ("t, x, y\n0, 1, 2\n# note\n1, 2, abc\n", r", line 4, column 'y': expected a finite number, "
+                                               r"got 'abc'"),
+    ("t, x, y\n0, 1, 2\n1, nan, 2\n", r", line 3, column 'x': expected a finite number, got 'nan'"),
+    ("t, x, y\n0, 1, 2\n1, 2, 3\n1, 4, 5\n", r", line 4, column 't': expected times that increase, "
+                                           r"got 1.0 after 1.0"),
+    ("t, x, y\n0, 1, 2\n", r": has 1 waypoint\(s\); a spline needs at least 2"),
+])
+def test_a_malformed_csv_file_is_named_with_its_line_and_column(tmp_path, text, message):
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(wmm.InvalidArgumentError,
+                       match=r"^Spline.from_csv: '" + str(path).replace("\\", "\\\\") + "'"
+                       + message):
+        Spline.from_csv(path)
+
+
+def test_a_missing_csv_file_and_bad_arguments_are_named(tmp_path):
+    with pytest.raises(wmm.InvalidArgumentError, match=r"nope.csv': cannot be read"):
+        Spline.from_csv(tmp_path / "nope.csv")
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^Spline.ends: expected 'clamped' or "
+                       r"'natural', got 'periodic'$"):
+        Spline(TIMES, POINTS, "periodic")
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^Spline.times: expected strictly "
+                       r"increasing times, got 2.0 after 5.0 \(index 2\)$"):
+        Spline([0.0, 5.0, 2.0], POINTS[:3])
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^Spline.points: expected shape \(5, "
+                       r"dim\), one row per time, got \(4, 5\)$"):
+        Spline(TIMES, POINTS[:4])
+    with pytest.raises(wmm.InvalidArgumentError, match="at least 2 times"):
+        Spline([1.0], [[0.0]])
+
+
+def _spline_scenario(ends="clamped"):
+    from wmm.scenarios import Scenario, builtin
+
+    return Scenario("spline-test", "the paper's robot through waypoints",
+                    builtin._paper_robot, lambda robot: np.array(wmm.scenarios.PAPER_QP0),
+                    lambda: Spline(TIMES, POINTS, ends), duration=14.0)
+
+
+@pytest.mark.parametrize("ends", ["clamped", "natural"])
+def test_a_spline_on_the_native_core_equals_python(robot, rng, ends):
+    """The stack's terms (target, edot = J nu - xd_dot, drift = Jdot nu - xd_ddot) from the
+    native spline equal Python's at times inside, at and beyond the waypoints (1e-10)."""
+    from wmm.sim import native
+
+    if not native.AVAILABLE:
+        pytest.skip(native.REASON)
+    scenario = _spline_scenario(ends)
+    law = scenario.controller(setup=scenario.setup(robot))
+    assert not native.runs_in_python(law)
+    fast = native.NativeController(law)
+    times = np.concatenate([TIMES, rng.uniform(-1.0, 14.0, 30)])
+    for (q, nu), t in zip(random_states(robot, len(times), rng=rng), times, strict=True):
+        reference = law.tasks.compute(State(robot, q, nu), t)
+        for a, b in zip(fast.control_terms(q, nu, t)[2], reference, strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-10)
+
+
+def test_a_spline_scenario_runs_on_both_loops_alike(robot):
+    from wmm.sim import native
+
+    if not native.AVAILABLE:
+        pytest.skip(native.REASON)
+    scenario = _spline_scenario()
+    runs = {backend: scenario.run(setup=scenario.setup(robot), duration=6.0, backend=backend)
+            for backend in ("python", "native")}
+    assert runs["native"].meta["backend"] == "native"
+    for name in ("xd", "q", "tau"):
+        np.testing.assert_allclose(getattr(runs["native"], name), getattr(runs["python"], name),
+                                   rtol=0, atol=1e-9, err_msg=name)
+    np.testing.assert_allclose(runs["python"].xd[-1], Spline(TIMES, POINTS)(6.0)[0], atol=1e-15)
+    assert np.abs(runs["python"].error[-1]).max() < 0.05  # tracking the waypoints
+
+
+def test_the_native_core_refuses_a_misshapen_spline(robot):
+    import dataclasses
+
+    from wmm.sim import native
+
+    if not native.AVAILABLE:
+        pytest.skip(native.REASON)
+    spec = Spline(TIMES, POINTS).native_spec()
+    law = _spline_scenario().controller(setup=_spline_scenario().setup(robot))
+    bad = dataclasses.replace(spec, coefficients=spec.coefficients[:-1])
+    with pytest.raises(wmm.InvalidArgumentError, match="its description gives 5 or misshapen"):
+        native._native.Engine(native.model_spec(robot), native.model_spec(robot),
+                              native.task_specs(law.tasks), native._typed(
+                                  bad, native._native.TrajectoryKind), native.law_spec(law))

@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 
 TaskKind = Literal["position", "orientation", "posture"]
-TrajectoryKind = Literal["none", "line", "circle", "figure_eight"]
+TrajectoryKind = Literal["none", "line", "circle", "figure_eight", "spline"]
 LawKind = Literal["computed_torque", "integral", "observer"]
 
 
@@ -24,10 +24,11 @@ class TaskSpec:
     """One bound task's rows.
 
     Attributes:
-        kind: ``position`` (some world axes of a frame's origin), ``orientation`` (a frame's
-            rotation error) or ``posture`` (joint positions).
+        kind: ``position`` (some world axes of a frame's origin), ``orientation`` (some rows
+            of a frame's rotation error) or ``posture`` (joint positions).
         frame: The frame's index (position, orientation).
-        rows: The world axes of a position task, 0 to 2.
+        rows: The world axes of a position task, 0 to 2; the kept rows of an orientation's
+            error (its frame's axes).
         held: Orientation: hold the first orientation (else ``target``).
         target: Orientation: the fixed desired rotation ``(3, 3)``.
         columns: Posture: each row's index in ``nu``.
@@ -54,12 +55,16 @@ class TrajectorySpec:
     """A reference by its precomputed constants.
 
     Attributes:
-        kind: ``line``, ``circle`` or ``figure_eight`` (``none``: no reference).
+        kind: ``line``, ``circle``, ``figure_eight`` or ``spline`` (``none``: no reference).
         ramp: Length of the smooth start from rest [s].
         w: Angular rate [rad/s] (circle, figure-eight).
         lead: Angle of E ahead of C on the circle [rad].
         a, b, c, d: The constant vectors: line (start, rate); circle (radii, centre, radii w,
-            -radii w^2); figure-eight (base, first harmonic, second harmonic).
+            -radii w^2); figure-eight (base, first harmonic, second harmonic); spline (the
+            value at the first break, at the last, the rate at the first, at the last).
+        breaks: Spline: the break times ``(pieces + 1,)`` [s], increasing.
+        coefficients: Spline: ``(4 pieces, dim)``, piece ``i``'s rows ``4i .. 4i + 3`` the
+            coefficients of ``s^3, s^2, s, 1`` with ``s = t - breaks[i]``.
     """
 
     kind: TrajectoryKind
@@ -70,6 +75,8 @@ class TrajectorySpec:
     b: np.ndarray | None = None
     c: np.ndarray | None = None
     d: np.ndarray | None = None
+    breaks: np.ndarray | None = None
+    coefficients: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -186,7 +186,8 @@ NB_MODULE(_native, m) {
       .value("none", TrajectoryKind::none)
       .value("line", TrajectoryKind::line)
       .value("circle", TrajectoryKind::circle)
-      .value("figure_eight", TrajectoryKind::figure_eight);
+      .value("figure_eight", TrajectoryKind::figure_eight)
+      .value("spline", TrajectoryKind::spline);
   nb::enum_<LawKind>(m, "LawKind", "A law of controllers (an IntEnum: wmm.loop maps its value).",
                      nb::is_arithmetic())
       .value("computed_torque", LawKind::computed_torque)
@@ -239,7 +240,9 @@ NB_MODULE(_native, m) {
       .field("a", &TrajectorySpec::a)
       .field("b", &TrajectorySpec::b)
       .field("c", &TrajectorySpec::c)
-      .field("d", &TrajectorySpec::d);
+      .field("d", &TrajectorySpec::d)
+      .field("breaks", &TrajectorySpec::breaks)
+      .field("coefficients", &TrajectorySpec::coefficients);
   by_key(Spec<LawSpec>(m, "LawSpec", "A law and its parameters (readable by key too).")
              .field("kind", &LawSpec::kind)
              .field("kp", &LawSpec::kp)

@@ -19,7 +19,7 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 
 // The kinds of task (wmm.tasks), of trajectory (wmm.trajectories) and of law (controllers).
 enum class TaskKind { position, orientation, posture };
-enum class TrajectoryKind { none, line, circle, figure_eight };
+enum class TrajectoryKind { none, line, circle, figure_eight, spline };
 enum class LawKind { computed_torque, integral, observer };
 
 // One joint of the model, as Pinocchio's Python side describes it (wmm/native.py).
@@ -54,12 +54,12 @@ struct ModelSpec {
   std::vector<int> joint_idx_q, joint_nq;  // every joint after the root (encoders)
 };
 
-// One block of task rows (wmm.tasks): a frame position (some axes), an orientation held at
-// the first call or fixed, or a joint posture.
+// One block of task rows (wmm.tasks): a frame position (some axes), an orientation (some of
+// its error's rows) held at the first call or fixed, or a joint posture.
 struct TaskSpec {
   TaskKind kind = TaskKind::position;
   int frame = -1;
-  std::vector<int> rows;  // position: the world axes
+  std::vector<int> rows;  // position: the world axes; orientation: its error's rows (empty: all)
   bool held = true;       // orientation: hold the first orientation, else `target`
   Eigen::Matrix3d target = Eigen::Matrix3d::Identity();
   std::vector<int> columns, idx_q, nq, wrap;  // posture
@@ -71,7 +71,11 @@ struct TrajectorySpec {
   TrajectoryKind kind = TrajectoryKind::none;
   double ramp = 0.0, w = 0.0, lead = 0.0;
   Vector a, b, c, d;  // line: start, rate; circle: radii, centre, radii w, -radii w^2;
-                      // figure-eight: base, first, second
+                      // figure-eight: base, first, second; spline: the value at the first
+                      // break, at the last, the rate at the first, at the last
+  Vector breaks;          // spline: the break times, increasing (pieces + 1)
+  RowMatrix coefficients;  // spline: 4 pieces x dim; piece i's rows 4i..4i+3 multiply
+                           // s^3, s^2, s, 1 with s = t - breaks[i]
 };
 
 // A law and its parameters as the controller has them at a run's start.

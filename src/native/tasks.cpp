@@ -24,11 +24,11 @@ TrajectorySpec checked_stack(const std::vector<TaskSpec>& tasks, TrajectorySpec 
     if (s.kind != TaskKind::posture && !(0 <= s.frame && s.frame < frames))
       refuse_task(i, "expected a frame index in [0, " + std::to_string(frames) + "), got " +
                     std::to_string(s.frame));
-    if (s.kind == TaskKind::position) {
-      ref_dim += static_cast<int>(s.rows.size());
+    if (s.kind == TaskKind::position || s.kind == TaskKind::orientation) {
+      if (s.kind == TaskKind::position) ref_dim += static_cast<int>(s.rows.size());
       for (int axis : s.rows)
         if (!(0 <= axis && axis < 3))
-          refuse_task(i, "expected world axes 0, 1 or 2, got " + std::to_string(axis));
+          refuse_task(i, "expected axes 0, 1 or 2, got " + std::to_string(axis));
     } else if (s.kind == TaskKind::posture) {
       const std::size_t n = s.columns.size();
       if (s.idx_q.size() != n || s.nq.size() != n || s.wrap.size() != n ||
@@ -53,6 +53,12 @@ TrajectorySpec checked_stack(const std::vector<TaskSpec>& tasks, TrajectorySpec 
   if (p.kind == TrajectoryKind::circle)
     fits = fits && n == 5 && p.b.size() == n && p.c.size() == n && p.d.size() == n;
   if (p.kind == TrajectoryKind::figure_eight) fits = fits && p.b.size() == n && p.c.size() == n;
+  if (p.kind == TrajectoryKind::spline) {
+    const Eigen::Index pieces = p.breaks.size() - 1;
+    fits = fits && pieces >= 1 && p.b.size() == n && p.c.size() == n && p.d.size() == n &&
+           p.coefficients.rows() == 4 * pieces && p.coefficients.cols() == n;
+    for (Eigen::Index i = 0; fits && i < pieces; ++i) fits = p.breaks[i] < p.breaks[i + 1];
+  }
   if (!fits)
     throw InvalidArgument("trajectory: the stack takes " + std::to_string(ref_dim) +
                           " rows from a trajectory, and its description gives " +
@@ -72,7 +78,8 @@ Stack::Stack(std::vector<TaskSpec> specs, TrajectorySpec trajectory_spec, const 
     if (task.spec.kind == TaskKind::position) {
       task.dim = task.ref_dim = static_cast<int>(task.spec.rows.size());
     } else if (task.spec.kind == TaskKind::orientation) {
-      task.dim = 3;
+      if (task.spec.rows.empty()) task.spec.rows = {0, 1, 2};  // every axis
+      task.dim = static_cast<int>(task.spec.rows.size());
     } else {
       task.dim = static_cast<int>(task.spec.columns.size());
       task.selection = Matrix::Zero(task.dim, nu);
@@ -135,12 +142,27 @@ void Stack::compute(Kinematics& kin, const Vector& q, const Vector& nu, double t
       const Vector3 A_dot_w = 0.5 * e_dot.cross(w) + gamma * e.dot(e_dot) * e.cross(ew) +
                               beta * (e_dot.cross(ew) + e.cross(e_dot.cross(w)));
       const Vector3 rest = R.transpose() * kin.frame_drift(s.frame).tail<3>();
-      out.value.segment<3>(row) = pin::log3(R);
-      out.target.segment<3>(row) = pin::log3(Rd);
-      out.error.segment<3>(row) = e;
-      out.error_rate.segment<3>(row) = e_dot;
-      out.J.middleRows<3>(row).noalias() = A * R.transpose() * J_ang;
-      out.drift.segment<3>(row) = A_dot_w + A * rest;
+      if (task.dim == 3 && s.rows[0] == 0 && s.rows[1] == 1 && s.rows[2] == 2) {
+        out.value.segment<3>(row) = pin::log3(R);
+        out.target.segment<3>(row) = pin::log3(Rd);
+        out.error.segment<3>(row) = e;
+        out.error_rate.segment<3>(row) = e_dot;
+        out.J.middleRows<3>(row).noalias() = A * R.transpose() * J_ang;
+        out.drift.segment<3>(row) = A_dot_w + A * rest;
+      } else {  // some of the rows (FrameOrientation(axes=...)), in the order given
+        const Vector3 value = pin::log3(R), target = pin::log3(Rd);
+        const Vector3 drift = A_dot_w + A * rest;
+        const Matrix J_e = A * R.transpose() * J_ang;
+        for (int i = 0; i < task.dim; ++i) {
+          const int axis = s.rows[i], r = row + i;
+          out.value[r] = value[axis];
+          out.target[r] = target[axis];
+          out.error[r] = e[axis];
+          out.error_rate[r] = e_dot[axis];
+          out.J.row(r) = J_e.row(axis);
+          out.drift[r] = drift[axis];
+        }
+      }
     } else {
       for (int i = 0; i < task.dim; ++i) {
         const int r = row + i;

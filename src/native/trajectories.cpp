@@ -1,6 +1,7 @@
 // See trajectories.hpp.
 #include "trajectories.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace wmm_native {
@@ -65,6 +66,29 @@ const Reference& Trajectory::operator()(double t) {
     ref.xd = p.a + p.b * s1 + p.c * s2;
     ref.xd_dot = p.b * (w * c1) + p.c * (2 * w * c2);
     ref.xd_ddot = p.b * (-w * w * s1) + p.c * (-4 * w * w * s2);
+  } else if (p.kind == TrajectoryKind::spline) {
+    const Eigen::Index last = p.breaks.size() - 1;
+    if (t < p.breaks[0]) {
+      ref.xd = p.a + p.c * (t - p.breaks[0]);
+      ref.xd_dot = p.c;
+      ref.xd_ddot.setZero();
+    } else if (t > p.breaks[last]) {
+      ref.xd = p.b + p.d * (t - p.breaks[last]);
+      ref.xd_dot = p.d;
+      ref.xd_ddot.setZero();
+    } else {
+      const double* begin = p.breaks.data();
+      const Eigen::Index i = std::min<Eigen::Index>(
+          std::upper_bound(begin, begin + last + 1, t) - begin - 1, last - 1);
+      const double s = t - p.breaks[i];
+      const auto c0 = p.coefficients.row(4 * i).transpose();
+      const auto c1 = p.coefficients.row(4 * i + 1).transpose();
+      const auto c2 = p.coefficients.row(4 * i + 2).transpose();
+      const auto c3 = p.coefficients.row(4 * i + 3).transpose();
+      ref.xd = ((c0 * s + c1) * s + c2) * s + c3;
+      ref.xd_dot = (3.0 * c0 * s + 2.0 * c1) * s + c2;
+      ref.xd_ddot = 6.0 * c0 * s + 2.0 * c1;
+    }
   }
   return ref;
 }

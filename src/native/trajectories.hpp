@@ -1,4 +1,4 @@
-// The references of wmm.trajectories (PaperLine, Circle, FigureEight) with their exact
+// The references of wmm.trajectories (PaperLine, Circle, FigureEight, Spline) with their exact
 // derivatives, from their precomputed constants.
 #pragma once
 
@@ -22,7 +22,7 @@ struct Trajectory {
   // The number of rows it gives (0 for none).
   int dim() const { return static_cast<int>(ref.xd.size()); }
 
-  // wmm.trajectories.PaperLine / Circle / FigureEight .__call__
+  // wmm.trajectories.PaperLine / Circle / FigureEight / Spline .__call__
   const Reference& operator()(double t);
 };
 

@@ -62,11 +62,21 @@ class FrameOrientation(Task):
         b = \dot A\, R^T (\omega - \omega_d)
             + A R^T (\omega \times \omega_d + \dot J_{ang} \nu - \dot\omega_d).
 
+    The error's components are along the frame's own axes (``log3(R_e)`` is the rotation
+    vector of ``R_e``, in the target's axes and equally in the frame's). ``axes`` keeps some
+    of its rows: the others are left free. Two rows zero leave exactly a rotation about the
+    third axis: with ``axes="xy"``, ``e = 0`` means ``R_d^T R = R_z(\theta)``, so the frame's
+    z axis is the target's (a tool's axis held, say vertical, its spin about it free), and
+    ``axes="yz"`` holds the x axis. One row alone (``axes="z"``) is a component of the
+    rotation vector, not an angle of the frame's.
+
     Args:
         frame: Frame name.
         target: None holds the orientation of the first call after a reset; a rotation
             matrix ``(3, 3)`` holds that one; a callable ``t -> (R_d, omega_d, omegadot_d)``
             tracks a moving reference (world angular velocity and acceleration).
+        axes: Rows of the error to keep, in order: distinct letters of ``"xyz"``, the
+            frame's axes.
         name: Label suffix (labels ``rx_<name>``...); the frame name by default.
         title: Name for figures and tables.
     """
@@ -76,11 +86,17 @@ class FrameOrientation(Task):
     _held: np.ndarray | None  # the held orientation; None until the first call after reset
 
     def __init__(self, frame: str, target: np.ndarray | OrientationReference | None = None,
-                 name: str | None = None, title: str | None = None) -> None:
+                 name: str | None = None, title: str | None = None, axes: str = "xyz") -> None:
         super().__init__(name if name is not None else str(frame), title)
-        self.frame = frame
-        self.dim = 3
-        self.labels = tuple(f"r{a}_{self.name}" for a in "xyz")
+        if (not isinstance(axes, str) or not axes or any(a not in "xyz" for a in axes)
+                or len(set(axes)) != len(axes)):
+            raise InvalidArgumentError(f"FrameOrientation.axes: expected distinct letters of "
+                                       f"'xyz', got {axes!r}")
+        self.frame, self.axes = frame, axes
+        #: The kept rows of the error (None: all three, in order).
+        self.rows = None if axes == "xyz" else np.array(["xyz".index(a) for a in axes])
+        self.dim = len(axes)
+        self.labels = tuple(f"r{a}_{self.name}" for a in axes)
         if target is not None and not callable(target):
             target = _rotation("FrameOrientation.target", target)
         self.target = target
@@ -128,24 +144,32 @@ class FrameOrientation(Task):
         A_dot_w = (0.5 * _cross(e_dot, w) + gamma * e.dot(e_dot) * _cross(e, ew)
                    + beta * (_cross(e_dot, ew) + _cross(e, _cross(e_dot, w))))
         rest = R.T.dot(_cross(omega, omega_d) + state.frame_drift(frame_id)[3:] - omegadot_d)
-        return TaskTerms(pin.log3(R), pin.log3(R_d), e, e_dot, A.dot(R.T).dot(J_ang),
-                         A_dot_w + A.dot(rest))
+        rows = self.rows
+        if rows is None:
+            return TaskTerms(pin.log3(R), pin.log3(R_d), e, e_dot, A.dot(R.T).dot(J_ang),
+                             A_dot_w + A.dot(rest))
+        return TaskTerms(pin.log3(R)[rows], pin.log3(R_d)[rows], e[rows], e_dot[rows],
+                         A[rows].dot(R.T).dot(J_ang), (A_dot_w + A.dot(rest))[rows])
 
     def native_spec(self) -> TaskSpec | None:
         """The native core's orientation rows: a held or fixed target (None for a function)."""
         if callable(self.target):
             return None
+        rows = tuple("xyz".index(a) for a in self.axes)
         if self.target is None:
-            return TaskSpec("orientation", frame=self._frame_index, held=True)
-        return TaskSpec("orientation", frame=self._frame_index, held=False,
+            return TaskSpec("orientation", frame=self._frame_index, rows=rows, held=True)
+        return TaskSpec("orientation", frame=self._frame_index, rows=rows, held=False,
                         target=np.array(self.target))
 
     def describe(self) -> dict:
-        """Return a JSON-ready description, with the frame."""
-        return {**super().describe(), "frame": self.frame}
+        """Return a JSON-ready description, with the frame (and the axes when not all)."""
+        out = {**super().describe(), "frame": self.frame}
+        return out if self.axes == "xyz" else {**out, "axes": self.axes}
 
     def __repr__(self) -> str:
-        return f"FrameOrientation({self.frame!r})"
+        if self.axes == "xyz":
+            return f"FrameOrientation({self.frame!r})"
+        return f"FrameOrientation({self.frame!r}, axes={self.axes!r})"
 
 
 _ZERO3 = np.zeros(3)
