@@ -391,3 +391,72 @@ def test_the_native_core_refuses_a_misshapen_spline(robot):
         native._native.Engine(native.model_spec(robot), native.model_spec(robot),
                               native.task_specs(law.tasks), native._typed(
                                   bad, native._native.TrajectoryKind), native.law_spec(law))
+
+
+# --------------------------------------------------------------------------- MuJoCo's XML
+def _float_arrays(model):
+    out = {}
+    for name in dir(model):
+        if name.startswith("_"):
+            continue
+        value = getattr(model, name, None)
+        if isinstance(value, np.ndarray) and value.dtype == np.float64:
+            out[name] = value
+    return out
+
+
+@pytest.mark.parametrize("robot_name", ["paper", "tiago"])
+def test_the_saved_xml_is_the_plant_s_model_and_steps_as_it(tmp_path, robot_name):
+    """Loaded with MjModel.from_xml_path: every float array of the model equal to the plant's
+    (observed: bitwise), and 400 steps from the plant's state with equal controls give the
+    plant's qpos to 1e-12 (observed: bitwise)."""
+    mujoco = pytest.importorskip("mujoco")
+    from wmm.sim.plants.mujoco import MuJoCoPlant
+
+    scenario = wmm.scenarios.get(f"{robot_name}-line")
+    setup = scenario.setup()
+    plant = MuJoCoPlant(setup.robot)
+    plant.reset(setup.q0, setup.nu0)
+    plant.set_period(1e-3 / 3)  # a timestep the writer's 6 digits would round
+    path = plant.save_xml(tmp_path / "plant.xml")
+    assert path == tmp_path / "plant.xml"
+    loaded = mujoco.MjModel.from_xml_path(str(path))
+    assert (loaded.nq, loaded.nv, loaded.nu, loaded.ngeom) == (plant.model.nq, plant.model.nv,
+                                                                plant.model.nu, plant.model.ngeom)
+    ours, theirs = _float_arrays(plant.model), _float_arrays(loaded)
+    differing = {name: float(np.abs(ours[name] - theirs[name]).max()) for name in ours
+                 if ours[name].shape == theirs[name].shape and ours[name].size
+                 and not np.array_equal(ours[name], theirs[name], equal_nan=True)}
+    assert differing == {}
+    data = mujoco.MjData(loaded)
+    data.qpos[:], data.qvel[:] = plant.data.qpos, plant.data.qvel
+    rng = np.random.default_rng(1)
+    for _ in range(400):
+        ctrl = rng.uniform(-2.0, 2.0, plant.model.nu)
+        plant.data.ctrl[:] = data.ctrl[:] = ctrl
+        mujoco.mj_step(plant.model, plant.data)
+        mujoco.mj_step(loaded, data)
+    assert np.abs(plant.data.qvel).max() > 0.01  # it moved
+    np.testing.assert_allclose(data.qpos, plant.data.qpos, rtol=0, atol=1e-12)
+
+
+def test_save_xml_writes_whole_files_only_where_it_may(tmp_path):
+    pytest.importorskip("mujoco")
+    from wmm.sim.plants.mujoco import MuJoCoPlant
+
+    plant = MuJoCoPlant(wmm.paper_robot())
+    old = tmp_path / "old.xml"
+    old.write_text("old")
+    plant.save_xml(old)
+    assert old.read_text().startswith("<mujoco model=") and not list(tmp_path.glob(".*tmp"))
+    (tmp_path / "real.xml").write_text("kept")
+    link = tmp_path / "link.xml"
+    link.symlink_to(tmp_path / "real.xml")
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^save_xml path '.*link.xml': is a "
+                       r"symbolic link to .*, not a regular file"):
+        plant.save_xml(link)
+    assert (tmp_path / "real.xml").read_text() == "kept"
+    with pytest.raises(wmm.InvalidArgumentError, match="is a directory"):
+        plant.save_xml(tmp_path)
+    with pytest.raises(wmm.InvalidArgumentError, match="does not exist; create it first"):
+        plant.save_xml(tmp_path / "no" / "plant.xml")

@@ -24,13 +24,16 @@ warnings are collected, never written to
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
+from wmm._files import atomic_write, check_file_target
 from wmm._validation import check_positive
 from wmm.dynamics import State
 from wmm.dynamics.contacts import contact_forces
@@ -259,6 +262,67 @@ def _add_wheel(body, mujoco, name: str, radius: float, params: MuJoCoParameters)
     geom.mass = 0.0
 
 
+def _numbers(values: object) -> str:
+    return " ".join(repr(float(v)) for v in np.ravel(values))
+
+
+#: The attributes of each kind of element that hold numbers (MjSpec's names are MJCF's).
+_NUMERIC = {"body": ("pos", "quat"),
+            "geom": ("pos", "quat", "size", "friction", "solref", "solimp", "margin", "gap",
+                     "solmix"),
+            "site": ("pos", "quat", "size"),
+            "joint": ("pos", "axis", "range", "damping", "armature", "frictionloss")}
+
+
+#: Placements and axes, written even where MuJoCo's writer leaves them out.
+_ALWAYS = ("pos", "quat", "axis")
+
+
+def _full_precision(root, spec, m) -> None:
+    """Rewrite the numbers of MuJoCo's XML ``root`` in full, from what ``spec`` was given.
+
+    The values the spec was built with, not the compiled ones: compiling them again then
+    gives the same model (a compiled axis or quaternion, normalised once more, would differ
+    in its last bits). An attribute keeps as many numbers as MuJoCo wrote (a cylinder's
+    ``size`` two of three). A body's inertia is written as the spec's ``fullinertia``, which
+    the compiler diagonalises as it did for the plant.
+    """
+    def rewrite(element, source, attributes) -> None:
+        for attribute in attributes:
+            text = element.get(attribute)
+            if text is not None:
+                count = len(text.split())
+                element.set(attribute, _numbers(np.ravel(getattr(source, attribute))[:count]))
+            elif attribute in _ALWAYS and element.get("type") != "free":
+                # left out when it is the default within the writer's digits (an axis
+                # 1e-16 off z): written anyway, as given
+                element.set(attribute, _numbers(getattr(source, attribute)))
+
+    for tag, attributes in _NUMERIC.items():
+        find = getattr(spec, tag)
+        for element in root.iter(tag):
+            name = element.get("name")
+            source = find(name) if name is not None else None
+            if source is None:
+                continue
+            rewrite(element, source, attributes)
+            if tag != "body":
+                continue
+            for inertial in element.findall("inertial"):
+                full = np.asarray(source.fullinertia, dtype=float)
+                inertial.set("pos", _numbers(source.ipos))
+                inertial.set("mass", _numbers([source.mass]))
+                if np.all(np.isfinite(full)):
+                    for attribute in ("quat", "diaginertia"):
+                        inertial.attrib.pop(attribute, None)
+                    inertial.set("fullinertia", _numbers(full))
+    option = root.find("option")
+    if option is None:
+        option = ET.SubElement(root, "option")
+    option.set("timestep", repr(float(m.opt.timestep)))
+    option.set("gravity", _numbers(m.opt.gravity))
+
+
 class MuJoCoPlant(Plant):
     """The robot in MuJoCo, on a floor, driven by motors on the wheels and arm joints.
 
@@ -309,6 +373,7 @@ class MuJoCoPlant(Plant):
         mujoco.set_mju_user_warning(_collect_warning)
         spec = self._spec(mujoco, robot, params)
         self.model = spec.compile()
+        self._mjspec = spec  # for save_xml
         self.data = mujoco.MjData(self.model)
         self._mujoco = mujoco
         self._bad_kinds = [mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
@@ -640,6 +705,37 @@ class MuJoCoPlant(Plant):
             tangential[slot] += (cos * world[0] + sin * world[1],
                                  -sin * world[0] + cos * world[1])
         return normals, tangential
+
+    # ------------------------------------------------------------------ output
+    def save_xml(self, path: str | Path) -> Path:
+        """Write the plant's MuJoCo model as an MJCF file that steps as the plant does.
+
+        The file is MuJoCo's own XML of the model (``MjSpec.to_xml``) with every number
+        MuJoCo compiled written in full (its writer keeps 6 digits: 0.707107 for a quaternion's
+        1/sqrt 2): the placements, inertias, geometry, contact parameters, joint axes and the
+        options, the timestep the plant steps with (``dt / substeps`` once a period is set)
+        included. ``mujoco.MjModel.from_xml_path`` of it gives the plant's model, and equal
+        controls step it as the plant's (the disturbances, pushed through ``xfrc_applied``,
+        are not part of a model). Written whole or not at all.
+
+        Args:
+            path: The file to write (``.xml``).
+
+        Returns:
+            The path written.
+
+        Raises:
+            InvalidArgumentError: If ``path`` is something other than a regular file (a
+                link, a directory, a FIFO) or its directory does not exist.
+        """
+        target = check_file_target(path, "save_xml path")
+        spec, m = self._mjspec, self.model
+        spec.option.timestep = float(m.opt.timestep)  # the writer leaves out default values
+        root = ET.fromstring(spec.to_xml())
+        _full_precision(root, spec, m)
+        ET.indent(root)
+        text = ET.tostring(root, encoding="unicode") + "\n"
+        return atomic_write(target, lambda f: f.write(text.encode()))
 
     # ------------------------------------------------------------------ the native loop
     def native_spec(self) -> dict | None:
