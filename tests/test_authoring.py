@@ -460,3 +460,39 @@ def test_save_xml_writes_whole_files_only_where_it_may(tmp_path):
         plant.save_xml(tmp_path)
     with pytest.raises(wmm.InvalidArgumentError, match="does not exist; create it first"):
         plant.save_xml(tmp_path / "no" / "plant.xml")
+
+
+# --------------------------------------------------------------------------- data frames
+def test_a_result_as_a_data_frame_is_its_arrays_by_label(tmp_path):
+    result = wmm.scenarios.get("paper-line").run(duration=0.05)
+    result = wmm.Result.load(result.save(tmp_path / "run", plots=False))  # a saved one too
+    df = result.to_dataframe()
+    assert df.index.name == "t" and df.columns.names == ["array", "row"]
+    np.testing.assert_array_equal(df.index.to_numpy(), result.t)
+    assert list(df["error"].columns) == ["x_E", "y_E", "z_E", "x_C", "y_C"]
+    assert list(df["q"].columns) == ["x_C", "y_C", "phi", "3", "4", "5"]
+    assert list(df.columns.get_level_values(0).unique()) == [
+        "q", "nu", "tau", "x", "xd", "q_pin", "error", "tau_commanded"]
+    for name in ("q", "nu", "tau", "x", "xd", "q_pin", "error", "tau_commanded"):
+        np.testing.assert_array_equal(df[name].to_numpy(), getattr(result, name), err_msg=name)
+    np.testing.assert_array_equal(df["error", "y_C"], result.error[:, 4])
+    df.iloc[0, 0] = 99.0  # a copy
+    assert result.q[0, 0] != 99.0
+    only = result.to_dataframe(arrays=("error",))
+    assert only.shape == (result.t.size, 5)
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^arrays: the record has no array "
+                       r"'torque'; it has \['q', 'nu'"):
+        result.to_dataframe(arrays=("torque",))
+
+
+def test_a_run_that_stopped_early_keeps_its_nan_rows_in_the_data_frame():
+    from wmm.io.record import Record
+
+    t = np.array([0.0, 0.1, np.nan])
+    x = np.array([[1.0, 2.0], [1.5, 2.5], [np.nan, np.nan]])
+    record = Record(t, np.zeros((3, 4)), np.zeros((3, 2)), np.zeros((3, 2)), x, np.zeros_like(x),
+                    np.zeros((3, 5)), meta={"labels": ["a", "b"]}, series={"tilt": np.arange(3.0)})
+    df = record.to_dataframe()
+    assert df.shape[0] == 3 and np.isnan(df["x", "a"].iloc[2]) and np.isnan(df.index[2])
+    assert list(df["tilt"].columns) == ["0"]
+    np.testing.assert_array_equal(df["error"].to_numpy()[:2], x[:2])

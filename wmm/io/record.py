@@ -8,9 +8,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+
+from wmm.exceptions import InvalidArgumentError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: The arrays every result has, in order.
 ARRAYS = ("t", "q", "nu", "tau", "x", "xd", "q_pin")
@@ -113,6 +118,54 @@ class Record:
         """
         rows = np.isfinite(self.t) & ~np.isnan(self.error).any(axis=1)
         return float(self.t[rows][-1]) if rows.any() else math.nan
+
+    def to_dataframe(self, arrays: tuple[str, ...] | None = None) -> pd.DataFrame:
+        """Return the record as a pandas table indexed by ``t`` [s], one column per row.
+
+        The columns are a two-level index ``(array, row)``: ``df["error"]`` is the errors
+        with the task rows' labels (``x_E``...) as columns, ``df["error", "x_E"]`` one row.
+        The task arrays ``x``, ``xd`` and ``error`` take the stack's labels; ``q`` the paper
+        coordinates ``x_C, y_C, phi`` then the joints by index; ``nu``, ``tau``, ``q_pin`` and
+        the other series their indices (``"0"``, ``"1"``...). Samples a run that stopped early
+        never reached stay, as NaN.
+
+        Args:
+            arrays: The arrays to include, in order (:data:`ARRAYS` but ``t``, ``error``, then
+                the series, by default).
+
+        Returns:
+            The table (a copy: changing it leaves the record as it is).
+
+        Raises:
+            InvalidArgumentError: An array the record does not have.
+            ImportError: pandas is not installed (it comes with wmm's dependencies).
+        """
+        try:
+            import pandas as pandas_module
+        except ImportError as exc:  # a dependency of wmm's: only a broken install lacks it
+            raise ImportError("Record.to_dataframe needs pandas: pip install pandas") from exc
+        available = [name for name in ARRAYS if name != "t"] + ["error"] + [
+            name for name in self.series if name != "error"]
+        chosen = available if arrays is None else list(arrays)
+        labels = list(self.labels)
+        frames, keys = [], []
+        for name in chosen:
+            if name not in available:
+                raise InvalidArgumentError(f"arrays: the record has no array {name!r}; it has "
+                                           f"{available}")
+            values = np.asarray(self.error if name == "error" else getattr(self, name))
+            values = values.reshape(values.shape[0], -1)
+            columns = [str(i) for i in range(values.shape[1])]
+            if name in ("x", "xd", "error") and len(labels) == values.shape[1]:
+                columns = labels
+            elif name == "q":
+                columns = ["x_C", "y_C", "phi", *columns[3:]]
+            frames.append(pandas_module.DataFrame(values, columns=columns, copy=True))
+            keys.append(name)
+        index = pandas_module.Index(np.asarray(self.t, dtype=float), name="t")
+        table = pandas_module.concat(frames, axis=1, keys=keys, names=["array", "row"])
+        table.index = index
+        return table
 
     def summary(self, transient: float = 10.0) -> list[CoordinateSummary]:
         """Return per-row error statistics, ``max_after_transient`` for ``t >= transient``.
