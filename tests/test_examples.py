@@ -41,10 +41,12 @@ def test_paper_reproduction(tmp_path, capsys):
 
 def test_tiago_level_gripper(capsys):
     result = load("tiago_level_gripper").main(["--duration", "2"])
-    assert result.completed and result.error.shape[1] == 8
-    assert "rx_arm_tool_link" in capsys.readouterr().out
+    assert result.completed and result.error.shape[1] == 7
+    out = capsys.readouterr().out
+    assert "ry_arm_tool_link, rz_arm_tool_link, x_C" in out and "rx_arm" not in out
+    assert "approach axis's height component at the end" in out
     # The orientation rows start away from zero and come down.
-    assert np.abs(result.error[-1, 3:6]).max() < 0.5 * np.abs(result.error[0, 3:6]).max()
+    assert np.abs(result.error[-1, 3:5]).max() < 0.5 * np.abs(result.error[0, 3:5]).max()
 
 
 def test_custom_controller_equals_the_built_in_law(capsys):

@@ -262,7 +262,7 @@ def _add_wheel(body, mujoco, name: str, radius: float, params: MuJoCoParameters)
     geom.mass = 0.0
 
 
-def _numbers(values: object) -> str:
+def _numbers(values: Sequence[float] | np.ndarray) -> str:
     return " ".join(repr(float(v)) for v in np.ravel(values))
 
 
@@ -278,26 +278,37 @@ _NUMERIC = {"body": ("pos", "quat"),
 _ALWAYS = ("pos", "quat", "axis")
 
 
+def _rewrite(element, source, attributes: tuple[str, ...]) -> None:
+    """Write ``element``'s numeric attributes from ``source`` (a spec element) in full."""
+    for attribute in attributes:
+        text = element.get(attribute)
+        if text is not None:  # as many numbers as MuJoCo wrote (a cylinder's size: 2 of 3)
+            count = len(text.split())
+            element.set(attribute, _numbers(np.ravel(getattr(source, attribute))[:count]))
+        elif attribute in _ALWAYS and element.get("type") != "free":
+            # left out when it is the default within the writer's digits (an axis 1e-16
+            # off z): written anyway, as given
+            element.set(attribute, _numbers(getattr(source, attribute)))
+
+
+def _rewrite_inertial(inertial, body) -> None:
+    """A body's inertia as the spec's ``fullinertia``, diagonalised as it was for the plant."""
+    full = np.asarray(body.fullinertia, dtype=float)
+    inertial.set("pos", _numbers(body.ipos))
+    inertial.set("mass", _numbers([body.mass]))
+    if np.all(np.isfinite(full)):
+        for attribute in ("quat", "diaginertia"):
+            inertial.attrib.pop(attribute, None)
+        inertial.set("fullinertia", _numbers(full))
+
+
 def _full_precision(root, spec, m) -> None:
     """Rewrite the numbers of MuJoCo's XML ``root`` in full, from what ``spec`` was given.
 
     The values the spec was built with, not the compiled ones: compiling them again then
     gives the same model (a compiled axis or quaternion, normalised once more, would differ
-    in its last bits). An attribute keeps as many numbers as MuJoCo wrote (a cylinder's
-    ``size`` two of three). A body's inertia is written as the spec's ``fullinertia``, which
-    the compiler diagonalises as it did for the plant.
+    in its last bits).
     """
-    def rewrite(element, source, attributes) -> None:
-        for attribute in attributes:
-            text = element.get(attribute)
-            if text is not None:
-                count = len(text.split())
-                element.set(attribute, _numbers(np.ravel(getattr(source, attribute))[:count]))
-            elif attribute in _ALWAYS and element.get("type") != "free":
-                # left out when it is the default within the writer's digits (an axis
-                # 1e-16 off z): written anyway, as given
-                element.set(attribute, _numbers(getattr(source, attribute)))
-
     for tag, attributes in _NUMERIC.items():
         find = getattr(spec, tag)
         for element in root.iter(tag):
@@ -305,17 +316,10 @@ def _full_precision(root, spec, m) -> None:
             source = find(name) if name is not None else None
             if source is None:
                 continue
-            rewrite(element, source, attributes)
-            if tag != "body":
-                continue
-            for inertial in element.findall("inertial"):
-                full = np.asarray(source.fullinertia, dtype=float)
-                inertial.set("pos", _numbers(source.ipos))
-                inertial.set("mass", _numbers([source.mass]))
-                if np.all(np.isfinite(full)):
-                    for attribute in ("quat", "diaginertia"):
-                        inertial.attrib.pop(attribute, None)
-                    inertial.set("fullinertia", _numbers(full))
+            _rewrite(element, source, attributes)
+            if tag == "body":
+                for inertial in element.findall("inertial"):
+                    _rewrite_inertial(inertial, source)
     option = root.find("option")
     if option is None:
         option = ET.SubElement(root, "option")
