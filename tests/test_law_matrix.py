@@ -22,16 +22,16 @@ DURATION, WINDOW = 8.0, 6.0
 OBSERVED = {
     ("paper-line", "model"): {"computed-torque": 1.45e-4, "pd-gravity": 4.4e-4,
                               "resolved-rate": 7.9e-5, "integral": 1.54e-4,
-                              "observer": 1.45e-4, "adaptive": 1.45e-4},
+                              "observer": 1.45e-4, "adaptive": 1.45e-4, "qp": 1.45e-4},
     ("paper-line", "mujoco"): {"computed-torque": 3.1e-4, "pd-gravity": 5.2e-4,
                                "resolved-rate": 8.1e-5, "integral": 1.65e-4,
-                               "observer": 8.2e-5, "adaptive": 6.4e-3},
+                               "observer": 8.2e-5, "adaptive": 6.4e-3, "qp": 3.1e-4},
     ("tiago-line", "model"): {"computed-torque": 1.3e-6, "pd-gravity": 1.7e-4,
                               "resolved-rate": 7.7e-6, "integral": 3.8e-6,
-                              "observer": 1.3e-6, "adaptive": 1.3e-6},
+                              "observer": 1.3e-6, "adaptive": 1.3e-6, "qp": 1.3e-6},
     ("tiago-line", "mujoco"): {"computed-torque": 4.6e-6, "pd-gravity": 1.7e-4,
                                "resolved-rate": 8.1e-6, "integral": 3.4e-6,
-                               "observer": 1.2e-6, "adaptive": 1.4e-5},
+                               "observer": 1.2e-6, "adaptive": 1.4e-5, "qp": 4.6e-6},
 }
 CASES = [(scenario, plant, law) for (scenario, plant), laws in OBSERVED.items()
          for law in laws]
@@ -43,10 +43,10 @@ def setups():
 
 
 def test_the_matrix_covers_every_built_in_law():
-    from controllers import CONTROLLERS
+    from wmm import registry
 
     for key, laws in OBSERVED.items():
-        assert set(laws) >= set(CONTROLLERS) - {"qp"}, key
+        assert set(laws) == set(registry.names("controllers")), key
 
 
 @pytest.mark.parametrize(("scenario", "plant", "law"), CASES)
