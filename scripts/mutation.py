@@ -22,7 +22,8 @@ Wilson interval, an estimate of the whole group's. ``--again`` tests only the mu
 survived, had no test or were not checked (after tests were added), keeping the others';
 ``--timeouts`` those that timed out, under a limit ten times longer.
 
-Groups: drive, terms, tasks, controllers, loop, limits. Requires ``pip install mutmut``.
+Groups: drive, terms, tasks, controllers, loop, limits, studies, sensors, mujoco, files, cli,
+native. Requires ``pip install mutmut``.
 """
 
 from __future__ import annotations
@@ -39,17 +40,29 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 GROUPS: dict[str, tuple[list[str], list[str]]] = {
-    "drive": (["wmm/drive.py"], ["tests/test_drive.py", "tests/test_robot.py"]),
-    "terms": (["wmm/terms.py"], ["tests/test_dynamics.py", "tests/test_controllers.py",
-                                 "tests/test_native.py"]),
-    "tasks": (["wmm/tasks.py"], ["tests/test_tasks.py"]),
+    "drive": (["wmm/model/drive.py"], ["tests/test_drive.py", "tests/test_robot.py"]),
+    "terms": (["wmm/dynamics/terms.py"], ["tests/test_dynamics.py",
+                                          "tests/test_controllers.py", "tests/test_native.py"]),
+    "tasks": (["wmm/tasks/*"], ["tests/test_tasks.py", "tests/test_authoring.py"]),
     "controllers": (["controllers/*"], ["tests/test_controllers.py", "tests/test_tasks.py",
                                         "tests/test_laws.py", "tests/test_robustness.py",
-                                        "tests/test_native.py"]),
-    "loop": (["wmm/loop.py", "wmm/plants/model.py"],
+                                        "tests/test_native.py", "tests/test_law_matrix.py"]),
+    "loop": (["wmm/sim/loop.py", "wmm/sim/recorder.py", "wmm/sim/law.py",
+              "wmm/sim/plants/model.py"],
              ["tests/test_simulation.py", "tests/test_reliability.py", "tests/test_views.py",
-              "tests/test_native.py", "tests/test_robot.py"]),
-    "limits": (["wmm/limits.py"], ["tests/test_views.py"]),
+              "tests/test_native.py", "tests/test_robot.py", "tests/test_loop_faults.py"]),
+    "limits": (["wmm/io/limit_report.py"], ["tests/test_views.py"]),
+    "studies": (["wmm/studies/spec.py", "wmm/studies/axes.py", "wmm/studies/store.py",
+                 "wmm/studies/run.py", "wmm/studies/metrics.py"],
+                ["tests/test_sweep.py", "tests/test_platform.py", "tests/test_study_faults.py"]),
+    "sensors": (["wmm/sim/sensors.py", "wmm/sim/actuators.py"],
+                ["tests/test_robustness.py", "tests/test_native.py"]),
+    "mujoco": (["wmm/sim/plants/mujoco.py"], ["tests/test_mujoco.py", "tests/test_contacts.py",
+                                              "tests/test_authoring.py"]),
+    "files": (["wmm/io/result.py", "wmm/io/record.py", "wmm/io/storage.py", "wmm/_files.py"],
+              ["tests/test_files.py", "tests/test_simulation.py", "tests/test_reliability.py"]),
+    "cli": (["wmm/cli/*"], ["tests/test_cli.py", "tests/test_files.py", "tests/test_platform.py"]),
+    "native": (["wmm/sim/native.py", "wmm/specs.py"], ["tests/test_native.py"]),
 }
 
 

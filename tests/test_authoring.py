@@ -198,7 +198,7 @@ def test_a_partial_orientation_on_the_native_core_equals_python(axes, rng):
         stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(
             robot.ee_frame, held, axes=axes), PlanarPoint(robot.c_frame)])
         law = TaskSpaceComputedTorque(robot, setup.trajectory, tasks=stack,
-                                      **scenario.controller_options(robot)["computed-torque"])
+                                      **scenario.options_for("computed-torque", robot))
         fast = native.NativeController(law)
         assert fast.engine.dim == 5 + len(axes)
         for q, nu in _tiago_states(robot, setup, rng, 10):

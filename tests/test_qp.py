@@ -57,7 +57,7 @@ def test_on_tiago_every_row_follows_the_linear_error_dynamics(tiago_robot):
     scenario = scenarios.get("tiago-line")
     setup = scenario.setup(tiago_robot)
     law = TaskSpaceQP(tiago_robot, setup.trajectory, **UNBOUNDED,
-                      **scenario.controller_options(tiago_robot)["qp"])
+                      **scenario.options_for("qp", tiago_robot))
     run = wmm.simulate(tiago_robot, law, setup.q0, setup.nu0, 0.5, 1e-3, mode="continuous")
     assert run.completed
     assert departure(tiago_robot, run, setup.trajectory).max() < 1e-8

@@ -144,12 +144,12 @@ def test_degradation_is_monotone_in_delay_and_noise(setup, name, axis, levels):
     for level in levels:
         extra = {"rate_noise": 10 * level, "seed": 3} if axis == "position_noise" else {}
         result = SCENARIO.run(name, Perturbations(**{axis: level}, **extra), setup=setup,
-                              duration=12.0)
+                              duration=10.0)
         if result.status != "completed":
             assert result.status == "diverged" and result.meta["cause"]
             errors.append(np.inf)
         else:
-            errors.append(late_error(result, 10.0, slice(None)))
+            errors.append(late_error(result, 8.0, slice(None)))
     assert errors == sorted(errors), (axis, errors)
     assert errors[0] < errors[-1]
 

@@ -160,19 +160,20 @@ def departure_of(result, stack, kp, kd):
 
 def test_tiago_tracks_eight_rows_with_the_linear_error_ode():
     """The 8-row stack (gripper position, gripper held level, C) on TIAGo, continuous control:
-    every row's error follows eddot + Kd edot + Kp e = 0, and the gripper ends level."""
+    every row's error follows eddot + Kd edot + Kp e = 0, and the gripper ends level (Kp = 16,
+    Kd = 8: critically damped at 4 rad/s, so 6 s reach what the default gains reach in 12)."""
     scenario = wmm.scenarios.get("tiago-level")
     setup = scenario.setup()
-    ctrl = scenario.controller(setup=setup)
-    result = wmm.simulate(setup.robot, ctrl, setup.q0, setup.nu0, 12.0, 1e-3, mode="continuous")
+    ctrl = scenario.controller(setup=setup, kp=16.0, kd=8.0)
+    result = wmm.simulate(setup.robot, ctrl, setup.q0, setup.nu0, 6.0, 1e-3, mode="continuous")
     assert result.error.shape == (result.t.size, 8) and result.completed
     assert result.meta["labels"] == ["x_E", "y_E", "z_E", "rx_E", "ry_E", "rz_E", "x_C", "y_C"]
     assert result.meta["units"][3:6] == ["rad"] * 3
     # A real transient on every orientation row but the one already level.
     assert np.abs(result.error[0, 3:6]).max() > 0.1
-    departure = departure_of(result, ctrl.tasks, 4.0, 4.0)
-    assert departure.max() < 1e-11  # observed 1.7e-13: continuous control, RK4 at 1 kHz
-    late = result.t >= 10.0
+    departure = departure_of(result, ctrl.tasks, 16.0, 8.0)
+    assert departure.max() < 1e-11  # observed 4.1e-13: continuous control, RK4 at 1 kHz
+    late = result.t >= 5.0
     assert np.abs(result.error[late, 3:6]).max() < 1e-6  # observed 7.1e-9 rad
     assert np.abs(result.error[late]).max() < 1e-7
     # The level gripper is level: the tool's x axis ends horizontal, and was not at the start.

@@ -81,7 +81,7 @@ def test_the_tiago_run_follows_the_linear_ode_and_the_posture_stays_out_of_the_t
     runs = {}
     for name, kwargs in (("damping", {}), ("posture", posture)):
         ctrl = TaskSpaceComputedTorque(robot, traj, **kwargs)
-        runs[name] = wmm.simulate(robot, ctrl, setup.q0, setup.nu0, 5.0, 1e-3, mode="continuous")
+        runs[name] = wmm.simulate(robot, ctrl, setup.q0, setup.nu0, 3.0, 1e-3, mode="continuous")
         assert departure(robot, runs[name], traj).max() < 1e-8
     np.testing.assert_allclose(runs["posture"].error, runs["damping"].error, atol=1e-9)
     assert np.abs(runs["posture"].q[:, 3:] - runs["damping"].q[:, 3:]).max() > 1e-2
