@@ -61,14 +61,18 @@ def _run_case(scenario: str, duration: float, law_name: str | None, plant: str =
         parts = wmm.sim.perturbations.Perturbations().parts(setup.robot, "mujoco", None, None)
 
     def call() -> wmm.Result:
+        options = {} if parts is None else {"plant": parts.plant, "sensor": parts.sensor,
+                                            "actuator": parts.actuator}
         truth = parts.truth if parts is not None else setup.robot
         return wmm.simulate(truth, law, setup.q0, setup.nu0, duration, sc.dt,
-                            backend="native" if native.AVAILABLE else "python")
+                            backend="native" if native.AVAILABLE else "python", **options)
 
     def check() -> list[Check]:
         result = call()
         native_loop = result.meta["backend"] == "native"
+        on_mujoco = "contact_normal" in result.series
         return [Check("completed", float(result.status == "completed"), 1.0),
+                Check("on the plant asked for", float(on_mujoco), float(plant == "mujoco")),
                 Check("on the native loop", float(native_loop), float(native.AVAILABLE))]
     return Prepared(call, [()], check, repeat_once=True, rounds=3 if quick else 5)
 
