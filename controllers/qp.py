@@ -15,16 +15,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import ClassVar
 
 import numpy as np
 
 from controllers.base import TaskSpaceController
 from controllers.qp_bounds import acceleration_bounds
-from controllers.qp_cascade import Bounds, Outcome, TaskLevel, solve_cascade
+from controllers.qp_cascade import Bounds, ContactRows, Outcome, TaskLevel, solve_cascade
 from wmm._validation import as_positive_gains, as_vector, check_positive
 from wmm.dynamics import terms
+from wmm.dynamics.contacts import LATERAL, LONGITUDINAL, NORMAL, contact_force_map
 from wmm.dynamics.state import State
-from wmm.exceptions import InvalidArgumentError
+from wmm.exceptions import InvalidArgumentError, RobotDescriptionError
+from wmm.model.contacts import GroundContacts, ground_contacts
 from wmm.model.limits import effort_limits
 from wmm.model.robot import MobileManipulator
 from wmm.tasks import TaskStack
@@ -190,6 +193,78 @@ def null_space_acceleration(nu: np.ndarray, theta: np.ndarray | None,
     return a0
 
 
+def _contact_parameters(robot: MobileManipulator, traction_mu: object,
+                        min_normal: object) -> tuple[float | None, float | None,
+                                                     GroundContacts | None]:
+    """Check ``traction_mu`` and ``min_normal``; the robot's contacts when either is on."""
+    mu = _optional_number("traction_mu", traction_mu, "a positive finite friction "
+                          "coefficient (None: no traction bound)")
+    if mu is not None and not mu > 0.0:
+        raise InvalidArgumentError(f"traction_mu: expected a positive finite friction "
+                                   f"coefficient (None: no traction bound), got {traction_mu!r}")
+    floor = _optional_number("min_normal", min_normal, "a finite force >= 0 [N] (None: no "
+                             "normal-force bound)")
+    if floor is not None and not floor >= 0.0:
+        raise InvalidArgumentError(f"min_normal: expected a finite force >= 0 [N] (None: no "
+                                   f"normal-force bound), got {min_normal!r}")
+    if mu is None and floor is None:
+        return None, None, None
+    try:
+        contacts = ground_contacts(robot)
+    except RobotDescriptionError as exc:
+        which = " and ".join(name for name, value in (("traction_mu", mu), ("min_normal", floor))
+                             if value is not None)
+        raise InvalidArgumentError(f"{which}: the law needs the robot's ground contacts, "
+                                   f"which cannot be found: {exc}") from exc
+    return mu, floor, contacts
+
+
+def _optional_number(name: str, value: object, expected: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(
+            value):
+        raise InvalidArgumentError(f"{name}: expected {expected}, got {value!r}")
+    return float(value)
+
+
+def contact_rows(F0: np.ndarray, F1: np.ndarray, traction_mu: float | None,
+                 min_normal: float | None) -> ContactRows:
+    r"""The contact rows in ``x = nudot`` from the contact forces ``F0 + F1 x``.
+
+    Per drive wheel (right, left), the friction pyramid inscribed in the cone of
+    ``traction_mu``: ``+-f_long +- f_lat <= mu N`` (four rows, one-sided; it implies
+    ``|f_t| <= mu N`` and ``N >= 0``). Per contact (wheels, then casters), ``N >= min_normal``.
+
+    Args:
+        F0: The forces at ``x = 0`` ``(4 + c,)`` [N] (:func:`contact_force_map`'s rows).
+        F1: Their map ``(4 + c, n)`` [N per rad/s^2 or m/s^2].
+        traction_mu: The pyramid's coefficient, or None for no traction rows.
+        min_normal: The least normal force [N], or None for no normal rows.
+
+    Returns:
+        The rows: the traction rows first (wheel by wheel, the signs ``(+, +), (+, -),
+        (-, +), (-, -)`` of ``(f_long, f_lat)``), then the normal rows.
+    """
+    matrices, lower, upper = [], [], []
+    if traction_mu is not None:
+        rows = np.arange(F0.size)
+        longitudinal, lateral, normal = rows[LONGITUDINAL], rows[LATERAL], rows[NORMAL][:2]
+        for wheel in range(2):
+            i, j, k = longitudinal[wheel], lateral[wheel], normal[wheel]
+            for a, b in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
+                matrices.append(a * F1[i] + b * F1[j] - traction_mu * F1[k])
+                upper.append(traction_mu * F0[k] - a * F0[i] - b * F0[j])
+                lower.append(-np.inf)
+    if min_normal is not None:
+        for k in np.arange(F0.size)[NORMAL]:
+            matrices.append(F1[k])
+            lower.append(min_normal - F0[k])
+            upper.append(np.inf)
+    return ContactRows(np.array(matrices).reshape(len(lower), F1.shape[1]), np.array(lower),
+                       np.array(upper))
+
+
 class TaskSpaceQP(TaskSpaceController):
     r"""Task-space inverse dynamics QP: strict priorities, torque bounds, joint limits.
 
@@ -242,18 +317,31 @@ class TaskSpaceQP(TaskSpaceController):
             acceleration drifts inside it (the torque is held, ``Hbar`` and ``h`` are not),
             and the margin absorbs that (about 0.3 % of the velocity limit on
             ``tiago-limits``).
+        traction_mu: The law's own friction coefficient (below the floor's) [-], or None
+            (default) for no traction bound: each drive wheel's in-plane ground force stays
+            in the pyramid ``+-f_long +- f_lat <= traction_mu N`` (inscribed in the cone).
+        min_normal: The least normal force of every contact (wheels and casters) [N], or
+            None (default) for none: no wheel or caster lifts, the base does not tip.
+            The contact rows (both) are soft, after the torque bounds and before the joint
+            bounds: given up by the least amount when the torque bounds leave no room.
 
     Raises:
         InvalidArgumentError: A bad gain or limit (wrong length, ``lower > upper``, not
             positive), a weight or priority that is not positive / an integer >= 0, an unknown
-            task name, or priority levels with a gap, naming the argument and the task.
+            task name, or priority levels with a gap, naming the argument and the task;
+            a ``traction_mu`` not positive and finite, a negative ``min_normal``, or (with
+            either) a robot whose ground contacts cannot be found.
     """
 
     name = "qp"
     parameter_names = ("kp", "kd", "dt", "torque_limits", "position_lower", "position_upper",
                        "velocity_limits", "max_acceleration", "limit_margin", "task_priorities",
                        "task_weights",
-                       "null_damping", "posture", "posture_gain")
+                       "null_damping", "posture", "posture_gain", "traction_mu",
+                       "min_normal")
+    parameter_units: ClassVar[dict[str, str]] = {"traction_mu": "-", "min_normal": "N"}
+    parameter_ranges: ClassVar[dict[str, str]] = {"traction_mu": "(0, 100]",
+                                                  "min_normal": "[0, 1e6]"}
 
     def __init__(self, robot: MobileManipulator, trajectory: Trajectory,
                  kp: float | np.ndarray = 4.0, kd: float | np.ndarray = 4.0,
@@ -263,7 +351,8 @@ class TaskSpaceQP(TaskSpaceController):
                  priorities: Mapping[str, int] | None = None,
                  weights: Mapping[str, float] | None = None, null_damping: float = 2.0,
                  posture: np.ndarray | None = None, posture_gain: float = 1.0,
-                 limit_margin: float = 0.02) -> None:
+                 limit_margin: float = 0.02, traction_mu: float | None = None,
+                 min_normal: float | None = None) -> None:
         super().__init__(robot, trajectory, tasks)
         self.kp = as_positive_gains("kp", kp, self.dim)
         self.kd = as_positive_gains("kd", kd, self.dim)
@@ -288,6 +377,8 @@ class TaskSpaceQP(TaskSpaceController):
         _task_levels(self.tasks, priorities, weights, robot.ee_frame)
         self.task_priorities = [task.priority for task in self.tasks]
         self.task_weights = [task.weight for task in self.tasks]
+        self.traction_mu, self.min_normal, self._contacts = _contact_parameters(
+            robot, traction_mu, min_normal)
         self._levels = self._level_rows()
         self._limits = self._per_column()
         self.reset()
@@ -329,10 +420,14 @@ class TaskSpaceQP(TaskSpaceController):
                                            self.velocity_limits, self.max_acceleration,
                                            self.dt)
         limits = self.torque_limits
+        contact = None
+        if self._contacts is not None:
+            F0, F1 = contact_force_map(state, self._contacts)
+            contact = contact_rows(F0, F1, self.traction_mu, self.min_normal)
         if limits is None:
             n = self.robot.nu_size
-            return Bounds(np.full(n, -np.inf), np.full(n, np.inf), lower, upper)
-        return Bounds(-limits, limits, lower, upper)
+            return Bounds(np.full(n, -np.inf), np.full(n, np.inf), lower, upper, contact)
+        return Bounds(-limits, limits, lower, upper, contact)
 
     def task_levels(self, t: float, state: State) -> list[TaskLevel]:
         """Each level's ``(J, a* - b, weights)``, highest priority first."""
@@ -346,6 +441,8 @@ class TaskSpaceQP(TaskSpaceController):
         Raises:
             QPSolverError: A QP of the cascade was not solved.
         """
+        if self._contacts is not None:  # its CRBA and RNEA passes give Hbar and h too
+            contact_force_map(state, self._contacts)
         H, h = terms.mass_matrix(state), terms.bias(state)
         theta = (None if self.posture is None else
                  self.robot.coordinates.paper_from_configurations(state.q[None])[0, 3:])
@@ -372,9 +469,39 @@ class TaskSpaceQP(TaskSpaceController):
           guessed active set, 1 ProxQP warm (polished), 2 the primal active-set method, 3
           ProxQP cold (polished), 4 ProxQP's answer at the loose tolerance (1e-7), 5 a level
           left unsolved (the previous level's point kept: bounds and higher levels hold);
-        * ``qp_torque_clip``: the rounding clipped off the torque [N m].
+        * ``qp_torque_clip``: the rounding clipped off the torque [N m];
+        * with ``traction_mu``: ``qp_traction_bound`` per drive wheel ``(right, left)``, 1
+          where a face of its pyramid is reached or given up;
+        * with ``min_normal``: ``qp_normal_bound`` per contact (wheels, then casters), 1
+          where its normal force is at ``min_normal`` or given up;
+        * with either: ``qp_contact_slack``: ``|w*|`` [N], how far the contact rows had to
+          give (0 when the torque bounds let them hold).
         """
         outcome, n = self._outcome, self.robot.nu_size
+        record = self._observe_bounds(outcome, n)
+        if self._contacts is not None:
+            record.update(self._observe_contacts(outcome))
+        return record
+
+    def _observe_contacts(self, outcome: Outcome | None) -> dict[str, np.ndarray]:
+        """The contact rows' part of the record (see :meth:`observe`)."""
+        traction = 0 if self.traction_mu is None else 8
+        contacts = self._contacts
+        normals = 0 if self.min_normal is None or contacts is None else contacts.size
+        if outcome is None or outcome.active_contact.size != traction + normals:
+            active, slack = np.zeros(traction + normals, dtype=bool), 0.0
+        else:
+            active = outcome.active_contact
+            slack = float(np.linalg.norm(outcome.contact_slack))
+        out = {"qp_contact_slack": np.array(slack)}
+        if traction:
+            out["qp_traction_bound"] = active[:8].reshape(2, 4).any(axis=1).astype(float)
+        if normals:
+            out["qp_normal_bound"] = active[traction:].astype(float)
+        return out
+
+    def _observe_bounds(self, outcome: Outcome | None, n: int) -> dict[str, np.ndarray]:
+        """The torque and joint bounds' part of the record (see :meth:`observe`)."""
         if outcome is None:
             return {"qp_active_bounds": np.zeros(2), "qp_torque_bound": np.zeros(n),
                     "qp_joint_bound": np.zeros(n),

@@ -75,6 +75,23 @@ class TaskLevel(NamedTuple):
     weights: np.ndarray
 
 
+class ContactRows(NamedTuple):
+    """The ground contacts' rows in ``x``: ``lower <= R x <= upper`` [N].
+
+    The traction pyramids and the normal-force floors of :class:`controllers.qp.TaskSpaceQP`
+    (the contact forces are affine in ``x``: :func:`wmm.dynamics.contacts.contact_force_map`).
+
+    Attributes:
+        matrix: ``R`` ``(k, n)`` [N per rad/s^2 or m/s^2].
+        lower: ``(k,)`` [N] (``-inf`` for none).
+        upper: ``(k,)`` [N] (``+inf`` for none).
+    """
+
+    matrix: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+
+
 class Bounds(NamedTuple):
     """The bounds of one control step.
 
@@ -83,12 +100,14 @@ class Bounds(NamedTuple):
         torque_upper: ``(n,)`` [N m] (``+inf`` for none).
         lower: Joint acceleration bounds ``(n,)`` [rad/s^2, m/s^2] (``-inf`` for none).
         upper: ``(n,)`` (``+inf`` for none).
+        contact: The ground contacts' rows (soft, before the joint bounds), or None.
     """
 
     torque_lower: np.ndarray
     torque_upper: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
+    contact: ContactRows | None = None
 
 
 class Outcome(NamedTuple):
@@ -108,6 +127,10 @@ class Outcome(NamedTuple):
         iterations: ProxQP iterations over the levels.
         solves: QPs solved (a task level's proximal steps each count).
         guesses: Each QP's active set, to start the next step from.
+        active_contact: Where a contact row is reached or given up ``(k,)`` (boolean; empty
+            without contact rows).
+        contact_slack: ``w*`` ``(k,)`` [N]: how far each contact row had to give (0 when the
+            torque bounds let them hold).
     """
 
     nudot: np.ndarray
@@ -121,6 +144,8 @@ class Outcome(NamedTuple):
     iterations: int
     solves: int
     guesses: dict
+    active_contact: np.ndarray = np.zeros(0, dtype=bool)
+    contact_slack: np.ndarray = np.zeros(0)
 
 
 class Held(NamedTuple):
@@ -233,6 +258,164 @@ def hold_bounds(x: np.ndarray, v: np.ndarray, bounds: Bounds) -> Held:
     lower = np.where(violated, -np.inf, np.minimum(bounds.lower, x))
     upper = np.where(violated, np.inf, np.maximum(bounds.upper, x))
     return Held(E, E.dot(x), lower, upper, violated)
+
+
+# --------------------------------------------------------------------------- contact rows
+def orthonormal_rows(M: np.ndarray) -> np.ndarray:
+    """An orthonormal basis ``(r, n)`` of the row space of ``M`` (``r`` its numerical rank)."""
+    if M.shape[0] == 0:
+        return M
+    _, s, Vt = np.linalg.svd(M, full_matrices=False)
+    return Vt[s > RANK_TOLERANCE * max(s[0], np.finfo(float).tiny)]
+
+
+def _within(C: np.ndarray, l: np.ndarray, u: np.ndarray, x: np.ndarray) -> bool:
+    Cx = C.dot(x)
+    return bool(np.all(Cx >= l) and np.all(Cx <= u))
+
+
+class Softened(NamedTuple):
+    """Rows given up by the least amount: what a soft level leaves for the levels below.
+
+    Attributes:
+        x: The point found ``(n,)``: it meets the hard rows and ``E x = e``.
+        slack: ``v*`` per soft row ``(k,)`` (0 where it holds).
+        violated: The soft rows that had to give ``(k,)`` (boolean): held at ``x``.
+        lower: The soft rows' bounds still in force ``(k,)`` (``-inf`` where held, widened
+            to ``x`` where it passes them by rounding).
+        upper: ``(k,)``.
+        solutions: The QPs solved (none when a candidate met every row).
+        steps: Their proximal steps.
+    """
+
+    x: np.ndarray
+    slack: np.ndarray
+    violated: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    solutions: list
+    steps: int
+
+
+def soft_rows_problem(C: np.ndarray, l: np.ndarray, u: np.ndarray, E: np.ndarray,
+                      e: np.ndarray, R: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                      anchor: np.ndarray) -> Problem:
+    """The QP in ``(x, v)`` of the least violation of the soft rows ``lower <= R x <= upper``.
+
+    ``min 1/2 |v|^2 + eps/2 |x - anchor|^2`` under the hard rows ``l <= C x <= u``, the held
+    values ``E x = e`` and ``lower <= R x - v <= upper`` (the general form of
+    :func:`relaxation_problem`, whose soft rows are the joint bounds, ``R = I``).
+    """
+    m, n = C.shape
+    k = R.shape[0]
+    G = np.zeros((m + k, n + k))
+    G[:m, :n] = C
+    G[m:, :n] = R
+    G[m:, n:] = -np.eye(k)
+    cost = np.diag(np.concatenate((np.full(n, REGULARIZATION), np.ones(k))))
+    free = np.full(n + k, np.inf)
+    A = np.hstack((E, np.zeros((E.shape[0], k))))
+    return Problem(cost, np.concatenate((-REGULARIZATION * anchor, np.zeros(k))), A, e, G,
+                   np.concatenate((l, lower)), np.concatenate((u, upper)), -free, free)
+
+
+def soften(C: np.ndarray, l: np.ndarray, u: np.ndarray, E: np.ndarray, e: np.ndarray,
+           R: np.ndarray, lower: np.ndarray, upper: np.ndarray, start: np.ndarray,
+           guess: ActiveSet | None, what: str) -> tuple[np.ndarray, np.ndarray, Solution, int]:
+    """Solve :func:`soft_rows_problem` exactly: proximal steps, as :func:`relax_bounds`.
+
+    ``start`` meets the hard rows and ``E x = e`` (a feasible start, with ``v`` what it
+    leaves outside the soft rows).
+
+    Returns:
+        ``(x*, v*, solution, steps)``.
+    """
+    n = C.shape[1]
+    x = start
+    Rx = R.dot(x)
+    v = Rx - np.clip(Rx, lower, upper)
+    anchor, iterations, cost, step = x, 0, np.inf, 0
+    for _ in range(MAX_PROXIMAL_STEPS):
+        step += 1
+        solution = solve(soft_rows_problem(C, l, u, E, e, R, lower, upper, anchor), guess,
+                         np.concatenate((x, v)), what)
+        iterations += solution.iterations
+        x, v = solution.x[:n], solution.x[n:]
+        previous, cost = cost, 0.5 * float(v.dot(v))
+        if (REGULARIZATION * abs(x - anchor).max() <= TOLERANCE * (1.0 + abs(v).max(initial=0.0))
+                or previous - cost <= TOLERANCE * (1.0 + cost)):
+            break
+        anchor, guess = x, solution.active
+    return x, v, solution._replace(iterations=iterations), step
+
+
+def _hold_soft(R: np.ndarray, lower: np.ndarray, upper: np.ndarray, x: np.ndarray,
+               v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The violated soft rows (held at ``x``) and the bounds of the others, widened to ``x``."""
+    finite = np.where(np.isfinite(lower), np.abs(lower), 0.0) + np.where(
+        np.isfinite(upper), np.abs(upper), 0.0)
+    violated = np.abs(v) > VIOLATION * (1.0 + finite)
+    Rx = R.dot(x)
+    return (violated, np.where(violated, -np.inf, np.minimum(lower, Rx)),
+            np.where(violated, np.inf, np.maximum(upper, Rx)))
+
+
+def _contact_level(H: np.ndarray, h: np.ndarray, bounds: Bounds, hint: np.ndarray,
+                   guesses: dict, out: dict) -> Softened:
+    """The contact rows, soft under the torque bounds: a feasible point, or the relaxation."""
+    contact = bounds.contact
+    assert contact is not None
+    n = H.shape[0]
+    C, l, u = torque_rows(H, h, bounds)
+    R, lower, upper = contact
+    start = np.linalg.solve(H, np.clip(h, bounds.torque_lower, bounds.torque_upper) - h)
+    for candidate in (np.zeros(n), hint, start):
+        if _within(C, l, u, candidate) and _within(R, lower, upper, candidate):
+            return Softened(candidate, np.zeros(R.shape[0]), np.zeros(R.shape[0], dtype=bool),
+                            lower, upper, [], 0)
+    x, v, solution, steps = soften(C, l, u, np.zeros((0, n)), np.zeros(0), R, lower, upper,
+                                   start, guesses.get("contacts"), "contact rows (relaxed)")
+    out["contacts"] = solution.active
+    violated, kept_lower, kept_upper = _hold_soft(R, lower, upper, x, v)
+    return Softened(x, v, violated, kept_lower, kept_upper, [solution], steps)
+
+
+def _joint_level_with_contacts(H: np.ndarray, h: np.ndarray, bounds: Bounds,
+                               soft: Softened, hint: np.ndarray, guesses: dict, out: dict
+                               ) -> tuple[Held, np.ndarray, np.ndarray, np.ndarray,
+                                          np.ndarray, np.ndarray, list, int]:
+    """Level 2 after the contact rows: the joint bounds soft under torque and contact rows.
+
+    Returns:
+        ``(held, C, l, u, x, v, solutions, steps)``: the held set, the hard rows
+        ``[Hbar; R]`` with their bounds (the contact rows that gave way are held in
+        ``held.E`` instead), the point, the joint bounds' violation, the QPs and their steps.
+    """
+    contact = bounds.contact
+    assert contact is not None
+    n = H.shape[0]
+    C_t, l_t, u_t = torque_rows(H, h, bounds)
+    C = np.vstack((C_t, contact.matrix))
+    l, u = np.concatenate((l_t, soft.lower)), np.concatenate((u_t, soft.upper))
+    E = orthonormal_rows(contact.matrix[soft.violated])
+    e = E.dot(soft.x)
+    candidates = ([soft.x, np.zeros(n), hint] if E.shape[0] == 0 else [soft.x])
+    for candidate in candidates:
+        x = np.clip(candidate, bounds.lower, bounds.upper)
+        if (E.shape[0] == 0 or np.array_equal(x, candidate)) and _within(C, l, u, x):
+            return (Held(E, e, bounds.lower, bounds.upper, np.zeros(n, dtype=bool)), C, l, u,
+                    x, np.zeros(n), soft.solutions, soft.steps)
+    bounded = np.flatnonzero(np.isfinite(bounds.lower) | np.isfinite(bounds.upper))
+    x, w, solution, steps = soften(C, l, u, E, e, np.eye(n)[bounded], bounds.lower[bounded],
+                                   bounds.upper[bounded], soft.x, guesses.get("bounds"),
+                                   "joint bounds (relaxed)")
+    out["bounds"] = solution.active
+    v = np.zeros(n)
+    v[bounded] = w
+    joints = hold_bounds(x, v, bounds)
+    E = orthonormal_rows(np.vstack((E, joints.E)))
+    return (joints._replace(E=E, e=E.dot(x)), C, l, u, x, v, [*soft.solutions, solution],
+            soft.steps + steps)
 
 
 # --------------------------------------------------------------------------- task levels
@@ -429,9 +612,15 @@ def solve_cascade(H: np.ndarray, h: np.ndarray, bounds: Bounds, levels: list[Tas
     Raises:
         QPSolverError: A QP was not solved (a solver failure, never a conflict).
     """
-    C, l, u = torque_rows(H, h, bounds)
     out: dict = {}
-    held, x, v, solutions, solves = _joint_level(H, h, bounds, hint, guesses, out)
+    soft = None
+    if bounds.contact is None:
+        C, l, u = torque_rows(H, h, bounds)
+        held, x, v, solutions, solves = _joint_level(H, h, bounds, hint, guesses, out)
+    else:
+        soft = _contact_level(H, h, bounds, hint, guesses, out)
+        held, C, l, u, x, v, solutions, solves = _joint_level_with_contacts(
+            H, h, bounds, soft, hint, guesses, out)
     n = H.shape[0]
     held, l, u = widen(held, C, l, u, x)
     shared = inequality_rows(C, l, u, held.lower, held.upper)  # the same for every level
@@ -460,12 +649,17 @@ def solve_cascade(H: np.ndarray, h: np.ndarray, bounds: Bounds, levels: list[Tas
     residuals = np.array([np.linalg.norm(np.sqrt(level.weights) * (
         level.jacobian.dot(x) - level.target)) for level in levels])
     tau, clipped, active_torque, active_joint = _record(H, h, x, bounds, held)
-    return Outcome(x, tau, clipped, v, residuals, active_torque, active_joint,
-                   max((s.path for s in solutions), default=0),
-                   sum(s.iterations for s in solutions), solves, out)
+    outcome = Outcome(x, tau, clipped, v, residuals, active_torque, active_joint,
+                      max((s.path for s in solutions), default=0),
+                      sum(s.iterations for s in solutions), solves, out)
+    if soft is None or bounds.contact is None:
+        return outcome
+    contact = bounds.contact
+    reached = _reached(contact.matrix.dot(x), contact.lower, contact.upper) | soft.violated
+    return outcome._replace(active_contact=reached, contact_slack=soft.slack)
 
 
-__all__ = ["Bounds", "Held", "Outcome", "TaskLevel", "feasible_point", "hold_bounds",
-           "hold_task", "regularization_problem", "relax_bounds", "relaxation_problem",
+__all__ = ["Bounds", "ContactRows", "Held", "Outcome", "TaskLevel", "feasible_point",
+           "hold_bounds", "hold_task", "orthonormal_rows", "regularization_problem",
+           "relax_bounds", "relaxation_problem", "soft_rows_problem", "soften",
            "solve_cascade", "task_directions", "task_problem", "torque_rows"]
-

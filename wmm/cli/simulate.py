@@ -159,6 +159,15 @@ class Writes:
 @click.option("--weights", "task_weights", default=None, metavar="TASK=W,...",
               help="qp law: the tasks' weights inside their levels (e.g. E=1,C=0.1); the "
                    "law's weights= parameter.")
+@click.option("--traction-mu", "traction_mu", default=None, type=float, callback=positive,
+              metavar="MU",
+              help="qp law: keep each drive wheel's ground force in the friction pyramid of "
+                   "MU (below the floor's); the law's traction_mu= parameter.")
+@click.option("--min-normal", "min_normal", default=None, type=float, callback=non_negative,
+              metavar="N",
+              help="qp law: keep every contact's normal force (wheels, casters) at least N "
+                   "[N]: nothing lifts, the base does not tip; the law's min_normal= "
+                   "parameter.")
 @click.option("--controller", "controller_names", multiple=True,
               help="Law(s) by registered name (computed-torque, pd-gravity, resolved-rate, "
               "integral, observer, adaptive, and installed ones) or module:attr; repeat, or "
@@ -277,6 +286,8 @@ def build_request(options: dict) -> Request:
                                            "velocity_gain")}
     params = dict(parse_param(text) for text in options["params"])
     params.update(task_levels(options["priority"], options["task_weights"]))
+    params.update({key: options[key] for key in ("traction_mu", "min_normal")
+                   if options[key] is not None})
     return Request(scenario, laws, duration, dt, transient, options["mode"], options["backend"],
                    plant, plant_options, perturbations, options["max_torque"], out,
                    not options["no_plots"], options["progress"], gains, params, viz)

@@ -107,4 +107,24 @@ def qp_table(result: Record, joints: list[str]) -> str | None:
     unexact = int(np.count_nonzero(np.nan_to_num(status) >= 4))
     lines.append(f"qp: largest slack: joint bounds {largest[0]:.3g} rad/s^2, {levels} "
                  f"(weighted task residuals); steps not solved exactly: {unexact}")
+    lines.extend(_contact_lines(series, dt))
     return "\n".join(lines)
+
+
+def _contact_lines(series: dict, dt: float) -> list[str]:
+    """The qp law's contact rows (``traction_mu``, ``min_normal``): time at them, slack."""
+    parts = []
+    for key, what, names in (("qp_traction_bound", "traction", ("right wheel", "left wheel")),
+                             ("qp_normal_bound", "normal", ())):
+        if key not in series:
+            continue
+        active = np.nan_to_num(np.asarray(series[key]))
+        labels = names or ("right wheel", "left wheel",
+                           *(f"caster {k}" for k in range(active.shape[1] - 2)))
+        parts.append(f"{what} " + ", ".join(f"{label} {active[:, i].sum() * dt:.3f}"
+                                            for i, label in enumerate(labels)))
+    if not parts:
+        return []
+    slack = np.nan_to_num(np.asarray(series.get("qp_contact_slack", np.zeros(1))))
+    return [f"qp: time at a contact bound [s]: {'; '.join(parts)}; largest contact slack "
+            f"{float(np.max(slack, initial=0.0)):.3g} N"]
