@@ -232,30 +232,33 @@ def contact_rows(F0: np.ndarray, F1: np.ndarray, traction_mu: float | None,
                  min_normal: float | None) -> ContactRows:
     r"""The contact rows in ``x = nudot`` from the contact forces ``F0 + F1 x``.
 
-    Per drive wheel (right, left), the friction pyramid inscribed in the cone of
-    ``traction_mu``: ``+-f_long +- f_lat <= mu N`` (four rows, one-sided; it implies
-    ``|f_t| <= mu N`` and ``N >= 0``). Per contact (wheels, then casters), ``N >= min_normal``.
+    Per drive wheel (right, left), the four-sided friction pyramid inscribed in the cone of
+    ``traction_mu`` with its faces across the wheel's axes: ``|f_long| <= mu N / sqrt(2)``
+    and ``|f_lat| <= mu N / sqrt(2)`` (four one-sided rows; they imply ``|f_t| <= mu N``
+    and ``N >= 0``). Per contact (wheels, then casters), ``N >= min_normal``.
 
     Args:
         F0: The forces at ``x = 0`` ``(4 + c,)`` [N] (:func:`contact_force_map`'s rows).
         F1: Their map ``(4 + c, n)`` [N per rad/s^2 or m/s^2].
-        traction_mu: The pyramid's coefficient, or None for no traction rows.
+        traction_mu: The cone's coefficient, or None for no traction rows.
         min_normal: The least normal force [N], or None for no normal rows.
 
     Returns:
-        The rows: the traction rows first (wheel by wheel, the signs ``(+, +), (+, -),
-        (-, +), (-, -)`` of ``(f_long, f_lat)``), then the normal rows.
+        The rows: the traction rows first (wheel by wheel: ``f_long <=``, ``-f_long <=``,
+        ``f_lat <=``, ``-f_lat <=``), then the normal rows.
     """
     matrices, lower, upper = [], [], []
     if traction_mu is not None:
         rows = np.arange(F0.size)
         longitudinal, lateral, normal = rows[LONGITUDINAL], rows[LATERAL], rows[NORMAL][:2]
+        face = traction_mu / math.sqrt(2.0)
         for wheel in range(2):
-            i, j, k = longitudinal[wheel], lateral[wheel], normal[wheel]
-            for a, b in ((1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)):
-                matrices.append(a * F1[i] + b * F1[j] - traction_mu * F1[k])
-                upper.append(traction_mu * F0[k] - a * F0[i] - b * F0[j])
-                lower.append(-np.inf)
+            k = normal[wheel]
+            for i in (longitudinal[wheel], lateral[wheel]):
+                for sign in (1.0, -1.0):
+                    matrices.append(sign * F1[i] - face * F1[k])
+                    upper.append(face * F0[k] - sign * F0[i])
+                    lower.append(-np.inf)
     if min_normal is not None:
         for k in np.arange(F0.size)[NORMAL]:
             matrices.append(F1[k])
@@ -319,7 +322,8 @@ class TaskSpaceQP(TaskSpaceController):
             ``tiago-limits``).
         traction_mu: The law's own friction coefficient (below the floor's) [-], or None
             (default) for no traction bound: each drive wheel's in-plane ground force stays
-            in the pyramid ``+-f_long +- f_lat <= traction_mu N`` (inscribed in the cone).
+            in the pyramid ``|f_long|, |f_lat| <= traction_mu N / sqrt(2)`` (inscribed in
+            the cone ``|f_t| <= traction_mu N``).
         min_normal: The least normal force of every contact (wheels and casters) [N], or
             None (default) for none: no wheel or caster lifts, the base does not tip.
             The contact rows (both) are soft, after the torque bounds and before the joint

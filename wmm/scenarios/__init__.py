@@ -6,6 +6,7 @@ the examples take them from here, so the paper's initial pose is written once.
 ====================== ================================================================
 ``paper-line``         section 4 of the paper: eq. (16) for 40 s from the paper's pose
 ``paper-line-limited`` the line with motors limited to 3 N m (wheels), 8, 17.5, 8 N m
+``paper-line-tip``     the line at kp 81, kd 18: on MuJoCo CT lifts the robot, qp holds it
 ``paper-circle``       the paper's robot: C on a circle, E on a concentric one
 ``paper-figure-eight`` the paper's robot: both points on figure-eights
 ``tiago-line``         TIAGo: E 0.5 m ahead of C at table height while the base drives

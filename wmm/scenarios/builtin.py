@@ -1,6 +1,7 @@
 """The built-in scenarios: the paper's robot on four references, TIAGo on four.
 
-The paper's robot on its line, circle and figure-eight, and on its line with limited motors;
+The paper's robot on its line, circle and figure-eight, on its line with limited motors and
+on its line with aggressive gains (for the MuJoCo plant's contacts);
 TIAGo on its line, circle and level line, and on a line faster than its wrist allows.
 
 They are registered in ``wmm``'s own ``pyproject.toml`` under the ``wmm.scenarios`` entry
@@ -134,6 +135,24 @@ PAPER_LINE_LIMITED = Scenario(
     "paper-line-limited", "the paper's line with motors limited to 3 N m (wheels) and "
     "8, 17.5, 8 N m (joints)", _paper_robot, lambda robot: np.array(PAPER_QP0), tr.paper_line,
     bounds=PAPER_BOUNDS, effort_limit=PAPER_LIMITS, transient=12.0)
+#: ``paper-line-tip``'s gains, four times the paper's bandwidth (kp 81 [1/s^2], kd 18 [1/s])
+#: from the paper's pose (E 1.98 m off): on MuJoCo computed torque lifts the robot off its
+#: contacts; the qp law's contact rows (``min_normal`` 30 N, ``traction_mu`` 0.8) hold it.
+TIP_GAINS = {"kp": 81.0, "kd": 18.0}
+TIP_CONTACTS = {"min_normal": 30.0, "traction_mu": 0.8}
+
+
+def _tip_options(robot: MobileManipulator) -> dict[str, dict]:
+    """The aggressive gains for the computed-torque family and qp; qp's contact rows."""
+    laws = ("computed-torque", "integral", "observer", "adaptive")
+    return {**{law: dict(TIP_GAINS) for law in laws}, "qp": {**TIP_GAINS, **TIP_CONTACTS}}
+
+
+PAPER_LINE_TIP = Scenario(
+    "paper-line-tip", "the paper's line at kp 81, kd 18: on MuJoCo computed torque lifts the "
+    "robot; qp with min_normal 30 N and traction_mu 0.8 keeps it down",
+    _paper_robot, lambda robot: np.array(PAPER_QP0), tr.paper_line, bounds=PAPER_BOUNDS,
+    controller_options=_tip_options, duration=10.0, transient=5.0)
 PAPER_CIRCLE = _paper("paper-circle", "the paper's robot: C on a circle, E on a concentric one",
                       tr.circle)
 PAPER_FIGURE_EIGHT = _paper("paper-figure-eight",
