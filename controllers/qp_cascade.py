@@ -5,7 +5,7 @@ order of precedence:
 
 1. **Torque bounds, hard**: ``tau_lower - h <= Hbar x <= tau_upper - h``. Always feasible
    (``Hbar`` is invertible): every QP below keeps them.
-1b. **Contact rows, soft** (when the law has ``traction_mu`` or ``min_normal``):
+   **Contact rows, soft**, next (when the law has ``traction_mu`` or ``min_normal``):
    ``lower <= R x <= upper`` (:class:`ContactRows`), hard when a point meets them with the
    torque bounds; otherwise their least violation ``w*`` under the torque bounds comes
    first (:func:`soften`) and the rows that had to give are held at their values (as
