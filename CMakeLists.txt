@@ -36,7 +36,7 @@ find_package(pinocchio REQUIRED)
 # compiles them one by one (to check that each stands alone).
 set(WMM_NATIVE_CORE
     src/native/linalg.cpp src/native/robot.cpp src/native/trajectories.cpp
-    src/native/tasks.cpp src/native/laws.cpp src/native/plant.cpp src/native/engine.cpp
+    src/native/tasks.cpp src/native/laws.cpp src/native/qp.cpp src/native/plant.cpp src/native/engine.cpp
     src/native/bench.cpp)
 option(WMM_NATIVE_UNITY "Compile the native core's files as one unit" ON)
 

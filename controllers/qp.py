@@ -27,6 +27,7 @@ from wmm.dynamics.state import State
 from wmm.exceptions import InvalidArgumentError
 from wmm.model.limits import effort_limits
 from wmm.model.robot import MobileManipulator
+from wmm.specs import LawSpec
 from wmm.tasks import TaskStack
 from wmm.tasks.task import check_priority, check_weight
 from wmm.trajectories import Trajectory
@@ -355,6 +356,23 @@ class TaskSpaceQP(TaskSpaceController):
                                 self._guesses, self._hint)
         self._guesses, self._hint, self._outcome = outcome.guesses, outcome.nudot, outcome
         return outcome.tau
+
+    def native_spec(self) -> LawSpec | None:
+        """The native core's description of this law as it is now (None for a subclass).
+
+        See :mod:`controllers.qp_native`.
+        """
+        if type(self) is not TaskSpaceQP:
+            return None
+        from controllers.qp_native import law_spec
+
+        return law_spec(self)
+
+    def native_series(self, series: np.ndarray) -> dict[str, np.ndarray]:
+        """The native loop's record of this law, as the series :meth:`observe` names."""
+        from controllers.qp_native import observed
+
+        return observed(series, self.robot.nu_size, len(self._levels))
 
     def observe(self) -> dict[str, np.ndarray]:
         """The last step's record (zeros before the first).

@@ -16,7 +16,7 @@ import numpy as np
 
 TaskKind = Literal["position", "orientation", "posture"]
 TrajectoryKind = Literal["none", "line", "circle", "figure_eight"]
-LawKind = Literal["computed_torque", "integral", "observer"]
+LawKind = Literal["computed_torque", "integral", "observer", "qp"]
 
 
 @dataclass(frozen=True)
@@ -74,10 +74,10 @@ class TrajectorySpec:
 
 @dataclass(frozen=True)
 class LawSpec:
-    """A law of the computed-torque family, as its gains are now.
+    """A law of the computed-torque family or the ``qp`` law, as its gains are now.
 
     Attributes:
-        kind: ``computed_torque``, ``integral`` or ``observer``.
+        kind: ``computed_torque``, ``integral``, ``observer`` or ``qp``.
         kp: Proportional gains, one per task row [1/s^2].
         kd: Derivative gains, one per task row [1/s].
         max_condition: Largest condition number of a task matrix the law inverts.
@@ -87,6 +87,16 @@ class LawSpec:
         ki: The integral law's gains, one per row [1/s].
         observer_gain: The observer's gain [1/s].
         limits: The law's knowledge of the effort limits [N m, N], or None.
+        dt: qp: the joint bounds' horizon, the control period [s].
+        torque_lower: qp: the torque bounds per ``nu`` entry [N m, N] (``-inf``: none).
+        torque_upper: qp: (``+inf``: none).
+        position_index: qp: each ``nu`` entry's index in ``q`` (0 where no position limit).
+        position_lower: qp: the planned position range per ``nu`` entry [rad, m] (``-inf``).
+        position_upper: qp: (``+inf``: none).
+        velocity_limits: qp: the planned velocity limits per ``nu`` entry (``inf``: none).
+        max_acceleration: qp: the viability bounds' braking deceleration per ``nu`` entry.
+        row_levels: qp: each task row's priority level (0 first, no gap).
+        row_weights: qp: each task row's weight.
     """
 
     kind: LawKind
@@ -99,6 +109,16 @@ class LawSpec:
     ki: np.ndarray | None = None
     observer_gain: float = 20.0
     limits: np.ndarray | None = None
+    dt: float | None = None
+    torque_lower: np.ndarray | None = None
+    torque_upper: np.ndarray | None = None
+    position_index: tuple[int, ...] | None = None
+    position_lower: np.ndarray | None = None
+    position_upper: np.ndarray | None = None
+    velocity_limits: np.ndarray | None = None
+    max_acceleration: np.ndarray | None = None
+    row_levels: tuple[int, ...] | None = None
+    row_weights: np.ndarray | None = None
 
 
 def gains(value: object, dim: int) -> np.ndarray:

@@ -1,6 +1,7 @@
 // See laws.hpp. Each function names the Python function it mirrors.
 #include "laws.hpp"
 
+#include <algorithm>
 #include <string>
 
 namespace wmm_native {
@@ -44,6 +45,46 @@ Law::Law(LawSpec s, const Robot& robot_, int dim)
     check_law_size(spec.posture, static_cast<Eigen::Index>(robot_.arm_idx_q.size()), "posture",
                    "joint positions (one per arm joint)");
   if (spec.limits.size()) check_law_size(spec.limits, robot_.nu, "limits", "effort limits");
+  if (spec.kind == LawKind::qp) {
+    const Eigen::Index n = robot_.nu;
+    auto sized = [n](const Vector& v, const char* name) {
+      check_law_size(v, n, name, "entries (one per nu entry)");
+      return v;
+    };
+    qp_settings.dt = spec.dt;
+    if (!(spec.dt > 0.0)) throw InvalidArgument("dt: expected a positive period");
+    qp_settings.torque_lower = sized(spec.torque_lower, "torque_lower");
+    qp_settings.torque_upper = sized(spec.torque_upper, "torque_upper");
+    qp_settings.position_lower = sized(spec.position_lower, "position_lower");
+    qp_settings.position_upper = sized(spec.position_upper, "position_upper");
+    qp_settings.velocity_limits = sized(spec.velocity_limits, "velocity_limits");
+    qp_settings.max_acceleration = sized(spec.max_acceleration, "max_acceleration");
+    if (static_cast<Eigen::Index>(spec.position_index.size()) != n)
+      throw InvalidArgument("position_index: expected one index per nu entry");
+    for (int index : spec.position_index)
+      if (index < 0 || index >= robot_.model.nq)
+        throw InvalidArgument("position_index: expected indices into q");
+    qp_settings.position_index = spec.position_index;
+    check_law_size(spec.row_weights, dim, "row_weights", "weights (one per task row)");
+    if (static_cast<int>(spec.row_levels.size()) != dim)
+      throw InvalidArgument("row_levels: expected one level per task row");
+    int levels = 0;
+    for (int level : spec.row_levels) {
+      if (level < 0) throw InvalidArgument("row_levels: expected levels >= 0");
+      levels = std::max(levels, level + 1);
+    }
+    qp_settings.level_rows.assign(static_cast<std::size_t>(levels), {});
+    for (int row = 0; row < dim; ++row)
+      qp_settings.level_rows[static_cast<std::size_t>(spec.row_levels[row])].push_back(row);
+    qp_settings.level_weights.clear();
+    for (const auto& rows : qp_settings.level_rows) {
+      if (rows.empty()) throw InvalidArgument("row_levels: a level holds no row");
+      Vector w(static_cast<Eigen::Index>(rows.size()));
+      for (std::size_t i = 0; i < rows.size(); ++i) w[static_cast<Eigen::Index>(i)] =
+          spec.row_weights[rows[i]];
+      qp_settings.level_weights.push_back(w);
+    }
+  }
   observer.gain = spec.observer_gain;
   reset(dim);
 }
@@ -55,6 +96,21 @@ void Law::reset(int dim) {
   observer.reset();
   tau_last = Vector::Zero(robot->nu);
   estimate = Vector::Zero(robot->nu);
+  if (spec.kind == LawKind::qp) {
+    const int levels = static_cast<int>(qp_settings.level_rows.size());
+    cascade.reset(robot->nu, levels);
+    qp_series = Vector::Zero(qp::Cascade::series_size(robot->nu, levels));
+  }
+}
+
+void Law::null_space_acceleration(const Vector& q, const Vector& nu) {
+  acceleration0 = nu * -spec.null_damping;
+  if (spec.posture.size()) {
+    for (std::size_t i = 0; i < robot->arm_idx_q.size(); ++i) {
+      const double theta = robot->joint_position(q, robot->arm_idx_q[i], robot->arm_nq[i]);
+      acceleration0[2 + i] -= spec.posture_gain * (theta - spec.posture[i]);
+    }
+  }
 }
 
 void Law::torque(const Vector& q, const Vector& nu, const Matrix& J, const Vector& a,
@@ -66,13 +122,7 @@ void Law::torque(const Vector& q, const Vector& nu, const Matrix& J, const Vecto
     tau.noalias() += H.lazyProduct(work);
     return;
   }
-  acceleration0 = nu * -spec.null_damping;
-  if (spec.posture.size()) {
-    for (std::size_t i = 0; i < robot->arm_idx_q.size(); ++i) {
-      const double theta = robot->joint_position(q, robot->arm_idx_q[i], robot->arm_nq[i]);
-      acceleration0[2 + i] -= spec.posture_gain * (theta - spec.posture[i]);
-    }
-  }
+  null_space_acceleration(q, nu);
   tau0.noalias() = H.lazyProduct(acceleration0);
   if (!cholesky.compute(H))
     throw Failure("controller-error", "Hbar is not positive definite (Cholesky)");
@@ -96,6 +146,15 @@ const Vector& Law::compute(double t, const Vector& q, const Vector& nu, Terms& t
               terms.drift;
     torque(q, nu, terms.J, command, dyn.H, dyn.h);
     return tau;
+  }
+  if (spec.kind == LawKind::qp) {
+    command = -spec.kd.cwiseProduct(terms.error_rate) - spec.kp.cwiseProduct(terms.error) -
+              terms.drift;
+    null_space_acceleration(q, nu);
+    cascade.step(qp_settings, dyn.H, dyn.h, q, nu, terms.J, command, acceleration0, outcome);
+    qp::Cascade::series(outcome, robot->nu, static_cast<int>(qp_settings.level_rows.size()),
+                        qp_series);
+    return outcome.tau;
   }
   if (spec.kind == LawKind::integral) {
     const Vector& e = terms.error;
@@ -146,10 +205,14 @@ const Vector& Law::compute(double t, const Vector& q, const Vector& nu, Terms& t
 }
 
 int Law::series_size() const {
+  if (spec.kind == LawKind::qp) return static_cast<int>(qp_series.size());
   return spec.kind == LawKind::integral ? static_cast<int>(xi.size())
                                         : (spec.kind == LawKind::observer ? robot->nu : 0);
 }
 
-const Vector& Law::series() const { return spec.kind == LawKind::integral ? xi : estimate; }
+const Vector& Law::series() const {
+  if (spec.kind == LawKind::qp) return qp_series;
+  return spec.kind == LawKind::integral ? xi : estimate;
+}
 
 }  // namespace wmm_native

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "linalg.hpp"
+#include "qp.hpp"
 #include "robot.hpp"
 
 #include <vector>
@@ -33,6 +34,11 @@ struct Law {
   // observer (controllers.observer.DisturbanceObserver)
   MomentumIntegrator observer;
   Vector tau_last, estimate;
+  // qp (controllers.qp.TaskSpaceQP)
+  qp::Settings qp_settings;
+  qp::Cascade cascade;
+  qp::Outcome outcome;
+  Vector qp_series;
   // work
   std::vector<double> lu;
   Cholesky cholesky;
@@ -54,7 +60,12 @@ struct Law {
   const Vector& compute(double t, const Vector& q, const Vector& nu, Terms& terms,
                         Dynamics& dyn, const Vector& v);
 
-  // The law's own series (the integral state, the disturbance estimate), or none.
+  // The null-space acceleration a_0 = -K_null nu, less K_posture (theta - theta_ref) on the
+  // joints (controllers.qp.null_space_acceleration), into acceleration0.
+  void null_space_acceleration(const Vector& q, const Vector& nu);
+
+  // The law's own series (the integral state, the disturbance estimate, the qp record), or
+  // none.
   int series_size() const;
   const Vector& series() const;
 };

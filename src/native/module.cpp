@@ -191,7 +191,8 @@ NB_MODULE(_native, m) {
                      nb::is_arithmetic())
       .value("computed_torque", LawKind::computed_torque)
       .value("integral", LawKind::integral)
-      .value("observer", LawKind::observer);
+      .value("observer", LawKind::observer)
+      .value("qp", LawKind::qp);
 
   // ------------------------------------------------------------------------- descriptions
   Spec<JointSpec>(m, "JointSpec", "One joint of a model, as Pinocchio describes it.")
@@ -251,6 +252,16 @@ NB_MODULE(_native, m) {
              .field("observer_gain", &LawSpec::observer_gain)
              .field("limits", &LawSpec::limits)
              .field("max_condition", &LawSpec::max_condition)
+             .field("dt", &LawSpec::dt)
+             .field("torque_lower", &LawSpec::torque_lower)
+             .field("torque_upper", &LawSpec::torque_upper)
+             .field("position_index", &LawSpec::position_index)
+             .field("position_lower", &LawSpec::position_lower)
+             .field("position_upper", &LawSpec::position_upper)
+             .field("velocity_limits", &LawSpec::velocity_limits)
+             .field("max_acceleration", &LawSpec::max_acceleration)
+             .field("row_levels", &LawSpec::row_levels)
+             .field("row_weights", &LawSpec::row_weights)
              .cls);
   Spec<DisturbanceSpec>(m, "DisturbanceSpec", "A wrench on a frame over [start, end).")
       .field("frame", &DisturbanceSpec::frame)

@@ -20,7 +20,7 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 // The kinds of task (wmm.tasks), of trajectory (wmm.trajectories) and of law (controllers).
 enum class TaskKind { position, orientation, posture };
 enum class TrajectoryKind { none, line, circle, figure_eight };
-enum class LawKind { computed_torque, integral, observer };
+enum class LawKind { computed_torque, integral, observer, qp };
 
 // One joint of the model, as Pinocchio's Python side describes it (wmm/native.py).
 struct JointSpec {
@@ -84,6 +84,14 @@ struct LawSpec {
   double observer_gain = 20.0;
   Vector limits;  // the law's knowledge of the effort limits (empty: none)
   double max_condition = 1e8;  // the controller robot's limit on a task matrix's condition
+  // the qp law (controllers.qp.TaskSpaceQP), per nu entry unless said: +-inf for none
+  double dt = 1e-3;                       // the joint bounds' horizon [s]
+  Vector torque_lower, torque_upper;      // [N m]
+  std::vector<int> position_index;        // idx_q of each entry's joint (0: no position limit)
+  Vector position_lower, position_upper;  // the planned position range [rad, m]
+  Vector velocity_limits, max_acceleration;
+  std::vector<int> row_levels;  // each task row's priority level (0 first)
+  Vector row_weights;           // each task row's weight
 };
 
 struct DisturbanceSpec {

@@ -44,6 +44,7 @@ from wmm.control.controller import Controller
 from wmm.dynamics.state import State
 from wmm.exceptions import (
     InvalidArgumentError,
+    QPSolverError,
     SimulationError,
     SimulationInterrupted,
     SingularJacobianError,
@@ -462,7 +463,10 @@ def _run_native(run: _Run, recorder: Recorder,
         spec = controller.native_spec()
         assert spec is not None  # not in Python: described
         series = _NATIVE_SERIES.get(spec.kind)
-        if series is not None and out.count:
+        split = getattr(controller, "native_series", None)  # a law's record, by name
+        if split is not None and out.count:
+            recorder.observed.update(split(out.law_series))
+        elif series is not None and out.count:
             recorder.observed[series] = out.law_series
     if out.status == "completed":
         report(run.steps)
@@ -480,6 +484,8 @@ def _native_cause(out) -> BaseException:
         return kind(out.message)
     if out.status == "singular":
         return SingularJacobianError(out.condition, out.limit, out.what)
+    if out.status == "controller-error" and out.what.startswith("qp:"):  # a QP not solved
+        return QPSolverError(out.what[3:], "NATIVE_ACTIVE_SET_FAILED", {})
     if out.status == "controller-error":
         return np.linalg.LinAlgError(out.message)
     return Diverged(out.message)

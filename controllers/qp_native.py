@@ -1,0 +1,66 @@
+"""The ``qp`` law's description for the native core, and its record read back.
+
+The native core (``src/native/qp.cpp``) runs the same cascade as :mod:`controllers.qp_cascade`
+from the description :func:`law_spec` gives (the law's public parameters, one entry per
+``nu`` coordinate), and records per sample the numbers of
+:meth:`controllers.qp.TaskSpaceQP.observe` in one row, which :func:`observed` splits into the
+same named series. It solves each QP from the previous step's active set and, where that
+fails, by the primal active-set method from the level's feasible start; it has no ProxQP
+path, so its ``qp_iterations`` are 0 and its ``qp_status`` is 0 (guessed), 2 (primal) or 5
+(kept), never 1, 3 or 4.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from wmm.specs import LawSpec, gains
+
+if TYPE_CHECKING:
+    from controllers.qp import TaskSpaceQP
+
+
+def law_spec(law: TaskSpaceQP) -> LawSpec:
+    """The native core's description of ``law`` as it is now."""
+    from controllers.qp import joint_columns
+
+    robot, n, dim = law.robot, law.robot.nu_size, law.tasks.dim
+    index, lower, upper = np.zeros(n, dtype=int), np.full(n, -np.inf), np.full(n, np.inf)
+    arm = {robot.model.names[j]: i for i, j in enumerate(robot.arm_joint_ids)}
+    for name, column, idx_q, nq in joint_columns(robot):
+        if name in arm and nq == 1:
+            index[column] = idx_q
+            lower[column] = law.position_lower[arm[name]]
+            upper[column] = law.position_upper[arm[name]]
+    limits = law.torque_limits
+    levels = np.concatenate([np.full(task.dim, task.priority) for task in law.tasks])
+    weights = np.concatenate([np.full(task.dim, float(task.weight)) for task in law.tasks])
+    return LawSpec("qp", kp=gains(law.kp, dim), kd=gains(law.kd, dim),
+                   max_condition=float(robot.max_condition),
+                   null_damping=float(law.null_damping), posture_gain=float(law.posture_gain),
+                   posture=None if law.posture is None else np.array(law.posture),
+                   dt=float(law.dt),
+                   torque_lower=np.full(n, -np.inf) if limits is None else -np.array(limits),
+                   torque_upper=np.full(n, np.inf) if limits is None else np.array(limits),
+                   position_index=tuple(int(i) for i in index), position_lower=lower,
+                   position_upper=upper, velocity_limits=np.array(law.velocity_limits),
+                   max_acceleration=np.array(law.max_acceleration),
+                   row_levels=tuple(int(v) for v in levels), row_weights=weights)
+
+
+def observed(series: np.ndarray, n: int, levels: int) -> dict[str, np.ndarray]:
+    """The native record's rows ``(samples, 2 n + levels + 7)`` as the named series of
+    :meth:`controllers.qp.TaskSpaceQP.observe` (``n`` the ``nu`` size)."""
+    at = np.cumsum([0, 2, n, n, 1 + levels, 1, 1, 1, 1])
+    names = ("qp_active_bounds", "qp_torque_bound", "qp_joint_bound", "qp_slack",
+             "qp_iterations", "qp_solves", "qp_status", "qp_torque_clip")
+    out = {}
+    for i, name in enumerate(names):
+        block = series[:, at[i]:at[i + 1]]
+        out[name] = block[:, 0].copy() if at[i + 1] - at[i] == 1 and i >= 4 else block.copy()
+    return out
+
+
+__all__ = ["law_spec", "observed"]

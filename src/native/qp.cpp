@@ -1,0 +1,666 @@
+// See qp.hpp. Each function names the Python function it mirrors.
+#include "qp.hpp"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numeric>
+
+namespace wmm_native::qp {
+
+namespace {
+
+constexpr double INF = std::numeric_limits<double>::infinity();
+// qp_cascade's constants
+constexpr double RANK_TOLERANCE = 1e-10;
+constexpr double REGULARIZATION = 1e-6;
+constexpr int MAX_PROXIMAL_STEPS = 20;
+constexpr double VIOLATION = 1e-9;
+constexpr double ACTIVE = 1e-9;
+
+double abs_max(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
+
+// qp_bounds._larger_root
+double larger_root(double alpha, double beta, double gamma, double delta) {
+  const double root = std::sqrt(delta);
+  if (beta <= 0.0) return (-beta + root) / (2.0 * alpha);
+  return 2.0 * gamma / (-beta - root);
+}
+
+}  // namespace
+
+// --------------------------------------------------------------------------- bounds
+void joint_bounds(double q, double dq, double q_min, double q_max, double dq_max, double M,
+                  double T, double& lower, double& upper) {
+  // position_bounds
+  const double stop = -dq / T;
+  double p_lo = -INF, p_hi = INF;
+  if (q_min > -INF) {
+    p_lo = 2.0 / (T * T) * (q_min - q - T * dq);
+    if (dq <= 0.0 && p_lo >= stop)
+      p_lo = q != q_min ? std::max(dq * dq / (2.0 * (q - q_min)), stop) : 0.0;
+  }
+  if (q_max < INF) {
+    p_hi = 2.0 / (T * T) * (q_max - q - T * dq);
+    if (dq > 0.0 && p_hi <= stop)
+      p_hi = q != q_max ? std::min(-dq * dq / (2.0 * (q_max - q)), stop) : 0.0;
+  }
+  // viability_bounds
+  double v_lo = -INF, v_hi = INF;
+  if (M != INF) {
+    const double alpha = T * T;
+    if (q_max < INF) {
+      const double beta = 2.0 * T * dq + M * alpha;
+      const double gamma = dq * dq - 2.0 * M * (q_max - q - T * dq);
+      const double delta = beta * beta - 4.0 * alpha * gamma;
+      v_hi = delta >= 0.0 ? std::max(larger_root(alpha, beta, gamma, delta), stop) : stop;
+    }
+    if (q_min > -INF) {
+      const double beta = 2.0 * T * dq - M * alpha;
+      const double gamma = dq * dq - 2.0 * M * (q + T * dq - q_min);
+      const double delta = beta * beta - 4.0 * alpha * gamma;
+      v_lo = delta >= 0.0 ? std::min(-larger_root(alpha, -beta, gamma, delta), stop) : stop;
+    }
+  }
+  // velocity_bounds
+  double w_lo = -INF, w_hi = INF;
+  if (dq_max != INF) {
+    w_lo = (-dq_max - dq) / T;
+    w_hi = (dq_max - dq) / T;
+  }
+  lower = std::max({p_lo, v_lo, w_lo});
+  upper = std::min({p_hi, v_hi, w_hi});
+  if (upper < lower) {
+    if (upper == p_hi) lower = upper;
+    else upper = lower;
+  }
+}
+
+// --------------------------------------------------------------------------- rows
+void Rows::make(const Matrix& C, const Vector& l, const Vector& u, const Vector& lbox,
+                const Vector& ubox) {
+  const Eigen::Index m = C.rows(), n = C.cols(), size = m + n;
+  G.setZero(size, n);
+  G.topRows(m) = C;
+  for (Eigen::Index i = 0; i < n; ++i) G(m + i, i) = 1.0;
+  lo.resize(size);
+  hi.resize(size);
+  lo << l, lbox;
+  hi << u, ubox;
+  lo0.resize(size), hi0.resize(size), lo_scale.resize(size), hi_scale.resize(size);
+  has_lo.assign(size, 0), has_hi.assign(size, 0), pinned.assign(size, 0);
+  for (Eigen::Index i = 0; i < size; ++i) {
+    has_lo[i] = std::isfinite(lo[i]);
+    has_hi[i] = std::isfinite(hi[i]);
+    lo0[i] = has_lo[i] ? lo[i] : 0.0;
+    hi0[i] = has_hi[i] ? hi[i] : 0.0;
+    pinned[i] = has_lo[i] && has_hi[i] && lo[i] == hi[i];
+    lo_scale[i] = 1.0 / (1.0 + std::abs(lo0[i]));
+    hi_scale[i] = 1.0 / (1.0 + std::abs(hi0[i]));
+  }
+}
+
+// --------------------------------------------------------------------------- the check
+bool kkt_satisfied(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
+                   const Vector& z, double tolerance) {
+  if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return false;
+  const Vector Hx = p.H * x, Gx = r.G * x, Gz = r.G.transpose() * z;
+  Vector gradient = Hx + p.g + Gz;
+  double scale = 1.0 + std::max({abs_max(p.g), abs_max(Hx), abs_max(Gz)});
+  if (p.b.size()) {
+    const Vector Ay = p.A.transpose() * y;
+    gradient += Ay;
+    scale = std::max(scale, 1.0 + abs_max(Ay));
+    if (!(abs_max(p.A * x - p.b) / (1.0 + abs_max(p.b)) <= tolerance)) return false;
+  }
+  if (!(abs_max(gradient) / scale <= tolerance)) return false;
+  const double z_max = 1.0 + abs_max(z);
+  for (Eigen::Index i = 0; i < r.size(); ++i) {
+    const double over = r.has_hi[i] ? Gx[i] - r.hi0[i] : 0.0;
+    const double under = r.has_lo[i] ? r.lo0[i] - Gx[i] : 0.0;
+    if (!(std::max(over * r.hi_scale[i], under * r.lo_scale[i]) <= tolerance)) return false;
+    const double up = std::max(z[i], 0.0), down = up - z[i];
+    if (!(std::max(r.has_hi[i] ? 0.0 : up, r.has_lo[i] ? 0.0 : down) / z_max <= tolerance))
+      return false;
+    const double gap = std::max(up * std::abs(over) * r.hi_scale[i],
+                                down * std::abs(under) * r.lo_scale[i]) /
+                       (1.0 + std::abs(z[i]));
+    if (!(gap <= tolerance)) return false;
+  }
+  return true;
+}
+
+namespace {
+
+// --------------------------------------------------------------------------- active sets
+bool held(signed char s) { return s != 0; }
+
+// qp_solver.solve_active_set: the KKT point with the rows of `active` held, or false.
+bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, Vector& x,
+                      Vector& y, Vector& z) {
+  const Eigen::Index n = p.H.rows(), np = p.A.rows();
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index i = 0; i < r.size(); ++i)
+    if (held(active[i])) rows.push_back(i);
+  const Eigen::Index k = np + static_cast<Eigen::Index>(rows.size());
+  Matrix K = Matrix::Zero(n + k, n + k);
+  Vector rhs(n + k);
+  K.topLeftCorner(n, n) = p.H;
+  rhs.head(n) = -p.g;
+  if (np) {
+    K.block(n, 0, np, n) = p.A;
+    rhs.segment(n, np) = p.b;
+  }
+  for (std::size_t j = 0; j < rows.size(); ++j) {
+    const Eigen::Index i = rows[j];
+    K.row(n + np + static_cast<Eigen::Index>(j)).head(n) = r.G.row(i);
+    rhs[n + np + static_cast<Eigen::Index>(j)] = active[i] > 0 ? r.hi[i] : r.lo[i];
+  }
+  K.topRightCorner(n, k) = K.bottomLeftCorner(k, n).transpose();
+  Eigen::PartialPivLU<Matrix> lu(K);
+  const auto diagonal = lu.matrixLU().diagonal();
+  bool singular = false;
+  for (Eigen::Index i = 0; i < diagonal.size(); ++i) singular |= diagonal[i] == 0.0;
+  Vector solution;
+  if (!singular) {
+    solution = lu.solve(rhs);
+    if (!solution.allFinite()) return false;
+  } else {  // dependent active rows: a least-squares solution, if it is one
+    Eigen::CompleteOrthogonalDecomposition<Matrix> cod(K);
+    cod.setThreshold(1e-13);
+    solution = cod.solve(rhs);
+    if (!((K * solution - rhs).cwiseAbs().maxCoeff() <= 1e-9 * (1.0 + abs_max(rhs))))
+      return false;
+  }
+  x = solution.head(n);
+  y = solution.segment(n, np);
+  z = Vector::Zero(r.size());
+  for (std::size_t j = 0; j < rows.size(); ++j)
+    z[rows[j]] = solution[n + np + static_cast<Eigen::Index>(j)];
+  return true;
+}
+
+// qp_solver._correction: false when `active` is right, else the next active set in `next`.
+bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const Vector& z,
+                ActiveSet& next) {
+  const double z_scale = 1.0 + abs_max(z);
+  double worst = -INF;
+  Eigen::Index at = 0;
+  for (Eigen::Index i = 0; i < r.size(); ++i) {
+    double wrong = 0.0;
+    if (!r.pinned[i]) {
+      if (active[i] > 0) wrong = -z[i];
+      else if (active[i] < 0) wrong = z[i];
+    }
+    if (wrong > worst) worst = wrong, at = i;
+  }
+  if (worst > TOLERANCE * z_scale) {
+    next = active;
+    next[at] = 0;
+    return true;
+  }
+  const Vector Gx = r.G * x;
+  double violation = -INF;
+  bool upper = false;
+  for (Eigen::Index i = 0; i < r.size(); ++i) {
+    const bool free = !held(active[i]);
+    const double over = (r.has_hi[i] && free) ? (Gx[i] - r.hi0[i]) * r.hi_scale[i] : -1.0;
+    const double under = (r.has_lo[i] && free) ? (r.lo0[i] - Gx[i]) * r.lo_scale[i] : -1.0;
+    const double v = std::max(over, under);
+    if (v > violation) violation = v, at = i, upper = over >= under;
+  }
+  if (violation <= TOLERANCE) return false;
+  next = active;
+  next[at] = upper ? 1 : -1;
+  return true;
+}
+
+// qp_solver.independent: `active` without the held rows that depend on the equalities and
+// on heavier held rows.
+void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vector& weight) {
+  std::vector<Eigen::Index> rows;
+  for (Eigen::Index i = 0; i < r.size(); ++i)
+    if (held(active[i])) rows.push_back(i);
+  if (rows.empty()) return;
+  const Eigen::Index n = p.H.rows();
+  Matrix basis(n, n);  // columns: an orthonormal basis of the span so far
+  Eigen::Index count = 0;
+  if (p.A.rows()) {
+    Eigen::HouseholderQR<Matrix> qr(p.A.transpose());
+    const Eigen::Index k = std::min(p.A.rows(), n);
+    basis.leftCols(k) = qr.householderQ() * Matrix::Identity(n, k);
+    count = k;
+  }
+  std::stable_sort(rows.begin(), rows.end(), [&weight](Eigen::Index a, Eigen::Index b) {
+    return -weight[a] < -weight[b];
+  });
+  Vector g(n);
+  for (const Eigen::Index i : rows) {
+    g = r.G.row(i).transpose() / r.G.row(i).norm();
+    for (int pass = 0; pass < 2; ++pass)
+      if (count) g -= basis.leftCols(count) * (basis.leftCols(count).transpose() * g);
+    const double size = g.norm();
+    if (size > 1e-9 && count < n) {
+      basis.col(count++) = g / size;
+    } else {
+      active[i] = 0;
+    }
+  }
+}
+
+// qp_solver.refine
+bool refine(const Problem& p, const Rows& r, ActiveSet active, Vector& x, Vector& y,
+            Vector& z, ActiveSet& out) {
+  Vector weight = Vector::Zero(r.size());
+  ActiveSet next;
+  for (int c = 0; c <= MAX_CORRECTIONS; ++c) {
+    independent(p, r, active, weight);
+    if (!solve_active_set(p, r, active, x, y, z)) return false;
+    if (!correction(r, active, x, z, next)) {
+      out = active;
+      return true;
+    }
+    weight = z.cwiseAbs();
+    for (Eigen::Index i = 0; i < r.size(); ++i)
+      if (held(next[i]) && !held(active[i])) weight[i] = INF;
+    active.swap(next);
+  }
+  return false;
+}
+
+// qp_solver.tight
+ActiveSet tight(const Rows& r, const Vector& x) {
+  const Vector Gx = r.G * x;
+  ActiveSet out(r.size(), 0);
+  for (Eigen::Index i = 0; i < r.size(); ++i) {
+    if (r.has_hi[i] && std::abs(Gx[i] - r.hi0[i]) * r.hi_scale[i] <= TOLERANCE)
+      out[i] = 1;
+    else if (r.has_lo[i] && std::abs(Gx[i] - r.lo0[i]) * r.lo_scale[i] <= TOLERANCE)
+      out[i] = -1;
+  }
+  return out;
+}
+
+// qp_solver.primal_active_set (Nocedal and Wright, Algorithm 16.3) from a feasible x0.
+bool primal_active_set(const Problem& p, const Rows& r, const Vector& x0, Vector& x_out,
+                       Vector& y, Vector& z, ActiveSet& out) {
+  Vector x = x0, px;
+  ActiveSet active = tight(r, x0);
+  independent(p, r, active, Vector::Zero(r.size()));
+  for (int it = 0; it < 4 * MAX_CORRECTIONS; ++it) {
+    if (!solve_active_set(p, r, active, px, y, z)) return false;
+    const Vector step = px - x;
+    if (abs_max(step) <= TOLERANCE * (1.0 + abs_max(x))) {
+      double worst = -INF;
+      Eigen::Index at = 0;
+      for (Eigen::Index i = 0; i < r.size(); ++i) {
+        double wrong = 0.0;
+        if (!r.pinned[i]) {
+          if (active[i] > 0) wrong = -z[i];
+          else if (active[i] < 0) wrong = z[i];
+        }
+        if (wrong > worst) worst = wrong, at = i;
+      }
+      if (worst <= TOLERANCE * (1.0 + abs_max(z))) {
+        x_out = px;
+        out = active;
+        return true;
+      }
+      active[at] = 0;
+      x = px;
+      continue;
+    }
+    // qp_solver._blocking
+    const Vector Gx = r.G * x, Gp = r.G * step;
+    double alpha = 1.0;
+    Eigen::Index row = -1;
+    bool at_upper = false;
+    for (Eigen::Index i = 0; i < r.size(); ++i) {
+      if (held(active[i])) continue;
+      const bool up = r.has_hi[i] && Gp[i] * r.hi_scale[i] > TOLERANCE;
+      const bool down = r.has_lo[i] && -Gp[i] * r.lo_scale[i] > TOLERANCE;
+      if (!up && !down) continue;
+      const double room = (up ? r.hi0[i] : r.lo0[i]) - Gx[i];
+      const double candidate = std::max(room / Gp[i], 0.0);
+      if (candidate < alpha) alpha = candidate, row = i, at_upper = up;
+    }
+    x += alpha * step;
+    if (row >= 0) active[row] = at_upper ? 1 : -1;
+  }
+  return false;
+}
+
+}  // namespace
+
+Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector& x0,
+               const std::string& what) {
+  Solution s;
+  ActiveSet start(r.size(), 0);
+  if (guess != nullptr && static_cast<Eigen::Index>(guess->size()) == r.size())
+    for (Eigen::Index i = 0; i < r.size(); ++i)  // a bound that has become infinite is free
+      start[i] = ((*guess)[i] > 0 && r.has_hi[i]) ? 1 : ((*guess)[i] < 0 && r.has_lo[i]) ? -1 : 0;
+  if (refine(p, r, start, s.x, s.y, s.z, s.active) && kkt_satisfied(p, r, s.x, s.y, s.z)) {
+    s.path = GUESSED;
+    return s;
+  }
+  if (primal_active_set(p, r, x0, s.x, s.y, s.z, s.active) &&
+      kkt_satisfied(p, r, s.x, s.y, s.z)) {
+    s.path = PRIMAL;
+    return s;
+  }
+  // the feasible start: every bound and every level above still hold
+  const Vector y0 = Vector::Zero(p.A.rows());
+  bool feasible = x0.allFinite();
+  if (feasible && p.A.rows())
+    feasible = abs_max(p.A * x0 - p.b) / (1.0 + abs_max(p.b)) <= TOLERANCE;
+  if (feasible) {
+    const Vector Gx = r.G * x0;
+    for (Eigen::Index i = 0; i < r.size() && feasible; ++i) {
+      if (r.has_hi[i] && (Gx[i] - r.hi0[i]) * r.hi_scale[i] > TOLERANCE) feasible = false;
+      if (r.has_lo[i] && (r.lo0[i] - Gx[i]) * r.lo_scale[i] > TOLERANCE) feasible = false;
+    }
+  }
+  if (feasible) {
+    s.x = x0;
+    s.y = y0;
+    s.z = Vector::Zero(r.size());
+    s.active = tight(r, x0);
+    s.path = KEPT;
+    return s;
+  }
+  Failure failure("controller-error",
+                  what + ": not solved (solver status NATIVE_ACTIVE_SET_FAILED; KKT "
+                         "residuals of the last candidate: none)");
+  failure.what_matrix = "qp:" + what;
+  throw failure;
+}
+
+// --------------------------------------------------------------------------- the cascade
+namespace {
+
+// qp_cascade.Held
+struct Held {
+  Matrix E;
+  Vector e, lower, upper;
+  std::vector<char> relaxed;
+};
+
+// qp_cascade.task_directions: an orthonormal basis (n x r') of the task's directions
+// outside row(E).
+Matrix task_directions(const Matrix& Jw, const Matrix& E) {
+  Matrix projected = Jw;
+  if (E.rows()) projected -= (Jw * E.transpose()) * E;
+  Eigen::JacobiSVD<Matrix> svd(projected, Eigen::ComputeThinV);
+  const double scale = std::max(Jw.norm(), std::numeric_limits<double>::min());
+  const Vector& s = svd.singularValues();
+  Eigen::Index k = 0;
+  while (k < s.size() && s[k] > RANK_TOLERANCE * scale) ++k;
+  return svd.matrixV().leftCols(k);
+}
+
+// qp_cascade.widen: false when nothing changed.
+bool widen(Held& held, const Matrix& C, Vector& l, Vector& u, const Vector& x) {
+  bool changed = false;
+  const Vector Cx = C * x;
+  for (Eigen::Index i = 0; i < Cx.size(); ++i) {
+    if (Cx[i] < l[i]) l[i] = Cx[i], changed = true;
+    if (Cx[i] > u[i]) u[i] = Cx[i], changed = true;
+  }
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    if (x[i] < held.lower[i]) held.lower[i] = x[i], changed = true;
+    if (x[i] > held.upper[i]) held.upper[i] = x[i], changed = true;
+  }
+  return changed;
+}
+
+// qp_cascade._reached
+bool reached(double value, double lower, double upper) {
+  return (std::isfinite(lower) && std::abs(value - lower) <= ACTIVE * (1.0 + std::abs(lower))) ||
+         (std::isfinite(upper) && std::abs(value - upper) <= ACTIVE * (1.0 + std::abs(upper)));
+}
+
+}  // namespace
+
+void Cascade::reset(int n, int levels) {
+  guesses_.assign(static_cast<std::size_t>(levels) + 2, ActiveSet());
+  have_.assign(static_cast<std::size_t>(levels) + 2, 0);
+  hint_ = Vector::Zero(n);
+}
+
+void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Vector& q,
+                   const Vector& nu, const Matrix& J, const Vector& target, const Vector& a0,
+                   Outcome& out) {
+  const Eigen::Index n = H.rows();
+  const int levels = static_cast<int>(s.level_rows.size());
+  next_.assign(static_cast<std::size_t>(levels) + 2, ActiveSet());
+  next_have_.assign(static_cast<std::size_t>(levels) + 2, 0);
+  auto guess = [this](std::size_t i) { return have_[i] ? &guesses_[i] : nullptr; };
+  int worst = 0, solves = 0;
+  // the bounds (TaskSpaceQP.bounds)
+  Vector lower(n), upper(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double qi = std::isfinite(s.position_lower[i]) || std::isfinite(s.position_upper[i])
+                          ? q[s.position_index[i]] : 0.0;
+    joint_bounds(qi, nu[i], s.position_lower[i], s.position_upper[i], s.velocity_limits[i],
+                 s.max_acceleration[i], s.dt, lower[i], upper[i]);
+  }
+  const Vector& tl = s.torque_lower;
+  const Vector& tu = s.torque_upper;
+  // torque_rows
+  Vector l = tl - h, u = tu - h;
+  // _joint_level: feasible_point, else relax_bounds and hold_bounds
+  Held held;
+  held.E.resize(0, n);
+  held.e.resize(0);
+  held.relaxed.assign(n, 0);
+  Vector x;
+  out.bound_slack = Vector::Zero(n);
+  bool found = false;
+  for (int c = 0; c < 2 && !found; ++c) {
+    x = (c == 0 ? Vector(Vector::Zero(n)) : hint_).cwiseMax(lower).cwiseMin(upper);
+    const Vector tau = H * x + h;
+    found = ((tau.array() >= tl.array()) && (tau.array() <= tu.array())).all();
+  }
+  if (found) {
+    held.lower = lower;
+    held.upper = upper;
+  } else {  // relax_bounds
+    std::vector<Eigen::Index> bounded;
+    for (Eigen::Index i = 0; i < n; ++i)
+      if (std::isfinite(lower[i]) || std::isfinite(upper[i])) bounded.push_back(i);
+    const Eigen::Index k = static_cast<Eigen::Index>(bounded.size());
+    Eigen::PartialPivLU<Matrix> lu(H);
+    x = lu.solve(Vector(h.cwiseMax(tl).cwiseMin(tu) - h));
+    Vector v(k);
+    for (Eigen::Index j = 0; j < k; ++j) {
+      const double xi = x[bounded[j]];
+      v[j] = xi - std::min(std::max(xi, lower[bounded[j]]), upper[bounded[j]]);
+    }
+    Matrix C = Matrix::Zero(n + k, n + k);
+    C.topLeftCorner(n, n) = H;
+    for (Eigen::Index j = 0; j < k; ++j) C(n + j, bounded[j]) = 1.0, C(n + j, n + j) = -1.0;
+    Vector cl(n + k), cu(n + k), lb = Vector::Constant(n + k, -INF),
+                                 ub = Vector::Constant(n + k, INF);
+    for (Eigen::Index j = 0; j < k; ++j)
+      cl[n + j] = lower[bounded[j]], cu[n + j] = upper[bounded[j]];
+    cl.head(n) = l;
+    cu.head(n) = u;
+    Rows rows;
+    rows.make(C, cl, cu, lb, ub);
+    Problem p;
+    p.H = Matrix::Zero(n + k, n + k);
+    p.H.diagonal() << Vector::Constant(n, REGULARIZATION), Vector::Ones(k);
+    p.A.resize(0, n + k);
+    p.b.resize(0);
+    p.g = Vector::Zero(n + k);
+    Vector anchor = x, start(n + k);
+    double cost = INF;
+    const ActiveSet* g = guess(0);
+    Solution solution;
+    for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
+      ++solves;
+      p.g.head(n) = -REGULARIZATION * anchor;
+      start << x, v;
+      solution = solve(p, rows, g, start, "joint bounds (relaxed)");
+      x = solution.x.head(n);
+      v = solution.x.tail(k);
+      const double previous = cost;
+      cost = 0.5 * v.squaredNorm();
+      if (REGULARIZATION * abs_max(x - anchor) <= TOLERANCE * (1.0 + abs_max(v)) ||
+          previous - cost <= TOLERANCE * (1.0 + cost))
+        break;
+      anchor = x;
+      g = &solution.active;
+    }
+    worst = std::max(worst, solution.path);
+    next_[0] = solution.active;
+    next_have_[0] = 1;
+    for (Eigen::Index j = 0; j < k; ++j) out.bound_slack[bounded[j]] = v[j];
+    // hold_bounds
+    held.lower = lower;
+    held.upper = upper;
+    std::vector<Eigen::Index> violated;
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double finite = (std::isfinite(lower[i]) ? std::abs(lower[i]) : 0.0) +
+                            (std::isfinite(upper[i]) ? std::abs(upper[i]) : 0.0);
+      if (std::abs(out.bound_slack[i]) > VIOLATION * (1.0 + finite)) {
+        violated.push_back(i);
+        held.relaxed[i] = 1;
+        held.lower[i] = -INF;
+        held.upper[i] = INF;
+      } else {
+        held.lower[i] = std::min(lower[i], x[i]);
+        held.upper[i] = std::max(upper[i], x[i]);
+      }
+    }
+    held.E = Matrix::Zero(static_cast<Eigen::Index>(violated.size()), n);
+    held.e.resize(held.E.rows());
+    for (std::size_t j = 0; j < violated.size(); ++j) {
+      held.E(static_cast<Eigen::Index>(j), violated[j]) = 1.0;
+      held.e[static_cast<Eigen::Index>(j)] = x[violated[j]];
+    }
+  }
+  widen(held, H, l, u, x);
+  Rows shared;
+  shared.make(H, l, u, held.lower, held.upper);
+  Problem p;
+  const Matrix I = Matrix::Identity(n, n);
+  for (int index = 0; index < levels; ++index) {
+    if (held.E.rows() >= n) break;
+    // the level's rows (TaskSpaceQP.task_levels) and terms (level_terms)
+    const auto& rows = s.level_rows[static_cast<std::size_t>(index)];
+    const Vector& w = s.level_weights[static_cast<std::size_t>(index)];
+    const Eigen::Index r = static_cast<Eigen::Index>(rows.size());
+    Matrix Jk(r, n);
+    Vector rk(r);
+    for (Eigen::Index i = 0; i < r; ++i) Jk.row(i) = J.row(rows[i]), rk[i] = target[rows[i]];
+    const Vector sw = w.cwiseSqrt();
+    const Matrix Jw = sw.asDiagonal() * Jk;
+    const Matrix V = task_directions(Jw, held.E);
+    const Matrix Q = Jw.transpose() * Jw;
+    const Vector c = -(Jk.transpose() * w.cwiseProduct(rk));
+    const double epsilon = REGULARIZATION * std::max(1.0, Jw.squaredNorm());
+    Matrix P = I - V * V.transpose();
+    if (held.E.rows()) P -= held.E.transpose() * held.E;
+    Matrix cost_matrix = Q + epsilon * P;
+    p.H = 0.5 * (cost_matrix + cost_matrix.transpose());
+    p.A = held.E;
+    p.b = held.e;
+    // solve_task_level: proximal steps
+    Vector anchor = x;
+    double cost = INF;
+    const double constant = 0.5 * rk.dot(w.cwiseProduct(rk));
+    const ActiveSet* g = guess(1 + index);
+    Solution solution;
+    const std::string what = "task level " + std::to_string(index);
+    for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
+      ++solves;
+      p.g = c - epsilon * (P * anchor);
+      solution = solve(p, shared, g, anchor, what);
+      x = solution.x;
+      const double pull = epsilon * abs_max(P * (x - anchor));
+      const double scale = 1.0 + abs_max(c) + abs_max(Q * x);
+      const double previous = cost;
+      cost = 0.5 * x.dot(Q * x) + c.dot(x) + constant;
+      if (pull <= TOLERANCE * scale || previous - cost <= TOLERANCE * (1.0 + std::abs(cost)))
+        break;
+      anchor = x;
+      g = &solution.active;
+    }
+    worst = std::max(worst, solution.path);
+    next_[1 + index] = solution.active;
+    next_have_[1 + index] = 1;
+    // hold_task
+    if (V.cols()) {
+      Matrix E(held.E.rows() + V.cols(), n);
+      E << held.E, V.transpose();
+      Vector e(E.rows());
+      e << held.e, V.transpose() * x;
+      held.E.swap(E);
+      held.e.swap(e);
+    }
+    if (widen(held, H, l, u, x)) shared.make(H, l, u, held.lower, held.upper);
+  }
+  if (held.E.rows() < n) {  // regularization_problem
+    p.H = 0.5 * (H + H.transpose());
+    p.g = -(H * a0);
+    p.A = held.E;
+    p.b = held.e;
+    ++solves;
+    Solution solution = solve(p, shared, guess(1 + levels), x, "regularization level");
+    worst = std::max(worst, solution.path);
+    x = solution.x;
+    next_[1 + levels] = std::move(solution.active);
+    next_have_[1 + levels] = 1;
+  }
+  // the record (_record)
+  out.residuals.resize(levels);
+  for (int index = 0; index < levels; ++index) {
+    const auto& rows = s.level_rows[static_cast<std::size_t>(index)];
+    const Vector& w = s.level_weights[static_cast<std::size_t>(index)];
+    double sum = 0.0;
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      const double d = std::sqrt(w[static_cast<Eigen::Index>(i)]) *
+                       (J.row(rows[i]).dot(x) - target[rows[i]]);
+      sum += d * d;
+    }
+    out.residuals[index] = std::sqrt(sum);
+  }
+  const Vector raw = H * x + h;
+  out.tau = raw.cwiseMax(tl).cwiseMin(tu);
+  out.clipped = abs_max(out.tau - raw);
+  out.active_torque.assign(n, 0);
+  out.active_joint.assign(n, 0);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    out.active_torque[i] = reached(raw[i], tl[i], tu[i]);
+    out.active_joint[i] = reached(x[i], lower[i], upper[i]) || held.relaxed[i];
+  }
+  out.nudot = x;
+  out.path = worst;
+  out.iterations = 0;
+  out.solves = solves;
+  guesses_.swap(next_);
+  have_.swap(next_have_);
+  hint_ = x;
+}
+
+void Cascade::series(const Outcome& o, int n, int levels, Vector& out) {
+  out.resize(series_size(n, levels));
+  int torque = 0, joint = 0;
+  for (int i = 0; i < n; ++i) torque += o.active_torque[i], joint += o.active_joint[i];
+  int at = 0;
+  out[at++] = torque;
+  out[at++] = joint;
+  for (int i = 0; i < n; ++i) out[at++] = o.active_torque[i];
+  for (int i = 0; i < n; ++i) out[at++] = o.active_joint[i];
+  out[at++] = o.bound_slack.norm();
+  for (int i = 0; i < levels; ++i) out[at++] = o.residuals[i];
+  out[at++] = o.iterations;
+  out[at++] = o.solves;
+  out[at++] = o.path;
+  out[at++] = o.clipped;
+}
+
+}  // namespace wmm_native::qp
