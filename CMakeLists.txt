@@ -44,6 +44,18 @@ option(WMM_NATIVE_UNITY "Compile the native core's files as one unit" ON)
 # Eigen's alignment must match the wheel's.
 nanobind_add_module(_native NOMINSIZE ${WMM_NATIVE_CORE} src/native/mujoco_plant.cpp
                     src/native/module.cpp)
+# The qp law's fallback solver is ProxQP's dense solver, header-only, from the proxsuite wheel
+# in the cmeel prefix (pyproject's build requirements bring it); without its headers the
+# law answers from its own active-set method alone (src/native/qp.hpp).
+find_path(WMM_PROXSUITE_INCLUDE proxsuite/proxqp/dense/dense.hpp
+          PATHS "${WMM_CMEEL_PREFIX}/include" NO_DEFAULT_PATH)
+if(WMM_PROXSUITE_INCLUDE)
+  message(STATUS "wmm: the native qp law falls back on ProxQP (${WMM_PROXSUITE_INCLUDE})")
+  target_compile_definitions(_native PRIVATE WMM_PROXQP)
+  target_include_directories(_native PRIVATE "${WMM_PROXSUITE_INCLUDE}")
+else()
+  message(STATUS "wmm: no ProxQP headers: the native qp law uses its active-set method alone")
+endif()
 # The MuJoCo plant compiles against MuJoCo's headers where the build environment has the
 # mujoco wheel (pyproject's build requirements bring it); it calls the library the Python
 # module loads, found at run time (no link to one MuJoCo version). Without the headers the

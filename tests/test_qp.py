@@ -307,7 +307,7 @@ def test_a_solver_failure_ends_the_run_with_its_cause_and_keeps_the_partial_resu
 
     monkeypatch.setattr(cascade, "solve_task_level", failing)
     scenario = scenarios.get("paper-line-limited")
-    result = scenario.run("qp", duration=1.0)
+    result = scenario.run("qp", duration=1.0, backend="python")  # the Python cascade's
     assert result.status == "controller-error"
     assert "QPSolverError: task level 0: not solved" in result.meta["cause"]
     assert "PROXQP_MAX_ITER_REACHED" in result.meta["cause"]

@@ -8,6 +8,10 @@
 #include <limits>
 #include <numeric>
 
+#ifdef WMM_PROXQP
+#include <proxsuite/proxqp/dense/dense.hpp>
+#endif
+
 namespace wmm_native::qp {
 
 namespace {
@@ -19,6 +23,11 @@ constexpr double REGULARIZATION = 1e-6;
 constexpr int MAX_PROXIMAL_STEPS = 20;
 constexpr double VIOLATION = 1e-9;
 constexpr double ACTIVE = 1e-9;
+// qp_solver's
+constexpr double MULTIPLIER_SUPPORT = 1e-8;
+constexpr double PROXQP_EPS_WARM = 1e-9, PROXQP_EPS_COLD = 1e-10;
+constexpr int PROXQP_MAX_ITER = 500;
+constexpr double LOOSE_TOLERANCE = 1e-7;
 
 double abs_max(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
 
@@ -103,33 +112,37 @@ void Rows::make(const Matrix& C, const Vector& l, const Vector& u, const Vector&
 }
 
 // --------------------------------------------------------------------------- the check
-bool kkt_satisfied(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
-                   const Vector& z, double tolerance) {
-  if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return false;
+double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
+                 const Vector& z) {
+  if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
   const Vector Hx = p.H * x, Gx = r.G * x, Gz = r.G.transpose() * z;
   Vector gradient = Hx + p.g + Gz;
   double scale = 1.0 + std::max({abs_max(p.g), abs_max(Hx), abs_max(Gz)});
+  double worst = 0.0;
   if (p.b.size()) {
     const Vector Ay = p.A.transpose() * y;
     gradient += Ay;
     scale = std::max(scale, 1.0 + abs_max(Ay));
-    if (!(abs_max(p.A * x - p.b) / (1.0 + abs_max(p.b)) <= tolerance)) return false;
+    worst = abs_max(p.A * x - p.b) / (1.0 + abs_max(p.b));
   }
-  if (!(abs_max(gradient) / scale <= tolerance)) return false;
+  worst = std::max(worst, abs_max(gradient) / scale);
   const double z_max = 1.0 + abs_max(z);
   for (Eigen::Index i = 0; i < r.size(); ++i) {
     const double over = r.has_hi[i] ? Gx[i] - r.hi0[i] : 0.0;
     const double under = r.has_lo[i] ? r.lo0[i] - Gx[i] : 0.0;
-    if (!(std::max(over * r.hi_scale[i], under * r.lo_scale[i]) <= tolerance)) return false;
     const double up = std::max(z[i], 0.0), down = up - z[i];
-    if (!(std::max(r.has_hi[i] ? 0.0 : up, r.has_lo[i] ? 0.0 : down) / z_max <= tolerance))
-      return false;
-    const double gap = std::max(up * std::abs(over) * r.hi_scale[i],
-                                down * std::abs(under) * r.lo_scale[i]) /
-                       (1.0 + std::abs(z[i]));
-    if (!(gap <= tolerance)) return false;
+    worst = std::max({worst, over * r.hi_scale[i], under * r.lo_scale[i],
+                      std::max(r.has_hi[i] ? 0.0 : up, r.has_lo[i] ? 0.0 : down) / z_max,
+                      std::max(up * std::abs(over) * r.hi_scale[i],
+                               down * std::abs(under) * r.lo_scale[i]) /
+                          (1.0 + std::abs(z[i]))});
   }
-  return true;
+  return std::isnan(worst) ? INF : worst;
+}
+
+bool kkt_satisfied(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
+                   const Vector& z, double tolerance) {
+  return kkt_worst(p, r, x, y, z) <= tolerance;
 }
 
 namespace {
@@ -252,8 +265,8 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
 
 // qp_solver.refine
 bool refine(const Problem& p, const Rows& r, ActiveSet active, Vector& x, Vector& y,
-            Vector& z, ActiveSet& out) {
-  Vector weight = Vector::Zero(r.size());
+            Vector& z, ActiveSet& out, const Vector* hint = nullptr) {
+  Vector weight = hint != nullptr ? Vector(hint->cwiseAbs()) : Vector(Vector::Zero(r.size()));
   ActiveSet next;
   for (int c = 0; c <= MAX_CORRECTIONS; ++c) {
     independent(p, r, active, weight);
@@ -284,11 +297,11 @@ ActiveSet tight(const Rows& r, const Vector& x) {
 }
 
 // qp_solver.primal_active_set (Nocedal and Wright, Algorithm 16.3) from a feasible x0.
-bool primal_active_set(const Problem& p, const Rows& r, const Vector& x0, Vector& x_out,
-                       Vector& y, Vector& z, ActiveSet& out) {
+bool primal_active_set(const Problem& p, const Rows& r, const Vector& x0, const Vector& weight,
+                       Vector& x_out, Vector& y, Vector& z, ActiveSet& out) {
   Vector x = x0, px;
   ActiveSet active = tight(r, x0);
-  independent(p, r, active, Vector::Zero(r.size()));
+  independent(p, r, active, weight);
   for (int it = 0; it < 4 * MAX_CORRECTIONS; ++it) {
     if (!solve_active_set(p, r, active, px, y, z)) return false;
     const Vector step = px - x;
@@ -334,6 +347,55 @@ bool primal_active_set(const Problem& p, const Rows& r, const Vector& x0, Vector
 
 }  // namespace
 
+namespace {
+
+// qp_solver.support: the active set a solver's multipliers point to.
+ActiveSet support(const Rows& r, const Vector& z) {
+  const double threshold = MULTIPLIER_SUPPORT * (1.0 + abs_max(z));
+  ActiveSet out(r.size(), 0);
+  for (Eigen::Index i = 0; i < r.size(); ++i)
+    out[i] = (z[i] > threshold && r.has_hi[i]) ? 1 : (z[i] < -threshold && r.has_lo[i]) ? -1 : 0;
+  return out;
+}
+
+#ifdef WMM_PROXQP
+// qp_solver.proxqp_solve: ProxQP's dense solve, warm from x0 (cold when null), with the
+// Python's settings.
+std::string proxqp_solve(const Problem& p, const Rows& r, const Vector* x0, double eps_abs,
+                         Vector& x, Vector& y, Vector& z, int& iterations) {
+  namespace pq = proxsuite::proxqp;
+  const Eigen::Index n = p.H.rows(), np = p.A.rows(), m = r.size() - n;
+  pq::dense::QP<double> qp(n, np, m, true, pq::HessianType::Dense,
+                           pq::DenseBackend::PrimalDualLDLT);
+  qp.settings.eps_abs = eps_abs;
+  qp.settings.eps_rel = 0.0;
+  qp.settings.check_duality_gap = true;
+  qp.settings.eps_duality_gap_abs = eps_abs;
+  qp.settings.eps_duality_gap_rel = 0.0;
+  qp.settings.eps_primal_inf = 1e-12;
+  qp.settings.max_iter = PROXQP_MAX_ITER;
+  qp.settings.initial_guess = pq::InitialGuessStatus::NO_INITIAL_GUESS;
+  const Matrix C = r.G.topRows(m);
+  const Vector l = r.lo.head(m), u = r.hi.head(m), lb = r.lo.tail(n), ub = r.hi.tail(n);
+  qp.init(p.H, p.g, p.A, p.b, C, l, u, lb, ub);
+  if (x0 == nullptr) qp.solve();
+  else qp.solve(*x0, proxsuite::nullopt, proxsuite::nullopt);
+  x = qp.results.x;
+  y = qp.results.y;
+  z = qp.results.z;
+  iterations += static_cast<int>(qp.results.info.iter);
+  switch (qp.results.info.status) {
+    case pq::QPSolverOutput::PROXQP_SOLVED: return "PROXQP_SOLVED";
+    case pq::QPSolverOutput::PROXQP_MAX_ITER_REACHED: return "PROXQP_MAX_ITER_REACHED";
+    case pq::QPSolverOutput::PROXQP_PRIMAL_INFEASIBLE: return "PROXQP_PRIMAL_INFEASIBLE";
+    case pq::QPSolverOutput::PROXQP_DUAL_INFEASIBLE: return "PROXQP_DUAL_INFEASIBLE";
+    default: return "PROXQP_OTHER";
+  }
+}
+#endif
+
+}  // namespace
+
 Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector& x0,
                const std::string& what) {
   Solution s;
@@ -345,13 +407,53 @@ Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Ve
     s.path = GUESSED;
     return s;
   }
-  if (primal_active_set(p, r, x0, s.x, s.y, s.z, s.active) &&
+  std::string status = "not run";
+#ifdef WMM_PROXQP
+  // qp_solver._solve_with_proxqp: ProxQP warm (polished; its own answer; the primal
+  // active-set method ranked by its multipliers), then cold, then the best loose answer
+  int iterations = 0;
+  bool have_best = false;
+  double best_worst = INF;
+  Solution best;
+  for (const int path : {WARM, COLD}) {
+    const bool warm = path == WARM;
+    Vector x, y, z;
+    status = proxqp_solve(p, r, warm ? &x0 : nullptr, warm ? PROXQP_EPS_WARM : PROXQP_EPS_COLD,
+                          x, y, z, iterations);
+    s.iterations = iterations;
+    if (refine(p, r, support(r, z), s.x, s.y, s.z, s.active, &z) &&
+        kkt_satisfied(p, r, s.x, s.y, s.z)) {
+      s.path = path;
+      return s;
+    }
+    const double worst = kkt_worst(p, r, x, y, z);
+    if (worst <= TOLERANCE) {  // a vertex the polish cycles on
+      s.x = x, s.y = y, s.z = z, s.active = support(r, z), s.path = path;
+      return s;
+    }
+    if (warm && primal_active_set(p, r, x0, z.cwiseAbs(), s.x, s.y, s.z, s.active) &&
+        kkt_satisfied(p, r, s.x, s.y, s.z)) {
+      s.path = PRIMAL;
+      return s;
+    }
+    if (worst <= LOOSE_TOLERANCE && worst < best_worst) {
+      best_worst = worst, have_best = true;
+      best.x = x, best.y = y, best.z = z, best.active = support(r, z), best.path = LOOSE;
+    }
+  }
+  if (have_best) {
+    best.iterations = iterations;
+    return best;
+  }
+  s.iterations = iterations;
+#else
+  if (primal_active_set(p, r, x0, Vector::Zero(r.size()), s.x, s.y, s.z, s.active) &&
       kkt_satisfied(p, r, s.x, s.y, s.z)) {
     s.path = PRIMAL;
     return s;
   }
+#endif
   // the feasible start: every bound and every level above still hold
-  const Vector y0 = Vector::Zero(p.A.rows());
   bool feasible = x0.allFinite();
   if (feasible && p.A.rows())
     feasible = abs_max(p.A * x0 - p.b) / (1.0 + abs_max(p.b)) <= TOLERANCE;
@@ -364,16 +466,15 @@ Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Ve
   }
   if (feasible) {
     s.x = x0;
-    s.y = y0;
+    s.y = Vector::Zero(p.A.rows());
     s.z = Vector::Zero(r.size());
     s.active = tight(r, x0);
     s.path = KEPT;
     return s;
   }
-  Failure failure("controller-error",
-                  what + ": not solved (solver status NATIVE_ACTIVE_SET_FAILED; KKT "
-                         "residuals of the last candidate: none)");
-  failure.what_matrix = "qp:" + what;
+  Failure failure("controller-error", what + ": not solved (solver status " + status +
+                                          "; KKT residuals of the last candidate: none)");
+  failure.what_matrix = "qp:" + what + "\n" + status;
   throw failure;
 }
 
@@ -437,7 +538,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   next_.assign(static_cast<std::size_t>(levels) + 2, ActiveSet());
   next_have_.assign(static_cast<std::size_t>(levels) + 2, 0);
   auto guess = [this](std::size_t i) { return have_[i] ? &guesses_[i] : nullptr; };
-  int worst = 0, solves = 0;
+  int worst = 0, solves = 0, iterations = 0;
   // the bounds (TaskSpaceQP.bounds)
   Vector lower(n), upper(n);
   for (Eigen::Index i = 0; i < n; ++i) {
@@ -504,6 +605,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
       p.g.head(n) = -REGULARIZATION * anchor;
       start << x, v;
       solution = solve(p, rows, g, start, "joint bounds (relaxed)");
+      iterations += solution.iterations;
       x = solution.x.head(n);
       v = solution.x.tail(k);
       const double previous = cost;
@@ -579,6 +681,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
       ++solves;
       p.g = c - epsilon * (P * anchor);
       solution = solve(p, shared, g, anchor, what);
+      iterations += solution.iterations;
       x = solution.x;
       const double pull = epsilon * abs_max(P * (x - anchor));
       const double scale = 1.0 + abs_max(c) + abs_max(Q * x);
@@ -610,6 +713,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     p.b = held.e;
     ++solves;
     Solution solution = solve(p, shared, guess(1 + levels), x, "regularization level");
+    iterations += solution.iterations;
     worst = std::max(worst, solution.path);
     x = solution.x;
     next_[1 + levels] = std::move(solution.active);
@@ -639,7 +743,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   }
   out.nudot = x;
   out.path = worst;
-  out.iterations = 0;
+  out.iterations = iterations;
   out.solves = solves;
   guesses_.swap(next_);
   have_.swap(next_have_);

@@ -2,9 +2,9 @@
 // limits as viable acceleration bounds, one convex QP solved exactly from a guessed active
 // set and certified by its KKT conditions, and the cascade of the torque bounds, the joint
 // bounds, the task levels and the regularization. Each function names the Python one it
-// mirrors. The Python's ProxQP paths are not here: where the guessed active set fails, the
-// primal active-set method from the level's feasible start answers (exact, verified), then
-// the feasible start itself (KEPT), then a failure.
+// mirrors. Built with ProxQP's headers (WMM_PROXQP, the default), every path of the
+// Python's solve is here; without them, where the guessed active set fails, the primal
+// active-set method from the level's feasible start answers, then the start itself (KEPT).
 #pragma once
 
 #include "linalg.hpp"
@@ -46,14 +46,16 @@ struct Solution {
   Vector x, y, z;
   ActiveSet active;
   int path = GUESSED;
+  int iterations = 0;  // ProxQP's
 };
 
 // qp_solver.kkt_residuals, all five at most `tolerance` (NaN fails).
 bool kkt_satisfied(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
                    const Vector& z, double tolerance = TOLERANCE);
 
-// qp_solver.solve without ProxQP: the guess refined, the primal active-set method from the
-// feasible x0, x0 kept; throws Failure ("controller-error") naming `what` when none applies.
+// qp_solver.solve: the guess refined, ProxQP warm and cold with their polish, the primal
+// active-set method from the feasible x0, ProxQP's loose answer, x0 kept; throws Failure
+// ("controller-error") naming `what` when none applies.
 Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector& x0,
                const std::string& what);
 

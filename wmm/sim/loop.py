@@ -485,7 +485,8 @@ def _native_cause(out) -> BaseException:
     if out.status == "singular":
         return SingularJacobianError(out.condition, out.limit, out.what)
     if out.status == "controller-error" and out.what.startswith("qp:"):  # a QP not solved
-        return QPSolverError(out.what[3:], "NATIVE_ACTIVE_SET_FAILED", {})
+        level, _, status = out.what[3:].partition("\n")
+        return QPSolverError(level, status, {})
     if out.status == "controller-error":
         return np.linalg.LinAlgError(out.message)
     return Diverged(out.message)
