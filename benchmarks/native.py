@@ -20,6 +20,7 @@ from scipy.linalg import lapack
 import wmm
 from benchmarks.cases import controller, floor_call, robot, states
 from benchmarks.registry import REGISTRY, Check, Prepared
+from controllers import TaskSpaceComputedTorque
 from wmm import paper
 from wmm.dynamics.state import State
 from wmm.sim import native
@@ -259,5 +260,73 @@ def _tiago_case(backend: str):
 REGISTRY.register("run/tiago line 10 s, 1 kHz (seconds x 1e6)")(_tiago_case("python"))
 register("native/tiago line 10 s, 1 kHz (seconds x 1e6)",
          baseline="run/tiago line 10 s, 1 kHz (seconds x 1e6)")(_tiago_case("native"))
+
+
+# --------------------------------------------------------------------------- the qp law
+@functools.lru_cache(maxsize=2)
+def _qp_states(name: str, quick: bool):
+    """A scenario's qp law, its native engine and states along its native run (consecutive
+    samples, so that each solve starts from the previous one's active set)."""
+    scenario = wmm.scenarios.get(name)
+    setup = scenario.setup()
+    law = scenario.controller("qp", setup=setup)
+    run = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.2 if quick else 2.0, 1e-3,
+                       backend="native")
+    Q, NU = np.ascontiguousarray(run.q_pin), np.ascontiguousarray(run.nu)
+    return setup, law, native.NativeController(law), Q, NU
+
+
+def _qp_step(name: str):
+    def setup_case(quick: bool) -> Prepared:
+        setup, law, fast, Q, NU = _qp_states(name, quick)
+
+        def check() -> list[Check]:
+            law.reset()
+            k = len(Q) // 2
+            return [Check("native qp torque = Python qp torque", fast.torque(Q[k], NU[k], 0.1),
+                          law.compute(0.1, State(setup.robot, Q[k], NU[k])), atol=1e-8)]
+        return Prepared(lambda: None, [()], check,
+                        inside=_inside(bench.time_step, fast.engine, Q, NU))
+    setup_case.__doc__ = (f"The native qp step along {name}'s run (terms, bounds, the cascade's "
+                          "QPs built and solved from the last active set, the KKT checks).")
+    return setup_case
+
+
+def _ct_step(name: str):
+    def setup_case(quick: bool) -> Prepared:
+        _, law, _, Q, NU = _qp_states(name, quick)
+        ct = native.NativeController(TaskSpaceComputedTorque(law.robot, law.tasks.trajectory,
+                                                             tasks=law.tasks))
+        return Prepared(lambda: None, [()], inside=_inside(bench.time_step, ct.engine, Q, NU))
+    setup_case.__doc__ = f"The native computed-torque step along {name}'s qp run (the base)."
+    return setup_case
+
+
+register("native/computed-torque step, paper-line-limited states (timed in C++)")(
+    _ct_step("paper-line-limited"))
+register("native/qp step, paper-line-limited (timed in C++)",
+         baseline="native/computed-torque step, paper-line-limited states (timed in C++)")(
+             _qp_step("paper-line-limited"))
+register("native/qp step, tiago-limits (timed in C++)")(_qp_step("tiago-limits"))
+
+
+def _qp_run(backend: str):
+    def setup_case(quick: bool) -> Prepared:
+        scenario = wmm.scenarios.get("paper-line-limited")
+        setup = scenario.setup()
+        law = scenario.controller("qp", setup=setup)
+        duration = 0.4 if quick else 40.0
+
+        def call() -> None:
+            wmm.simulate(setup.robot, law, setup.q0, setup.nu0, duration, 1e-3, backend=backend)
+        return Prepared(call, [()], repeat_once=True, rounds=1 if backend == "python" else 10)
+    setup_case.__doc__ = (f"paper-line-limited's 40 s at 1 kHz with the qp law on the {backend} "
+                          "loop, recording included.")
+    return setup_case
+
+
+REGISTRY.register("run/qp paper-line-limited 40 s, 1 kHz (seconds x 1e6)")(_qp_run("python"))
+register("native/qp paper-line-limited 40 s, 1 kHz (seconds x 1e6)",
+         baseline="run/qp paper-line-limited 40 s, 1 kHz (seconds x 1e6)")(_qp_run("native"))
 
 __all__ = ["python_run_floor"]

@@ -51,8 +51,10 @@ def law_spec(law: TaskSpaceQP) -> LawSpec:
 
 
 def observed(series: np.ndarray, n: int, levels: int) -> dict[str, np.ndarray]:
-    """The native record's rows ``(samples, 2 n + levels + 7)`` as the named series of
-    :meth:`controllers.qp.TaskSpaceQP.observe` (``n`` the ``nu`` size)."""
+    """The native record's rows as the named series of :meth:`~controllers.qp.TaskSpaceQP.observe`.
+
+    ``series`` is ``(samples, 2 n + levels + 7)``, ``n`` the ``nu`` size.
+    """
     at = np.cumsum([0, 2, n, n, 1 + levels, 1, 1, 1, 1])
     names = ("qp_active_bounds", "qp_torque_bound", "qp_joint_bound", "qp_slack",
              "qp_iterations", "qp_solves", "qp_status", "qp_torque_clip")

@@ -111,7 +111,7 @@ def _described(part: object, what: str):
     if spec is None:
         name = getattr(part, "name", None) if what == "law" else None
         raise Unsupported(f"has no {what} {name or repr(part)}"
-                          + (" (computed torque, integral and observer only)"
+                          + (" (computed torque, integral, observer and qp only)"
                              if what == "law" else ""))
     return spec
 
