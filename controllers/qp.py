@@ -459,10 +459,10 @@ class TaskSpaceQP(TaskSpaceController):
         return outcome.tau
 
     def native_spec(self) -> LawSpec | None:
-        """The native core's description of this law as it is now (None for a subclass, or
-        with traction or normal-force bounds, which only the Python law builds).
+        """The native core's description of this law as it is now, or None.
 
-        See :mod:`controllers.qp_native`.
+        None for a subclass, or with traction or normal-force bounds (only the Python law
+        builds them). See :mod:`controllers.qp_native`.
         """
         if type(self) is not TaskSpaceQP or (
                 self.traction_mu is not None or self.min_normal is not None):
