@@ -337,6 +337,61 @@ def test_the_cli_takes_priorities_and_reports_the_bounds(tmp_path):
     assert bad.exit_code == 2 and "no task named 'nothing'" in bad.output
 
 
+def test_the_cli_gives_the_qp_options_to_the_laws_that_take_them(tmp_path):
+    """--priority, --weights, --traction-mu, --min-normal go to qp in a comparison with a law
+    that lacks them; refused, naming the option, when no law of the run takes them."""
+    from click.testing import CliRunner
+
+    from wmm.cli import main
+
+    args = ["simulate", "--controller", "computed-torque", "--controller", "qp", "--duration",
+            "0.01", "--no-progress", "--no-plots", "--out", str(tmp_path / "run"),
+            "--priority", "ee,platform", "--weights", "E=2", "--traction-mu", "0.8"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    qp = wmm.Result.load(tmp_path / "run" / "qp").meta["controller_parameters"]
+    assert qp["task_priorities"] == [0, 1] and qp["task_weights"] == [2.0, 1.0]
+    assert qp["traction_mu"] == 0.8
+    alone = CliRunner().invoke(main, [*args[:3], *args[5:], "--out", str(tmp_path / "b")])
+    assert alone.exit_code == 2 and "Invalid value for --priority" in alone.output
+    assert "Traceback" not in alone.output
+
+
+@pytest.mark.parametrize(("option", "value", "words"), [
+    ("--priority", "ee,EE", "named twice"),       # the later would silently win
+    ("--weights", "E=1,E=2", "named twice"),
+    ("--priority", "ee+,platform", "expected task names"),
+    ("--weights", "=1", "expected TASK=WEIGHT"),
+    ("--priority", "ee,nothing", "no task named 'nothing'"),
+    ("--weights", "E=-1", "expected a positive finite number"),
+])
+def test_the_cli_refuses_bad_priorities_and_weights_naming_the_option(tmp_path, option, value,
+                                                                       words):
+    from click.testing import CliRunner
+
+    from wmm.cli import main
+
+    result = CliRunner().invoke(main, ["simulate", "--controller", "qp", "--duration", "0.01",
+                                       "--no-progress", "--no-plots", "--out",
+                                       str(tmp_path / "run"), option, value])
+    assert result.exit_code == 2, result.output
+    assert f"Invalid value for {option}:" in result.output and words in result.output
+    assert not (tmp_path / "run").exists()
+
+
+def test_the_cli_refuses_the_laws_dt_as_a_param(tmp_path):
+    """The law's dt is the run's period (its viable bounds' horizon): --param dt would set
+    the horizon apart from the period the run steps at."""
+    from click.testing import CliRunner
+
+    from wmm.cli import main
+
+    result = CliRunner().invoke(main, ["simulate", "--controller", "qp", "--duration", "0.01",
+                                       "--no-progress", "--out", str(tmp_path / "run"),
+                                       "--param", "dt=0.01"])
+    assert result.exit_code == 2 and "--param" in result.output and "--dt" in result.output
+
+
 def test_the_kkt_check_sees_a_point_off_its_bound_that_the_residuals_miss():
     """QP-NOTES' warm-start stop: stationarity and feasibility exact, x 5e-6 inside the bound
     its multiplier says is active; only complementarity shows it."""

@@ -10,6 +10,7 @@ exits with code 1.
 from __future__ import annotations
 
 import contextlib
+import re
 import tempfile
 import time
 import warnings
@@ -54,6 +55,10 @@ _GAIN_OPTIONS = {
     "adaptive": {"kp": "kp", "kd": "kd"},
 }
 _GAIN_HINT = "--kp/--kd/--ki/--pd-kp/--pd-kd/--rate-gain/--velocity-gain/--param"
+#: The options that set one law's parameter (the qp law's), by keyword: they go to the laws
+#: of the run that take it, as the gain options do, so that such a law can be compared.
+LAW_OPTIONS = {"priorities": "--priority", "weights": "--weights",
+               "traction_mu": "--traction-mu", "min_normal": "--min-normal"}
 
 
 @dataclass(frozen=True)
@@ -86,6 +91,7 @@ class Request:
     gains: dict
     params: dict
     viz: Viz | None
+    law_options: dict = field(default_factory=dict)
 
     def out_of(self, law: str) -> Path:
         """Where a law's result goes: ``out``, or ``out/<law>`` when laws are compared."""
@@ -94,14 +100,15 @@ class Request:
         return self.out / law.replace(":", "-")
 
     def options_of(self, law: str) -> dict:
-        """The keyword arguments of ``law``: its gain options, then ``--param``."""
+        """The keyword arguments of ``law``: its gains, the law options it takes, ``--param``."""
+        known = scenarios_mod.law_parameters(scenarios_mod.controller_class(law))
         mapping = _GAIN_OPTIONS.get(law)
         if mapping is None:  # a law of one's own: --kp, --kd, --ki by their own names
-            known = scenarios_mod.law_parameters(scenarios_mod.controller_class(law))
             mapping = {key: key for key in ("kp", "kd", "ki") if key in known}
         gains = {keyword: self.gains[option] for option, keyword in mapping.items()
                  if self.gains.get(option) is not None}
-        return {**gains, **self.params}
+        own = {key: value for key, value in self.law_options.items() if key in known}
+        return {**gains, **own, **self.params}
 
 
 @dataclass
@@ -285,35 +292,71 @@ def build_request(options: dict) -> Request:
     gains = {key: options[key] for key in ("kp", "kd", "ki", "pd_kp", "pd_kd", "rate_gain",
                                            "velocity_gain")}
     params = dict(parse_param(text) for text in options["params"])
-    params.update(task_levels(options["priority"], options["task_weights"]))
-    params.update({key: options[key] for key in ("traction_mu", "min_normal")
-                   if options[key] is not None})
+    if "dt" in params:
+        raise click.BadParameter("dt: a law that takes dt is told the run's period; set it "
+                                 "with --dt", param_hint="--param")
+    law_options = task_levels(options["priority"], options["task_weights"])
+    law_options.update({key: options[key] for key in ("traction_mu", "min_normal")
+                        if options[key] is not None})
+    _check_law_options(law_options, laws)
     return Request(scenario, laws, duration, dt, transient, options["mode"], options["backend"],
                    plant, plant_options, perturbations, options["max_torque"], out,
-                   not options["no_plots"], options["progress"], gains, params, viz)
+                   not options["no_plots"], options["progress"], gains, params, viz,
+                   law_options)
+
+
+def _check_law_options(law_options: dict, laws: tuple[str, ...]) -> None:
+    """Refuse a law option (``--priority``...) that no law of the run takes."""
+    for key in law_options:
+        if not any(key in scenarios_mod.law_parameters(scenarios_mod.controller_class(law))
+                   for law in laws):
+            raise click.BadParameter(f"sets the parameter {key} of the qp law, which no law "
+                                     f"of this run ({', '.join(laws)}) takes; add "
+                                     "--controller qp", param_hint=LAW_OPTIONS[key])
 
 
 def task_levels(priority: str | None, weights: str | None) -> dict:
     """``--priority`` and ``--weights`` as the ``priorities`` and ``weights`` parameters."""
     out: dict = {}
     if priority is not None:
-        levels = [part.strip() for part in priority.split(",")]
-        if not all(levels):
-            raise click.BadParameter(f"expected task names separated by commas, highest "
-                                     f"first, got {priority!r}", param_hint="--priority")
-        out["priorities"] = {name.strip(): level for level, group in enumerate(levels)
-                             for name in group.split("+")}
+        pairs = [(name.strip(), level) for level, group in enumerate(priority.split(","))
+                 for name in group.split("+")]
+        if not all(name for name, _ in pairs):
+            raise click.BadParameter(f"expected task names separated by commas (or +), "
+                                     f"highest first, got {priority!r}", param_hint="--priority")
+        out["priorities"] = _once(pairs, priority, "--priority")
     if weights is not None:
-        table = {}
+        entries = []
         for part in weights.split(","):
-            name, _, value = part.partition("=")
+            name, sep, value = part.partition("=")
             try:
-                table[name.strip()] = float(value)
+                if not sep or not name.strip():
+                    raise ValueError(part)
+                entries.append((name.strip(), float(value)))
             except ValueError:
                 raise click.BadParameter(f"expected TASK=WEIGHT pairs separated by commas, "
                                          f"got {weights!r}", param_hint="--weights") from None
-        out["weights"] = table
+        out["weights"] = _once(entries, weights, "--weights")
     return out
+
+
+def _once(pairs: list[tuple[str, Any]], text: str, option: str) -> dict:
+    """The pairs as a mapping; a task named twice is refused (the later would win)."""
+    seen: set[str] = set()
+    for name, _ in pairs:
+        if name.casefold() in seen:
+            raise click.BadParameter(f"the task {name!r} is named twice in {text!r}",
+                                     param_hint=option)
+        seen.add(name.casefold())
+    return dict(pairs)
+
+
+def _option_of(message: str) -> str:
+    """The option a law's refusal is about: a law option's when it names its keyword."""
+    for keyword, option in LAW_OPTIONS.items():
+        if re.match(rf"{keyword}\b", message):
+            return option
+    return _GAIN_HINT
 
 
 def _scenario(scenario: str | None, robot: str, trajectory: str) -> Scenario:
@@ -408,7 +451,7 @@ def _check_laws(request: Request, setup: Setup) -> None:
                                                request.params)
             request.scenario.controller(law, setup, **request.options_of(law))
         except WmmError as exc:
-            raise click.BadParameter(str(exc), param_hint=_GAIN_HINT) from exc
+            raise click.BadParameter(str(exc), param_hint=_option_of(str(exc))) from exc
     try:  # the payload's frame, the disturbances' frames, the URDF limits: named now
         request.perturbations.parts(setup.robot, "model")
     except WmmError as exc:
