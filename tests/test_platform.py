@@ -268,6 +268,13 @@ def test_a_scenario_file_s_tasks_and_initial_joints_are_its_own(laws, tmp_path):
      "line 17: tasks: FramePosition('hand', axes='xyz'): no frame named 'hand'"),
     ({"scenario": "duration = 'long'\n"}, "", "line 2: scenario.duration: expected a positive "
      "number [s], got 'long'"),
+    ({}, "[gains.computed-torque]\nkp = ['a', 'b']\n",  # not a traceback
+     "line 17: gains.computed-torque: kp: expected numbers, or rows of numbers of one length"),
+    ({}, "[gains.qp]\nposition_limits = [[0.0, 0.0, 0.0], [1.0, 1.0]]\n",
+     "gains.qp: position_limits: expected numbers, or rows of numbers"),
+    ({"scenario": "name = '/tmp/elsewhere'\n"}, "", "line 2: scenario.name: expected a name "
+     "of letters, digits"),  # it names the default output folder
+    ({"scenario": "name = '../up'\n"}, "", "scenario.name: expected a name"),
 ])
 def test_a_bad_scenario_file_is_refused_naming_its_line_and_key(laws, tmp_path, tables, extra,
                                                                 message):
@@ -276,6 +283,30 @@ def test_a_bad_scenario_file_is_refused_naming_its_line_and_key(laws, tmp_path, 
         scenarios.get(str(path))
     assert f"{path}, " in str(info.value) and message in str(info.value)
     assert "\n" not in str(info.value)
+
+
+def test_a_scenario_file_s_orientation_task_keeps_the_rows_of_its_axes(laws, tmp_path):
+    path = tmp_path / "level.toml"
+    path.write_text("[robot]\nbuiltin = 'tiago'\n[trajectory]\ntype = 'line'\n[[tasks]]\n"
+                    "type = 'position'\n[[tasks]]\ntype = 'planar'\n[[tasks]]\n"
+                    "type = 'orientation'\naxes = 'yz'\nname = 'R'\n")
+    task = scenarios.get(str(path)).setup().tasks.tasks[2]
+    assert isinstance(task, wmm.tasks.FrameOrientation)
+    assert (task.axes, task.labels) == ("yz", ("ry_R", "rz_R"))
+
+
+def test_the_default_output_of_a_scenario_is_one_folder_under_runs(laws, tmp_path,
+                                                                   monkeypatch):
+    """A module:attr scenario's name is not a path: runs/<name> stays under runs/."""
+    (laws / "mylab_named.py").write_text(
+        "import dataclasses\nfrom wmm.scenarios.builtin import PAPER_LINE\n"
+        "UP = dataclasses.replace(PAPER_LINE, name='../../up')\n")
+    monkeypatch.chdir(tmp_path)
+    result = CliRunner().invoke(main, ["simulate", "--scenario", "mylab_named:UP",
+                                       "--duration", "0.01", "--no-plots", "--no-progress"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "runs" / "-..-up" / "results.npz").is_file()
+    assert not (tmp_path.parent / "up").exists()
 
 
 def test_wmm_simulate_runs_a_scenario_file_and_refuses_a_bad_one_in_one_line(laws, tmp_path):

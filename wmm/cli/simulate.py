@@ -285,8 +285,7 @@ def build_request(options: dict) -> Request:
         options["noise"], options["quantization"], options["delay"], options["seed"],
         options["disturbance"])
     laws = _laws(options["controller_names"])
-    out = options["out_dir"] if options["out_dir"] is not None else (
-        Path("runs") / scenario.name.replace(":", "-"))
+    out = options["out_dir"] if options["out_dir"] is not None else default_out(scenario.name)
     _check_out(out, laws)
     viz = Viz(options["speed"], options["wait"], options["host"]) if options["viz"] else None
     gains = {key: options[key] for key in ("kp", "kd", "ki", "pd_kp", "pd_kd", "rate_gain",
@@ -303,6 +302,12 @@ def build_request(options: dict) -> Request:
                    plant, plant_options, perturbations, options["max_torque"], out,
                    not options["no_plots"], options["progress"], gains, params, viz,
                    law_options)
+
+
+def default_out(name: str) -> Path:
+    """``runs/<name>``, the name made one plain folder name (a name is not a path)."""
+    plain = re.sub(r"[^A-Za-z0-9._-]", "-", name).lstrip(".") or "scenario"
+    return Path("runs") / plain
 
 
 def _check_law_options(law_options: dict, laws: tuple[str, ...]) -> None:

@@ -80,9 +80,11 @@ _SCENARIO_KEYS = ("name", "description", "duration", "dt", "transient", "bounds"
 _ROBOT_KEYS = ("urdf", "builtin", "ee_frame", "wheels", "d", "wheel_radius", "half_track",
                "locked_joints", "package_dirs", "max_condition")
 _BUILTIN_ROBOTS = ("paper", "tiago")
+#: A scenario's name: no path separator, not "." or "..", no leading dot or dash.
+_PLAIN_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]*")
 _TASK_KEYS = {"position": ("frame", "axes", "name", "title"),
               "planar": ("frame", "name", "title"),
-              "orientation": ("frame", "name", "title"),
+              "orientation": ("frame", "axes", "name", "title"),
               "posture": ("joints", "target", "name", "title")}
 
 
@@ -202,6 +204,10 @@ class _Reader:
                 raise self.fail(table, None, f"unknown table; expected {', '.join(_TABLES)}")
         head = self.keys("scenario", self.data.get("scenario", {}), _SCENARIO_KEYS)
         name = self.text_value("scenario", "name", head.get("name", self.path.stem))
+        if not _PLAIN_NAME.fullmatch(name):
+            raise self.fail("scenario", "name", f"expected a name of letters, digits and "
+                                                f"'.', '_', '-' (not a path: it names the "
+                                                f"default output folder), got {name!r}")
         description = self.text_value("scenario", "description",
                                       head.get("description", f"from {self.path.name}"))
         duration = self.positive("scenario", "duration", head.get("duration", 40.0))
@@ -472,7 +478,7 @@ class _Reader:
                 check_law_parameters(law, cls, options)
             except WmmError as exc:
                 raise self.fail("gains", law, str(exc)) from None
-            values = {k: np.array(v, dtype=float) if isinstance(v, list) else v
+            values = {k: self.array(law, k, v) if isinstance(v, list) else v
                       for k, v in options.items()}
             build: Callable[..., Any] = cls  # the laws' contract: law(robot, trajectory, ...)
             try:
@@ -482,6 +488,14 @@ class _Reader:
                                               f"{exc}") from None
             out[law] = values
         return out
+
+    def array(self, law: str, key: str, value: list) -> np.ndarray:
+        """A list of a law's table as an array of numbers (per row, or a matrix's rows)."""
+        try:
+            return np.array(value, dtype=float)
+        except (TypeError, ValueError):
+            raise self.fail("gains", law, f"{key}: expected numbers, or rows of numbers of one "
+                                          f"length, got {value!r}") from None
 
 
 def _task(robot: MobileManipulator, entry: Mapping[str, Any]) -> Task:
@@ -495,7 +509,8 @@ def _task(robot: MobileManipulator, entry: Mapping[str, Any]) -> Task:
     if kind == "planar":
         return PlanarPoint(entry.get("frame", robot.c_frame), name=name, title=title)
     if kind == "orientation":
-        return FrameOrientation(entry.get("frame", robot.ee_frame), name=name, title=title)
+        return FrameOrientation(entry.get("frame", robot.ee_frame), name=name, title=title,
+                                axes=entry.get("axes", "xyz"))
     return JointPosture(entry["joints"], np.array(entry["target"], dtype=float),
                         name=name or "posture", title=title)
 
