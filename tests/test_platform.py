@@ -174,6 +174,8 @@ def test_a_law_s_axis_runs_the_law_with_that_keyword(laws):
      "is <class 'mylab_laws.Scaled'>, not a wmm.scenarios.Scenario"),
     ("", None, '"nowhere.toml"', "line 2: study.scenario: cannot read the scenario file"),
     ("[grid]\nki = [1.0]\n", None, None, "grid.ki: no controller of the study uses it"),
+    ("[grid]\ndt = [0.002]\n", '"qp"', None,  # qp's dt: its horizon apart from the period
+     "line 8: grid.dt: the run's period is [study] dt"),
 ])
 def test_bad_input_is_refused_before_the_first_run(laws, tmp_path, body, controllers,
                                                     scenario, message):

@@ -810,6 +810,9 @@ class _Reader:
     def axis(self, table: str, key: str, plant: str) -> Axis:
         from wmm.scenarios import law_parameters
 
+        if key == "dt":  # a law's dt is told the run's period: an axis would set it apart
+            raise self.fail(table, key, "the run's period is [study] dt, and a law that takes "
+                                        "dt is told it; one study has one dt")
         try:
             axis = study_axis(key, self.controller_names)
         except LawParameterError as exc:
