@@ -124,6 +124,17 @@ def test_the_checker_refuses_bad_arguments(robot):
         check_task(FramePosition(robot.ee_frame), robot, wmm.trajectories.paper_line(), h=0.0)
     with pytest.raises(wmm.InvalidArgumentError, match="takes 3 rows from a trajectory"):
         check_task(FramePosition(robot.ee_frame), robot)
+    stack, line = wmm.paper.paper_stack(robot), wmm.trajectories.paper_line()
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^check_task: states: expected at "
+                       r"least one state"):  # nothing checked passed, states=0
+        check_task(stack, robot, line, states=[])
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^check_task: expected h > 0 and "
+                       r"finite.*h=inf"):  # it was q's NaN, after the first step
+        check_task(stack, robot, line, h=float("inf"))
+    for t_range in ((float("nan"), 1.0), (5.0, 1.0), 3.0):  # an OverflowError, or none
+        with pytest.raises(wmm.InvalidArgumentError, match=r"^check_task: t_range: expected "
+                           r"\(start, end\)"):
+            check_task(stack, robot, line, t_range=t_range)  # type: ignore[arg-type]
 
 
 def test_a_custom_task_term_class_is_the_contract():
@@ -483,6 +494,10 @@ def test_a_result_as_a_data_frame_is_its_arrays_by_label(tmp_path):
     with pytest.raises(wmm.InvalidArgumentError, match=r"^arrays: the record has no array "
                        r"'torque'; it has \['q', 'nu'"):
         result.to_dataframe(arrays=("torque",))
+    one = result.to_dataframe("tau")  # one name: not the arrays 't', 'a', 'u'
+    assert list(one.columns.get_level_values(0).unique()) == ["tau"]
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^arrays: expected at least one"):
+        result.to_dataframe(())  # was pandas' "No objects to concatenate"
 
 
 def test_a_run_that_stopped_early_keeps_its_nan_rows_in_the_data_frame():

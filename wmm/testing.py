@@ -171,17 +171,21 @@ def check_task(task: Task | TaskStack | Sequence[Task], robot: MobileManipulator
         stack = TaskStack([task])
     else:
         stack = TaskStack(list(task))
-    if not (h > 0 and atol >= 0 and rtol >= 0):
-        raise InvalidArgumentError(f"check_task: expected h > 0, atol >= 0 and rtol >= 0, got "
-                                   f"h={h!r}, atol={atol!r}, rtol={rtol!r}")
+    if not (np.isfinite(h) and h > 0 and atol >= 0 and rtol >= 0):
+        raise InvalidArgumentError(f"check_task: expected h > 0 and finite, atol >= 0 and "
+                                   f"rtol >= 0, got h={h!r}, atol={atol!r}, rtol={rtol!r}")
+    low, high = _time_range(t_range)
     rng = np.random.default_rng(rng)
     bound = stack.bind(robot, trajectory)
     checker = _Checker(bound, atol, rtol)
     chosen = list(states) if states is not None else random_states(robot, rng=rng)
+    if not chosen:  # nothing checked would pass
+        raise InvalidArgumentError("check_task: states: expected at least one state (q, nu), "
+                                   "got none")
     n = robot.nu_size
     for index, (q0, nu0) in enumerate(chosen):
         q, nu = robot.check_state(q0, nu0)
-        t = float(rng.uniform(*t_range))
+        t = float(rng.uniform(low, high))
         nudot = rng.uniform(-2.0, 2.0, n)
         where = f"at state {index} (t = {t:.6g} s)"
         bound.reset()
@@ -205,6 +209,17 @@ def check_task(task: Task | TaskStack | Sequence[Task], robot: MobileManipulator
         checker.compare("drift", "J nudot + drift", J.dot(nudot) + terms.drift,
                         (plus.error_rate - minus.error_rate) / (2 * h), where)
     return TaskCheck(checker.worst, len(chosen))
+
+
+def _time_range(t_range: object) -> tuple[float, float]:
+    try:
+        low, high = (float(v) for v in t_range)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        low = high = float("nan")
+    if not (np.isfinite(low) and np.isfinite(high) and low <= high):
+        raise InvalidArgumentError(f"check_task: t_range: expected (start, end) [s], finite, "
+                                   f"start <= end, got {t_range!r}")
+    return low, high
 
 
 __all__ = ["CHECKS", "TaskCheck", "TaskCheckError", "check_task", "random_states"]

@@ -119,7 +119,7 @@ class Record:
         rows = np.isfinite(self.t) & ~np.isnan(self.error).any(axis=1)
         return float(self.t[rows][-1]) if rows.any() else math.nan
 
-    def to_dataframe(self, arrays: tuple[str, ...] | None = None) -> pd.DataFrame:
+    def to_dataframe(self, arrays: str | tuple[str, ...] | None = None) -> pd.DataFrame:
         """Return the record as a pandas table indexed by ``t`` [s], one column per row.
 
         The columns are a two-level index ``(array, row)``: ``df["error"]`` is the errors
@@ -130,8 +130,8 @@ class Record:
         never reached stay, as NaN.
 
         Args:
-            arrays: The arrays to include, in order (:data:`ARRAYS` but ``t``, ``error``, then
-                the series, by default).
+            arrays: The arrays to include, in order, or one by its name (:data:`ARRAYS` but
+                ``t``, ``error``, then the series, by default).
 
         Returns:
             The table (a copy: changing it leaves the record as it is).
@@ -146,7 +146,10 @@ class Record:
             raise ImportError("Record.to_dataframe needs pandas: pip install pandas") from exc
         available = [name for name in ARRAYS if name != "t"] + ["error"] + [
             name for name in self.series if name != "error"]
-        chosen = available if arrays is None else list(arrays)
+        chosen = available if arrays is None else [arrays] if isinstance(arrays, str) else (
+            list(arrays))
+        if not chosen:
+            raise InvalidArgumentError("arrays: expected at least one array's name, got none")
         labels = list(self.labels)
         frames, keys = [], []
         for name in chosen:
