@@ -263,22 +263,26 @@ register("native/tiago line 10 s, 1 kHz (seconds x 1e6)",
 
 
 # --------------------------------------------------------------------------- the qp law
-@functools.lru_cache(maxsize=2)
-def _qp_states(name: str, quick: bool):
+@functools.lru_cache(maxsize=4)
+def _qp_states(name: str, quick: bool, overrides: tuple = ()):
     """A scenario's qp law, its native engine and states along its native run (consecutive
-    samples, so that each solve starts from the previous one's active set)."""
+    samples, so that each solve starts from the previous one's active set). ``overrides``
+    (``(name, value)`` pairs) change the law but not the states: they come from the
+    scenario's own law."""
     scenario = wmm.scenarios.get(name)
     setup = scenario.setup()
     law = scenario.controller("qp", setup=setup)
     run = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.2 if quick else 2.0, 1e-3,
                        backend="native")
     Q, NU = np.ascontiguousarray(run.q_pin), np.ascontiguousarray(run.nu)
+    if overrides:
+        law = scenario.controller("qp", setup=setup, **dict(overrides))
     return setup, law, native.NativeController(law), Q, NU
 
 
-def _qp_step(name: str):
+def _qp_step(name: str, overrides: tuple = ()):
     def setup_case(quick: bool) -> Prepared:
-        setup, law, fast, Q, NU = _qp_states(name, quick)
+        setup, law, fast, Q, NU = _qp_states(name, quick, overrides)
 
         def check() -> list[Check]:
             law.reset()
@@ -308,6 +312,11 @@ register("native/qp step, paper-line-limited (timed in C++)",
          baseline="native/computed-torque step, paper-line-limited states (timed in C++)")(
              _qp_step("paper-line-limited"))
 register("native/qp step, tiago-limits (timed in C++)")(_qp_step("tiago-limits"))
+register("native/qp step, paper-line-tip states without contact rows (timed in C++)")(
+    _qp_step("paper-line-tip", (("traction_mu", None), ("min_normal", None))))
+register("native/qp step with contact rows, paper-line-tip (timed in C++)",
+         baseline="native/qp step, paper-line-tip states without contact rows (timed in C++)")(
+             _qp_step("paper-line-tip"))
 
 
 def _qp_run(backend: str):

@@ -388,6 +388,11 @@ class TaskSpaceQP(TaskSpaceController):
         self._limits = self._per_column()
         self.reset()
 
+    @property
+    def contacts(self) -> GroundContacts | None:
+        """The ground contacts the contact rows are on, or None without contact rows."""
+        return self._contacts
+
     def _level_rows(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Each level's task rows and their weights, highest priority first."""
         starts = np.cumsum([0] + [task.dim for task in self.tasks])
@@ -461,11 +466,9 @@ class TaskSpaceQP(TaskSpaceController):
     def native_spec(self) -> LawSpec | None:
         """The native core's description of this law as it is now, or None.
 
-        None for a subclass, or with traction or normal-force bounds (only the Python law
-        builds them). See :mod:`controllers.qp_native`.
+        None for a subclass. See :mod:`controllers.qp_native`.
         """
-        if type(self) is not TaskSpaceQP or (
-                self.traction_mu is not None or self.min_normal is not None):
+        if type(self) is not TaskSpaceQP:
             return None
         from controllers.qp_native import law_spec
 
@@ -475,7 +478,10 @@ class TaskSpaceQP(TaskSpaceController):
         """The native loop's record of this law, as the series :meth:`observe` names."""
         from controllers.qp_native import observed
 
-        return observed(series, self.robot.nu_size, len(self._levels))
+        normals = 0 if self.min_normal is None or self._contacts is None else (
+            self._contacts.size)
+        return observed(series, self.robot.nu_size, len(self._levels),
+                        self.traction_mu is not None, normals)
 
     def observe(self) -> dict[str, np.ndarray]:
         """The last step's record (zeros before the first).

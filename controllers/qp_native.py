@@ -8,6 +8,12 @@ same named series. It solves each QP from the previous step's active set and, wh
 fails, by the primal active-set method from the level's feasible start; it has no ProxQP
 path, so its ``qp_iterations`` are 0 and its ``qp_status`` is 0 (guessed), 2 (primal) or 5
 (kept), never 1, 3 or 4.
+
+With ``traction_mu`` or ``min_normal`` the description carries the robot's contact map
+(:attr:`wmm.model.contacts.GroundContacts.wrench_to_forces`); the core builds the contact
+forces' map in ``nudot`` from the same CRBA and RNEA passes that give ``Hbar`` and ``h``
+(``data.Fcrb[1] S`` and ``data.f[1]``, as :func:`wmm.dynamics.contacts.ground_wrench_map`),
+the rows of :func:`controllers.qp.contact_rows`, and the contact level of the cascade.
 """
 
 from __future__ import annotations
@@ -47,13 +53,20 @@ def law_spec(law: TaskSpaceQP) -> LawSpec:
                    position_index=tuple(int(i) for i in index), position_lower=lower,
                    position_upper=upper, velocity_limits=np.array(law.velocity_limits),
                    max_acceleration=np.array(law.max_acceleration),
-                   row_levels=tuple(int(v) for v in levels), row_weights=weights)
+                   row_levels=tuple(int(v) for v in levels), row_weights=weights,
+                   traction_mu=law.traction_mu, min_normal=law.min_normal,
+                   contact_map=(None if law.contacts is None
+                                else np.array(law.contacts.wrench_to_forces)))
 
 
-def observed(series: np.ndarray, n: int, levels: int) -> dict[str, np.ndarray]:
+def observed(series: np.ndarray, n: int, levels: int, traction: bool = False,
+             normals: int = 0) -> dict[str, np.ndarray]:
     """The native record's rows as the named series of :meth:`~controllers.qp.TaskSpaceQP.observe`.
 
-    ``series`` is ``(samples, 2 n + levels + 7)``, ``n`` the ``nu`` size.
+    ``series`` is ``(samples, 2 n + levels + 7)``, ``n`` the ``nu`` size; with contact rows
+    (``traction``, or ``normals`` contacts with a normal-force floor) it has
+    ``1 + 2 traction + normals`` columns more: the contact slack, the traction bound per
+    wheel, the normal bound per contact.
     """
     at = np.cumsum([0, 2, n, n, 1 + levels, 1, 1, 1, 1])
     names = ("qp_active_bounds", "qp_torque_bound", "qp_joint_bound", "qp_slack",
@@ -62,6 +75,16 @@ def observed(series: np.ndarray, n: int, levels: int) -> dict[str, np.ndarray]:
     for i, name in enumerate(names):
         block = series[:, at[i]:at[i + 1]]
         out[name] = block[:, 0].copy() if at[i + 1] - at[i] == 1 and i >= 4 else block.copy()
+    if not traction and not normals:
+        return out
+    start = int(at[-1])
+    out["qp_contact_slack"] = series[:, start].copy()
+    start += 1
+    if traction:
+        out["qp_traction_bound"] = series[:, start:start + 2].copy()
+        start += 2
+    if normals:
+        out["qp_normal_bound"] = series[:, start:start + normals].copy()
     return out
 
 

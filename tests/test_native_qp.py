@@ -109,6 +109,103 @@ def test_the_native_torque_is_the_python_torque_at_random_states(robot, rng):
     assert active > 50  # most states put a torque at its bound
 
 
+# --------------------------------------------------------------------------- contact rows
+CONTACT_SERIES = ("qp_contact_slack", "qp_traction_bound", "qp_normal_bound")
+
+
+@pytest.mark.parametrize("options", [
+    {},  # paper-line-tip's own rows: min_normal 30 N, traction_mu 0.8 (they bind)
+    {"min_normal": 400.0, "effort_limit": 10.0, "traction_mu": None},  # given up (soft)
+    {"traction_mu": 0.3, "min_normal": 150.0, "effort_limit": 20.0},  # some given up
+])
+def test_the_native_torque_with_contact_rows_is_the_python_torque(robot, rng, options):
+    scenario = scenarios.get("paper-line-tip")
+    setup = scenario.setup(robot)
+    law = scenario.controller("qp", setup=setup, **options)
+    assert law.native_spec() is not None and not native.runs_in_python(law)
+    fast = native.NativeController(law)
+    bound = given_up = 0
+    for i in range(200):
+        qp, nu = random_paper_state(rng)
+        state = State(robot, paper.q_from_paper(robot, qp), nu)
+        t = 0.05 * i
+        expected = law.compute(t, state)
+        got = fast.torque(state.q, state.nu, t)
+        np.testing.assert_allclose(got, expected, rtol=0,
+                                   atol=1e-8 * (1 + np.abs(expected).max()))
+        record = law.observe()
+        bound += int(record.get("qp_traction_bound", np.zeros(1)).any()
+                     or record.get("qp_normal_bound", np.zeros(1)).any())
+        given_up += int(record["qp_contact_slack"] > 0)
+    assert bound > 50  # the rows bind at many of the states
+    if options:
+        assert given_up > 50  # and the torque bounds make them give at many
+    else:
+        assert given_up < 200
+
+
+def _same_with_contacts(runs: dict) -> None:
+    assert runs["native"].meta["backend"] == "native", runs["native"].meta.get("backend_notice")
+    _same(runs)
+    for name in CONTACT_SERIES:
+        a, b = runs["python"].series.get(name), runs["native"].series.get(name)
+        assert (a is None) == (b is None), name
+        if a is not None:
+            assert b.shape == a.shape, name
+            np.testing.assert_allclose(b, a, rtol=0, atol=1e-8, err_msg=name)
+
+
+def test_paper_line_tip_with_contact_rows_is_the_python_run():
+    """2 s of paper-line-tip (kp 81, min_normal 30 N, traction_mu 0.8) on the model plant:
+    the native law is the Python one, the rows' record included (they part nowhere in the
+    whole 10 s run either: 3e-12 N m)."""
+    scenario = scenarios.get("paper-line-tip")
+    setup = scenario.setup()
+    runs = _both(lambda backend: scenario.run("qp", setup=setup, duration=2.0, backend=backend))
+    _same_with_contacts(runs)
+    assert runs["native"].series["qp_normal_bound"].any()
+    assert runs["native"].series["qp_traction_bound"].any()
+
+
+def test_a_traction_run_on_mujoco_is_the_python_run():
+    """The paper's line on MuJoCo (friction 1) with traction_mu 0.8, 1 s: the native loop
+    steps MuJoCo and runs the law in C++; the Python loop and law give the same run."""
+    pytest.importorskip("mujoco")
+    if not native._native.mujoco_compiled():
+        pytest.skip("the core was built without MuJoCo's headers")
+    scenario = scenarios.get("paper-line")
+    setup = scenario.setup()
+    runs = _both(lambda backend: scenario.run(
+        "qp", setup=setup, duration=1.0, backend=backend, plant="mujoco",
+        plant_options={"friction": 1.0}, gains={"traction_mu": 0.8}))
+    _same_with_contacts(runs)
+    assert runs["native"].series["qp_traction_bound"].any()
+    assert "qp_normal_bound" not in runs["native"].series
+
+
+@pytest.mark.parametrize("field, value, expected", [
+    ("contact_map", np.zeros((7, 5)), "contact_map: expected the ground contacts' finite"),
+    ("contact_map", np.zeros((6, 6)), "contact_map: expected the ground contacts' finite"),
+    ("contact_map", np.full((7, 6), np.nan), "contact_map: expected the ground contacts'"),
+    ("contact_map", None, "contact_map: expected the ground contacts' finite"),
+    ("traction_mu", 0.0, "traction_mu: expected a positive finite"),
+    ("traction_mu", np.inf, "traction_mu: expected a positive finite"),
+    ("min_normal", -1.0, "min_normal: expected a finite force >= 0"),
+])
+def test_the_core_refuses_a_bad_contact_description_naming_it(robot, field, value, expected):
+    import dataclasses
+
+    from wmm.exceptions import InvalidArgumentError
+
+    scenario = scenarios.get("paper-line-tip")
+    law = scenario.controller("qp", setup=scenario.setup(robot))
+    spec = dataclasses.replace(law.native_spec(), **{field: value})
+    with pytest.raises(InvalidArgumentError, match=expected):
+        native._typed(spec, native._native.LawKind)  # the description alone is fine
+        law.native_spec = lambda: spec  # type: ignore[method-assign]
+        native.NativeController(law)
+
+
 def test_a_subclass_of_the_law_runs_in_python(robot):
     class Changed(TaskSpaceQP):
         pass

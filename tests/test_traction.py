@@ -38,9 +38,8 @@ def test_with_the_contact_rows_inactive_the_law_is_the_unconstrained_qp_law():
     assert not held.series["qp_normal_bound"].any()
     assert np.all(held.series["qp_contact_slack"] == 0.0)
     assert "qp_traction_bound" not in plain.series
-    # The contact rows exist only in the Python law: the native loop calls it, never the
-    # native qp law (which would leave them out)
-    assert held.meta["backend"] == "python" or held.meta.get("law_in") == "python"
+    # The native qp law has the rows too: where the native loop runs, the law runs in C++
+    assert held.meta["backend"] == "python" or "law_in" not in held.meta
 
 
 # --------------------------------------------------------------------------- against SLSQP

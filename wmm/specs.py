@@ -104,6 +104,11 @@ class LawSpec:
         max_acceleration: qp: the viability bounds' braking deceleration per ``nu`` entry.
         row_levels: qp: each task row's priority level (0 first, no gap).
         row_weights: qp: each task row's weight.
+        traction_mu: qp: the traction pyramids' friction coefficient [-], or None.
+        min_normal: qp: the least normal force of every contact [N], or None.
+        contact_map: qp, with either: the ground contacts' map from the ground wrench at P
+            to the contact forces ``(4 + contacts, 6)``
+            (:attr:`wmm.model.contacts.GroundContacts.wrench_to_forces`).
     """
 
     kind: LawKind
@@ -126,6 +131,9 @@ class LawSpec:
     max_acceleration: np.ndarray | None = None
     row_levels: tuple[int, ...] | None = None
     row_weights: np.ndarray | None = None
+    traction_mu: float | None = None
+    min_normal: float | None = None
+    contact_map: np.ndarray | None = None
 
 
 def gains(value: object, dim: int) -> np.ndarray:

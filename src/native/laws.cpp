@@ -2,6 +2,7 @@
 #include "laws.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <string>
 
 namespace wmm_native {
@@ -84,6 +85,26 @@ Law::Law(LawSpec s, const Robot& robot_, int dim)
           spec.row_weights[rows[i]];
       qp_settings.level_weights.push_back(w);
     }
+    qp_settings.traction_mu = spec.traction_mu;
+    qp_settings.min_normal = spec.min_normal;
+    if (qp_settings.has_traction() &&
+        !(std::isfinite(spec.traction_mu) && spec.traction_mu > 0.0))
+      throw InvalidArgument("traction_mu: expected a positive finite friction coefficient "
+                            "(NaN: no traction bound)");
+    if (qp_settings.has_normal() && !(std::isfinite(spec.min_normal) && spec.min_normal >= 0.0))
+      throw InvalidArgument("min_normal: expected a finite force >= 0 [N] (NaN: no "
+                            "normal-force bound)");
+    if (qp_settings.has_contacts()) {
+      if (spec.contact_map.cols() != 6 || spec.contact_map.rows() < 7 ||
+          !spec.contact_map.allFinite())
+        throw InvalidArgument(
+            "contact_map: expected the ground contacts' finite (4 + contacts) x 6 map from "
+            "the ground wrench to the contact forces, at least 3 contacts "
+            "(wmm.model.contacts.GroundContacts.wrench_to_forces), got " +
+            std::to_string(spec.contact_map.rows()) + " x " +
+            std::to_string(spec.contact_map.cols()));
+      qp_settings.contact_map = spec.contact_map;
+    }
   }
   observer.gain = spec.observer_gain;
   reset(dim);
@@ -99,7 +120,7 @@ void Law::reset(int dim) {
   if (spec.kind == LawKind::qp) {
     const int levels = static_cast<int>(qp_settings.level_rows.size());
     cascade.reset(robot->nu, levels);
-    qp_series = Vector::Zero(qp::Cascade::series_size(robot->nu, levels));
+    qp_series = Vector::Zero(qp::Cascade::series_size(qp_settings, robot->nu));
   }
 }
 
@@ -151,9 +172,19 @@ const Vector& Law::compute(double t, const Vector& q, const Vector& nu, Terms& t
     command = -spec.kd.cwiseProduct(terms.error_rate) - spec.kp.cwiseProduct(terms.error) -
               terms.drift;
     null_space_acceleration(q, nu);
-    cascade.step(qp_settings, dyn.H, dyn.h, q, nu, terms.J, command, acceleration0, outcome);
-    qp::Cascade::series(outcome, robot->nu, static_cast<int>(qp_settings.level_rows.size()),
-                        qp_series);
+    if (!qp_settings.has_contacts()) {
+      cascade.step(qp_settings, dyn.H, dyn.h, q, nu, terms.J, command, acceleration0, outcome);
+    } else {
+      // wmm.dynamics.contacts.ground_wrench_map and contact_force_map: the ground wrench at
+      // P is W0 + W1 nudot, W0 = data.f[1] after nonLinearEffects, W1 = data.Fcrb[1] S after
+      // the CRBA (both passes of dyn.mass and dyn.bias above)
+      robot->S.right(dyn.data.Fcrb[1], wrench_map);
+      contact_force0.noalias() = qp_settings.contact_map * dyn.data.f[1].toVector();
+      contact_force1.noalias() = qp_settings.contact_map * wrench_map;
+      cascade.step(qp_settings, dyn.H, dyn.h, q, nu, terms.J, command, acceleration0, outcome,
+                   &contact_force0, &contact_force1);
+    }
+    qp::Cascade::series(qp_settings, outcome, robot->nu, qp_series);
     return outcome.tau;
   }
   if (spec.kind == LawKind::integral) {

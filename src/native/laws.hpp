@@ -39,6 +39,8 @@ struct Law {
   qp::Cascade cascade;
   qp::Outcome outcome;
   Vector qp_series;
+  Matrix wrench_map, contact_force1;  // W1 (6 x nu), F1 ((4 + contacts) x nu)
+  Vector contact_force0;              // F0
   // work
   std::vector<double> lu;
   Cholesky cholesky;

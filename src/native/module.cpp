@@ -265,6 +265,9 @@ NB_MODULE(_native, m) {
              .field("max_acceleration", &LawSpec::max_acceleration)
              .field("row_levels", &LawSpec::row_levels)
              .field("row_weights", &LawSpec::row_weights)
+             .field("traction_mu", &LawSpec::traction_mu)
+             .field("min_normal", &LawSpec::min_normal)
+             .field("contact_map", &LawSpec::contact_map)
              .cls);
   Spec<DisturbanceSpec>(m, "DisturbanceSpec", "A wrench on a frame over [start, end).")
       .field("frame", &DisturbanceSpec::frame)

@@ -522,21 +522,164 @@ bool reached(double value, double lower, double upper) {
          (std::isfinite(upper) && std::abs(value - upper) <= ACTIVE * (1.0 + std::abs(upper)));
 }
 
+// qp_cascade.orthonormal_rows: an orthonormal basis (r x n) of the row space of M.
+Matrix orthonormal_rows(const Matrix& M) {
+  if (M.rows() == 0) return M;
+  Eigen::JacobiSVD<Matrix> svd(M, Eigen::ComputeThinV);
+  const Vector& s = svd.singularValues();
+  const double scale = std::max(s.size() ? s[0] : 0.0, std::numeric_limits<double>::min());
+  Eigen::Index k = 0;
+  while (k < s.size() && s[k] > RANK_TOLERANCE * scale) ++k;
+  return svd.matrixV().leftCols(k).transpose();
+}
+
+// qp_cascade._within (NaN fails)
+bool within(const Matrix& C, const Vector& l, const Vector& u, const Vector& x) {
+  const Vector Cx = C * x;
+  return ((Cx.array() >= l.array()) && (Cx.array() <= u.array())).all();
+}
+
+// qp_cascade.soften (with soft_rows_problem): the least violation v* of the soft rows
+// lower <= R x <= upper under the hard rows l <= C x <= u and E x = e, from `start`.
+void soften(const Matrix& C, const Vector& l, const Vector& u, const Matrix& E, const Vector& e,
+            const Matrix& R, const Vector& lower, const Vector& upper, const Vector& start,
+            const ActiveSet* guess, const std::string& what, Vector& x, Vector& v,
+            Solution& solution, int& steps, int& iterations) {
+  const Eigen::Index m = C.rows(), n = C.cols(), k = R.rows();
+  Matrix G = Matrix::Zero(m + k, n + k);
+  G.topLeftCorner(m, n) = C;
+  G.bottomLeftCorner(k, n) = R;
+  G.bottomRightCorner(k, k) = -Matrix::Identity(k, k);
+  Vector gl(m + k), gu(m + k);
+  gl << l, lower;
+  gu << u, upper;
+  Rows rows;
+  rows.make(G, gl, gu, Vector::Constant(n + k, -INF), Vector::Constant(n + k, INF));
+  Problem p;
+  p.H = Matrix::Zero(n + k, n + k);
+  p.H.diagonal() << Vector::Constant(n, REGULARIZATION), Vector::Ones(k);
+  p.A = Matrix::Zero(E.rows(), n + k);
+  p.A.leftCols(n) = E;
+  p.b = e;
+  p.g = Vector::Zero(n + k);
+  x = start;
+  const Vector Rx = R * x;
+  v = Rx - Rx.cwiseMax(lower).cwiseMin(upper);
+  Vector anchor = x, point(n + k);
+  double cost = INF;
+  for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
+    ++steps;
+    p.g.head(n) = -REGULARIZATION * anchor;
+    point << x, v;
+    solution = solve(p, rows, guess, point, what);
+    iterations += solution.iterations;
+    x = solution.x.head(n);
+    v = solution.x.tail(k);
+    const double previous = cost;
+    cost = 0.5 * v.squaredNorm();
+    if (REGULARIZATION * abs_max(x - anchor) <= TOLERANCE * (1.0 + abs_max(v)) ||
+        previous - cost <= TOLERANCE * (1.0 + cost))
+      break;
+    anchor = x;
+    guess = &solution.active;
+  }
+}
+
+// qp_cascade._hold_soft: the violated soft rows, and the others' bounds widened to R x.
+void hold_soft(const Matrix& R, const Vector& lower, const Vector& upper, const Vector& x,
+               const Vector& v, std::vector<char>& violated, Vector& kept_lower,
+               Vector& kept_upper) {
+  const Vector Rx = R * x;
+  const Eigen::Index k = R.rows();
+  violated.assign(static_cast<std::size_t>(k), 0);
+  kept_lower.resize(k);
+  kept_upper.resize(k);
+  for (Eigen::Index i = 0; i < k; ++i) {
+    const double finite = (std::isfinite(lower[i]) ? std::abs(lower[i]) : 0.0) +
+                          (std::isfinite(upper[i]) ? std::abs(upper[i]) : 0.0);
+    violated[i] = std::abs(v[i]) > VIOLATION * (1.0 + finite);
+    kept_lower[i] = violated[i] ? -INF : std::min(lower[i], Rx[i]);
+    kept_upper[i] = violated[i] ? INF : std::max(upper[i], Rx[i]);
+  }
+}
+
+// qp_cascade.hold_bounds's violated coordinates: the rows of E (unit rows), their flags,
+// and the bounds of the others widened to x.
+void hold_bounds(const Vector& x, const Vector& slack, const Vector& lower, const Vector& upper,
+                 Held& held, Matrix& E) {
+  const Eigen::Index n = x.size();
+  held.lower = lower;
+  held.upper = upper;
+  held.relaxed.assign(static_cast<std::size_t>(n), 0);
+  std::vector<Eigen::Index> violated;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double finite = (std::isfinite(lower[i]) ? std::abs(lower[i]) : 0.0) +
+                          (std::isfinite(upper[i]) ? std::abs(upper[i]) : 0.0);
+    if (std::abs(slack[i]) > VIOLATION * (1.0 + finite)) {
+      violated.push_back(i);
+      held.relaxed[i] = 1;
+      held.lower[i] = -INF;
+      held.upper[i] = INF;
+    } else {
+      held.lower[i] = std::min(lower[i], x[i]);
+      held.upper[i] = std::max(upper[i], x[i]);
+    }
+  }
+  E = Matrix::Zero(static_cast<Eigen::Index>(violated.size()), n);
+  for (std::size_t j = 0; j < violated.size(); ++j)
+    E(static_cast<Eigen::Index>(j), violated[j]) = 1.0;
+}
+
 }  // namespace
 
+void contact_rows(const Settings& s, const Vector& F0, const Matrix& F1, Matrix& R,
+                  Vector& lower, Vector& upper) {
+  const Eigen::Index n = F1.cols();
+  const int count = s.contact_rows();
+  R.resize(count, n);
+  lower.resize(count);
+  upper.resize(count);
+  int row = 0;
+  if (s.has_traction()) {
+    const double face = s.traction_mu / std::sqrt(2.0);
+    for (int wheel = 0; wheel < 2; ++wheel) {
+      const int k = 4 + wheel;
+      for (const int i : {wheel, 2 + wheel}) {
+        for (const double sign : {1.0, -1.0}) {
+          R.row(row) = sign * F1.row(i) - face * F1.row(k);
+          upper[row] = face * F0[k] - sign * F0[i];
+          lower[row] = -INF;
+          ++row;
+        }
+      }
+    }
+  }
+  if (s.has_normal()) {
+    for (int k = 4; k < F0.size(); ++k) {
+      R.row(row) = F1.row(k);
+      lower[row] = s.min_normal - F0[k];
+      upper[row] = INF;
+      ++row;
+    }
+  }
+}
+
 void Cascade::reset(int n, int levels) {
-  guesses_.assign(static_cast<std::size_t>(levels) + 2, ActiveSet());
-  have_.assign(static_cast<std::size_t>(levels) + 2, 0);
+  // the joint bounds, the levels, the regularization, the contact rows
+  guesses_.assign(static_cast<std::size_t>(levels) + 3, ActiveSet());
+  have_.assign(static_cast<std::size_t>(levels) + 3, 0);
   hint_ = Vector::Zero(n);
 }
 
 void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Vector& q,
                    const Vector& nu, const Matrix& J, const Vector& target, const Vector& a0,
-                   Outcome& out) {
+                   Outcome& out, const Vector* F0, const Matrix* F1) {
   const Eigen::Index n = H.rows();
   const int levels = static_cast<int>(s.level_rows.size());
-  next_.assign(static_cast<std::size_t>(levels) + 2, ActiveSet());
-  next_have_.assign(static_cast<std::size_t>(levels) + 2, 0);
+  next_.assign(static_cast<std::size_t>(levels) + 3, ActiveSet());
+  next_have_.assign(static_cast<std::size_t>(levels) + 3, 0);
+  const std::size_t contact_slot = static_cast<std::size_t>(levels) + 2;
+  const bool contacts = s.has_contacts() && F0 != nullptr && F1 != nullptr;
   auto guess = [this](std::size_t i) { return have_[i] ? &guesses_[i] : nullptr; };
   int worst = 0, solves = 0, iterations = 0;
   // the bounds (TaskSpaceQP.bounds)
@@ -558,13 +701,99 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   held.relaxed.assign(n, 0);
   Vector x;
   out.bound_slack = Vector::Zero(n);
-  bool found = false;
+  // the contact rows (_contact_level, _joint_level_with_contacts)
+  Matrix R, C_rows;
+  Vector contact_lower, contact_upper;
+  std::vector<char> soft_violated;
+  out.contact_slack.resize(0);
+  if (contacts) {
+    contact_rows(s, *F0, *F1, R, contact_lower, contact_upper);
+    const Eigen::Index k = R.rows();
+    // _contact_level: a candidate that meets the torque and contact rows, else soften
+    Eigen::PartialPivLU<Matrix> lu(H);
+    const Vector start = lu.solve(Vector(h.cwiseMax(tl).cwiseMin(tu) - h));
+    Vector soft_x, soft_lower = contact_lower, soft_upper = contact_upper;
+    out.contact_slack = Vector::Zero(k);
+    soft_violated.assign(static_cast<std::size_t>(k), 0);
+    bool met = false;
+    for (int c = 0; c < 3 && !met; ++c) {
+      soft_x = c == 0 ? Vector(Vector::Zero(n)) : (c == 1 ? hint_ : start);
+      met = within(H, l, u, soft_x) && within(R, contact_lower, contact_upper, soft_x);
+    }
+    if (!met) {
+      Vector v;
+      Solution solution;
+      soften(H, l, u, Matrix(0, n), Vector(0), R, contact_lower, contact_upper, start,
+             guess(contact_slot), "contact rows (relaxed)", soft_x, v, solution, solves,
+             iterations);
+      worst = std::max(worst, solution.path);
+      next_[contact_slot] = solution.active;
+      next_have_[contact_slot] = 1;
+      out.contact_slack = v;
+      hold_soft(R, contact_lower, contact_upper, soft_x, v, soft_violated, soft_lower,
+                soft_upper);
+    }
+    // _joint_level_with_contacts: the hard rows [Hbar; R], the given-up contact rows held
+    C_rows.resize(n + k, n);
+    C_rows << H, R;
+    Vector cl(n + k), cu(n + k);
+    cl << l, soft_lower;
+    cu << u, soft_upper;
+    l.swap(cl);
+    u.swap(cu);
+    Eigen::Index given_up = 0;
+    for (const char v : soft_violated) given_up += v;
+    Matrix violated_rows(given_up, n);
+    for (Eigen::Index i = 0, j = 0; i < k; ++i)
+      if (soft_violated[i]) violated_rows.row(j++) = R.row(i);
+    const Matrix E = orthonormal_rows(violated_rows);
+    const Vector e = E * soft_x;
+    bool done = false;
+    const int candidates = E.rows() == 0 ? 3 : 1;
+    for (int c = 0; c < candidates && !done; ++c) {
+      const Vector candidate = c == 0 ? soft_x : (c == 1 ? Vector(Vector::Zero(n)) : hint_);
+      x = candidate.cwiseMax(lower).cwiseMin(upper);
+      done = (E.rows() == 0 || (x.array() == candidate.array()).all()) &&
+             within(C_rows, l, u, x);
+    }
+    if (done) {
+      held.E = E;
+      held.e = e;
+      held.lower = lower;
+      held.upper = upper;
+    } else {
+      std::vector<Eigen::Index> bounded;
+      for (Eigen::Index i = 0; i < n; ++i)
+        if (std::isfinite(lower[i]) || std::isfinite(upper[i])) bounded.push_back(i);
+      const Eigen::Index kb = static_cast<Eigen::Index>(bounded.size());
+      Matrix Rb = Matrix::Zero(kb, n);
+      Vector bl(kb), bu(kb);
+      for (Eigen::Index j = 0; j < kb; ++j)
+        Rb(j, bounded[j]) = 1.0, bl[j] = lower[bounded[j]], bu[j] = upper[bounded[j]];
+      Vector w;
+      Solution solution;
+      soften(C_rows, l, u, E, e, Rb, bl, bu, soft_x, guess(0), "joint bounds (relaxed)", x, w,
+             solution, solves, iterations);
+      worst = std::max(worst, solution.path);
+      next_[0] = solution.active;
+      next_have_[0] = 1;
+      for (Eigen::Index j = 0; j < kb; ++j) out.bound_slack[bounded[j]] = w[j];
+      Matrix joints;
+      hold_bounds(x, out.bound_slack, lower, upper, held, joints);
+      Matrix stacked(E.rows() + joints.rows(), n);
+      stacked << E, joints;
+      held.E = orthonormal_rows(stacked);
+      held.e = held.E * x;
+    }
+  }
+  bool found = contacts;
   for (int c = 0; c < 2 && !found; ++c) {
     x = (c == 0 ? Vector(Vector::Zero(n)) : hint_).cwiseMax(lower).cwiseMin(upper);
     const Vector tau = H * x + h;
     found = ((tau.array() >= tl.array()) && (tau.array() <= tu.array())).all();
   }
-  if (found) {
+  if (contacts) {  // held above
+  } else if (found) {
     held.lower = lower;
     held.upper = upper;
   } else {  // relax_bounds
@@ -644,9 +873,10 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
       held.e[static_cast<Eigen::Index>(j)] = x[violated[j]];
     }
   }
-  widen(held, H, l, u, x);
+  const Matrix& C = contacts ? C_rows : H;
+  widen(held, C, l, u, x);
   Rows shared;
-  shared.make(H, l, u, held.lower, held.upper);
+  shared.make(C, l, u, held.lower, held.upper);
   Problem p;
   const Matrix I = Matrix::Identity(n, n);
   for (int index = 0; index < levels; ++index) {
@@ -704,7 +934,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
       held.E.swap(E);
       held.e.swap(e);
     }
-    if (widen(held, H, l, u, x)) shared.make(H, l, u, held.lower, held.upper);
+    if (widen(held, C, l, u, x)) shared.make(C, l, u, held.lower, held.upper);
   }
   if (held.E.rows() < n) {  // regularization_problem
     p.H = 0.5 * (H + H.transpose());
@@ -741,6 +971,13 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     out.active_torque[i] = reached(raw[i], tl[i], tu[i]);
     out.active_joint[i] = reached(x[i], lower[i], upper[i]) || held.relaxed[i];
   }
+  out.active_contact.assign(static_cast<std::size_t>(R.rows()), 0);
+  if (contacts) {
+    const Vector Rx = R * x;
+    for (Eigen::Index i = 0; i < R.rows(); ++i)
+      out.active_contact[i] = reached(Rx[i], contact_lower[i], contact_upper[i]) ||
+                              soft_violated[i];
+  }
   out.nudot = x;
   out.path = worst;
   out.iterations = iterations;
@@ -750,8 +987,9 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   hint_ = x;
 }
 
-void Cascade::series(const Outcome& o, int n, int levels, Vector& out) {
-  out.resize(series_size(n, levels));
+void Cascade::series(const Settings& s, const Outcome& o, int n, Vector& out) {
+  const int levels = static_cast<int>(s.level_rows.size());
+  out.resize(series_size(s, n));
   int torque = 0, joint = 0;
   for (int i = 0; i < n; ++i) torque += o.active_torque[i], joint += o.active_joint[i];
   int at = 0;
@@ -765,6 +1003,21 @@ void Cascade::series(const Outcome& o, int n, int levels, Vector& out) {
   out[at++] = o.solves;
   out[at++] = o.path;
   out[at++] = o.clipped;
+  if (!s.has_contacts()) return;
+  // TaskSpaceQP._observe_contacts: zeros until a step recorded the contact rows
+  const bool recorded = static_cast<int>(o.active_contact.size()) == s.contact_rows();
+  out[at++] = recorded ? o.contact_slack.norm() : 0.0;
+  int row = 0;
+  if (s.has_traction()) {
+    for (int wheel = 0; wheel < 2; ++wheel) {
+      bool any = false;
+      for (int j = 0; j < 4; ++j) any |= recorded && o.active_contact[row + j];
+      out[at++] = any;
+      row += 4;
+    }
+  }
+  if (s.has_normal())
+    for (int k = 0; k < s.contacts(); ++k) out[at++] = recorded && o.active_contact[row + k];
 }
 
 }  // namespace wmm_native::qp

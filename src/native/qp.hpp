@@ -9,6 +9,8 @@
 
 #include "linalg.hpp"
 
+#include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -68,7 +70,23 @@ struct Settings {
   Vector velocity_limits, max_acceleration;          // per nu entry (inf: none)
   std::vector<std::vector<int>> level_rows;          // each level's task rows
   std::vector<Vector> level_weights;                 // their weights
+  // the contact rows (controllers.qp.contact_rows): the friction pyramids of traction_mu and
+  // the normal-force floor min_normal (NaN: none), on the forces contact_map W, W the ground
+  // wrench at P (wmm.dynamics.contacts.contact_force_map)
+  double traction_mu = std::numeric_limits<double>::quiet_NaN();
+  double min_normal = std::numeric_limits<double>::quiet_NaN();
+  Matrix contact_map;  // (4 + contacts) x 6, empty without contact rows
+  bool has_traction() const { return !std::isnan(traction_mu); }
+  bool has_normal() const { return !std::isnan(min_normal); }
+  bool has_contacts() const { return has_traction() || has_normal(); }
+  int contacts() const { return static_cast<int>(contact_map.rows()) - 4; }
+  // The number of contact rows: 8 traction rows, then one per contact.
+  int contact_rows() const { return (has_traction() ? 8 : 0) + (has_normal() ? contacts() : 0); }
 };
+
+// controllers.qp.contact_rows: lower <= R x <= upper from the forces F0 + F1 x.
+void contact_rows(const Settings& s, const Vector& F0, const Matrix& F1, Matrix& R,
+                  Vector& lower, Vector& upper);
 
 // What a step records (controllers.qp.TaskSpaceQP.observe).
 struct Outcome {
@@ -76,6 +94,8 @@ struct Outcome {
   double clipped = 0.0;
   std::vector<char> active_torque, active_joint;
   int path = 0, iterations = 0, solves = 0;
+  std::vector<char> active_contact;  // per contact row: reached or given up
+  Vector contact_slack;              // w* per contact row [N]
 };
 
 // controllers.qp_cascade.solve_cascade: the step's acceleration and torque. `guesses`
@@ -84,13 +104,21 @@ struct Outcome {
 class Cascade {
  public:
   void reset(int n, int levels);
+  // With contact rows (s.has_contacts()), F0 and F1 are the contact forces F0 + F1 nudot.
   void step(const Settings& s, const Matrix& H, const Vector& h, const Vector& q,
             const Vector& nu, const Matrix& J, const Vector& target, const Vector& a0,
-            Outcome& out);
+            Outcome& out, const Vector* F0 = nullptr, const Matrix* F1 = nullptr);
   // The record's series: [active counts (2), torque bound (n), joint bound (n), slack
-  // (1 + levels), iterations, solves, status, clip].
-  static int series_size(int n, int levels) { return 2 + 2 * n + 1 + levels + 4; }
-  static void series(const Outcome& o, int n, int levels, Vector& out);
+  // (1 + levels), iterations, solves, status, clip], then with contact rows [contact slack,
+  // traction bound per wheel (2, with traction), normal bound per contact (with a floor)].
+  static int series_size(const Settings& s, int n) {
+    const int levels = static_cast<int>(s.level_rows.size());
+    return 2 + 2 * n + 1 + levels + 4 +
+           (s.has_contacts() ? 1 + (s.has_traction() ? 2 : 0) +
+                                   (s.has_normal() ? s.contacts() : 0)
+                             : 0);
+  }
+  static void series(const Settings& s, const Outcome& o, int n, Vector& out);
 
  private:
   std::vector<ActiveSet> guesses_, next_;

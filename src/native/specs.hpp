@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -96,6 +97,11 @@ struct LawSpec {
   Vector velocity_limits, max_acceleration;
   std::vector<int> row_levels;  // each task row's priority level (0 first)
   Vector row_weights;           // each task row's weight
+  // the qp law's contact rows (NaN: none); contact_map is the robot's ground contacts'
+  // wrench_to_forces (4 + contacts) x 6 (wmm.model.contacts.GroundContacts)
+  double traction_mu = std::numeric_limits<double>::quiet_NaN();
+  double min_normal = std::numeric_limits<double>::quiet_NaN();
+  RowMatrix contact_map;
 };
 
 struct DisturbanceSpec {
