@@ -115,12 +115,16 @@ void Rows::make(const Matrix& C, const Vector& l, const Vector& u, const Vector&
 double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
                  const Vector& z) {
   if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
-  const Vector Hx = p.H * x, Gx = r.G * x, Gz = r.G.transpose() * z;
-  Vector gradient = Hx + p.g + Gz;
+  // the workspaces are reused from call to call (no allocation once the sizes have been seen)
+  thread_local Vector Hx, Gx, Gz, gradient, Ay;
+  Hx.noalias() = p.H * x;
+  Gx.noalias() = r.G * x;
+  Gz.noalias() = r.G.transpose() * z;
+  gradient = Hx + p.g + Gz;
   double scale = 1.0 + std::max({abs_max(p.g), abs_max(Hx), abs_max(Gz)});
   double worst = 0.0;
   if (p.b.size()) {
-    const Vector Ay = p.A.transpose() * y;
+    Ay.noalias() = p.A.transpose() * y;
     gradient += Ay;
     scale = std::max(scale, 1.0 + abs_max(Ay));
     worst = abs_max(p.A * x - p.b) / (1.0 + abs_max(p.b));
@@ -154,12 +158,17 @@ bool held(signed char s) { return s != 0; }
 bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, Vector& x,
                       Vector& y, Vector& z) {
   const Eigen::Index n = p.H.rows(), np = p.A.rows();
-  std::vector<Eigen::Index> rows;
+  // the workspaces are reused from call to call (no allocation once the sizes have been seen)
+  thread_local std::vector<Eigen::Index> rows;
+  thread_local Matrix K;
+  thread_local Vector rhs, solution;
+  thread_local Eigen::PartialPivLU<Matrix> lu;
+  rows.clear();
   for (Eigen::Index i = 0; i < r.size(); ++i)
     if (held(active[i])) rows.push_back(i);
   const Eigen::Index k = np + static_cast<Eigen::Index>(rows.size());
-  Matrix K = Matrix::Zero(n + k, n + k);
-  Vector rhs(n + k);
+  K.setZero(n + k, n + k);
+  rhs.resize(n + k);
   K.topLeftCorner(n, n) = p.H;
   rhs.head(n) = -p.g;
   if (np) {
@@ -172,11 +181,10 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
     rhs[n + np + static_cast<Eigen::Index>(j)] = active[i] > 0 ? r.hi[i] : r.lo[i];
   }
   K.topRightCorner(n, k) = K.bottomLeftCorner(k, n).transpose();
-  Eigen::PartialPivLU<Matrix> lu(K);
+  lu.compute(K);
   const auto diagonal = lu.matrixLU().diagonal();
   bool singular = false;
   for (Eigen::Index i = 0; i < diagonal.size(); ++i) singular |= diagonal[i] == 0.0;
-  Vector solution;
   if (!singular) {
     solution = lu.solve(rhs);
     if (!solution.allFinite()) return false;
@@ -214,7 +222,8 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
     next[at] = 0;
     return true;
   }
-  const Vector Gx = r.G * x;
+  thread_local Vector Gx;
+  Gx.noalias() = r.G * x;
   double violation = -INF;
   bool upper = false;
   for (Eigen::Index i = 0; i < r.size(); ++i) {
@@ -875,7 +884,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   }
   const Matrix& C = contacts ? C_rows : H;
   widen(held, C, l, u, x);
-  Rows shared;
+  Rows& shared = shared_;  // reused from step to step (its storage, not its contents)
   shared.make(C, l, u, held.lower, held.upper);
   Problem p;
   const Matrix I = Matrix::Identity(n, n);

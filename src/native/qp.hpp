@@ -124,6 +124,7 @@ class Cascade {
   std::vector<ActiveSet> guesses_, next_;
   std::vector<char> have_, next_have_;
   Vector hint_;
+  Rows shared_;  // the levels' rows [C; I], its storage kept from step to step
 };
 
 }  // namespace wmm_native::qp
