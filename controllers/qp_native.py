@@ -5,9 +5,10 @@ from the description :func:`law_spec` gives (the law's public parameters, one en
 ``nu`` coordinate), and records per sample the numbers of
 :meth:`controllers.qp.TaskSpaceQP.observe` in one row, which :func:`observed` splits into the
 same named series. It solves each QP from the previous step's active set and, where that
-fails, by the primal active-set method from the level's feasible start; it has no ProxQP
-path, so its ``qp_iterations`` are 0 and its ``qp_status`` is 0 (guessed), 2 (primal) or 5
-(kept), never 1, 3 or 4.
+fails, by ProxQP's dense solver (from the proxsuite wheel's headers, found at build time)
+and the primal active-set method, in the Python law's order; built without the headers it
+has the active-set paths alone. Its ``qp_iterations`` and ``qp_status`` follow the C++
+solver's own paths and can differ from the Python law's on single steps.
 
 With ``traction_mu`` or ``min_normal`` the description carries the robot's contact map
 (:attr:`wmm.model.contacts.GroundContacts.wrench_to_forces`); the core builds the contact
