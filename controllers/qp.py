@@ -20,7 +20,7 @@ from typing import ClassVar
 import numpy as np
 
 from controllers.base import TaskSpaceController
-from controllers.qp_bounds import acceleration_bounds
+from controllers.qp_bounds import acceleration_bounds, joint_columns
 from controllers.qp_cascade import Bounds, ContactRows, Outcome, TaskLevel, solve_cascade
 from wmm._validation import as_positive_gains, as_vector, check_positive
 from wmm.dynamics import terms
@@ -42,15 +42,6 @@ _NO_LIMIT = 1e300
 def _finite_or_inf(values: np.ndarray, sign: float) -> np.ndarray:
     """Pinocchio's "no limit" values (``+-DBL_MAX``, NaN) as ``sign * inf``."""
     return np.where(np.isfinite(values) & (np.abs(values) < _NO_LIMIT), values, sign * np.inf)
-
-
-def joint_columns(robot: MobileManipulator) -> list[tuple[str, int, int, int]]:
-    """``(name, column in nu, idx_q, nq)`` of every joint after the root, in ``nu`` order."""
-    column_of = {int(v): i for i, v in enumerate(robot.independent_v)}
-    model = robot.model
-    out = [(model.names[j], column_of[model.joints[j].idx_v], model.joints[j].idx_q,
-            model.joints[j].nq) for j in range(2, model.njoints)]
-    return sorted(out, key=lambda item: item[1])
 
 
 def urdf_position_limits(robot: MobileManipulator) -> tuple[np.ndarray, np.ndarray]:

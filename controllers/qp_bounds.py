@@ -29,6 +29,8 @@ import math
 
 import numpy as np
 
+from wmm.model.robot import MobileManipulator
+
 _INF = math.inf
 
 
@@ -177,5 +179,14 @@ def acceleration_bounds(q: np.ndarray, dq: np.ndarray, q_min: np.ndarray, q_max:
     return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
 
-__all__ = ["acceleration_bounds", "joint_bounds", "position_bounds", "velocity_bounds",
-           "viability_bounds"]
+def joint_columns(robot: MobileManipulator) -> list[tuple[str, int, int, int]]:
+    """``(name, column in nu, idx_q, nq)`` of every joint after the root, in ``nu`` order."""
+    column_of = {int(v): i for i, v in enumerate(robot.independent_v)}
+    model = robot.model
+    out = [(model.names[j], column_of[model.joints[j].idx_v], model.joints[j].idx_q,
+            model.joints[j].nq) for j in range(2, model.njoints)]
+    return sorted(out, key=lambda item: item[1])
+
+
+__all__ = ["acceleration_bounds", "joint_bounds", "joint_columns", "position_bounds",
+           "velocity_bounds", "viability_bounds"]

@@ -19,20 +19,19 @@ the rows of :func:`controllers.qp.contact_rows`, and the contact level of the ca
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
+from controllers.qp_bounds import joint_columns
 from wmm.specs import LawSpec, gains
 
-if TYPE_CHECKING:
-    from controllers.qp import TaskSpaceQP
 
+def law_spec(law: Any) -> LawSpec:
+    """The native core's description of ``law`` as it is now.
 
-def law_spec(law: TaskSpaceQP) -> LawSpec:
-    """The native core's description of ``law`` as it is now."""
-    from controllers.qp import joint_columns
-
+    ``law`` is a :class:`controllers.qp.TaskSpaceQP` (not imported: the law imports this).
+    """
     robot, n, dim = law.robot, law.robot.nu_size, law.tasks.dim
     index, lower, upper = np.zeros(n, dtype=int), np.full(n, -np.inf), np.full(n, np.inf)
     arm = {robot.model.names[j]: i for i, j in enumerate(robot.arm_joint_ids)}
