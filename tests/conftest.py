@@ -22,20 +22,30 @@ def shared(default: str):
     return scope
 
 
-#: Fixtures that run long closed loops or start a cluster, shared by the tests of a module.
-SHARED_RUNS = frozenset({"closed_form", "report", "lines", "paper_on_mujoco", "tiago_level",
-                         "paper_runs", "impedance_runs", "unperturbed", "payload_runs",
-                         "paper", "cluster", "run", "html", "setups"})
+def _module_shared(item: pytest.Item) -> bool:
+    """Whether the test uses a fixture its own module builds once for several tests.
+
+    Those are the long closed-loop runs and the clusters (a module- or session-scoped
+    fixture defined in the test's module).
+    """
+    info = getattr(item, "_fixtureinfo", None)
+    module = item.nodeid.split("::")[0]
+    for name in getattr(item, "fixturenames", ()):
+        definitions = info.name2fixturedefs.get(name) if info is not None else None
+        if definitions and definitions[-1].scope != "function" and (
+                definitions[-1].baseid == module):
+            return True
+    return False
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Keep a module's tests that use one of its long runs on one xdist worker.
+    """Keep a module's tests that share one of its long runs on one xdist worker.
 
     Under ``--dist loadgroup`` a group runs on one worker, so each long run is computed
     once, not once per worker that happens to receive one of its tests.
     """
     for item in items:
-        if SHARED_RUNS & set(getattr(item, "fixturenames", ())):
+        if _module_shared(item):
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
 
 
