@@ -57,6 +57,15 @@ class Scaled(TaskSpaceComputedTorque):
 
 NotALaw = 3
 LINE = PAPER_LINE
+
+from wmm.sim.plants.model import ModelPlant
+
+
+class HeavyPlant(ModelPlant):
+    """The model plant under a tenth more torque than commanded (a plant of one's own)."""
+
+    def step(self, tau, dt):
+        super().step(1.1 * tau, dt)
 '''
 
 
@@ -174,6 +183,11 @@ def test_a_law_s_axis_runs_the_law_with_that_keyword(laws):
      "is <class 'mylab_laws.Scaled'>, not a wmm.scenarios.Scenario"),
     ("", None, '"nowhere.toml"', "line 2: study.scenario: cannot read the scenario file"),
     ("[grid]\nki = [1.0]\n", None, None, "grid.ki: no controller of the study uses it"),
+    ("plant = 'mylab_laws:Scaled'\n", None, None,
+     "study.plant: plant 'mylab_laws:Scaled': is <class 'mylab_laws.Scaled'>, not a plant"),
+    ("plant = 'nowhere_xyz:Plant'\n", None, None,
+     "study.plant: plant 'nowhere_xyz:Plant': module 'nowhere_xyz' (for attribute 'Plant') "
+     "does not import"),
     ("[grid]\ndt = [0.002]\n", '"qp"', None,  # qp's dt: its horizon apart from the period
      "line 8: grid.dt: the run's period is [study] dt"),
 ])
@@ -197,6 +211,22 @@ def test_the_cli_refuses_a_bad_study_in_one_line_and_writes_nothing(laws, tmp_pa
     errors = [line for line in result.output.splitlines() if line.startswith("Error")]
     assert len(errors) == 1 and "line 9: zip.kp: 1 values, but zip.scale has 2" in errors[0]
     assert "Traceback" not in result.output and not out.exists()
+
+
+def test_a_study_runs_on_a_plant_of_one_s_own_named_module_attr(laws, tmp_path):
+    """The plant the spec names simulates every run: its 10 % more torque shows in the
+    result against the same study on the model plant."""
+    rows = {}
+    for plant in ("model", "mylab_laws:HeavyPlant"):
+        text = _study(f"plant = '{plant}'\n", '"computed-torque"')
+        out = tmp_path / plant.replace(":", "_")
+        wmm.studies.run(text, out, progress=False, workers=1)
+        rows[plant] = wmm.studies.load(out).iloc[0]
+    assert (rows["model"]["status"], rows["mylab_laws:HeavyPlant"]["status"]) == (
+        "completed", "completed")
+    assert rows["model"]["run_id"] != rows["mylab_laws:HeavyPlant"]["run_id"]
+    assert rows["mylab_laws:HeavyPlant"]["ee_error_max_after_transient"] != (
+        rows["model"]["ee_error_max_after_transient"])
 
 
 def test_a_declared_range_that_cannot_be_read_is_named(laws):

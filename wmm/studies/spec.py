@@ -4,7 +4,7 @@
 
     [study]
     scenario = "paper-line"              # wmm.scenarios
-    plant = "model"                      # or "mujoco"
+    plant = "model"                      # "mujoco", a registered plant or module:attr
     controllers = ["computed-torque", "integral"]
     duration = 10.0                      # [s], the scenario's when absent
     dt = 0.001                           # [s], the scenario's when absent
@@ -106,7 +106,7 @@ class Spec:
         name: A name for the study.
         scenario: The scenario: a registered name, ``module:attr``, or a scenario file's
             absolute path (:func:`wmm.scenarios.get` takes each).
-        plant: ``"model"`` or ``"mujoco"``.
+        plant: ``"model"``, ``"mujoco"``, a registered plant or ``module:attr``.
         controllers: The controllers' names.
         duration: Length of every run [s].
         dt: Control period [s].
@@ -498,7 +498,7 @@ class _Reader:
         """The validated study: its keys, its values, its size and its runs, in that order."""
         study = self.study()
         name, scenario, digest = self.scenario(study)
-        plant = self.choice("plant", study.get("plant", "model"), PLANTS)
+        plant = self.plant(study.get("plant", "model"))
         backend = self.choice("backend", study.get("backend", "auto"), BACKENDS)
         controllers = self.controllers(study.get("controllers", ["computed-torque"]))
         self.controller_names = controllers
@@ -785,6 +785,23 @@ class _Reader:
         if value not in options:
             raise self.fail("study", key, f"expected one of {', '.join(options)}, got "
                                           f"{value!r}")
+        return value
+
+    def plant(self, value: object) -> str:
+        """A plant's name, checked by importing it.
+
+        ``model``, ``mujoco``, one an installed package registers, or ``module:attr``.
+        """
+        from wmm.sim.perturbations import plant_class
+
+        if not isinstance(value, str) or not value:
+            raise self.fail("study", "plant", f"expected a plant's name (one of "
+                                              f"{', '.join(PLANTS)}, a registered one or "
+                                              f"module:attr), got {value!r}")
+        try:
+            plant_class(value)
+        except RegistryError as exc:
+            raise self.fail("study", "plant", str(exc)) from None
         return value
 
     def positive(self, key: str, value: object) -> float:
