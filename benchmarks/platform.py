@@ -51,7 +51,7 @@ def _run_case(scenario: str, duration: float, law_name: str | None, plant: str =
     """A whole run of ``scenario`` with the built-in computed torque or TaskImpedance."""
     sc = wmm.scenarios.get(scenario)
     setup = sc.setup()
-    duration = min(duration, 1.0) if quick else duration
+    duration = min(duration, 0.3) if quick else duration
     if law_name is None:
         law = _impedance_class()(setup.robot, setup.trajectory, tasks=setup.tasks)
     else:
@@ -74,7 +74,7 @@ def _run_case(scenario: str, duration: float, law_name: str | None, plant: str =
         return [Check("completed", float(result.status == "completed"), 1.0),
                 Check("on the plant asked for", float(on_mujoco), float(plant == "mujoco")),
                 Check("on the native loop", float(native_loop), float(native.AVAILABLE))]
-    return Prepared(call, [()], check, repeat_once=True, rounds=3 if quick else 5)
+    return Prepared(call, [()], check, repeat_once=True, rounds=1 if quick else 5)
 
 
 @REGISTRY.register(NATIVE_CT)
@@ -114,7 +114,7 @@ def _bare_mj_step(quick: bool) -> Prepared:
     plant.reset(setup.q0, setup.nu0)
     plant.set_period(1e-3)
     m, d, substeps = plant.model, plant.data, plant.parameters.substeps
-    periods = 1000 if quick else 40_000
+    periods = 300 if quick else 40_000
     start_q, start_v = d.qpos.copy(), d.qvel.copy()
 
     def call() -> None:
@@ -123,7 +123,7 @@ def _bare_mj_step(quick: bool) -> Prepared:
         for _ in range(periods):
             ctrl[:] = 0.0
             mujoco.mj_step(m, d, substeps)
-    return Prepared(call, [()], repeat_once=True, rounds=3 if quick else 5)
+    return Prepared(call, [()], repeat_once=True, rounds=1 if quick else 5)
 
 
 @REGISTRY.register("run/MuJoCo plant, native computed torque, paper 40 s", baseline=MJ_FLOOR)
@@ -148,8 +148,8 @@ def _client():
 
 
 def _study_case(controller: str, quick: bool) -> Prepared:
-    """100 runs (6 with --quick) of 2 s on the paper's line, a payload grid, 2 workers."""
-    count = 6 if quick else 100
+    """100 runs (4 with --quick) of 2 s on the paper's line, a payload grid, 2 workers."""
+    count = 4 if quick else 100
     spec = {"study": {"scenario": "paper-line", "controllers": [controller],
                       "duration": 2.0, "transient": 1.0},
             "grid": {"payload": [float(v) for v in np.linspace(0.0, 0.5, count)]}}
