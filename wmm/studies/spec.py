@@ -49,7 +49,6 @@ import hashlib
 import itertools
 import json
 import math
-import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -66,6 +65,7 @@ else:  # the same parser, before it joined the standard library
 from wmm.exceptions import InvalidArgumentError
 from wmm.registry import RegistryError
 from wmm.scenarios import controller_class, default_transient
+from wmm.scenarios.file import toml_line
 from wmm.studies.axes import (
     AXES,
     BUILTIN_LAWS,
@@ -474,25 +474,7 @@ class _Reader:
 
     def line(self, table: str, key: str | None) -> int | None:
         """The line of ``key`` in ``[table]`` (of the header when key is None)."""
-        if self.text is None:
-            return None
-        lines = self.text.splitlines()
-        header = re.compile(rf"^\s*\[\s*{re.escape(table)}\s*\]")
-        start = next((i for i, ln in enumerate(lines) if header.match(ln)), None)
-        if key is not None:
-            sub = re.compile(rf"^\s*\[\s*{re.escape(table)}\.{re.escape(key)}\s*\]")
-            found = next((i for i, ln in enumerate(lines) if sub.match(ln)), None)
-            if found is not None:
-                return found + 1
-        if key is None or start is None:
-            return None if start is None else start + 1
-        entry = re.compile(rf"^\s*\"?{re.escape(key)}\"?\s*[=.]")
-        for i in range(start + 1, len(lines)):
-            if re.match(r"^\s*\[", lines[i]):
-                break
-            if entry.match(lines[i]):
-                return i + 1
-        return start + 1
+        return None if self.text is None else toml_line(self.text, table, key)
 
     def spec(self, max_runs: int | None = None) -> Spec:
         """The validated study: its keys, its values, its size and its runs, in that order."""
