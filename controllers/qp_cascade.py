@@ -38,6 +38,7 @@ control step from.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -233,21 +234,11 @@ def relax_bounds(H: np.ndarray, h: np.ndarray, bounds: Bounds,
     bounded = np.flatnonzero(np.isfinite(bounds.lower) | np.isfinite(bounds.upper))
     x = np.linalg.solve(H, np.clip(h, bounds.torque_lower, bounds.torque_upper) - h)
     v = x[bounded] - np.clip(x[bounded], bounds.lower[bounded], bounds.upper[bounded])
-    anchor, iterations, cost, step = x, 0, np.inf, 0
-    for _ in range(MAX_PROXIMAL_STEPS):
-        step += 1
-        solution = solve(relaxation_problem(H, h, bounds, anchor), guess,
-                         np.concatenate((x, v)), "joint bounds (relaxed)")
-        iterations += solution.iterations
-        x, v = solution.x[:n], solution.x[n:]
-        previous, cost = cost, 0.5 * float(v.dot(v))
-        if (REGULARIZATION * abs(x - anchor).max() <= TOLERANCE * (1.0 + abs(v).max(initial=0.0))
-                or previous - cost <= TOLERANCE * (1.0 + cost)):
-            break
-        anchor, guess = x, solution.active
+    x, v, solution, step = _proximal(lambda anchor: relaxation_problem(H, h, bounds, anchor),
+                                     x, v, guess, "joint bounds (relaxed)")
     slack = np.zeros(n)
     slack[bounded] = v
-    return x, slack, solution._replace(iterations=iterations), step
+    return x, slack, solution, step
 
 
 def hold_bounds(x: np.ndarray, v: np.ndarray, bounds: Bounds) -> Held:
@@ -335,15 +326,29 @@ def soften(C: np.ndarray, l: np.ndarray, u: np.ndarray, E: np.ndarray, e: np.nda
     Returns:
         ``(x*, v*, solution, steps)``.
     """
-    n = C.shape[1]
-    x = start
-    Rx = R.dot(x)
+    Rx = R.dot(start)
     v = Rx - np.clip(Rx, lower, upper)
+    return _proximal(lambda anchor: soft_rows_problem(C, l, u, E, e, R, lower, upper, anchor),
+                     start, v, guess, what)
+
+
+def _proximal(problem_at: Callable[[np.ndarray], Problem], x: np.ndarray, v: np.ndarray,
+              guess: ActiveSet | None, what: str
+              ) -> tuple[np.ndarray, np.ndarray, Solution, int]:
+    """The proximal steps of a least-violation QP in ``(x, v)``, from the feasible ``(x, v)``.
+
+    ``problem_at(anchor)`` is the QP regularized towards ``anchor``; it is solved again,
+    anchored at its last ``x``, until ``eps |x - anchor| <= TOLERANCE (1 + |v|)`` or the
+    violation's cost stops falling.
+
+    Returns:
+        ``(x*, v*, solution, steps)``, the solution's iterations summed over the steps.
+    """
+    n = x.size
     anchor, iterations, cost, step = x, 0, np.inf, 0
     for _ in range(MAX_PROXIMAL_STEPS):
         step += 1
-        solution = solve(soft_rows_problem(C, l, u, E, e, R, lower, upper, anchor), guess,
-                         np.concatenate((x, v)), what)
+        solution = solve(problem_at(anchor), guess, np.concatenate((x, v)), what)
         iterations += solution.iterations
         x, v = solution.x[:n], solution.x[n:]
         previous, cost = cost, 0.5 * float(v.dot(v))
