@@ -548,6 +548,33 @@ bool within(const Matrix& C, const Vector& l, const Vector& u, const Vector& x) 
   return ((Cx.array() >= l.array()) && (Cx.array() <= u.array())).all();
 }
 
+// qp_cascade._proximal: the proximal steps of a least-violation QP in (x, v) from the
+// feasible (x, v), p.g's first n entries the pull towards the anchor; the last solution.
+Solution proximal(Problem& p, const Rows& rows, const ActiveSet* guess, const std::string& what,
+                  Vector& x, Vector& v, int& steps, int& iterations) {
+  const Eigen::Index n = x.size(), k = v.size();
+  Vector anchor = x, point(n + k);
+  double cost = INF;
+  Solution solution;
+  for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
+    ++steps;
+    p.g.head(n) = -REGULARIZATION * anchor;
+    point << x, v;
+    solution = solve(p, rows, guess, point, what);
+    iterations += solution.iterations;
+    x = solution.x.head(n);
+    v = solution.x.tail(k);
+    const double previous = cost;
+    cost = 0.5 * v.squaredNorm();
+    if (REGULARIZATION * abs_max(x - anchor) <= TOLERANCE * (1.0 + abs_max(v)) ||
+        previous - cost <= TOLERANCE * (1.0 + cost))
+      break;
+    anchor = x;
+    guess = &solution.active;
+  }
+  return solution;
+}
+
 // qp_cascade.soften (with soft_rows_problem): the least violation v* of the soft rows
 // lower <= R x <= upper under the hard rows l <= C x <= u and E x = e, from `start`.
 void soften(const Matrix& C, const Vector& l, const Vector& u, const Matrix& E, const Vector& e,
@@ -574,24 +601,7 @@ void soften(const Matrix& C, const Vector& l, const Vector& u, const Matrix& E, 
   x = start;
   const Vector Rx = R * x;
   v = Rx - Rx.cwiseMax(lower).cwiseMin(upper);
-  Vector anchor = x, point(n + k);
-  double cost = INF;
-  for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
-    ++steps;
-    p.g.head(n) = -REGULARIZATION * anchor;
-    point << x, v;
-    solution = solve(p, rows, guess, point, what);
-    iterations += solution.iterations;
-    x = solution.x.head(n);
-    v = solution.x.tail(k);
-    const double previous = cost;
-    cost = 0.5 * v.squaredNorm();
-    if (REGULARIZATION * abs_max(x - anchor) <= TOLERANCE * (1.0 + abs_max(v)) ||
-        previous - cost <= TOLERANCE * (1.0 + cost))
-      break;
-    anchor = x;
-    guess = &solution.active;
-  }
+  solution = proximal(p, rows, guess, what, x, v, steps, iterations);
 }
 
 // qp_cascade._hold_soft: the violated soft rows, and the others' bounds widened to R x.
@@ -834,26 +844,8 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     p.A.resize(0, n + k);
     p.b.resize(0);
     p.g = Vector::Zero(n + k);
-    Vector anchor = x, start(n + k);
-    double cost = INF;
-    const ActiveSet* g = guess(0);
-    Solution solution;
-    for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
-      ++solves;
-      p.g.head(n) = -REGULARIZATION * anchor;
-      start << x, v;
-      solution = solve(p, rows, g, start, "joint bounds (relaxed)");
-      iterations += solution.iterations;
-      x = solution.x.head(n);
-      v = solution.x.tail(k);
-      const double previous = cost;
-      cost = 0.5 * v.squaredNorm();
-      if (REGULARIZATION * abs_max(x - anchor) <= TOLERANCE * (1.0 + abs_max(v)) ||
-          previous - cost <= TOLERANCE * (1.0 + cost))
-        break;
-      anchor = x;
-      g = &solution.active;
-    }
+    const Solution solution =
+        proximal(p, rows, guess(0), "joint bounds (relaxed)", x, v, solves, iterations);
     worst = std::max(worst, solution.path);
     next_[0] = solution.active;
     next_have_[0] = 1;
