@@ -420,14 +420,14 @@ def test_a_run_that_always_kills_its_worker_is_failed_after_the_retries(tmp_path
 @pytest.mark.process
 def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
     spec = tmp_path / "study.toml"
-    # a run lasts seconds: runs are still to go when the first batch is written (at the
-    # latest flush_seconds = 5 s after the first run ends)
-    spec.write_text("[study]\nscenario='paper-line'\nbackend='python'\nduration=6.0\n"
-                    "transient=1.0\n[grid]\nkp=[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, "
+    # a part is written every two rows (--batch-size 2): ten runs are still to go when the
+    # first one is, and a run on the Python loop lasts a quarter of a second or more
+    spec.write_text("[study]\nscenario='paper-line'\nbackend='python'\nduration=0.5\n"
+                    "transient=0.25\n[grid]\nkp=[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, "
                     "11.0, 12.0, 13.0]\n")
     out = tmp_path / "study"
     command = [str(Path(sys.executable).with_name("wmm")), "sweep", str(spec), "--out",
-               str(out), "--workers", "1", "--no-progress"]
+               str(out), "--workers", "1", "--batch-size", "2", "--no-progress"]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True, preexec_fn=default_signals, start_new_session=True)
     while "dashboard" not in process.stdout.readline():

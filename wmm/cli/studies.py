@@ -19,12 +19,18 @@ from wmm.exceptions import WmmError
               help="Submit to a running Dask scheduler, e.g. tcp://host:8786.")
 @click.option("--retries", default=2, show_default=True, type=click.IntRange(min=0),
               help="Reschedule a run whose worker dies this many times, then fail it.")
+@click.option("--batch-size", default=16, show_default=True, type=click.IntRange(min=1),
+              help="Rows written together, as one Parquet part (a part is also written when "
+                   "its oldest row has waited --flush-seconds).")
+@click.option("--flush-seconds", default=5.0, show_default=True,
+              type=click.FloatRange(min=0.0, min_open=True),
+              help="Longest time a finished row waits to be written [s].")
 @click.option("--progress/--no-progress", default=True, show_default=True)
 @click.option("--max-runs", default=None, type=click.IntRange(min=1),
               help="The most runs the study may have [default: the spec's max_runs, or "
                    "100000].")
 def sweep(spec: Path, out_dir: Path, workers: int | None, scheduler: str | None, retries: int,
-          progress: bool, max_runs: int | None) -> None:
+          batch_size: int, flush_seconds: float, progress: bool, max_runs: int | None) -> None:
     """Run a study (a TOML spec) on Dask; its rows go to a Parquet dataset in --out."""
     from wmm import studies
 
@@ -34,7 +40,8 @@ def sweep(spec: Path, out_dir: Path, workers: int | None, scheduler: str | None,
         raise click.BadParameter(str(exc), param_hint="SPEC") from exc
     try:
         path = studies.run(study, out_dir, workers=workers, scheduler=scheduler,
-                           retries=retries, progress=progress, echo=click.echo)
+                           retries=retries, batch_size=batch_size, flush_seconds=flush_seconds,
+                           progress=progress, echo=click.echo)
     except (studies.StudyMismatchError, studies.StudyLockedError) as exc:
         raise click.UsageError(str(exc)) from exc
     except WmmError as exc:

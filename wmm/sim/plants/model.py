@@ -18,7 +18,6 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import solve_ivp
 
 from wmm.dynamics.terms import reduced_forward_dynamics
 from wmm.model.coordinates import planar_dexp_inv
@@ -143,6 +142,8 @@ def solve_ivp_run(robot: MobileManipulator, torque: TorqueFunction, q0: np.ndarr
         ``(t, configurations, nu, failure)``: the samples reached, and the solver's message
         when it stopped early (None otherwise).
     """
+    from scipy.integrate import solve_ivp  # here: it costs every `wmm` command 0.3 s to import
+
     coordinates = robot.coordinates
     data = robot.model.createData()
     S, ST, nv = robot.S_matrix, robot.ST_matrix, robot.nv
