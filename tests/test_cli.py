@@ -60,8 +60,8 @@ def test_simulate_runs_the_backend_asked_for(tmp_path):
     assert np.abs(runs["python"].q_pin - runs["native"].q_pin).max() < 1e-12
     result = CliRunner().invoke(main, ["simulate", "--duration", "0.05", "--no-plots",
                                        "--no-progress", "--backend", "native", "--mode",
-                                       "continuous", "--out", str(tmp_path / "continuous")])
+                                       "solve_ivp", "--out", str(tmp_path / "continuous")])
     assert result.exit_code == 0, result.output
-    assert ("note: wmm: the native loop runs mode 'zoh' only, not 'continuous'; "
-            "running the Python loop") in result.output
+    assert ("note: wmm: the native loop runs modes 'zoh' and 'continuous' only, not "
+            "'solve_ivp'; running the Python loop") in result.output
     assert "(python loop)" in result.output

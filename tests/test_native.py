@@ -171,6 +171,46 @@ def test_the_40_s_paper_run(paper_runs):
         python.meta["max_lateral_velocity"], rel=1e-6)
 
 
+@pytest.mark.parametrize("name, controller, perturbations, duration", [
+    # a wrench that starts and ends between samples, on a plant heavier than the model
+    ("paper-line", "computed-torque", Perturbations(
+        mismatch=Mismatch(payload=Payload(0.5)),
+        disturbances=(Wrench("ee", (0, 2.0, -5.0), (0, 0, 0), 0.3005, 0.6005),)), 1.0),
+    ("tiago-line", "computed-torque", None, 0.5),
+    ("paper-line", "qp", None, 0.5),  # a law that keeps each QP's last active set
+])
+def test_continuous_control_on_the_native_loop_is_the_python_run(name, controller,
+                                                                 perturbations, duration):
+    """The law in every RK4 stage, at the stage's time and state (mode "continuous"): the
+    native loop evaluates it in C++ at the same points as the Python loop (observed 2e-15 in
+    q on the paper's line over 3 s)."""
+    scenario = wmm.scenarios.get(name)
+    python, fast = _both(scenario, scenario.setup(), controller, perturbations,
+                         duration=duration, mode="continuous")
+    assert python.meta["mode"] == fast.meta["mode"] == "continuous"
+    _same_run(python, fast)
+    held = scenario.run(controller, perturbations, duration=duration, backend="native")
+    assert np.abs(held.tau - fast.tau).max() > 1e-6  # not the held torque's run
+
+
+def test_continuous_control_stops_at_a_stage_s_torque_as_the_python_loop():
+    setup = PAPER.setup()
+    python, fast = _both(PAPER, setup, duration=1.0, mode="continuous",
+                         gains={"kp": 1e6, "kd": 2e3})
+    assert python.status == fast.status == "diverged"
+    assert fast.meta["cause"] == python.meta["cause"]
+    _same_run(python, fast)
+
+
+def test_a_law_written_in_python_runs_continuous_control_on_the_python_loop():
+    setup = PAPER.setup()
+    law = _impedance_class()(setup.robot, setup.trajectory)
+    result = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.05, mode="continuous")
+    assert result.meta["backend"] == "python" and result.completed
+    assert "runs mode 'continuous' with the laws it implements only" in result.meta[
+        "backend_notice"]
+
+
 def test_tiago_s_line():
     scenario = wmm.scenarios.get("tiago-line")
     _same_run(*_both(scenario, scenario.setup(), duration=10.0))
@@ -267,8 +307,11 @@ def test_auto_takes_native_only_where_it_is_the_same(robot):
     law = PAPER.controller(setup=setup)
     assert wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1).meta["backend"] == "native"
     continuous = wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, mode="continuous")
-    assert continuous.meta["backend"] == "python"
-    assert "mode 'zoh' only" in continuous.meta["backend_notice"]
+    assert continuous.meta["backend"] == "native"
+    reference = wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, mode="solve_ivp")
+    assert reference.meta["backend"] == "python"
+    assert "modes 'zoh' and 'continuous' only, not 'solve_ivp'" in reference.meta[
+        "backend_notice"]
     plain = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), setup.q0, setup.nu0, 0.1)
     assert plain.meta["backend"] == "python"
     reference = setup.trajectory

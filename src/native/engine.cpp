@@ -119,6 +119,12 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
                       const PythonLaw* python_law) {
   auto& m = *impl_;
   check_run(spec, nq(), nu());
+  if (spec.continuous && (python_law != nullptr || spec.mujoco.model != 0 ||
+                          !spec.exact_sensor || spec.limits.size() || spec.lag > 0 ||
+                          spec.rate_limit > 0))
+    throw std::invalid_argument(
+        "continuous: runs the model plant with an exact sensor and actuator and a law the "
+        "core implements");
   const auto start_clock = std::chrono::steady_clock::now();
   const int n = spec.steps + 1, nq = m.plant_robot.model.nq, nu_size = m.plant_robot.nu;
   const int dim = m.stack.dim;
@@ -175,6 +181,29 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
   int recorded = 0;          // samples whose true state is recorded; out.count: whole ones
   bool have_terms = false;   // m.terms are the current sample's (the law's stack evaluated)
   Vector python_tau(nu_size);
+  const auto under_ceiling = [&spec](const Vector& tau, double at) {
+    const double peak = tau.cwiseAbs().maxCoeff();
+    if (!(peak <= spec.max_torque)) {
+      const std::string what = std::isfinite(peak)
+          ? "a torque of " + format(peak) + " N m, over the ceiling max_torque = " +
+                format(spec.max_torque)
+          : std::string("non-finite torques");
+      throw Failure("diverged",
+                    "the controller returned " + what + " at t = " + format6(at) + " s");
+    }
+  };
+  // continuous control (wmm.loop, mode "continuous": the model plant, an exact sensor and
+  // actuator, a law without state): the law at each RK4 stage's time and state
+  const Plant::StageTorque stage_torque = [&](double at, const Vector& q_s,
+                                              const Vector& nu_s) -> const Vector& {
+    m.controller.S.velocity(nu_s, v_m);
+    m.kin.pass(q_s, v_m);
+    m.stack.compute(m.kin, q_s, nu_s, at, m.terms);
+    const Vector& tau = m.law.compute(at, q_s, nu_s, m.terms, m.dyn, v_m);
+    under_ceiling(tau, at);
+    return tau;
+  };
+  const Plant::StageTorque* stages = spec.continuous ? &stage_torque : nullptr;
   try {
     for (int k = 0; k <= spec.steps; ++k) {
       t = k * spec.dt;
@@ -260,15 +289,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       }
       const Vector& tau_commanded =
           python_law ? python_tau : m.law.compute(t, q_m, nu_m, m.terms, m.dyn, v_m);
-      const double peak = tau_commanded.cwiseAbs().maxCoeff();
-      if (!(peak <= spec.max_torque)) {
-        const std::string what = std::isfinite(peak)
-            ? "a torque of " + format(peak) + " N m, over the ceiling max_torque = " +
-                  format(spec.max_torque)
-            : std::string("non-finite torques");
-        throw Failure("diverged",
-                      "the controller returned " + what + " at t = " + format6(t) + " s");
-      }
+      under_ceiling(tau_commanded, t);
       // the record of the tasks at the truth
       if (spec.shared) {
         out.x.row(k) = m.terms.value.transpose();
@@ -312,7 +333,7 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
         mujoco->step(applied, t, spec.dt, spec.disturbances);
         mujoco->read(q_next, nu_next);
       } else {
-        m.plant.step(q, nu, applied, t, spec.dt, q_next, nu_next);
+        m.plant.step(q, nu, applied, t, spec.dt, q_next, nu_next, stages);
       }
       q = q_next;
       nu = nu_next;

@@ -320,6 +320,7 @@ NB_MODULE(_native, m) {
       .field("lag", &RunSpec::lag)
       .field("disturbances", &RunSpec::disturbances)
       .field("shared", &RunSpec::shared)
+      .field("continuous", &RunSpec::continuous)
       .field("check_every", &RunSpec::check_every)
       .field("mujoco", &RunSpec::mujoco);
 

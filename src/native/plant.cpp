@@ -32,11 +32,11 @@ void Plant::acceleration(const Vector& q, const Vector& tau, const Vector& vel, 
 }
 
 void Plant::step(const Vector& q, const Vector& nu, const Vector& tau, double t, double dt,
-                 Vector& q_out, Vector& nu_out) {
+                 Vector& q_out, Vector& nu_out, const StageTorque* torque) {
   static const double fractions[3] = {0.5, 0.5, 1.0};
   static const double weights[4] = {1.0 / 6.0, 2.0 / 6.0, 2.0 / 6.0, 1.0 / 6.0};
   robot->S.velocity(nu, k_chart[0]);  // Jr(0) = I
-  acceleration(q, tau, k_chart[0], t, k_nu[0]);
+  acceleration(q, torque ? (*torque)(t, q, nu) : tau, k_chart[0], t, k_nu[0]);
   for (int stage = 1; stage < 4; ++stage) {
     const double h = fractions[stage - 1] * dt;
     u = k_chart[stage - 1] * h;
@@ -46,7 +46,8 @@ void Plant::step(const Vector& q, const Vector& nu, const Vector& tau, double t,
     robot->S.velocity(nu_stage, v);
     slope = v;
     planar_dexp_inv(u[0], u[1], u[2], v[0], v[1], v[2], slope[0], slope[1]);
-    acceleration(q_stage, tau, v, t + h, k_nu[stage]);
+    acceleration(q_stage, torque ? (*torque)(t + h, q_stage, nu_stage) : tau, v, t + h,
+                 k_nu[stage]);
   }
   u = weights[0] * k_chart[0];
   nu_stage = weights[0] * k_nu[0];

@@ -5,6 +5,7 @@
 #include "linalg.hpp"
 #include "robot.hpp"
 
+#include <functional>
 #include <vector>
 
 namespace wmm_native {
@@ -25,9 +26,13 @@ struct Plant {
   void acceleration(const Vector& q, const Vector& tau, const Vector& vel, double t,
                     Vector& out);
 
-  // ModelPlant.step with held torques: y = (chart displacement, nu), slopes k_s.
+  // The law's torque at a stage's time and state (continuous control).
+  using StageTorque = std::function<const Vector&(double, const Vector&, const Vector&)>;
+
+  // ModelPlant.step with held torques `tau`, or with `torque` evaluated at every stage (the
+  // first too, as the Python plant does): y = (chart displacement, nu), slopes k_s.
   void step(const Vector& q, const Vector& nu, const Vector& tau, double t, double dt,
-            Vector& q_out, Vector& nu_out);
+            Vector& q_out, Vector& nu_out, const StageTorque* torque = nullptr);
 };
 
 }  // namespace wmm_native

@@ -150,6 +150,7 @@ struct RunSpec {
   double rate_limit = 0.0, lag = 0.0;
   std::vector<DisturbanceSpec> disturbances;
   bool shared = true;  // the controller's model is the plant's and the sensor exact
+  bool continuous = false;  // the law in every RK4 stage (mode "continuous"), else held
   int check_every = 250;
   MujocoSpec mujoco;   // the MuJoCo plant to step (its model 0: the model plant)
 };

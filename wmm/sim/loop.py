@@ -448,7 +448,8 @@ def _run_native(run: _Run, recorder: Recorder,
     in_python = native.runs_in_python(controller)
     law = native_callback(controller, run.limits, recorder.record_series) if in_python else None
     out, raised = native.run(run.robot, controller, run.plant, sensor, run.actuator, run.q,
-                             run.nu, run.steps, run.dt, run.limits, shared, law)
+                             run.nu, run.steps, run.dt, run.limits, shared, law,
+                             continuous=run.integration.mode == "continuous")
     measured = not sensor.exact
     recorder.adopt({"q_pin": out.q, "q_measured": out.q_measured if measured else None,
                     "nu_measured": out.nu_measured if measured else None, "t": out.t,

@@ -246,8 +246,8 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
     """
     if not AVAILABLE:
         return REASON
-    if mode != "zoh":
-        return f"runs mode 'zoh' only, not {mode!r}"
+    if mode not in ("zoh", "continuous"):
+        return f"runs modes 'zoh' and 'continuous' only, not {mode!r}"
     for part, what in ((plant, "plant"), (sensor, "sensor"), (actuator, "actuator")):
         if part.native_spec() is None:
             return f"has no {what} {type(part).__name__}" + (
@@ -257,6 +257,9 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
         return why
     if getattr(controller, "tasks", None) is None or getattr(controller, "robot", None) is None:
         return "runs task-space laws only, not a plain function"
+    if mode == "continuous" and runs_in_python(controller):
+        return ("runs mode 'continuous' with the laws it implements only, not one written in "
+                "Python")
     try:
         pool = _engines(controller, robot)
         control = _control_specs(controller)  # as it is now: refused here when unsupported
@@ -364,14 +367,17 @@ def _disturbances(robot, wrenches) -> list[_native.DisturbanceSpec]:
 # --------------------------------------------------------------------------- the loop
 def run(robot, controller, plant: Plant, sensor: Sensor, actuator: Actuator,
         q: np.ndarray, nu: np.ndarray, steps: int, dt: float, limits, shared: bool,
-        law: Callable | None = None) -> tuple[_native.RunOutput, BaseException | None]:
+        law: Callable | None = None, continuous: bool = False
+        ) -> tuple[_native.RunOutput, BaseException | None]:
     """Run the closed loop in C++ (the interpreter's lock released); return its record.
 
     The run takes the controller's description as it is now (_control_specs). The sensor's
     noise is drawn in Python (``sensor.reset``) so both loops see the same. With ``law`` (a
     law written in Python, :func:`wmm.sim.law.native_callback`), the core calls it once per
     period, the lock taken for the call; the record's status ``law-raised`` then says it
-    raised, and the exception returned beside the record is what it raised.
+    raised, and the exception returned beside the record is what it raised. ``continuous``
+    evaluates the law in every RK4 stage (mode ``"continuous"``: the model plant, exact parts,
+    a law the core implements).
     """
     if sensor.exact is False:
         sensor.reset(steps, dt)
@@ -389,7 +395,8 @@ def run(robot, controller, plant: Plant, sensor: Sensor, actuator: Actuator,
         parts["mujoco"] = _spec("MujocoSpec", **mujoco)
     spec = _spec("RunSpec", steps=int(steps), dt=float(dt), q0=np.array(q), nu0=np.array(nu),
                  max_torque=float(limits.max_torque), max_rate=float(limits.max_rate),
-                 max_distance=float(limits.max_distance), shared=bool(shared), **parts)
+                 max_distance=float(limits.max_distance), shared=bool(shared),
+                 continuous=bool(continuous), **parts)
     raised = None
     with _borrowed(controller, robot, _control_specs(controller)) as engine:
         if law is None:
