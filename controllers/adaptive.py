@@ -148,6 +148,7 @@ class AdaptivePayload(TaskSpaceComputedTorque):
     """
 
     name = "adaptive"
+    _native_kind = "adaptive"
     stateful = True
     parameter_names = ("kp", "kd", "forgetting_time", "initial_covariance", "observer_gain",
                        "max_offset", "null_damping", "posture", "posture_gain")
@@ -174,6 +175,14 @@ class AdaptivePayload(TaskSpaceComputedTorque):
         self.observer = MomentumIntegrator(self.observer_gain)
         self.filter = MomentumIntegrator(self.observer_gain)
         self.reset()
+
+    def _native_extras(self) -> dict:
+        return {"observer_gain": float(self.observer_gain),
+                "payload_joint": int(self.regressor.joint),
+                "forgetting_time": float(self.forgetting_time),
+                "initial_covariance": float(self.initial_covariance),
+                "max_offset": float(self.max_offset),
+                "limits": None if self.limits is None else np.array(self.limits, dtype=float)}
 
     def reset(self) -> None:
         """Forget the estimates (a run starts)."""

@@ -17,6 +17,7 @@ from conftest import random_paper_state, shared
 
 import wmm
 from controllers import TaskSpaceComputedTorque
+from controllers.adaptive import AdaptivePayload
 from wmm import paper
 from wmm.dynamics import terms
 from wmm.dynamics.state import State
@@ -552,9 +553,14 @@ def test_a_law_written_in_python_runs_on_the_native_loop_as_on_the_python_one(im
     _same_run(python, fast)
 
 
+class AdaptiveInPython(AdaptivePayload):
+    """The adaptive law as a subclass: no native description, its code runs in Python."""
+
+
 @pytest.mark.parametrize("controller, perturbations", [
-    ("pd-gravity", None), ("resolved-rate", None), ("adaptive", None),
-    ("adaptive", Perturbations(Mismatch(payload=Payload(0.25)), effort_limit=60.0)),
+    ("pd-gravity", None), ("resolved-rate", None), ("test_native:AdaptiveInPython", None),
+    ("test_native:AdaptiveInPython",
+     Perturbations(Mismatch(payload=Payload(0.25)), effort_limit=60.0)),
     ("pd-gravity", Perturbations(position_noise=1e-4, rate_noise=1e-3, delay=3, seed=2)),
     ("resolved-rate", Perturbations(disturbances=(Wrench("ee", (0, 0, -3), (0, 0, 0), 0.2,
                                                          0.6),))),
@@ -568,6 +574,29 @@ def test_every_law_without_a_native_description_runs_the_same_on_both_loops(
     python, fast = _both(PAPER, setup, controller, perturbations, duration=1.0)
     assert fast.meta["law_in"] == "python"
     _same_run(python, fast)
+
+
+@pytest.mark.parametrize("name, plant, perturbations, duration", [
+    ("paper-line", "model", Perturbations(Mismatch(payload=Payload(0.5)), effort_limit=60.0),
+     2.0),
+    ("tiago-line", "model", Perturbations(Mismatch(payload=Payload(1.0))), 1.0),
+    ("paper-line", "mujoco", None, 0.5),  # wheels the model lacks: the projection acts
+])
+def test_the_adaptive_law_runs_natively_as_in_python(name, plant, perturbations, duration):
+    """The adaptive law in C++ (its payload regressor's four models, the filters, recursive
+    least squares, the projection onto physical payloads): the same run as its Python code,
+    the estimates included (observed 7e-15 in q on the paper's line)."""
+    scenario = wmm.scenarios.get(name)
+    setup = scenario.setup()
+    runs = [scenario.run("adaptive", perturbations, plant, duration=duration, setup=setup,
+                         backend=backend) for backend in ("python", "native")]
+    python, fast = runs
+    assert fast.meta["backend"] == "native" and "law_in" not in fast.meta
+    _same_run(python, fast, atol=1e-9 if name == "tiago-line" else 1e-10)
+    estimate = fast.series["payload_estimate"]
+    assert np.abs(estimate).max() > 1e-3  # the estimates moved: the law adapted
+    if name == "paper-line" and plant == "model":  # it learned the payload's mass
+        assert estimate[-1, 0] == pytest.approx(perturbations.mismatch.payload.mass, rel=0.5)
 
 
 def test_a_law_in_python_on_tiago_s_eight_rows(tiago_level):

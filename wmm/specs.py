@@ -16,7 +16,7 @@ import numpy as np
 
 TaskKind = Literal["position", "orientation", "posture"]
 TrajectoryKind = Literal["none", "line", "circle", "figure_eight", "spline"]
-LawKind = Literal["computed_torque", "integral", "observer", "qp"]
+LawKind = Literal["computed_torque", "integral", "observer", "qp", "adaptive"]
 
 
 @dataclass(frozen=True)
@@ -84,7 +84,7 @@ class LawSpec:
     """A law of the computed-torque family or the ``qp`` law, as its gains are now.
 
     Attributes:
-        kind: ``computed_torque``, ``integral``, ``observer`` or ``qp``.
+        kind: ``computed_torque``, ``integral``, ``observer``, ``qp`` or ``adaptive``.
         kp: Proportional gains, one per task row [1/s^2].
         kd: Derivative gains, one per task row [1/s].
         max_condition: Largest condition number of a task matrix the law inverts.
@@ -92,7 +92,11 @@ class LawSpec:
         posture_gain: Null-space posture gain [1/s^2].
         posture: Null-space posture (the joints after ``phi``) [rad, m], or None.
         ki: The integral law's gains, one per row [1/s].
-        observer_gain: The observer's gain [1/s].
+        observer_gain: The observer's gain [1/s] (the adaptive law's filter's too).
+        payload_joint: adaptive: the joint carrying the payload (its id).
+        forgetting_time: adaptive: the least squares' forgetting time T_f [s].
+        initial_covariance: adaptive: ``P_0 = p_0 I`` [kg^2].
+        max_offset: adaptive: the farthest the payload's centre lies from its joint [m].
         limits: The law's knowledge of the effort limits [N m, N], or None.
         dt: qp: the joint bounds' horizon, the control period [s].
         torque_lower: qp: the torque bounds per ``nu`` entry [N m, N] (``-inf``: none).
@@ -120,6 +124,10 @@ class LawSpec:
     posture: np.ndarray | None = None
     ki: np.ndarray | None = None
     observer_gain: float = 20.0
+    payload_joint: int = 0
+    forgetting_time: float = 5.0
+    initial_covariance: float = 1.0
+    max_offset: float = 0.5
     limits: np.ndarray | None = None
     dt: float | None = None
     torque_lower: np.ndarray | None = None

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <utility>
 
 namespace wmm_native {
 
@@ -107,6 +108,32 @@ Law::Law(LawSpec s, const Robot& robot_, int dim)
     }
   }
   observer.gain = spec.observer_gain;
+  if (spec.kind == LawKind::adaptive) {
+    if (spec.payload_joint < 1 || spec.payload_joint >= robot_.model.njoints)
+      throw InvalidArgument("payload_joint: expected a joint id in [1, " +
+                            std::to_string(robot_.model.njoints) + ")");
+    for (const auto& [value, name] : {std::pair{spec.forgetting_time, "forgetting_time"},
+                                      std::pair{spec.initial_covariance, "initial_covariance"},
+                                      std::pair{spec.max_offset, "max_offset"},
+                                      std::pair{spec.observer_gain, "observer_gain"}})
+      if (!(value > 0.0 && std::isfinite(value)))
+        throw InvalidArgument(std::string(name) + ": expected a positive finite number");
+    // PayloadRegressor: a unit mass at `lever` with no rotational inertia about the joint's
+    // origin (an inertia about the centre of mass that is not physical, and that the
+    // algorithms, linear in the inertias, do not mind)
+    for (int k = 0; k < 4; ++k) {
+      pin::Model model = robot_.model;
+      for (auto& inertia : model.inertias) inertia = pin::Inertia::Zero();
+      const Vector3 lever = k == 0 ? Vector3::Zero() : Vector3(Vector3::Unit(k - 1));
+      const Matrix3 rotational =
+          -(lever.squaredNorm() * Matrix3::Identity() - lever * lever.transpose());
+      model.inertias[spec.payload_joint] =
+          pin::Inertia(1.0, lever, pin::Symmetric3(rotational));
+      payload_models.push_back(model);
+    }
+    for (const auto& model : payload_models) payload_datas.emplace_back(model);
+    regressor_filter.gain = spec.observer_gain;
+  }
   reset(dim);
 }
 
@@ -117,6 +144,12 @@ void Law::reset(int dim) {
   observer.reset();
   tau_last = Vector::Zero(robot->nu);
   estimate = Vector::Zero(robot->nu);
+  if (spec.kind == LawKind::adaptive) {
+    regressor_filter.reset();
+    theta = Vector::Zero(4);
+    covariance = spec.initial_covariance * Matrix::Identity(4, 4);
+    have_estimate_t = false;
+  }
   if (spec.kind == LawKind::qp) {
     const int levels = static_cast<int>(qp_settings.level_rows.size());
     cascade.reset(robot->nu, levels);
@@ -221,6 +254,7 @@ const Vector& Law::compute(double t, const Vector& q, const Vector& nu, Terms& t
     xi = xi_new;
     return tau;
   }
+  if (spec.kind == LawKind::adaptive) return adaptive(t, q, nu, terms, dyn, v);
   // the disturbance observer
   dyn.coriolis_gravity(q, v);
   const Vector p = dyn.H * nu;
@@ -235,14 +269,97 @@ const Vector& Law::compute(double t, const Vector& q, const Vector& nu, Terms& t
   return tau;
 }
 
+void Law::payload_terms(const Vector& q, const Vector& v) {
+  const auto& S = robot->S;
+  for (int k = 0; k < 4; ++k) {
+    const pin::Model& model = payload_models[k];
+    pin::Data& data = payload_datas[k];
+    calls::crba(model, data, q);
+    S.congruence(data.M, payload_H[k]);
+    payload_C[k].noalias() = S.dense.transpose() * (calls::coriolis(model, data, q, v) * S.dense);
+    S.project(calls::gravity(model, data, q), payload_G[k]);
+  }
+  for (int k = 1; k < 4; ++k) {  // a first moment: the difference of two unit models
+    payload_H[k] -= payload_H[0];
+    payload_C[k] -= payload_C[0];
+    payload_G[k] -= payload_G[0];
+  }
+}
+
+namespace {
+
+// controllers.adaptive.physical_payload: the payload nearest theta with |m c| <= r m
+void physical_payload(Vector& theta, double r) {
+  const double m = theta[0], norm = theta.tail<3>().norm();
+  if (norm <= r * m) return;
+  if (r * norm <= -m) {
+    theta.setZero();
+    return;
+  }
+  const double mass = (m + r * norm) / (1.0 + r * r);
+  theta.tail<3>() *= r * mass / norm;
+  theta[0] = mass;
+}
+
+}  // namespace
+
+const Vector& Law::adaptive(double t, const Vector& q, const Vector& nu, Terms& terms,
+                            Dynamics& dyn, const Vector& v) {
+  const int n = robot->nu;
+  dyn.coriolis_gravity(q, v);
+  const Vector p = dyn.H * nu;
+  const Vector beta = dyn.C.transpose() * nu - dyn.g;
+  const Vector r = observer.update(t, p, beta, tau_last);
+  payload_terms(q, v);
+  // each parameter's filtered torque: momentum -(H_i nu), force -(C_i^T nu - G_i)
+  filter_p.resize(4 * n);
+  filter_beta.resize(4 * n);
+  for (int k = 0; k < 4; ++k) {
+    filter_p.segment(k * n, n).noalias() = -(payload_H[k] * nu);
+    filter_beta.segment(k * n, n).noalias() = -(payload_C[k].transpose() * nu - payload_G[k]);
+  }
+  filter_u = Vector::Zero(4 * n);
+  W = Eigen::Map<const Matrix>(regressor_filter.update(t, filter_p, filter_beta, filter_u)
+                                   .data(), n, 4);
+  if (have_estimate_t && t > estimate_t) {  // recursive least squares with forgetting
+    const double forgetting = std::exp(-(t - estimate_t) / spec.forgetting_time);
+    const Matrix PWT = covariance * W.transpose();
+    const Matrix A = forgetting * Matrix::Identity(n, n) + W * PWT;
+    const Matrix gain = A.partialPivLu().solve(PWT.transpose()).transpose();
+    residual = r - W * theta;
+    theta += gain * residual;
+    Matrix P = (covariance - gain * W * covariance) / forgetting;
+    P = 0.5 * (P + P.transpose()).eval();
+    const double trace = P.trace(), cap = 4.0 * spec.initial_covariance;
+    covariance = trace > cap ? Matrix(P * (cap / trace)) : P;
+    physical_payload(theta, spec.max_offset);
+  }
+  have_estimate_t = true;
+  estimate_t = t;
+  H_hat = dyn.H;
+  h_hat = dyn.h;
+  for (int k = 0; k < 4; ++k) {
+    H_hat += theta[k] * payload_H[k];
+    h_hat += theta[k] * (payload_C[k] * nu + payload_G[k]);
+  }
+  command = -spec.kd.cwiseProduct(terms.error_rate) - spec.kp.cwiseProduct(terms.error) -
+            terms.drift;
+  torque(q, nu, terms.J, command, H_hat, h_hat);
+  tau_last = spec.limits.size() ? Vector(tau.cwiseMax(-spec.limits).cwiseMin(spec.limits))
+                                : tau;
+  return tau;
+}
+
 int Law::series_size() const {
   if (spec.kind == LawKind::qp) return static_cast<int>(qp_series.size());
+  if (spec.kind == LawKind::adaptive) return 4;
   return spec.kind == LawKind::integral ? static_cast<int>(xi.size())
                                         : (spec.kind == LawKind::observer ? robot->nu : 0);
 }
 
 const Vector& Law::series() const {
   if (spec.kind == LawKind::qp) return qp_series;
+  if (spec.kind == LawKind::adaptive) return theta;
   return spec.kind == LawKind::integral ? xi : estimate;
 }
 

@@ -34,6 +34,19 @@ struct Law {
   // observer (controllers.observer.DisturbanceObserver)
   MomentumIntegrator observer;
   Vector tau_last, estimate;
+  // adaptive (controllers.adaptive.AdaptivePayload): the payload regressor's models (every
+  // inertia zero but the payload's, one unit parameter each), the filter of its columns
+  // (W, column-major), the estimates and their covariance
+  std::vector<pin::Model> payload_models;
+  std::vector<pin::Data> payload_datas;
+  Matrix payload_H[4], payload_C[4];
+  Vector payload_G[4];
+  MomentumIntegrator regressor_filter;
+  Vector theta, filter_p, filter_beta, filter_u, residual;
+  Matrix covariance, W, H_hat;
+  Vector h_hat;
+  bool have_estimate_t = false;
+  double estimate_t = 0.0;
   // qp (controllers.qp.TaskSpaceQP)
   qp::Settings qp_settings;
   qp::Cascade cascade;
@@ -66,8 +79,15 @@ struct Law {
   // joints (controllers.qp.null_space_acceleration), into acceleration0.
   void null_space_acceleration(const Vector& q, const Vector& nu);
 
-  // The law's own series (the integral state, the disturbance estimate, the qp record), or
-  // none.
+  // controllers.adaptive.PayloadRegressor.terms: H_i, C_i, G_i of the reduced model.
+  void payload_terms(const Vector& q, const Vector& v);
+
+  // controllers.adaptive.AdaptivePayload.compute after the task terms.
+  const Vector& adaptive(double t, const Vector& q, const Vector& nu, Terms& terms,
+                         Dynamics& dyn, const Vector& v);
+
+  // The law's own series (the integral state, the disturbance estimate, the payload
+  // estimate, the qp record), or none.
   int series_size() const;
   const Vector& series() const;
 };

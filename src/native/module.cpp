@@ -193,7 +193,8 @@ NB_MODULE(_native, m) {
       .value("computed_torque", LawKind::computed_torque)
       .value("integral", LawKind::integral)
       .value("observer", LawKind::observer)
-      .value("qp", LawKind::qp);
+      .value("qp", LawKind::qp)
+      .value("adaptive", LawKind::adaptive);
 
   // ------------------------------------------------------------------------- descriptions
   Spec<JointSpec>(m, "JointSpec", "One joint of a model, as Pinocchio describes it.")
@@ -253,6 +254,10 @@ NB_MODULE(_native, m) {
              .field("posture", &LawSpec::posture)
              .field("posture_gain", &LawSpec::posture_gain)
              .field("observer_gain", &LawSpec::observer_gain)
+             .field("payload_joint", &LawSpec::payload_joint)
+             .field("forgetting_time", &LawSpec::forgetting_time)
+             .field("initial_covariance", &LawSpec::initial_covariance)
+             .field("max_offset", &LawSpec::max_offset)
              .field("limits", &LawSpec::limits)
              .field("max_condition", &LawSpec::max_condition)
              .field("dt", &LawSpec::dt)

@@ -21,7 +21,7 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 // The kinds of task (wmm.tasks), of trajectory (wmm.trajectories) and of law (controllers).
 enum class TaskKind { position, orientation, posture };
 enum class TrajectoryKind { none, line, circle, figure_eight, spline };
-enum class LawKind { computed_torque, integral, observer, qp };
+enum class LawKind { computed_torque, integral, observer, qp, adaptive };
 
 // One joint of the model, as Pinocchio's Python side describes it (wmm/native.py).
 struct JointSpec {
@@ -87,6 +87,9 @@ struct LawSpec {
   Vector posture;  // empty: damping only
   double posture_gain = 1.0;
   double observer_gain = 20.0;
+  // the adaptive law (controllers.adaptive.AdaptivePayload)
+  int payload_joint = 0;  // the joint carrying the payload (its id)
+  double forgetting_time = 5.0, initial_covariance = 1.0, max_offset = 0.5;
   Vector limits;  // the law's knowledge of the effort limits (empty: none)
   double max_condition = 1e8;  // the controller robot's limit on a task matrix's condition
   // the qp law (controllers.qp.TaskSpaceQP), per nu entry unless said: +-inf for none

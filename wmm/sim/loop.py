@@ -430,7 +430,8 @@ def _record_tasks(recorder: Recorder, k: int, t: float, truth: State,
 
 
 #: The law's series of the native loop's record, by the law's kind.
-_NATIVE_SERIES = {"integral": "integral_state", "observer": "disturbance_estimate"}
+_NATIVE_SERIES = {"integral": "integral_state", "observer": "disturbance_estimate",
+                  "adaptive": "payload_estimate"}
 
 
 def _run_native(run: _Run, recorder: Recorder,
