@@ -297,9 +297,17 @@ def test_the_model_s_normals_are_mujoco_s_after_50_ms(lines, name):
     # within 2 % or 2 N; observed 0.47 % (0.96 N, paper) and 8e-3 N (TIAGo)
     ratio = np.abs(model - truth) / np.maximum(0.02 * np.abs(truth), 2.0)
     assert ratio.max() <= 1.0
-    # before, the contacts settle: MuJoCo's forces ring, the model's do not
     early = ~late
-    assert np.abs(result.contact_normal[early] - result.contact_normal_model[early]).max() > 10
+    gap = np.abs(result.contact_normal[early] - result.contact_normal_model[early]).max()
+    if name == "paper":
+        # before, computed torque asks more than the floor gives (the paper's pose starts
+        # 1.98 m off): the wheels slide and hop, off the model
+        assert gap > 10
+    else:
+        # TIAGo's law asks little: the plant starts settled on its contacts, and the model
+        # holds from the first sample (observed 1.2 N at t = 0)
+        assert np.all(np.abs(model - truth) <= np.maximum(0.02 * np.abs(truth), 2.0))
+        assert gap <= 2.0
 
 
 @pytest.mark.parametrize("name", ["paper", "tiago"])

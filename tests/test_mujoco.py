@@ -46,6 +46,11 @@ def test_mujoco_s_terms_are_the_reduced_model_with_the_added_inertia(robot, rng)
         q = paper.q_from_paper(robot, qp, wheel_angles=rng.uniform(-3, 3, 2))
         T = _projection(plant, q)
         plant.reset(q, nu)
+        # the reduced model is planar: compare on the level platform (reset sinks and tilts
+        # it by a few um and urad, to where its contacts hold it)
+        d.qpos[2:7] = 0.0, *pin.Quaternion(pin.rpy.rpyToMatrix(0, 0, np.arctan2(
+            q[3], q[2]))).coeffs()[[3, 0, 1, 2]]
+        mujoco.mj_forward(m, d)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M)
         H_truth = S.T @ pin.crba(plant.truth, truth_data, q) @ S
@@ -282,3 +287,40 @@ def test_a_robot_without_casters_runs_without_the_model_s_contact_forces(robot):
     plant.reset(paper.q_from_paper(bare, wmm.scenarios.PAPER_QP0), np.zeros(5))
     observed = plant.observe()
     assert observed["contact_normal"].shape == (2,) and "contact_normal_model" not in observed
+
+
+@pytest.mark.parametrize("name", ["paper", "tiago"])
+def test_the_plant_starts_resting_on_its_contacts(robot, name):
+    """Reset puts the platform as deep in the floor, and as tilted, as its weight sinks it:
+    under the torques that hold the robot still (RNEA at rest on MuJoCo's inertias) MuJoCo's
+    normals carry its weight from the first step and are the model's to 0.5 N, the platform
+    neither sinks nor rises nor tilts further (from a few urad), and it reports the state it
+    was given. Started touching but not sunk, the normals are 0 and the platform falls into
+    the floor over the first steps."""
+    from wmm.dynamics import State, terms
+    from wmm.model.robots import tiago
+
+    if name == "tiago":
+        robot = tiago()
+        scenario = wmm.scenarios.get("tiago-line")
+        q0 = paper.q_from_paper(robot, scenario.initial(robot))
+    else:
+        q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
+    q0 = np.array(q0)
+    q0[2:4] = np.cos(0.7), np.sin(0.7)  # any heading
+    plant = MuJoCoPlant(robot)
+    plant.reset(q0, np.zeros(robot.nu_size))
+    np.testing.assert_allclose(plant.q, q0, rtol=0, atol=1e-12)
+    hold = terms.bias(State(plant.truth_robot, plant.q, plant.nu))
+    height, tilt = plant.data.qpos[2], float(plant.observe()["tilt"])  # a few urad
+    weight = float(np.sum(plant.model.body_mass)) * 9.81
+    for step in range(20):
+        plant.step(hold, 1e-3)
+        if step in (0, 19):  # the first step, and later
+            observed = plant.observe()
+            assert observed["contact_normal"].sum() == pytest.approx(weight, rel=1e-4)
+            np.testing.assert_allclose(observed["contact_normal"],
+                                       observed["contact_normal_model"], rtol=0, atol=0.5)
+            assert abs(plant.data.qpos[2] - height) < 1e-8
+            assert abs(float(observed["tilt"]) - tilt) < 1e-8
+            assert np.abs(observed["slip_longitudinal"]).max() < 1e-5

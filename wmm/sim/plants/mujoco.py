@@ -524,20 +524,27 @@ class MuJoCoPlant(Plant):
 
     # ------------------------------------------------------------------ running
     def reset(self, q0: np.ndarray, nu0: np.ndarray) -> None:
-        """Put the platform on the floor at ``(q0, nu0)``, rolling without slip, at time 0."""
+        """Put the platform on the floor at ``(q0, nu0)``, rolling without slip, at time 0.
+
+        The platform starts sunk into the floor as far as it rests there (:meth:`_settle`):
+        its contacts carry the robot's weight from the first step, as they would on a robot
+        that stood before the run, whatever the law's first torque.
+        """
         mujoco, m, d = self._mujoco, self.model, self.data
         q0, nu0 = self.robot.check_state(q0, nu0)
         mujoco.mj_resetData(m, d)
         phi = math.atan2(q0[3], q0[2])
         d.qpos[:3] = q0[0], q0[1], 0.0
         d.qpos[3:7] = math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2)
+        coordinates = self.robot.coordinates
+        for j, (qadr, _) in self._joint_address.items():
+            d.qpos[qadr] = coordinates.joint_position(q0, j)
+        self._settle(phi)
         v = self.robot.S_matrix.dot(nu0)
         d.qvel[:3] = math.cos(phi) * v[0] - math.sin(phi) * v[1], \
             math.sin(phi) * v[0] + math.cos(phi) * v[1], 0.0
         d.qvel[3:6] = 0.0, 0.0, v[2]
-        coordinates = self.robot.coordinates
-        for j, (qadr, dadr) in self._joint_address.items():
-            d.qpos[qadr] = coordinates.joint_position(q0, j)
+        for j, (_, dadr) in self._joint_address.items():
             d.qvel[dadr] = v[self.robot.model.joints[j].idx_v]
         mujoco.mj_forward(m, d)
         self._tau = np.zeros(self.robot.nu_size)
@@ -545,6 +552,57 @@ class MuJoCoPlant(Plant):
         self.t, self.steps = 0.0, 0
         self._dt = None
         self._read()
+
+    def _settle(self, phi: float) -> None:
+        """Sink and tilt the platform at heading ``phi`` [rad] to where its contacts hold it.
+
+        MuJoCo's contacts are springs: a body resting on the floor is sunk into it by its
+        load over the contact's stiffness (about 1 um here). Started touching but not sunk,
+        the platform falls into the floor over the first steps while the contacts carry
+        nothing, and any torque on the wheels spins them on a floor that holds nothing back
+        (0.095 m/s of slip in the first 1 ms on ``paper-line``). Here the platform's height
+        and its roll and pitch are solved (Newton's method on ``mj_inverse`` at rest) so that
+        the contacts carry the robot at rest: no force and no roll or pitch moment is left
+        on the free body at zero velocity and acceleration (on the wheels alone, with no
+        caster, nothing holds the pitch: the height only). The arm's joints are where the
+        state puts them; the result does not depend on the torques. The platform is left
+        tilted by the few urad at which its contacts balance (3 urad on ``paper-line``).
+        """
+        mujoco, m, d = self._mujoco, self.model, self.data
+        probe = mujoco.MjData(m)
+        probe.qpos[:] = d.qpos
+        turn = np.array([math.cos(phi / 2), 0.0, 0.0, math.sin(phi / 2)])
+        weight = float(np.sum(m.body_mass)) * float(np.linalg.norm(m.opt.gravity))
+
+        def residual(unknowns: np.ndarray) -> np.ndarray:
+            z, roll, pitch = unknowns
+            tilt, quat = np.zeros(4), np.zeros(4)
+            mujoco.mju_axisAngle2Quat(tilt, np.array([roll, pitch, 0.0]) / max(
+                math.hypot(roll, pitch), 1e-300), math.hypot(roll, pitch))
+            mujoco.mju_mulQuat(quat, turn, tilt)
+            probe.qpos[2], probe.qpos[3:7] = z, quat
+            probe.qvel[:], probe.qacc[:] = 0.0, 0.0
+            mujoco.mj_inverse(m, probe)
+            return np.array(probe.qfrc_inverse[2:5])  # world z force, body x and y moments
+
+        kappa = self.contacts.stiffness.sum() if self.contacts is not None else 2e8
+        unknowns = np.array([-weight / kappa, 0.0, 0.0])
+        steps = np.array([1e-9, 1e-8, 1e-8])
+        # on its wheels alone (no caster found) nothing holds the pitch: the height only
+        solved = 3 if self.contacts is not None and self.contacts.size >= 3 else 1
+        for _ in range(30):
+            r = residual(unknowns)[:solved]
+            if np.abs(r).max() <= 1e-9 * weight:
+                break
+            jacobian = np.column_stack([(residual(unknowns + np.eye(3)[k] * steps[k])[:solved]
+                                         - r) / steps[k] for k in range(solved)])
+            try:
+                unknowns[:solved] -= np.linalg.solve(jacobian, r)
+            except np.linalg.LinAlgError:  # no contact responds: leave it where it was
+                unknowns[:] = 0.0
+                break
+        residual(unknowns)
+        d.qpos[2:7] = probe.qpos[2:7]
 
     def step(self, tau: np.ndarray, dt: float) -> None:
         """Hold ``tau`` on the motors for ``dt`` (``substeps`` MuJoCo steps).
