@@ -317,7 +317,9 @@ class TaskSpaceQP(TaskSpaceController):
             in the pyramid ``|f_long|, |f_lat| <= traction_mu N / sqrt(2)`` (inscribed in
             the cone ``|f_t| <= traction_mu N``).
         min_normal: The least normal force of every contact (wheels and casters) [N], or
-            None (default) for none: no wheel or caster lifts, the base does not tip.
+            None (default): 0 with ``traction_mu`` (no contact lifts: the model's forces
+            hold only while all are closed, :attr:`normal_floor`), else none. With a floor
+            above 0 no wheel or caster lifts and the base does not tip.
             The contact rows (both) are soft, after the torque bounds and before the joint
             bounds: given up by the least amount when the torque bounds leave no room.
 
@@ -384,6 +386,21 @@ class TaskSpaceQP(TaskSpaceController):
         """The ground contacts the contact rows are on, or None without contact rows."""
         return self._contacts
 
+    @property
+    def normal_floor(self) -> float | None:
+        """The least normal force the rows hold at every contact [N], or None for none.
+
+        ``min_normal`` when given; else 0 with ``traction_mu``: the traction rows hold the
+        model's forces, which are the floor's only while every contact is closed. Without
+        the casters' ``N >= 0`` the law may load its wheels by asking a caster to pull
+        the floor (the arm swung back); the caster lifts instead, the platform pitches onto
+        its wheels and their loads are no longer the model's (on ``paper-line`` at friction
+        0.3 the wheels then slipped at 0.21 m/s).
+        """
+        if self.min_normal is not None:
+            return self.min_normal
+        return None if self.traction_mu is None else 0.0
+
     def _level_rows(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """Each level's task rows and their weights, highest priority first."""
         starts = np.cumsum([0] + [task.dim for task in self.tasks])
@@ -424,7 +441,7 @@ class TaskSpaceQP(TaskSpaceController):
         contact = None
         if self._contacts is not None:
             F0, F1 = contact_force_map(state, self._contacts)
-            contact = contact_rows(F0, F1, self.traction_mu, self.min_normal)
+            contact = contact_rows(F0, F1, self.traction_mu, self.normal_floor)
         if limits is None:
             n = self.robot.nu_size
             return Bounds(np.full(n, -np.inf), np.full(n, np.inf), lower, upper, contact)
@@ -469,7 +486,7 @@ class TaskSpaceQP(TaskSpaceController):
         """The native loop's record of this law, as the series :meth:`observe` names."""
         from controllers.qp_native import observed
 
-        normals = 0 if self.min_normal is None or self._contacts is None else (
+        normals = 0 if self.normal_floor is None or self._contacts is None else (
             self._contacts.size)
         return observed(series, self.robot.nu_size, len(self._levels),
                         self.traction_mu is not None, normals)
@@ -493,8 +510,8 @@ class TaskSpaceQP(TaskSpaceController):
         * ``qp_torque_clip``: the rounding clipped off the torque [N m];
         * with ``traction_mu``: ``qp_traction_bound`` per drive wheel ``(right, left)``, 1
           where a face of its pyramid is reached or given up;
-        * with ``min_normal``: ``qp_normal_bound`` per contact (wheels, then casters), 1
-          where its normal force is at ``min_normal`` or given up;
+        * with ``min_normal`` or ``traction_mu``: ``qp_normal_bound`` per contact (wheels,
+          then casters), 1 where its normal force is at :attr:`normal_floor` or given up;
         * with either: ``qp_contact_slack``: ``|w*|`` [N], how far the contact rows had to
           give (0 when the torque bounds let them hold).
         """
@@ -508,7 +525,7 @@ class TaskSpaceQP(TaskSpaceController):
         """The contact rows' part of the record (see :meth:`observe`)."""
         traction = 0 if self.traction_mu is None else 8
         contacts = self._contacts
-        normals = 0 if self.min_normal is None or contacts is None else contacts.size
+        normals = 0 if self.normal_floor is None or contacts is None else contacts.size
         if outcome is None or outcome.active_contact.size != traction + normals:
             active, slack = np.zeros(traction + normals, dtype=bool), 0.0
         else:

@@ -54,7 +54,7 @@ def law_spec(law: Any) -> LawSpec:
                    position_upper=upper, velocity_limits=np.array(law.velocity_limits),
                    max_acceleration=np.array(law.max_acceleration),
                    row_levels=tuple(int(v) for v in levels), row_weights=weights,
-                   traction_mu=law.traction_mu, min_normal=law.min_normal,
+                   traction_mu=law.traction_mu, min_normal=law.normal_floor,
                    contact_map=(None if law.contacts is None
                                 else np.array(law.contacts.wrench_to_forces)))
 

@@ -180,7 +180,9 @@ def test_a_traction_run_on_mujoco_is_the_python_run():
         plant_options={"friction": 1.0}, gains={"traction_mu": 0.8}))
     _same_with_contacts(runs)
     assert runs["native"].series["qp_traction_bound"].any()
-    assert "qp_normal_bound" not in runs["native"].series
+    # traction_mu alone holds every contact's normal at 0 or above (the model's forces are
+    # the floor's only while all are closed): the record has its floor's rows too
+    assert "qp_normal_bound" in runs["native"].series
 
 
 @pytest.mark.parametrize("field, value, expected", [

@@ -124,10 +124,11 @@ pytest.importorskip("mujoco")
 
 
 def test_traction_keeps_the_wheels_from_slipping_and_the_end_effector_converges():
-    """The paper's line on MuJoCo at friction 1, 10 s: computed torque slips at 0.47 m/s in
-    its first 10 ms; qp with traction_mu 0.8 stays below 0.03 m/s once the contacts carry
-    the robot (from 5 ms: MuJoCo starts the platform touching, not loaded, and the first
-    step slips for any torque) and tracks E to 1e-4 m after 10 s."""
+    """The paper's line on MuJoCo at friction 1, 10 s: computed torque slips at 0.53 m/s in
+    its first 20 ms; qp with traction_mu 0.8 stays below 0.03 m/s over the whole run, its
+    first step included (observed 5e-4 m/s; 0.095 m/s in the first 1 ms when the plant
+    started touching the floor but not sunk into it, carrying nothing), and tracks E to
+    1e-4 m after 10 s."""
     scenario = scenarios.get("paper-line")
     options = {"friction": 1.0}
     computed = scenario.run("computed-torque", plant="mujoco", plant_options=options,
@@ -135,14 +136,29 @@ def test_traction_keeps_the_wheels_from_slipping_and_the_end_effector_converges(
     held = scenario.run("qp", plant="mujoco", plant_options=options, duration=10.0,
                         gains={"traction_mu": 0.8})
     assert computed.completed and held.completed
-
-    def slip(result: wmm.Result) -> float:
-        return float(np.abs(result.series["slip_longitudinal"][result.t >= 0.005]).max())
-
-    assert slip(computed) > 0.4
-    assert slip(held) < 0.03
+    assert np.abs(computed.series["slip_longitudinal"]).max() > 0.4
+    assert np.abs(held.series["slip_longitudinal"]).max() < 0.03
     assert held.series["qp_traction_bound"].any()  # it was the rows that held them
     assert np.linalg.norm(held.error[-1, :3]) < 1e-4
+
+
+def test_traction_on_a_slippery_floor_keeps_every_contact_closed_and_the_wheels_rolling():
+    """Friction 0.3, traction_mu 0.24, 1 s: the traction rows bind from the start, and near
+    0.6 s the law would load its wheels by swinging the arm back, asking the caster to pull
+    the floor (a negative normal); MuJoCo's caster lifts instead, the platform pitches onto
+    its wheels, the model's wheel loads are no longer MuJoCo's and the left wheel slips
+    (0.13 m/s at 0.93 s). With the casters' N >= 0 (the traction rows' own normal floor),
+    the model's wheel forces are MuJoCo's to 1 N over the whole run and the wheels roll."""
+    held = scenarios.get("paper-line").run("qp", plant="mujoco", duration=1.0,
+                                           plant_options={"friction": 0.3},
+                                           gains={"traction_mu": 0.24})
+    assert held.completed
+    s = held.series
+    assert s["qp_traction_bound"].all(axis=1)[:500].all()  # both wheels at a face to 0.5 s
+    gap = np.abs(s["contact_longitudinal_model"] - s["contact_longitudinal"]).max()
+    assert gap < 1.0  # observed 0.06 N (41 N without the caster's floor)
+    assert np.abs(s["slip_longitudinal"]).max() < 0.03  # observed 1.5e-4 m/s
+    assert "qp_normal_bound" in s  # the record shows the floor the rows hold, 0 N here
 
 
 def test_min_normal_keeps_the_robot_on_its_contacts_where_computed_torque_lifts_it():
