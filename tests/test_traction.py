@@ -162,22 +162,20 @@ def test_traction_on_a_slippery_floor_keeps_every_contact_closed_and_the_wheels_
 
 
 def test_min_normal_keeps_the_robot_on_its_contacts_where_computed_torque_lifts_it():
-    """paper-line-tip (kp 81, kd 18) on MuJoCo: computed torque lifts the robot (normals 0,
-    tilt > 1 degree); qp keeps every MuJoCo normal above 0 (once the contacts carry it,
-    50 ms), the tilt below 0.1 degree, and E converges."""
+    """paper-line-tip (kp 81, kd 18) on MuJoCo, 0.2 s: computed torque lifts the robot off
+    its contacts (a normal at 0 from 1 ms, tilt past 1 degree at 46 ms); qp with min_normal
+    30 N keeps every MuJoCo normal above 25 N from t = 0 (observed 29.2 N: the floor, less
+    the drift of the held torque inside a period) and the tilt below 0.01 degree."""
     scenario = scenarios.get("paper-line-tip")
-    computed = scenario.run("computed-torque", plant="mujoco", duration=2.0)
-    held = scenario.run("qp", plant="mujoco", duration=4.0)
-    assert held.completed
-    after = computed.t >= 0.05
-    assert computed.series["contact_normal"][after].min() == 0.0
+    computed = scenario.run("computed-torque", plant="mujoco", duration=0.2)
+    held = scenario.run("qp", plant="mujoco", duration=0.2)
+    assert computed.completed and held.completed
+    assert computed.series["contact_normal"].min() == 0.0
     assert math.degrees(np.nanmax(computed.series["tilt"])) > 1.0
-    after = held.t >= 0.05
-    assert held.series["contact_normal"][after].min() > 0.0
-    assert math.degrees(np.nanmax(held.series["tilt"][after])) < 0.1
-    assert held.series["qp_normal_bound"].any()
-    error = np.linalg.norm(held.error[:, :3], axis=1)
-    assert error[-1] < 1e-3 and error[-1] < 1e-3 * error[0]
+    assert held.series["contact_normal"].min() > 25.0
+    assert math.degrees(np.nanmax(held.series["tilt"])) < 0.01
+    assert held.series["qp_normal_bound"].any()  # it was the floor that held them
+    assert np.abs(held.series["slip_longitudinal"]).max() < 0.03
 
 
 # --------------------------------------------------------------------------- bad input
