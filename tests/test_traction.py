@@ -147,7 +147,7 @@ def test_traction_on_a_slippery_floor_keeps_every_contact_closed_and_the_wheels_
     0.6 s the law would load its wheels by swinging the arm back, asking the caster to pull
     the floor (a negative normal); MuJoCo's caster lifts instead, the platform pitches onto
     its wheels, the model's wheel loads are no longer MuJoCo's and the left wheel slips
-    (0.13 m/s at 0.93 s). With the casters' N >= 0 (the traction rows' own normal floor),
+    (0.21 m/s at 0.93 s). With the casters' N >= 0 (the traction rows' own normal floor),
     the model's wheel forces are MuJoCo's to 1 N over the whole run and the wheels roll."""
     held = scenarios.get("paper-line").run("qp", plant="mujoco", duration=1.0,
                                            plant_options={"friction": 0.3},
