@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -52,6 +53,41 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 @pytest.fixture(scope=shared("session"))
 def robot() -> wmm.MobileManipulator:
     return wmm.paper_robot()
+
+
+def computed_once(tmp_path_factory: pytest.TempPathFactory, name: str,
+                  compute: Callable[[], dict[str, wmm.Result]]) -> dict[str, wmm.Result]:
+    """``compute()`` once per test session, whichever xdist worker asks first: the others
+    wait for it (a file lock, no polling) and load its results from the session's directory.
+    """
+    import fcntl
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # every worker's directory is under the session's
+    stored = root / f"computed-once-{name}"
+    with open(root / f"computed-once-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if (stored / "complete").exists():
+            return {path.name: wmm.Result.load(path) for path in stored.iterdir()
+                    if path.is_dir()}
+        results = compute()
+        for key, result in results.items():
+            result.save(stored / key, plots=False)
+        (stored / "complete").touch()
+        return results
+
+
+@pytest.fixture(scope=shared("session"))
+def paper_line_40s(tmp_path_factory) -> dict[str, wmm.Result]:
+    """The paper's 40 s line with computed torque, on the Python loop and the native one."""
+    scenario = wmm.scenarios.get("paper-line")
+
+    def compute() -> dict[str, wmm.Result]:
+        setup = scenario.setup()
+        return {backend: scenario.run(setup=setup, duration=40.0, backend=backend)
+                for backend in ("python", "native")}
+    return computed_once(tmp_path_factory, "paper-line-40s", compute)
 
 
 @pytest.fixture(scope="session")

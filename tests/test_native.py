@@ -160,13 +160,9 @@ def _same_run(python, fast, atol=1e-10):
         close(fast.series[name][:-1], python.series[name][:-1], atol * scale)
 
 
-@pytest.fixture(scope=shared("module"))
-def paper_runs():
-    return _both(PAPER, PAPER.setup(), duration=40.0)
-
-
-def test_the_40_s_paper_run(paper_runs):
-    python, fast = paper_runs
+def test_the_40_s_paper_run(paper_line_40s):
+    python, fast = paper_line_40s["python"], paper_line_40s["native"]
+    assert python.meta["backend"] == "python" and fast.meta["backend"] == "native"
     _same_run(python, fast)  # observed 6e-13 over 40 001 samples
     assert fast.meta["max_lateral_velocity"] == pytest.approx(
         python.meta["max_lateral_velocity"], rel=1e-6)

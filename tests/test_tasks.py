@@ -213,7 +213,7 @@ def test_the_redundant_resolved_rate_branch_is_the_least_norm_solution(robot, rn
 # --------------------------------------------------------------------------- the refactor
 @pytest.mark.parametrize("backend", ["python", "native"])
 @pytest.mark.parametrize("name, duration, atol", [("paper", 40.0, 1e-12), ("tiago", 5.0, 1e-10)])
-def test_numbers_unchanged_by_the_refactor(name, duration, atol, backend):
+def test_numbers_unchanged_by_the_refactor(name, duration, atol, backend, request):
     """Against samples saved from main before the architecture refactor (commit 9d23fcb), on
     the Python loop and on the native one.
 
@@ -228,9 +228,12 @@ def test_numbers_unchanged_by_the_refactor(name, duration, atol, backend):
 
     saved = np.load(Path(__file__).parent / "data" / f"{name}_line_before_refactor.npz")
     scenario = wmm.scenarios.get(f"{name}-line")
-    setup = scenario.setup()
-    result = wmm.simulate(setup.robot, scenario.controller(setup=setup), setup.q0, setup.nu0,
-                          duration, 1e-3, backend=backend)
+    if name == "paper":  # the suite's one 40 s paper run (conftest), the same run
+        result = request.getfixturevalue("paper_line_40s")[backend]
+    else:
+        setup = scenario.setup()
+        result = wmm.simulate(setup.robot, scenario.controller(setup=setup), setup.q0,
+                              setup.nu0, duration, 1e-3, backend=backend)
     assert result.meta["backend"] == backend
     index = saved["index"]
     for array in ("t", "q", "nu", "tau", "x", "xd", "q_pin"):
