@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 import wmm
@@ -65,3 +66,17 @@ def test_simulate_runs_the_backend_asked_for(tmp_path):
     assert ("note: wmm: the native loop runs modes 'zoh' and 'continuous' only, not "
             "'solve_ivp'; running the Python loop") in result.output
     assert "(python loop)" in result.output
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--controller", "pd-gravity", "--kp", "9"],
+     "--kp: no law of this run (pd-gravity) takes it; they take --pd-kd, --pd-kp"),
+    (["--controller", "resolved-rate", "--ki", "3"],
+     "--ki: no law of this run (resolved-rate) takes it; they take --rate-gain, "
+     "--velocity-gain"),
+])
+def test_a_gain_no_law_of_the_run_takes_is_refused_not_dropped(tmp_path, args, message):
+    result = CliRunner().invoke(main, ["simulate", "--duration", "0.05", "--no-plots",
+                                       "--no-progress", "--out", str(tmp_path / "run"), *args])
+    assert result.exit_code == 2 and message in " ".join(result.output.split())
+    assert not (tmp_path / "run").exists()

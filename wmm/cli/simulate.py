@@ -102,9 +102,7 @@ class Request:
     def options_of(self, law: str) -> dict:
         """The keyword arguments of ``law``: its gains, the law options it takes, ``--param``."""
         known = scenarios_mod.law_parameters(scenarios_mod.controller_class(law))
-        mapping = _GAIN_OPTIONS.get(law)
-        if mapping is None:  # a law of one's own: --kp, --kd, --ki by their own names
-            mapping = {key: key for key in ("kp", "kd", "ki") if key in known}
+        mapping = _gain_mapping(law)
         gains = {keyword: self.gains[option] for option, keyword in mapping.items()
                  if self.gains.get(option) is not None}
         own = {key: value for key, value in self.law_options.items() if key in known}
@@ -298,6 +296,7 @@ def build_request(options: dict) -> Request:
     law_options.update({key: options[key] for key in ("traction_mu", "min_normal")
                         if options[key] is not None})
     _check_law_options(law_options, laws)
+    _check_gains(gains, laws)
     return Request(scenario, laws, duration, dt, transient, options["mode"], options["backend"],
                    plant, plant_options, perturbations, options["max_torque"], out,
                    not options["no_plots"], options["progress"], gains, params, viz,
@@ -318,6 +317,27 @@ def _check_law_options(law_options: dict, laws: tuple[str, ...]) -> None:
             raise click.BadParameter(f"sets the parameter {key} of the qp law, which no law "
                                      f"of this run ({', '.join(laws)}) takes; add "
                                      "--controller qp", param_hint=LAW_OPTIONS[key])
+
+
+def _gain_mapping(law: str) -> dict[str, str]:
+    """The gain options (``kp``, ``pd_kp``...) a law takes, and its keyword for each."""
+    mapping = _GAIN_OPTIONS.get(law)
+    if mapping is None:  # a law of one's own: --kp, --kd, --ki by their own names
+        known = scenarios_mod.law_parameters(scenarios_mod.controller_class(law))
+        mapping = {key: key for key in ("kp", "kd", "ki") if key in known}
+    return mapping
+
+
+def _check_gains(gains: dict, laws: tuple[str, ...]) -> None:
+    """Refuse a gain option (``--kp``...) that no law of the run takes (never drop it)."""
+    taken = {option for law in laws for option in _gain_mapping(law)}
+    for option, value in gains.items():
+        if value is not None and option not in taken:
+            instead = sorted("--" + o.replace("_", "-") for o in taken)
+            raise click.BadParameter(
+                f"no law of this run ({', '.join(laws)}) takes it; they take "
+                f"{', '.join(instead) if instead else 'no gain option (use --param)'}",
+                param_hint="--" + option.replace("_", "-"))
 
 
 def task_levels(priority: str | None, weights: str | None) -> dict:
