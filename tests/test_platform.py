@@ -307,6 +307,8 @@ def test_a_scenario_file_s_tasks_and_initial_joints_are_its_own(laws, tmp_path):
     ({"scenario": "name = '/tmp/elsewhere'\n"}, "", "line 2: scenario.name: expected a name "
      "of letters, digits"),  # it names the default output folder
     ({"scenario": "name = '../up'\n"}, "", "scenario.name: expected a name"),
+    ({"scenario": "bounds = { E = 0.02, hand = 0.1 }\n"}, "",
+     "line 2: scenario.bounds: no task is named hand; the tasks are E, C"),
 ])
 def test_a_bad_scenario_file_is_refused_naming_its_line_and_key(laws, tmp_path, tables, extra,
                                                                 message):

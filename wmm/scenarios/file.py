@@ -233,6 +233,11 @@ class _Reader:
         except WmmError as exc:
             raise self.fail("tasks" if "tasks" in self.data else "trajectory", None,
                             str(exc)) from None
+        names = [task.name for task in stack.tasks]
+        unknown = sorted(set(bounds) - set(names))
+        if unknown:
+            raise self.fail("scenario", "bounds", f"no task is named {', '.join(unknown)}; "
+                                                  f"the tasks are {', '.join(names)}")
         gains = self.gains(robot, trajectory, stack)
         return Scenario(name, description, build_robot, lambda _robot: initial.copy(),
                         make_trajectory, tasks=make_tasks,
