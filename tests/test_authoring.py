@@ -135,6 +135,10 @@ def test_the_checker_refuses_bad_arguments(robot):
         with pytest.raises(wmm.InvalidArgumentError, match=r"^check_task: t_range: expected "
                            r"\(start, end\)"):
             check_task(stack, robot, line, t_range=t_range)  # type: ignore[arg-type]
+    for rng in ("a", -1, 1.5, True):  # a TypeError or a ValueError from numpy, or a seed 1
+        with pytest.raises(wmm.InvalidArgumentError, match=r"^check_task: rng: expected a "
+                           r"numpy Generator, a seed"):
+            check_task(stack, robot, line, rng=rng)  # type: ignore[arg-type]
 
 
 def test_a_custom_task_term_class_is_the_contract():

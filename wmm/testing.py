@@ -175,6 +175,10 @@ def check_task(task: Task | TaskStack | Sequence[Task], robot: MobileManipulator
         raise InvalidArgumentError(f"check_task: expected h > 0 and finite, atol >= 0 and "
                                    f"rtol >= 0, got h={h!r}, atol={atol!r}, rtol={rtol!r}")
     low, high = _time_range(t_range)
+    if not (rng is None or isinstance(rng, np.random.Generator) or (
+            isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) and rng >= 0)):
+        raise InvalidArgumentError(f"check_task: rng: expected a numpy Generator, a seed (an "
+                                   f"integer >= 0) or None, got {rng!r}")
     rng = np.random.default_rng(rng)
     bound = stack.bind(robot, trajectory)
     checker = _Checker(bound, atol, rtol)
