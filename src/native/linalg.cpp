@@ -33,8 +33,7 @@ Failure singular(double condition, double limit, const std::string& what) {
 // the arithmetic: Gaussian elimination with partial pivoting (LAPACK's getrf, unblocked)
 // applied to [M | I] row by row, then the back substitution; `work` holds both halves,
 // row-major.
-void checked_inverse(const Matrix& M, double max_condition, const char* what,
-                     std::vector<double>& work, Matrix& inverse) {
+double inverse_condition(const Matrix& M, std::vector<double>& work, Matrix& inverse) {
   const Eigen::Index n = M.rows();
   work.assign(static_cast<std::size_t>(2 * n * n), 0.0);
   double* lu = work.data();
@@ -47,8 +46,7 @@ void checked_inverse(const Matrix& M, double max_condition, const char* what,
     Eigen::Index pivot = k;
     for (Eigen::Index i = k + 1; i < n; ++i)
       if (std::abs(lu[i * n + k]) > std::abs(lu[pivot * n + k])) pivot = i;
-    if (lu[pivot * n + k] == 0.0)
-      throw singular(std::numeric_limits<double>::infinity(), max_condition, what);
+    if (lu[pivot * n + k] == 0.0) return std::numeric_limits<double>::infinity();
     if (pivot != k) {
       std::swap_ranges(lu + k * n, lu + (k + 1) * n, lu + pivot * n);
       std::swap_ranges(x + k * n, x + (k + 1) * n, x + pivot * n);
@@ -79,7 +77,12 @@ void checked_inverse(const Matrix& M, double max_condition, const char* what,
     norm = std::max(norm, M.col(j).cwiseAbs().sum());
     inverse_norm = std::max(inverse_norm, inverse.col(j).cwiseAbs().sum());
   }
-  const double condition = norm * inverse_norm;
+  return norm * inverse_norm;
+}
+
+void checked_inverse(const Matrix& M, double max_condition, const char* what,
+                     std::vector<double>& work, Matrix& inverse) {
+  const double condition = inverse_condition(M, work, inverse);
   if (!(condition <= max_condition)) throw singular(condition, max_condition, what);
 }
 

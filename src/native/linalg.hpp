@@ -28,6 +28,10 @@ std::string format6(double value);  // Python's format(value, ".6g")
 // The failure "<what> is singular: condition number ... exceeds the limit ...".
 Failure singular(double condition, double limit, const std::string& what);
 
+// The inverse of a square matrix and its exact 1-norm condition number |M|_1 |M^-1|_1
+// (+inf, the inverse left unset, when a pivot is exactly zero); `work` is scratch space.
+double inverse_condition(const Matrix& M, std::vector<double>& work, Matrix& inverse);
+
 // wmm.terms.factor_task_jacobian: the inverse of a square matrix, refusing an
 // ill-conditioned one (the exact 1-norm condition number); `work` is scratch space.
 void checked_inverse(const Matrix& M, double max_condition, const char* what,

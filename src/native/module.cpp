@@ -13,9 +13,13 @@
 
 #include "bench.hpp"
 #include "engine.hpp"
+#include "linalg.hpp"
 #include "specs.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
 #include <string>
 #include <type_traits>
 #include <vector>
@@ -129,30 +133,59 @@ void by_key(nb::class_<S>& cls) {
 }
 
 // Wraps a Python law as the engine's PythonLaw: each call takes the interpreter's lock and
-// hands the law one fresh read-only array (the law may keep it) holding, in C order, q, nu,
-// v, Hbar, Cbar nu + Gbar, Gbar and the stack's value, target, e, edot, J and drift, which
-// the Python side views (wmm.sim.law.native_callback); it takes the torque back. An
-// exception the law raises is kept in `raised`.
+// hands the law one read-only array holding, in C order, q, nu, v, Hbar, Cbar nu + Gbar,
+// Gbar, the stack's value, target, e, edot, J and drift, and, when J is square, J^-1 and
+// its 1-norm condition number (+inf when singular), which the Python side views
+// (wmm.sim.law.native_callback); it takes the torque back. The array is refilled in place
+// for the next call only when nothing but this wrapper holds it any more (no view of it
+// outlived the call): an array a law kept keeps its values, and the next call gets a fresh
+// one. An exception the law raises is kept in `raised`.
 PythonLaw python_law(nb::callable law, nb::object& raised, int nu) {
-  return [law = std::move(law), &raised, nu](int k, double t, const Vector& q, const Vector& n,
-                                             const Vector& v, const Terms& terms, Vector& tau) {
+  struct Block {
+    nb::object array;  // the array handed out last (None: none to reuse)
+    double* data = nullptr;
+    std::size_t size = 0;
+    std::vector<double> work;
+    Matrix inverse;
+  };
+  auto block = std::make_shared<Block>();
+  return [law = std::move(law), &raised, nu, block](int k, double t, const Vector& q,
+                                                    const Vector& n, const Vector& v,
+                                                    const Terms& terms, Vector& tau) {
+    const bool square = terms.J.rows() == terms.J.cols();
+    double condition = 0.0;
+    if (square) condition = inverse_condition(terms.J, block->work, block->inverse);
     nb::gil_scoped_acquire acquire;
     try {
       const auto size = static_cast<std::size_t>(
           q.size() + n.size() + v.size() + terms.H.size() + terms.h.size() + terms.g.size() +
-          4 * terms.value.size() + terms.J.size() + terms.drift.size());
-      double* block = new double[size];
-      nb::capsule owner(block, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-      double* at = block;
+          4 * terms.value.size() + terms.J.size() + terms.drift.size() +
+          (square ? terms.J.size() + 1 : 0));
+      if (!block->array.is_valid() || block->size != size ||
+          Py_REFCNT(block->array.ptr()) != 1) {  // none yet, or a law still holds it
+        double* data = new double[size];
+        nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<double*>(p); });
+        const std::size_t shape[1] = {size};
+        block->array = nb::cast(nb::ndarray<nb::numpy, const double>(data, 1, shape, owner));
+        block->data = data;
+        block->size = size;
+      }
+      double* at = block->data;
       auto put = [&at](const auto& m) {  // row by row: C order
         for (Eigen::Index i = 0; i < m.rows(); ++i)
           for (Eigen::Index j = 0; j < m.cols(); ++j) *at++ = m(i, j);
       };
       put(q), put(n), put(v), put(terms.H), put(terms.h), put(terms.g), put(terms.value);
       put(terms.target), put(terms.error), put(terms.error_rate), put(terms.J), put(terms.drift);
-      const std::size_t shape[1] = {size};
-      nb::object out = law(k, t, nb::ndarray<nb::numpy, const double>(block, 1, shape, owner));
-      tau = nb::cast<Vector>(out);
+      if (square) {
+        if (std::isfinite(condition)) put(block->inverse);
+        else at = std::fill_n(at, terms.J.size(), std::numeric_limits<double>::quiet_NaN());
+        *at++ = condition;
+      }
+      {
+        nb::object out = law(k, t, block->array);
+        tau = nb::cast<Vector>(out);
+      }
       if (tau.size() != nu) throw std::invalid_argument("the law's torques have a wrong size");
     } catch (nb::python_error& error) {
       raised = nb::borrow(error.value());

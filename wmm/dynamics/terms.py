@@ -224,6 +224,13 @@ class TaskJacobianInverse(NamedTuple):
         return self.inverse.dot(rhs)
 
 
+#: Factorizations of read-only matrices handed out with them, by ``id``: ``(J, J^-1,
+#: condition)``. The native loop enters its stack's square J (factored in C++) for the
+#: length of one call of a law written in Python (:func:`wmm.sim.law.native_callback`) and
+#: removes it after; :func:`factor_task_jacobian` takes an entry only for that very array.
+FACTORED: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+
+
 def factor_task_jacobian(J: np.ndarray, max_condition: float,
                          what: str = "task Jacobian J") -> TaskJacobianInverse:
     """Invert a square task matrix, refusing a singular or ill-conditioned one.
@@ -240,6 +247,12 @@ def factor_task_jacobian(J: np.ndarray, max_condition: float,
         SingularJacobianError: If J is singular or its condition number exceeds
             ``max_condition``.
     """
+    known = FACTORED.get(id(J))
+    if known is not None and known[0] is J:  # factored in C++ with J (the native loop's)
+        condition = known[2]
+        if not condition <= max_condition:  # also refuses NaN; +inf: singular
+            raise SingularJacobianError(condition, max_condition, what)
+        return TaskJacobianInverse(known[1].copy(), condition)
     lu, piv, info = lapack.dgetrf(J)
     if info > 0:
         raise SingularJacobianError(np.inf, max_condition, what)

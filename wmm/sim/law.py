@@ -107,16 +107,18 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
                     record: Callable[[int, dict], None] | None) -> Callable:
     """The law as the native loop calls it, once per period, with terms computed in C++.
 
-    The callback takes the sample ``k``, its time and one fresh read-only array holding the
-    measured state's ``q``, ``nu``, ``v``, ``Hbar``, ``Cbar nu + Gbar``, ``Gbar`` and the law's
-    stack (value, target, error, its rate, ``J`` and drift), builds a
-    :class:`~wmm.dynamics.state.State` on views of it with those already computed, and
-    returns the checked torques of ``controller.compute``: the law's code reads
-    ``self.tasks.compute(state, t)`` and ``terms.mass_matrix(state)`` as on the Python loop,
-    and makes no Pinocchio call for them. ``record(k, estimates)`` gets the law's
-    :meth:`~Controller.observe` after each call.
+    The callback takes the sample ``k``, its time and a read-only array holding the measured
+    state's ``q``, ``nu``, ``v``, ``Hbar``, ``Cbar nu + Gbar``, ``Gbar``, the law's stack
+    (value, target, error, its rate, ``J`` and drift) and, when ``J`` is square, ``J^-1`` and
+    its condition number. It builds a :class:`~wmm.dynamics.state.State` on views of it with
+    those already computed, and returns the checked torques of ``controller.compute``: the
+    law's code reads ``self.tasks.compute(state, t)``, ``terms.mass_matrix(state)`` and
+    ``terms.factor_task_jacobian(task.jacobian, ...)`` as on the Python loop, and makes no
+    Pinocchio or LAPACK call for them. The core refills the array in place only when the
+    previous call left no reference to it (a law that keeps an array keeps its values).
+    ``record(k, estimates)`` gets the law's :meth:`~Controller.observe` after each call.
     """
-    from wmm.dynamics.terms import BIAS, GRAVITY, HBAR
+    from wmm.dynamics.terms import BIAS, FACTORED, GRAVITY, HBAR
     from wmm.tasks import TaskTerms
 
     model = controller.robot
@@ -125,10 +127,13 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
     stack = getattr(controller, "tasks", None)
     assert stack is not None  # the native loop runs task-space laws only
     stack_key, dim, n = id(stack), stack.dim, model.nu_size
-    sizes = [model.nq, n, model.nv, n * n, n, n, dim, dim, dim, dim, dim * n, dim]
+    square = dim == n
+    sizes = [model.nq, n, model.nv, n * n, n, n, dim, dim, dim, dim, dim * n, dim,
+             dim * dim if square else 0]
     ends = np.cumsum(sizes).tolist()
-    (q_, nu_, v_, H_, h_, g_, value_, target_, error_, rate_, J_, drift_) = [
+    (q_, nu_, v_, H_, h_, g_, value_, target_, error_, rate_, J_, drift_, inverse_) = [
         slice(a, b) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
+    condition_ = ends[-1]
     trusted, observe = State.trusted, controller.observe
     if type(controller).observe is Controller.observe:  # the interface's: nothing to record
         record = None
@@ -139,9 +144,18 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
         cache = state.cache
         cache[HBAR] = block[H_].reshape(n, n)
         cache[BIAS], cache[GRAVITY] = block[h_], block[g_]
+        J = block[J_].reshape(dim, n)
         cache[stack_key, t] = TaskTerms(block[value_], block[target_], block[error_],
-                                        block[rate_], block[J_].reshape(dim, n), block[drift_])
-        tau = torque(t, q, nu, state)
+                                        block[rate_], J, block[drift_])
+        if not square:
+            tau = torque(t, q, nu, state)
+        else:
+            key = id(J)
+            FACTORED[key] = (J, block[inverse_].reshape(n, n), float(block[condition_]))
+            try:
+                tau = torque(t, q, nu, state)
+            finally:
+                del FACTORED[key]
         if record is not None:
             record(k, observe())
         return tau
