@@ -88,17 +88,32 @@ class State:
 
     @classmethod
     def trusted(cls, robot: MobileManipulator, q: np.ndarray, nu: np.ndarray,
-                v: np.ndarray) -> State:
+                v: np.ndarray, cache: dict[Any, Any] | None = None) -> State:
         """A state from arrays its caller vouches for: read-only, checked, ``v = S nu``.
 
         For the native loop, which hands a law the state it measured and checked, in fresh
-        read-only arrays: nothing is validated or copied again.
+        read-only arrays, with what it computed of it (``cache``, owned by the state from
+        then on): nothing is validated or copied again.
         """
         state = cls.__new__(cls)
         state.robot, state.q, state.nu, state.v = robot, q, nu, v
-        state._cache = {}
+        state._cache = {} if cache is None else cache
         state._kinematics = state._dynamics = None
         return state
+
+    def refill(self, q: np.ndarray, nu: np.ndarray, v: np.ndarray,
+               cache: dict[Any, Any]) -> None:
+        """Make this state another one of its robot, as :meth:`trusted` builds it.
+
+        For the native loop, which reuses the state of a call whose law kept no reference to
+        it. What the state computed of its former arrays goes (its cache, its kinematics
+        pass: the data go back to the pool).
+        """
+        self.q, self.nu, self.v, self._cache = q, nu, v, cache
+        for data in (self._kinematics, self._dynamics):
+            if data is not None:
+                _release(self.robot, data)
+        self._kinematics = self._dynamics = None
 
     def __del__(self) -> None:
         try:

@@ -141,6 +141,9 @@ def _cached(state: State, key: str, compute) -> np.ndarray:
 
 def mass_matrix(state: State) -> np.ndarray:
     """Return ``Hbar = S^T H S`` ``(nu_size, nu_size)`` at the state (CRBA)."""
+    value = state.cache.get(HBAR)  # computed already: no closure built
+    if value is not None:
+        return value
     robot = state.robot
     return _cached(state, HBAR, lambda: robot.ST_matrix.dot(
         pin.crba(robot.model, state.dynamics_data, state.q).dot(robot.S_matrix)))
@@ -148,6 +151,9 @@ def mass_matrix(state: State) -> np.ndarray:
 
 def bias(state: State) -> np.ndarray:
     """Return ``Cbar nu + Gbar = S^T nle(q, S nu)`` [N m] at the state (RNEA, zero nudot)."""
+    value = state.cache.get(BIAS)  # computed already: no closure built
+    if value is not None:
+        return value
     robot = state.robot
     return _cached(state, BIAS, lambda: robot.ST_matrix.dot(
         pin.nonLinearEffects(robot.model, state.dynamics_data, state.q, state.v)))
@@ -155,6 +161,9 @@ def bias(state: State) -> np.ndarray:
 
 def gravity(state: State) -> np.ndarray:
     """Return ``Gbar = S^T G(q)`` [N m] at the state."""
+    value = state.cache.get(GRAVITY)  # computed already: no closure built
+    if value is not None:
+        return value
     robot = state.robot
     return _cached(state, GRAVITY, lambda: robot.ST_matrix.dot(
         pin.computeGeneralizedGravity(robot.model, state.dynamics_data, state.q)))
@@ -166,6 +175,9 @@ def coriolis(state: State) -> np.ndarray:
     It is the factorization with ``d/dt Hbar - 2 Cbar`` skew-symmetric, so that
     ``d/dt (Hbar nu) = tau + Cbar^T nu - Gbar`` (what momentum observers use).
     """
+    value = state.cache.get(CORIOLIS)  # computed already: no closure built
+    if value is not None:
+        return value
     robot = state.robot
     return _cached(state, CORIOLIS, lambda: robot.ST_matrix.dot(pin.computeCoriolisMatrix(
         robot.model, state.dynamics_data, state.q, state.v).dot(robot.S_matrix)))

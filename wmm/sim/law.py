@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from sys import getrefcount
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
@@ -54,14 +55,19 @@ def as_law(controller: object, robot: MobileManipulator) -> Callable:
 _FLOAT64 = np.dtype(np.float64)
 
 
-def checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
-    """Wrap the law: tag its exceptions and check the torques it returns."""
+def checked(law: Callable, size: int, limits: DivergenceLimits,
+            on_state: bool = False) -> Callable:
+    """Wrap the law: tag its exceptions and check the torques it returns.
+
+    With ``on_state``, ``law`` is a controller's ``compute(t, state)``, called with the
+    state the loop hands the wrapper (the native loop's, of the controller's robot).
+    """
     max_torque = limits.max_torque
     shape = (size,)
 
     def torque(t: float, q: np.ndarray, nu: np.ndarray, state=None) -> np.ndarray:
         try:
-            tau = law(t, q, nu, state)
+            tau = law(t, state) if on_state else law(t, q, nu, state)
         except (KeyboardInterrupt, SingularJacobianError):
             raise
         except Exception as exc:
@@ -123,7 +129,8 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
 
     model = controller.robot
     assert model is not None
-    torque = checked(as_law(controller, model), model.nu_size, limits)
+    as_law(controller, model)  # refuses what the Python loop refuses
+    torque = checked(controller.compute, model.nu_size, limits, on_state=True)
     stack = getattr(controller, "tasks", None)
     assert stack is not None  # the native loop runs task-space laws only
     stack_key, dim, n = id(stack), stack.dim, model.nu_size
@@ -137,16 +144,19 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
     trusted, observe = State.trusted, controller.observe
     if type(controller).observe is Controller.observe:  # the interface's: nothing to record
         record = None
+    spare: list[State] = []  # the last call's state, when the law kept no reference to it
 
     def call(k: int, t: float, block: np.ndarray) -> np.ndarray:
         q, nu = block[q_], block[nu_]
-        state = trusted(model, q, nu, block[v_])
-        cache = state.cache
-        cache[HBAR] = block[H_].reshape(n, n)
-        cache[BIAS], cache[GRAVITY] = block[h_], block[g_]
         J = block[J_].reshape(dim, n)
-        cache[stack_key, t] = TaskTerms(block[value_], block[target_], block[error_],
-                                        block[rate_], J, block[drift_])
+        cache = {HBAR: block[H_].reshape(n, n), BIAS: block[h_], GRAVITY: block[g_],
+                 (stack_key, t): TaskTerms(block[value_], block[target_], block[error_],
+                                           block[rate_], J, block[drift_])}
+        if spare:
+            state = spare.pop()
+            state.refill(q, nu, block[v_], cache)
+        else:
+            state = trusted(model, q, nu, block[v_], cache)
         if not square:
             tau = torque(t, q, nu, state)
         else:
@@ -156,6 +166,8 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
                 tau = torque(t, q, nu, state)
             finally:
                 del FACTORED[key]
+        if getrefcount(state) == 2:  # here and getrefcount's argument: the law kept none
+            spare.append(state)
         if record is not None:
             record(k, observe())
         return tau
