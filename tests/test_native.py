@@ -579,6 +579,128 @@ def test_the_law_s_state_makes_no_pinocchio_call_for_what_the_core_computed(monk
     assert python.status == "controller-error" and "called from Python" in python.meta["cause"]
 
 
+def _keeping_law(setup, every):
+    """The example's law, keeping copies and views of what it reads at every ``every``-th
+    call (and the frame quantities and Cbar it computes from the state, at every call)."""
+    base = _impedance_class()
+
+    class Keeping(base):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.calls, self.kept, self.seen = 0, [], []
+
+        def compute(self, t, state):
+            task = self.tasks.compute(state, t)
+            inverse = terms.factor_task_jacobian(task.jacobian, self.robot.max_condition)
+            self.seen.append(np.concatenate([  # computed on the state in Python, each call
+                state.frame_position(self.robot.frame_ids[0]),
+                terms.coriolis(state) @ state.nu, inverse.inverse.ravel()]))
+            if self.calls % every == 0:  # kept as they are: views, a row, the terms
+                self.kept.append((t, state.q, task.jacobian[1], terms.mass_matrix(state),
+                                  task))
+            self.calls += 1
+            return super().compute(t, state)
+
+    return Keeping(setup.robot, setup.trajectory)
+
+
+def test_a_law_in_python_that_keeps_what_it_read_keeps_its_values():
+    """What a law keeps of one call (the state's arrays, a view of J's row, Hbar, the
+    stack's terms) keeps that call's values while later calls run, on the native loop as on
+    the Python one; and what a law computes on each state (a frame's position, Cbar nu,
+    J^-1 from the core) is that state's."""
+    setup = PAPER.setup()
+    runs, laws = [], []
+    for backend in ("python", "native"):
+        law = _keeping_law(setup, every=3)  # calls that keep and calls that do not
+        runs.append(wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.3, backend=backend))
+        laws.append(law)
+    assert runs[1].meta["law_in"] == "python"
+    _same_run(*runs)
+    python, fast = laws
+    assert len(python.kept) == len(fast.kept) > 50 and len(python.seen) == len(fast.seen)
+    for (t_a, *arrays_a, task_a), (t_b, *arrays_b, task_b) in zip(python.kept, fast.kept,
+                                                                  strict=True):
+        assert t_a == t_b
+        for a, b in zip([*arrays_a, *task_a], [*arrays_b, *task_b], strict=True):
+            close(b, a, 1e-10)
+    close(np.array(fast.seen), np.array(python.seen), 1e-10)
+
+
+def test_a_law_in_python_cannot_write_what_the_core_computed():
+    """The state's arrays, the stack's terms and the terms the core computed are read-only
+    to a law on the native loop: each write raises."""
+    setup = PAPER.setup()
+    base = _impedance_class()
+    written = []
+
+    class Writing(base):
+        def compute(self, t, state):
+            task = self.tasks.compute(state, t)
+            for array in (state.q, state.nu, state.v, terms.mass_matrix(state),
+                          terms.bias(state), terms.gravity(state), *task):
+                try:
+                    array.flat[0] = 0.0
+                except ValueError:
+                    continue
+                written.append(array)
+            return super().compute(t, state)
+
+    fast = wmm.simulate(setup.robot, Writing(setup.robot, setup.trajectory), setup.q0,
+                        setup.nu0, 0.05, backend="native")
+    assert fast.completed and fast.meta["law_in"] == "python"
+    assert written == []
+
+
+def test_the_core_s_inverse_of_j_is_taken_for_that_very_array_only():
+    """``factor_task_jacobian`` takes an entered factorization for the array entered with it
+    (a writable copy of the inverse, the limit checked), and factors any other array."""
+    J = np.array([[2.0, 1.0], [0.0, 4.0]])
+    J.flags.writeable = False
+    marker = np.full((2, 2), 7.0)
+    terms.FACTORED[id(J)] = (J, marker, 3.0)
+    try:
+        taken = terms.factor_task_jacobian(J, 10.0)
+        assert taken.condition_number == 3.0 and np.all(taken.inverse == 7.0)
+        taken.inverse[0, 0] = 0.0  # a copy: the entry stays
+        assert marker[0, 0] == 7.0
+        with pytest.raises(wmm.SingularJacobianError):
+            terms.factor_task_jacobian(J, 2.0)
+        other = terms.factor_task_jacobian(J.copy(), 10.0)
+        close(other.inverse, np.linalg.inv(J), 1e-15)
+        terms.FACTORED[id(J)] = (J, marker, np.inf)  # the core found J singular
+        with pytest.raises(wmm.SingularJacobianError, match="singular"):
+            terms.factor_task_jacobian(J, 1e8)
+    finally:
+        del terms.FACTORED[id(J)]
+
+
+def test_two_laws_in_python_in_two_threads():
+    """Two runs of a law written in Python, on the native loop in two threads at once (each
+    engine's array, state and J^-1 its own): each is its run alone."""
+    setup = PAPER.setup()
+    law = _impedance_class()(setup.robot, setup.trajectory)
+    alone = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 2.0, backend="native")
+    results = [None, None]
+    barrier = threading.Barrier(2)
+
+    def work(i):
+        own = PAPER.setup()
+        law = _impedance_class()(own.robot, own.trajectory)
+        barrier.wait()
+        results[i] = wmm.simulate(own.robot, law, own.q0, own.nu0, 2.0, backend="native")
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for result in results:
+        assert result.meta["law_in"] == "python"
+        close(result.q_pin, alone.q_pin, 0.0)
+        close(result.tau, alone.tau, 0.0)
+
+
 class _Failing(TaskSpaceComputedTorque):
     """Computed torque written again in Python (no native description), failing at 0.3 s."""
 

@@ -116,13 +116,18 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
     The callback takes the sample ``k``, its time and a read-only array holding the measured
     state's ``q``, ``nu``, ``v``, ``Hbar``, ``Cbar nu + Gbar``, ``Gbar``, the law's stack
     (value, target, error, its rate, ``J`` and drift) and, when ``J`` is square, ``J^-1`` and
-    its condition number. It builds a :class:`~wmm.dynamics.state.State` on views of it with
-    those already computed, and returns the checked torques of ``controller.compute``: the
-    law's code reads ``self.tasks.compute(state, t)``, ``terms.mass_matrix(state)`` and
+    its condition number. It hands ``controller.compute`` a
+    :class:`~wmm.dynamics.state.State` on read-only views of a copy of it, with those
+    already computed, and returns the checked torques: the law's code reads
+    ``self.tasks.compute(state, t)``, ``terms.mass_matrix(state)`` and
     ``terms.factor_task_jacobian(task.jacobian, ...)`` as on the Python loop, and makes no
-    Pinocchio or LAPACK call for them. The core refills the array in place only when the
-    previous call left no reference to it (a law that keeps an array keeps its values).
-    ``record(k, estimates)`` gets the law's :meth:`~Controller.observe` after each call.
+    Pinocchio or LAPACK call for them.
+
+    The copy, its views, the state and the stack's terms are refilled in place for the next
+    call while the law keeps no reference to any of them (their reference counts are those
+    before the call); when it keeps one, what it kept keeps its values and the next call
+    gets new ones. ``record(k, estimates)`` gets the law's :meth:`~Controller.observe`
+    after each call.
     """
     from wmm.dynamics.terms import BIAS, FACTORED, GRAVITY, HBAR
     from wmm.tasks import TaskTerms
@@ -136,38 +141,46 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
     stack_key, dim, n = id(stack), stack.dim, model.nu_size
     square = dim == n
     sizes = [model.nq, n, model.nv, n * n, n, n, dim, dim, dim, dim, dim * n, dim,
-             dim * dim if square else 0]
+             dim * dim + 1 if square else 0]
     ends = np.cumsum(sizes).tolist()
     (q_, nu_, v_, H_, h_, g_, value_, target_, error_, rate_, J_, drift_, inverse_) = [
         slice(a, b) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
-    condition_ = ends[-1]
-    trusted, observe = State.trusted, controller.observe
+    size, trusted, observe = ends[-1], State.trusted, controller.observe
     if type(controller).observe is Controller.observe:  # the interface's: nothing to record
         record = None
-    spare: list[State] = []  # the last call's state, when the law kept no reference to it
+
+    def views() -> tuple:
+        """A new copy's writable handle, its read-only views, the state and the terms."""
+        copy = np.zeros(size)
+        fill = copy.view()
+        copy.flags.writeable = False
+        state = trusted(model, copy[q_], copy[nu_], copy[v_])
+        terms = TaskTerms(copy[value_], copy[target_], copy[error_], copy[rate_],
+                          copy[J_].reshape(dim, n), copy[drift_])
+        H, h, g = copy[H_].reshape(n, n), copy[h_], copy[g_]
+        inverse = copy[inverse_][:-1].reshape(dim, dim) if square else None
+        watched = (copy, state, terms, state.q, state.nu, state.v, H, h, g, *terms, inverse)
+        return fill, state, terms, H, h, g, inverse, watched
+    current: list = [views(), None]  # the views, their counts before the law (None: unknown)
 
     def call(k: int, t: float, block: np.ndarray) -> np.ndarray:
-        q, nu = block[q_], block[nu_]
-        J = block[J_].reshape(dim, n)
-        cache = {HBAR: block[H_].reshape(n, n), BIAS: block[h_], GRAVITY: block[g_],
-                 (stack_key, t): TaskTerms(block[value_], block[target_], block[error_],
-                                           block[rate_], J, block[drift_])}
-        if spare:
-            state = spare.pop()
-            state.refill(q, nu, block[v_], cache)
-        else:
-            state = trusted(model, q, nu, block[v_], cache)
-        if not square:
-            tau = torque(t, q, nu, state)
-        else:
+        (fill, state, terms, H, h, g, inverse, watched), counts = current
+        np.copyto(fill, block)
+        q, nu = state.q, state.nu
+        state.refill(q, nu, state.v, {HBAR: H, BIAS: h, GRAVITY: g, (stack_key, t): terms})
+        J = terms.jacobian
+        if square:
             key = id(J)
-            FACTORED[key] = (J, block[inverse_].reshape(n, n), float(block[condition_]))
-            try:
-                tau = torque(t, q, nu, state)
-            finally:
+            FACTORED[key] = (J, inverse, float(fill[-1]))
+        try:
+            if counts is None:
+                counts = current[1] = list(map(getrefcount, watched))
+            tau = torque(t, q, nu, state)
+            if list(map(getrefcount, watched)) != counts:  # the law kept one: new ones next
+                current[:] = [views(), None]
+        finally:
+            if square:
                 del FACTORED[key]
-        if getrefcount(state) == 2:  # here and getrefcount's argument: the law kept none
-            spare.append(state)
         if record is not None:
             record(k, observe())
         return tau
