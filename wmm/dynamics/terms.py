@@ -141,6 +141,9 @@ def _cached(state: State, key: str, compute) -> np.ndarray:
 
 def mass_matrix(state: State) -> np.ndarray:
     """Return ``Hbar = S^T H S`` ``(nu_size, nu_size)`` at the state (CRBA)."""
+    value = state.cache.get(HBAR)  # computed already: no closure built
+    if value is not None:
+        return value
     robot = state.robot
     return _cached(state, HBAR, lambda: robot.ST_matrix.dot(
         pin.crba(robot.model, state.dynamics_data, state.q).dot(robot.S_matrix)))
@@ -148,6 +151,9 @@ def mass_matrix(state: State) -> np.ndarray:
 
 def bias(state: State) -> np.ndarray:
     """Return ``Cbar nu + Gbar = S^T nle(q, S nu)`` [N m] at the state (RNEA, zero nudot)."""
+    value = state.cache.get(BIAS)  # computed already: no closure built
+    if value is not None:
+        return value
     robot = state.robot
     return _cached(state, BIAS, lambda: robot.ST_matrix.dot(
         pin.nonLinearEffects(robot.model, state.dynamics_data, state.q, state.v)))
@@ -155,6 +161,9 @@ def bias(state: State) -> np.ndarray:
 
 def gravity(state: State) -> np.ndarray:
     """Return ``Gbar = S^T G(q)`` [N m] at the state."""
+    value = state.cache.get(GRAVITY)  # computed already: no closure built
+    if value is not None:
+        return value
     robot = state.robot
     return _cached(state, GRAVITY, lambda: robot.ST_matrix.dot(
         pin.computeGeneralizedGravity(robot.model, state.dynamics_data, state.q)))
@@ -166,6 +175,9 @@ def coriolis(state: State) -> np.ndarray:
     It is the factorization with ``d/dt Hbar - 2 Cbar`` skew-symmetric, so that
     ``d/dt (Hbar nu) = tau + Cbar^T nu - Gbar`` (what momentum observers use).
     """
+    value = state.cache.get(CORIOLIS)  # computed already: no closure built
+    if value is not None:
+        return value
     robot = state.robot
     return _cached(state, CORIOLIS, lambda: robot.ST_matrix.dot(pin.computeCoriolisMatrix(
         robot.model, state.dynamics_data, state.q, state.v).dot(robot.S_matrix)))
@@ -224,6 +236,13 @@ class TaskJacobianInverse(NamedTuple):
         return self.inverse.dot(rhs)
 
 
+#: Factorizations of read-only matrices handed out with them, by ``id``: ``(J, J^-1,
+#: condition)``. The native loop enters its stack's square J (factored in C++) for the
+#: length of one call of a law written in Python (:func:`wmm.sim.law.native_callback`) and
+#: removes it after; :func:`factor_task_jacobian` takes an entry only for that very array.
+FACTORED: dict[int, tuple[np.ndarray, np.ndarray, float]] = {}
+
+
 def factor_task_jacobian(J: np.ndarray, max_condition: float,
                          what: str = "task Jacobian J") -> TaskJacobianInverse:
     """Invert a square task matrix, refusing a singular or ill-conditioned one.
@@ -240,6 +259,12 @@ def factor_task_jacobian(J: np.ndarray, max_condition: float,
         SingularJacobianError: If J is singular or its condition number exceeds
             ``max_condition``.
     """
+    known = FACTORED.get(id(J))
+    if known is not None and known[0] is J:  # factored in C++ with J (the native loop's)
+        condition = known[2]
+        if not condition <= max_condition:  # also refuses NaN; +inf: singular
+            raise SingularJacobianError(condition, max_condition, what)
+        return TaskJacobianInverse(known[1].copy(), condition)
     lu, piv, info = lapack.dgetrf(J)
     if info > 0:
         raise SingularJacobianError(np.inf, max_condition, what)

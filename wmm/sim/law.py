@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from sys import getrefcount
 from typing import TYPE_CHECKING, cast
 
 import numpy as np
@@ -54,14 +55,19 @@ def as_law(controller: object, robot: MobileManipulator) -> Callable:
 _FLOAT64 = np.dtype(np.float64)
 
 
-def checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
-    """Wrap the law: tag its exceptions and check the torques it returns."""
+def checked(law: Callable, size: int, limits: DivergenceLimits,
+            on_state: bool = False) -> Callable:
+    """Wrap the law: tag its exceptions and check the torques it returns.
+
+    With ``on_state``, ``law`` is a controller's ``compute(t, state)``, called with the
+    state the loop hands the wrapper (the native loop's, of the controller's robot).
+    """
     max_torque = limits.max_torque
     shape = (size,)
 
     def torque(t: float, q: np.ndarray, nu: np.ndarray, state=None) -> np.ndarray:
         try:
-            tau = law(t, q, nu, state)
+            tau = law(t, state) if on_state else law(t, q, nu, state)
         except (KeyboardInterrupt, SingularJacobianError):
             raise
         except Exception as exc:
@@ -107,41 +113,74 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
                     record: Callable[[int, dict], None] | None) -> Callable:
     """The law as the native loop calls it, once per period, with terms computed in C++.
 
-    The callback takes the sample ``k``, its time and one fresh read-only array holding the
-    measured state's ``q``, ``nu``, ``v``, ``Hbar``, ``Cbar nu + Gbar``, ``Gbar`` and the law's
-    stack (value, target, error, its rate, ``J`` and drift), builds a
-    :class:`~wmm.dynamics.state.State` on views of it with those already computed, and
-    returns the checked torques of ``controller.compute``: the law's code reads
-    ``self.tasks.compute(state, t)`` and ``terms.mass_matrix(state)`` as on the Python loop,
-    and makes no Pinocchio call for them. ``record(k, estimates)`` gets the law's
-    :meth:`~Controller.observe` after each call.
+    The callback takes the sample ``k``, its time and a read-only array holding the measured
+    state's ``q``, ``nu``, ``v``, ``Hbar``, ``Cbar nu + Gbar``, ``Gbar``, the law's stack
+    (value, target, error, its rate, ``J`` and drift) and, when ``J`` is square, ``J^-1`` and
+    its condition number. It hands ``controller.compute`` a
+    :class:`~wmm.dynamics.state.State` on read-only views of a copy of it, with those
+    already computed, and returns the checked torques: the law's code reads
+    ``self.tasks.compute(state, t)``, ``terms.mass_matrix(state)`` and
+    ``terms.factor_task_jacobian(task.jacobian, ...)`` as on the Python loop, and makes no
+    Pinocchio or LAPACK call for them.
+
+    The copy, its views, the state and the stack's terms are refilled in place for the next
+    call while the law keeps no reference to any of them (their reference counts are those
+    before the call); when it keeps one, what it kept keeps its values and the next call
+    gets new ones. ``record(k, estimates)`` gets the law's :meth:`~Controller.observe`
+    after each call.
     """
-    from wmm.dynamics.terms import BIAS, GRAVITY, HBAR
+    from wmm.dynamics.terms import BIAS, FACTORED, GRAVITY, HBAR
     from wmm.tasks import TaskTerms
 
     model = controller.robot
     assert model is not None
-    torque = checked(as_law(controller, model), model.nu_size, limits)
+    as_law(controller, model)  # refuses what the Python loop refuses
+    torque = checked(controller.compute, model.nu_size, limits, on_state=True)
     stack = getattr(controller, "tasks", None)
     assert stack is not None  # the native loop runs task-space laws only
     stack_key, dim, n = id(stack), stack.dim, model.nu_size
-    sizes = [model.nq, n, model.nv, n * n, n, n, dim, dim, dim, dim, dim * n, dim]
+    square = dim == n
+    sizes = [model.nq, n, model.nv, n * n, n, n, dim, dim, dim, dim, dim * n, dim,
+             dim * dim + 1 if square else 0]
     ends = np.cumsum(sizes).tolist()
-    (q_, nu_, v_, H_, h_, g_, value_, target_, error_, rate_, J_, drift_) = [
+    (q_, nu_, v_, H_, h_, g_, value_, target_, error_, rate_, J_, drift_, inverse_) = [
         slice(a, b) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
-    trusted, observe = State.trusted, controller.observe
+    size, trusted, observe = ends[-1], State.trusted, controller.observe
     if type(controller).observe is Controller.observe:  # the interface's: nothing to record
         record = None
 
+    def views() -> tuple:
+        """A new copy's writable handle, its read-only views, the state and the terms."""
+        copy = np.zeros(size)
+        fill = copy.view()
+        copy.flags.writeable = False
+        state = trusted(model, copy[q_], copy[nu_], copy[v_])
+        terms = TaskTerms(copy[value_], copy[target_], copy[error_], copy[rate_],
+                          copy[J_].reshape(dim, n), copy[drift_])
+        H, h, g = copy[H_].reshape(n, n), copy[h_], copy[g_]
+        inverse = copy[inverse_][:-1].reshape(dim, dim) if square else None
+        watched = (copy, state, terms, state.q, state.nu, state.v, H, h, g, *terms, inverse)
+        return fill, state, terms, H, h, g, inverse, watched
+    current: list = [views(), None]  # the views, their counts before the law (None: unknown)
+
     def call(k: int, t: float, block: np.ndarray) -> np.ndarray:
-        q, nu = block[q_], block[nu_]
-        state = trusted(model, q, nu, block[v_])
-        cache = state.cache
-        cache[HBAR] = block[H_].reshape(n, n)
-        cache[BIAS], cache[GRAVITY] = block[h_], block[g_]
-        cache[stack_key, t] = TaskTerms(block[value_], block[target_], block[error_],
-                                        block[rate_], block[J_].reshape(dim, n), block[drift_])
-        tau = torque(t, q, nu, state)
+        (fill, state, terms, H, h, g, inverse, watched), counts = current
+        np.copyto(fill, block)
+        q, nu = state.q, state.nu
+        state.refill(q, nu, state.v, {HBAR: H, BIAS: h, GRAVITY: g, (stack_key, t): terms})
+        J = terms.jacobian
+        if square:
+            key = id(J)
+            FACTORED[key] = (J, inverse, float(fill[-1]))
+        try:
+            if counts is None:
+                counts = current[1] = list(map(getrefcount, watched))
+            tau = torque(t, q, nu, state)
+            if list(map(getrefcount, watched)) != counts:  # the law kept one: new ones next
+                current[:] = [views(), None]
+        finally:
+            if square:
+                del FACTORED[key]
         if record is not None:
             record(k, observe())
         return tau
