@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <numeric>
 
@@ -154,6 +155,67 @@ namespace {
 // --------------------------------------------------------------------------- active sets
 bool held(signed char s) { return s != 0; }
 
+// LU factorization with partial pivoting in place (LAPACK's dgetf2 order, the KKT systems
+// being small: Eigen's blocked LU costs more than the flops at these sizes); false when a
+// pivot is exactly zero (dgesv's info != 0).
+bool lu_factor(Matrix& A, std::vector<Eigen::Index>& perm) {
+  const Eigen::Index N = A.rows();
+  double* a = A.data();
+  perm.resize(static_cast<std::size_t>(N));
+  bool regular = true;
+  for (Eigen::Index k = 0; k < N; ++k) {
+    double* column = a + k * N;
+    Eigen::Index pivot = k;
+    double best = std::abs(column[k]);
+    for (Eigen::Index i = k + 1; i < N; ++i) {
+      const double v = std::abs(column[i]);
+      if (v > best) best = v, pivot = i;
+    }
+    perm[static_cast<std::size_t>(k)] = pivot;
+    if (best == 0.0) {
+      regular = false;
+      continue;
+    }
+    if (pivot != k)
+      for (Eigen::Index j = 0; j < N; ++j) std::swap(a[k + j * N], a[pivot + j * N]);
+    const double inverse = 1.0 / column[k];
+    for (Eigen::Index i = k + 1; i < N; ++i) column[i] *= inverse;
+    for (Eigen::Index j = k + 1; j < N; ++j) {
+      double* target = a + j * N;
+      const double factor = target[k];
+      if (factor == 0.0) continue;
+      for (Eigen::Index i = k + 1; i < N; ++i) target[i] -= column[i] * factor;
+    }
+  }
+  return regular;
+}
+
+// Solves LU x = P b in place from lu_factor's factors.
+void lu_solve(const Matrix& LU, const std::vector<Eigen::Index>& perm, Vector& b) {
+  const Eigen::Index N = LU.rows();
+  const double* a = LU.data();
+  for (Eigen::Index k = 0; k < N; ++k) std::swap(b[k], b[perm[static_cast<std::size_t>(k)]]);
+  for (Eigen::Index k = 0; k < N; ++k) {
+    const double bk = b[k];
+    if (bk == 0.0) continue;
+    const double* column = a + k * N;
+    for (Eigen::Index i = k + 1; i < N; ++i) b[i] -= column[i] * bk;
+  }
+  for (Eigen::Index k = N - 1; k >= 0; --k) {
+    const double* column = a + k * N;
+    b[k] /= column[k];
+    const double bk = b[k];
+    if (bk == 0.0) continue;
+    for (Eigen::Index i = 0; i < k; ++i) b[i] -= column[i] * bk;
+  }
+}
+
+// Bit for bit the same matrix (NaN included).
+bool same(const Matrix& a, const Matrix& b) {
+  return a.rows() == b.rows() && a.cols() == b.cols() && a.size() &&
+         std::memcmp(a.data(), b.data(), sizeof(double) * static_cast<std::size_t>(a.size())) == 0;
+}
+
 // qp_solver.solve_active_set: the KKT point with the rows of `active` held, or false.
 bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, Vector& x,
                       Vector& y, Vector& z) {
@@ -162,7 +224,8 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   thread_local std::vector<Eigen::Index> rows;
   thread_local Matrix K;
   thread_local Vector rhs, solution;
-  thread_local Eigen::PartialPivLU<Matrix> lu;
+  thread_local Matrix lu, factored;  // factored: the matrix `lu` factors (empty: none)
+  thread_local std::vector<Eigen::Index> perm;
   rows.clear();
   for (Eigen::Index i = 0; i < r.size(); ++i)
     if (held(active[i])) rows.push_back(i);
@@ -181,12 +244,16 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
     rhs[n + np + static_cast<Eigen::Index>(j)] = active[i] > 0 ? r.hi[i] : r.lo[i];
   }
   K.topRightCorner(n, k) = K.bottomLeftCorner(k, n).transpose();
-  lu.compute(K);
-  const auto diagonal = lu.matrixLU().diagonal();
-  bool singular = false;
-  for (Eigen::Index i = 0; i < diagonal.size(); ++i) singular |= diagonal[i] == 0.0;
-  if (!singular) {
-    solution = lu.solve(rhs);
+  // The same KKT matrix as the last factored one (a level's proximal steps on an unchanged
+  // active set change only g): its LU is reused, the same factors, so the same solution.
+  if (!same(K, factored)) {
+    lu = K;
+    if (lu_factor(lu, perm)) factored = K;
+    else factored.resize(0, 0);
+  }
+  if (factored.size()) {
+    solution = rhs;
+    lu_solve(lu, perm, solution);
     if (!solution.allFinite()) return false;
   } else {  // dependent active rows: a least-squares solution, if it is one
     Eigen::CompleteOrthogonalDecomposition<Matrix> cod(K);
@@ -242,27 +309,37 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
 // qp_solver.independent: `active` without the held rows that depend on the equalities and
 // on heavier held rows.
 void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vector& weight) {
-  std::vector<Eigen::Index> rows;
+  thread_local std::vector<Eigen::Index> rows;
+  rows.clear();
   for (Eigen::Index i = 0; i < r.size(); ++i)
     if (held(active[i])) rows.push_back(i);
   if (rows.empty()) return;
   const Eigen::Index n = p.H.rows();
-  Matrix basis(n, n);  // columns: an orthonormal basis of the span so far
+  thread_local Matrix basis, seen, equalities;  // seen: the A whose Q is `equalities`
+  basis.resize(n, n);  // columns: an orthonormal basis of the span so far
   Eigen::Index count = 0;
   if (p.A.rows()) {
-    Eigen::HouseholderQR<Matrix> qr(p.A.transpose());
     const Eigen::Index k = std::min(p.A.rows(), n);
-    basis.leftCols(k) = qr.householderQ() * Matrix::Identity(n, k);
+    if (!same(p.A, seen)) {  // a level's solves share their equalities
+      Eigen::HouseholderQR<Matrix> qr(p.A.transpose());
+      equalities = qr.householderQ() * Matrix::Identity(n, k);
+      seen = p.A;
+    }
+    basis.leftCols(k) = equalities;
     count = k;
   }
   std::stable_sort(rows.begin(), rows.end(), [&weight](Eigen::Index a, Eigen::Index b) {
     return -weight[a] < -weight[b];
   });
-  Vector g(n);
+  thread_local Vector g, projection;
+  g.resize(n);
   for (const Eigen::Index i : rows) {
     g = r.G.row(i).transpose() / r.G.row(i).norm();
-    for (int pass = 0; pass < 2; ++pass)
-      if (count) g -= basis.leftCols(count) * (basis.leftCols(count).transpose() * g);
+    for (int pass = 0; pass < 2; ++pass) {
+      if (!count) break;
+      projection.noalias() = basis.leftCols(count).transpose() * g;
+      g.noalias() -= basis.leftCols(count) * projection;
+    }
     const double size = g.norm();
     if (size > 1e-9 && count < n) {
       basis.col(count++) = g / size;
