@@ -210,10 +210,12 @@ void lu_solve(const Matrix& LU, const std::vector<Eigen::Index>& perm, Vector& b
   }
 }
 
-// Bit for bit the same matrix (NaN included).
+// Bit for bit the same matrix (NaN included; two empty ones of one shape are the same).
 bool same(const Matrix& a, const Matrix& b) {
-  return a.rows() == b.rows() && a.cols() == b.cols() && a.size() &&
-         std::memcmp(a.data(), b.data(), sizeof(double) * static_cast<std::size_t>(a.size())) == 0;
+  return a.rows() == b.rows() && a.cols() == b.cols() &&
+         (a.size() == 0 ||
+          std::memcmp(a.data(), b.data(),
+                      sizeof(double) * static_cast<std::size_t>(a.size())) == 0);
 }
 
 // qp_solver.solve_active_set: the KKT point with the rows of `active` held, or false.
@@ -314,6 +316,19 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   for (Eigen::Index i = 0; i < r.size(); ++i)
     if (held(active[i])) rows.push_back(i);
   if (rows.empty()) return;
+  std::stable_sort(rows.begin(), rows.end(), [&weight](Eigen::Index a, Eigen::Index b) {
+    return -weight[a] < -weight[b];
+  });
+  // The outcome depends on A, G and the rows' order alone: the last call's is kept (a
+  // level's solves and corrections repeat them), the same rows dropped, bit for bit.
+  thread_local std::vector<Eigen::Index> memo_rows, memo_dropped;
+  thread_local Matrix memo_A, memo_G;
+  if (rows == memo_rows && same(p.A, memo_A) && same(r.G, memo_G)) {
+    for (const Eigen::Index i : memo_dropped) active[i] = 0;
+    return;
+  }
+  memo_rows.clear();  // invalid until this call completes
+  memo_dropped.clear();
   const Eigen::Index n = p.H.rows();
   thread_local Matrix basis, seen, equalities;  // seen: the A whose Q is `equalities`
   basis.resize(n, n);  // columns: an orthonormal basis of the span so far
@@ -328,9 +343,6 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     basis.leftCols(k) = equalities;
     count = k;
   }
-  std::stable_sort(rows.begin(), rows.end(), [&weight](Eigen::Index a, Eigen::Index b) {
-    return -weight[a] < -weight[b];
-  });
   thread_local Vector g, projection;
   g.resize(n);
   for (const Eigen::Index i : rows) {
@@ -345,8 +357,12 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
       basis.col(count++) = g / size;
     } else {
       active[i] = 0;
+      memo_dropped.push_back(i);
     }
   }
+  memo_rows = rows;
+  memo_A = p.A;
+  memo_G = r.G;
 }
 
 // qp_solver.refine
