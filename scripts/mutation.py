@@ -1,7 +1,7 @@
 """Mutation testing of the core modules with mutmut: which deliberate bugs the tests catch.
 
     python scripts/mutation.py [GROUP ...] [--workdir DIR] [--report FILE]
-                               [--sample N] [--seed S] [--again]
+                               [--sample N] [--seed S] [--again] [--max-children N]
 
 Each group mutates some core modules and runs the tests that cover them (mutmut picks, for
 every mutant, the tests that executed the mutated function). A group runs in its own copy of
@@ -220,6 +220,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="test again the mutants that timed out, with a CPU-time limit ten "
                              "times longer: a mutant whose tests merely ran long (fixtures mutmut "
                              "does not time, threads) survives or is killed then")
+    parser.add_argument("--max-children", type=int, default=None,
+                        help="mutants tested at once (mutmut's default: one per core)")
     parser.add_argument("--again", action="store_true",
                         help="test again the mutants that survived, had no test or were not "
                              "checked (after new tests), keeping the others' outcomes")
@@ -240,14 +242,15 @@ def main(argv: list[str] | None = None) -> int:
         target = prepare(group, args.workdir, 30.0 if args.timeouts else 3.0)
         print(f"== {group}: mutating {GROUPS[group][0]}, tests {GROUPS[group][1]}", flush=True)
         chosen = None
+        children = [] if args.max_children is None else ["--max-children", str(args.max_children)]
         # the timed-out mutants, read before mutmut sees the longer limit and forgets them
         timed_out = {name for name, code in _exit_codes(target).items()
                      if code is not None and status_of(code) == "timeout"} \
             if args.timeouts and (target / "mutants").exists() else set()
         if args.sample or args.again or args.timeouts:
             # mutmut generates the mutants (again, for changed functions) before it matches
-            subprocess.run([mutmut, "run", "none-such-mutant"], cwd=target, check=False,
-                           env=env, capture_output=True)
+            subprocess.run([mutmut, "run", *children, "none-such-mutant"], cwd=target,
+                           check=False, env=env, capture_output=True)
         if args.sample:
             chosen = sample(target, args.sample, args.seed)
         names = chosen
@@ -257,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
             names = [name for name in (chosen or sorted(codes))
                      if codes[name] in again or name in timed_out]
         if names != []:
-            subprocess.run([mutmut, "run", *(names or [])], cwd=target, check=False, env=env)
+            subprocess.run([mutmut, "run", *children, *(names or [])], cwd=target, check=False,
+                           env=env)
         outcomes = tally(target, chosen)
         total = sum(n for status, n in outcomes.items() if status not in UNCOUNTED)
         caught = sum(outcomes[status] for status in CAUGHT)
