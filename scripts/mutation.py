@@ -33,6 +33,7 @@ import json
 import math
 import os
 import shutil
+import signal
 import subprocess
 import sys
 from collections import Counter
@@ -73,7 +74,7 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
 #: core copied beside them by :func:`prepare`).
 ISOLATION = '''"""Import wmm and controllers from the mutants, not from the editable install; run
 the cheapest tests first (mutmut stops at the first failure, so a mutant a quick test kills
-costs that test only).
+costs that test only); end a mutant's hung test as a timeout.
 
 A test's cost is its setup, call and teardown with fixtures of its own, as measured while
 mutmut collects its stats (``MUTANT_UNDER_TEST=stats``, when the suite's fixtures are per
@@ -81,9 +82,14 @@ test): a test that needs a long closed-loop run in a fixture is expensive, howev
 call, which is all mutmut times.
 """
 import json
+import math
 import os
 import sys
+import threading
+import time
 from pathlib import Path
+
+import pytest
 
 sys.meta_path[:] = [f for f in sys.meta_path
                     if type(f).__name__ != "ScikitBuildRedirectingFinder"]
@@ -91,7 +97,12 @@ for _name in [m for m in sys.modules if m.split(".")[0] in ("wmm", "controllers"
     del sys.modules[_name]
 
 COSTS = Path("mutation-costs.json")
+#: The values of MUTANT_UNDER_TEST in mutmut's runs that test no mutant.
+NOT_A_MUTANT = ("", "stats", "fail", "list_all_tests", "mutant_generation")
 _measured = {}
+_deadline = []
+_lock = threading.Lock()
+_cache = []
 
 
 def pytest_collection_modifyitems(session, config, items):
@@ -100,6 +111,52 @@ def pytest_collection_modifyitems(session, config, items):
         if stats.exists() else {}
     costs = json.loads(COSTS.read_text()) if COSTS.exists() else {}
     items.sort(key=lambda item: costs.get(item.nodeid, durations.get(item.nodeid, 0.0)))
+
+
+def _watch(deadline, lock):
+    """Wait for the test under way to end by ``deadline[0]``; past it, end its processes and
+    exit with mutmut's code of a timeout (a hung test that uses no CPU)."""
+    while True:
+        with lock:
+            left = deadline[0] - time.monotonic()
+        if left <= 0:
+            import psutil
+
+            for child in psutil.Process().children(recursive=True):
+                try:
+                    child.kill()
+                except psutil.Error:
+                    pass
+            os._exit(36)
+        time.sleep(min(left, 1.0))
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """In a mutant's run, give each test 60 s plus ten times its cost (with fixtures).
+
+    mutmut ends a mutant's tests at a CPU-time limit, or by wall time at three times the sum
+    of their measured calls plus 45 s: a mutant whose test waits forever on a cluster or a
+    worker, using no CPU, holds the group up for that long, however cheap the test.
+    """
+    if os.environ.get("MUTANT_UNDER_TEST", "") in NOT_A_MUTANT:
+        yield
+        return
+    if not _deadline:
+        _deadline.append(0.0)
+        threading.Thread(target=_watch, args=(_deadline, _lock), daemon=True).start()
+    costs = _costs()
+    with _lock:
+        _deadline[0] = time.monotonic() + 60.0 + 10.0 * costs.get(item.nodeid, 0.0)
+    yield
+    with _lock:
+        _deadline[0] = math.inf
+
+
+def _costs():
+    if not _cache:
+        _cache.append(json.loads(COSTS.read_text()) if COSTS.exists() else {})
+    return _cache[0]
 
 
 def pytest_runtest_logreport(report):
@@ -146,9 +203,39 @@ def prepare(group: str, workdir: Path, multiplier: float = 3.0) -> Path:
         f"pytest_add_cli_args_test_selection = {json.dumps(tests)}",
         # mutmut times a test's call, not its fixtures' setup (a closed-loop run shared by a
         # few tests): the constant [s] covers the longest setup, so no timeout is spurious
-        f"timeout_multiplier = {multiplier}", "timeout_constant = 15.0", ""])
+        f"timeout_multiplier = {multiplier}", "timeout_constant = 15.0",
+        # each mutant forks from a server that has only collected the tests: by default
+        # mutmut forks them from its own process after it ran them all, where a Dask
+        # cluster's test leaves distributed's offload thread, and in a fork that thread is
+        # gone while its executor still takes work: every study test waits for it forever
+        'process_isolation = "forkserver"', ""])
     (target / "pyproject.toml").write_text(head + config)
     return target
+
+
+def generate(mutmut: str, target: Path, children: list[str], env: dict[str, str]) -> None:
+    """Have mutmut generate the group's mutants and its stats, and stop it there.
+
+    ``mutmut run`` goes on with a clean run of the tests it would run, which for a mutant
+    that does not exist is every test of the group: a whole pass for nothing. It announces
+    that run on its output first, so the process (in a session of its own, with every process
+    its tests started) ends when the announcement appears.
+    """
+    process = subprocess.Popen([mutmut, "run", *children, "none-such-mutant"], cwd=target,
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               start_new_session=True)
+    assert process.stdout is not None
+    seen = b""
+    try:
+        while chunk := os.read(process.stdout.fileno(), 4096):
+            seen = (seen + chunk)[-200:]
+            if b"Running clean tests" in seen:
+                break
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGTERM)
+        process.wait()
+        process.stdout.close()
 
 
 def native_extensions() -> list[Path]:
@@ -249,8 +336,7 @@ def main(argv: list[str] | None = None) -> int:
             if args.timeouts and (target / "mutants").exists() else set()
         if args.sample or args.again or args.timeouts:
             # mutmut generates the mutants (again, for changed functions) before it matches
-            subprocess.run([mutmut, "run", *children, "none-such-mutant"], cwd=target,
-                           check=False, env=env, capture_output=True)
+            generate(mutmut, target, children, env)
         if args.sample:
             chosen = sample(target, args.sample, args.seed)
         names = chosen
