@@ -224,6 +224,28 @@ def test_motors_by_hand(robot):
     np.testing.assert_array_equal(urdf.limits, 1000.0)
 
 
+def test_motors_refuse_settings_changed_out_of_range_naming_each(robot):
+    """validate refuses a zero or unset effort limit, a negative rate limit and a zero lag
+    set after construction, each by its argument's name; new motors have saturated none."""
+    fresh = Motors(robot, effort_limit=2.0, rate_limit=10.0, time_constant=0.01)
+    fresh.validate(10, 1e-3)  # as built
+    assert fresh.saturated_steps == 0 and fresh.checks()["saturation_time"] == 0.0
+    for attribute, value, name in (("limits", np.zeros(5), "effort_limit"),
+                                   ("limits", [None] * 5, "effort_limit"),
+                                   ("rate_limit", -1.0, "rate_limit"),
+                                   ("time_constant", 0.0, "time_constant")):
+        motors = Motors(robot, effort_limit=2.0, rate_limit=10.0, time_constant=0.01)
+        setattr(motors, attribute, value)
+        with pytest.raises(wmm.InvalidArgumentError, match=f"^{name}: expected"):
+            motors.validate(10, 1e-3)
+
+
+def test_a_sensor_delay_of_the_whole_run_is_taken_and_one_more_is_refused(robot):
+    RobotSensor(robot, delay=5).validate(5, 1e-3)
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^delay: 5 control periods .* at most 4"):
+        RobotSensor(robot, delay=5).validate(4, 1e-3)
+
+
 def test_the_sensor_delays_quantizes_and_draws_noise_from_its_seed(robot, rng):
     delayed = RobotSensor(robot, delay=3)
     delayed.reset(10, 1e-3)
