@@ -246,11 +246,14 @@ def test_a_sensor_delay_of_the_whole_run_is_taken_and_one_more_is_refused(robot)
         RobotSensor(robot, delay=5).validate(4, 1e-3)
 
 
-def test_a_sensor_records_its_settings_under_their_argument_names(robot):
+def test_a_sensor_records_its_settings_and_defaults_under_their_names(robot):
     sensor = RobotSensor(robot, position_noise=1e-3, rate_noise=2e-2, quantization=0.01,
                          delay=3, seed=9)
     assert sensor.checks() == {"position_noise": 1e-3, "rate_noise": 2e-2,
                                "quantization": 0.01, "delay": 3, "seed": 9}
+    # the documented defaults: no noise, no quantization, no delay, seed 0
+    assert RobotSensor(robot).checks() == {"position_noise": 0.0, "rate_noise": 0.0,
+                                           "quantization": 0.0, "delay": 0, "seed": 0}
 
 
 def test_the_sensor_delays_quantizes_and_draws_noise_from_its_seed(robot, rng):
