@@ -142,12 +142,12 @@ def pytest_runtest_protocol(item, nextitem):
     if os.environ.get("MUTANT_UNDER_TEST", "") in NOT_A_MUTANT:
         yield
         return
+    deadline = time.monotonic() + 60.0 + 10.0 * _costs().get(item.nodeid, 0.0)
     if not _deadline:
-        _deadline.append(0.0)
+        _deadline.append(deadline)
         threading.Thread(target=_watch, args=(_deadline, _lock), daemon=True).start()
-    costs = _costs()
     with _lock:
-        _deadline[0] = time.monotonic() + 60.0 + 10.0 * costs.get(item.nodeid, 0.0)
+        _deadline[0] = deadline
     yield
     with _lock:
         _deadline[0] = math.inf
