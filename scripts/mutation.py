@@ -14,7 +14,11 @@ per group, the mutants killed (a test failed), timed out (the tests ran past a C
 three times their measured time plus a margin for fixtures), survived, not covered by any test,
 and the score ``caught / mutants``. A timeout is not counted as caught: mutmut's limit leaves
 out fixtures' setup and counts every thread, so long tests look like hangs (``--timeouts``
-classifies them).
+classifies them). A test that waits without using CPU (a mutant that leaves a study waiting
+for a worker) is ended as a timeout after 60 s plus ten times its cost, with the processes
+it started. Each mutant forks from mutmut's fork server, a process that has only collected
+the tests: a fork of a process that ran a Dask cluster's test waits forever for the
+cluster's offload thread, which a fork does not have.
 
 ``--sample N`` tests a random sample of N mutants per group (drawn with ``--seed``, the same
 sample on every rerun) instead of all: the report then gives the sample's score with its 95 %
