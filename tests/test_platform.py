@@ -55,6 +55,14 @@ class Scaled(TaskSpaceComputedTorque):
         return self.scale * super().compute(t, state)
 
 
+class Loose(TaskSpaceComputedTorque):
+    """The computed torque with a parameter of no annotation and no number for a default."""
+
+    def __init__(self, robot, trajectory, extra=None, **options):
+        super().__init__(robot, trajectory, **options)
+        self.extra = extra
+
+
 NotALaw = 3
 LINE = PAPER_LINE
 
@@ -140,12 +148,25 @@ def test_a_law_s_own_parameters_are_axes_and_the_built_in_gains_reach_it(laws):
     axis = spec.axis("scale")
     assert (axis.units, axis.kind, axis.range) == ("-", "float", "(0, 10]")
     assert spec.axis("flag").kind == "bool"
+    assert all(r.parameters["flag"] is True for r in spec.runs())  # a bool, not 1.0
     from wmm.studies.execute import execute
 
     rows = {r.parameters["scale"]: execute(r) for r in spec.runs()}
     assert all(row["status"] == "completed" for row in rows.values())
     # the law scales its torques by `scale`: the runs differ, as they must
     assert rows[0.5]["torque_rms"] != rows[2.0]["torque_rms"]
+
+
+def test_a_law_s_axis_of_any_kind_has_one_spelling_per_value(laws):
+    """A number is a float (2 and 2.0 are one run), a boolean or a string stays as it is."""
+    spec = wmm.studies.load_spec(_study("[grid]\nextra = [2, 3.5, true, 'soft']\n",
+                                        controllers='"mylab_laws:Loose"'))
+    assert spec.axis("extra").kind == "any"
+    assert {(type(r.parameters["extra"]), r.parameters["extra"]) for r in spec.runs()} == {
+        (float, 2.0), (float, 3.5), (bool, True), (str, "soft")}
+    (two,) = wmm.studies.load_spec(_study("[grid]\nextra = [2.0]\n",
+                                          controllers='"mylab_laws:Loose"')).runs()
+    assert two.run_id in {r.run_id for r in spec.runs()}
 
 
 def test_a_law_s_axis_runs_the_law_with_that_keyword(laws):
