@@ -436,3 +436,17 @@ def test_a_drawn_value_has_the_id_of_the_same_grid_value():
             f"[study]\nscenario='paper-line'\n[grid]\npayload=[{run.parameters['payload']}]\n"
             f"seed=[{run.seed}]\n").runs()
         assert same.run_id == run.run_id
+
+
+def test_a_study_s_push_is_the_force_alone_on_the_end_effector_over_its_window():
+    from wmm.sim.disturbances import Wrench
+    from wmm.studies.run import arguments
+
+    base = "[study]\nscenario='paper-line'\n[fixed]\nee_force_x=5.0\nee_force_z=-2.0\n"
+    (windowed,) = wmm.studies.load_spec(base + "disturbance_start=1.0\n"
+                                        "disturbance_end=2.0\n").runs()
+    (always,) = wmm.studies.load_spec(base).runs()
+    assert arguments(windowed)[0].disturbances == (
+        Wrench("ee", (5.0, 0.0, -2.0), (0.0, 0.0, 0.0), 1.0, 2.0),)
+    assert arguments(always)[0].disturbances == (
+        Wrench("ee", (5.0, 0.0, -2.0), (0.0, 0.0, 0.0), 0.0, float("inf")),)
