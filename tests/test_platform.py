@@ -190,6 +190,8 @@ def test_a_law_s_axis_runs_the_law_with_that_keyword(laws):
     ("[grid]\nscale = [20.0]\n", None, None, "line 8: grid.scale: expected <= 10, got 20.0 [-]"),
     ("[grid]\nscale = [0.0]\n", None, None, "line 8: grid.scale: expected > 0, got 0.0 [-]"),
     ("[fixed]\nflag = 1\n", None, None, "line 8: fixed.flag: expected true or false, got 1"),
+    ("[random]\ncount = 2\nflag = { uniform = [0, 1] }\n", None, None,
+     "random.flag: uniform: flag is no number axis; draw it with choice = [...]"),
     ("[zip]\nscale = [7.0, 2.0]\nkp = [1.0, 2.0]\n", None, None,
      "the law refuses it: ValueError: scale: 7 is unlucky"),
     ("", '"nomodule_xyz:Law"', None,

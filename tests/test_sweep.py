@@ -121,6 +121,8 @@ def test_the_issue_spec_means_six_runs_with_its_columns(tmp_path, cluster):
      "random.payload: normal: unbounded draws"),
     ("[study]\nscenario = 'paper-line'\n[random]\ncount = 0\npayload = { uniform = [0, 1] }\n",
      "line 4: random.count: expected an integer >= 1"),
+    ("[study]\nscenario = 'paper-line'\n[random]\ncount = 3\n",
+     "random: no axis to draw (e.g. payload = { uniform = [0.0, 0.2] })"),
     ("[study]\nscenario = 'paper-line'\n[grid]\ndelay = [1.5]\n",
      "grid.delay: expected an integer"),
     ("[study]\nscenario = 'paper-line'\nduration = 2\ntransient = 5\n",
