@@ -117,6 +117,8 @@ def test_the_issue_spec_means_six_runs_with_its_columns(tmp_path, cluster):
      "grid.friction: applies to the mujoco plant, not 'model'"),
     ("[study]\nscenario = 'paper-line'\ncontrollers = ['pid']\n",
      "study.controllers: unknown 'pid'"),
+    ("[study]\nscenario = 'paper-line'\ncontrollers = []\n",
+     "line 3: study.controllers: expected a list of controller names, got []"),
     ("[study]\nscenario = 'paper-line'\n[random]\ncount = 3\npayload = { normal = [0, 1] }\n",
      "random.payload: normal: unbounded draws"),
     ("[study]\nscenario = 'paper-line'\n[random]\ncount = 0\npayload = { uniform = [0, 1] }\n",
