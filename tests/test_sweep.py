@@ -119,6 +119,8 @@ def test_the_issue_spec_means_six_runs_with_its_columns(tmp_path, cluster):
      "study.controllers: unknown 'pid'"),
     ("[study]\nscenario = 'paper-line'\ncontrollers = []\n",
      "line 3: study.controllers: expected a list of controller names, got []"),
+    ("[study]\nscenario = 'paper-line'\ncontrollers = ['integral', 'integral']\n",
+     "line 3: study.controllers: a controller listed twice: ['integral', 'integral']"),
     ("[study]\nscenario = 'paper-line'\n[random]\ncount = 3\npayload = { normal = [0, 1] }\n",
      "random.payload: normal: unbounded draws"),
     ("[study]\nscenario = 'paper-line'\n[random]\ncount = 0\npayload = { uniform = [0, 1] }\n",
