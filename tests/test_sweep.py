@@ -136,6 +136,7 @@ def test_the_issue_spec_means_six_runs_with_its_columns(tmp_path, cluster):
     ("[study]\nscenario = 'paper-line'\nduration = 2\ntransient = 5\n",
      "study.transient: expected 0 <= transient < duration"),
     ("[study]\nscenario = 'paper-line'\n[grids]\nkp = [1]\n", "grids: unknown table"),
+    ("grid = 3\n[study]\nscenario = 'paper-line'\n", "spec: grid: expected a table"),
     ("[study\n", "not valid TOML"),
 ])
 def test_a_bad_spec_is_refused_naming_the_key_and_line(tmp_path, text, message):
