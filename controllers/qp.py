@@ -186,9 +186,9 @@ def null_space_acceleration(nu: np.ndarray, theta: np.ndarray | None,
 
 
 def _contact_parameters(robot: MobileManipulator, traction_mu: object,
-                        min_normal: object) -> tuple[float | None, float | None,
-                                                     GroundContacts | None]:
-    """Check ``traction_mu`` and ``min_normal``; the robot's contacts when either is on."""
+                        min_normal: object, contact_stiffness: object = None
+                        ) -> tuple[float | None, float | None, GroundContacts | None]:
+    """Check the contact parameters; the robot's contacts when traction_mu or min_normal is on."""
     mu = _optional_number("traction_mu", traction_mu, "a positive finite friction "
                           "coefficient (None: no traction bound)")
     if mu is not None and not mu > 0.0:
@@ -200,9 +200,17 @@ def _contact_parameters(robot: MobileManipulator, traction_mu: object,
         raise InvalidArgumentError(f"min_normal: expected a finite force >= 0 [N] (None: no "
                                    f"normal-force bound), got {min_normal!r}")
     if mu is None and floor is None:
+        if contact_stiffness is not None:
+            raise InvalidArgumentError("contact_stiffness: the contacts' stiffnesses are for "
+                                       "the contact rows; give traction_mu or min_normal too")
         return None, None, None
     try:
         contacts = ground_contacts(robot)
+        if contact_stiffness is not None:
+            try:
+                contacts = contacts.with_stiffness(contact_stiffness)
+            except InvalidArgumentError as exc:
+                raise InvalidArgumentError(f"contact_{exc}") from exc
     except RobotDescriptionError as exc:
         which = " and ".join(name for name, value in (("traction_mu", mu), ("min_normal", floor))
                              if value is not None)
@@ -322,6 +330,11 @@ class TaskSpaceQP(TaskSpaceController):
             above 0 no wheel or caster lifts and the base does not tip.
             The contact rows (both) are soft, after the torque bounds and before the joint
             bounds: given up by the least amount when the torque bounds leave no room.
+        contact_stiffness: The vertical stiffness of each contact (right wheel, left wheel,
+            then the casters in :func:`wmm.model.contacts.ground_contacts`' order) [N/m],
+            only their ratios matter; None (default): uniform. With more than three
+            contacts (TIAGo) the loads split by these springs; give the floor's (identified,
+            or a MuJoCo plant's :attr:`~wmm.sim.plants.mujoco.MuJoCoPlant.contacts`).
 
     Raises:
         InvalidArgumentError: A bad gain or limit (wrong length, ``lower > upper``, not
@@ -350,7 +363,8 @@ class TaskSpaceQP(TaskSpaceController):
                  weights: Mapping[str, float] | None = None, null_damping: float = 2.0,
                  posture: np.ndarray | None = None, posture_gain: float = 1.0,
                  limit_margin: float = 0.02, traction_mu: float | None = None,
-                 min_normal: float | None = None) -> None:
+                 min_normal: float | None = None,
+                 contact_stiffness: object = None) -> None:
         super().__init__(robot, trajectory, tasks)
         self.kp = as_positive_gains("kp", kp, self.dim)
         self.kd = as_positive_gains("kd", kd, self.dim)
@@ -376,7 +390,7 @@ class TaskSpaceQP(TaskSpaceController):
         self.task_priorities = [task.priority for task in self.tasks]
         self.task_weights = [task.weight for task in self.tasks]
         self.traction_mu, self.min_normal, self._contacts = _contact_parameters(
-            robot, traction_mu, min_normal)
+            robot, traction_mu, min_normal, contact_stiffness)
         self._levels = self._level_rows()
         self._limits = self._per_column()
         self.reset()

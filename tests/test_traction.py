@@ -178,6 +178,36 @@ def test_min_normal_keeps_the_robot_on_its_contacts_where_computed_torque_lifts_
     assert np.abs(held.series["slip_longitudinal"]).max() < 0.03
 
 
+def test_on_tiago_with_a_payload_min_normal_keeps_the_contacts_computed_torque_lifts():
+    """tiago-tip (3 kg known payload, the gripper asked 0.5 m down and left, kp 256, kd 32)
+    on MuJoCo, 0.5 s: computed torque lifts a contact (a normal at 0 from 1 ms) and tips the
+    robot (past 1 degree at 0.143 s, 10.9 degrees at 0.5 s); qp with min_normal 20 N,
+    traction_mu 0.8 and the floor's contact stiffness keeps every MuJoCo normal above 12 N
+    (observed 16.7 N at 0.22 s: the floor less what the model misses) and the tilt below
+    0.01 degree (observed 2e-4). With uniform stiffness a normal reaches 0 at 0.42 s."""
+    scenario = scenarios.get("tiago-tip")
+    computed = scenario.run("computed-torque", plant="mujoco", duration=0.5)
+    held = scenario.run("qp", plant="mujoco", duration=0.5)
+    assert computed.completed and held.completed
+    assert computed.series["contact_normal"].min() == 0.0
+    assert math.degrees(np.nanmax(computed.series["tilt"])) > 1.0
+    assert held.series["contact_normal"].min() > 12.0
+    assert math.degrees(np.nanmax(held.series["tilt"])) < 0.01
+    assert held.series["qp_normal_bound"].any()  # it was the floor that held them
+    assert np.abs(held.series["slip_longitudinal"]).max() < 0.03  # observed 1.4e-4 m/s
+    assert held.meta["backend"] == "native"
+
+
+def test_tiago_tips_contact_stiffness_is_the_mujoco_floors():
+    """The scenario's stiffness ratios are the MuJoCo plant's, read from its soft contacts."""
+    from wmm.scenarios.builtin import TIAGO_CONTACT_STIFFNESS
+    from wmm.sim.plants.mujoco import MuJoCoPlant
+
+    robot = scenarios.get("tiago-tip").setup().robot
+    kappa = MuJoCoPlant(robot).contacts.stiffness
+    np.testing.assert_allclose(TIAGO_CONTACT_STIFFNESS, kappa / kappa.max(), rtol=2e-3)
+
+
 # --------------------------------------------------------------------------- bad input
 @pytest.mark.parametrize("name, value, expected", [
     ("traction_mu", 0.0, "traction_mu: expected a positive finite"),
@@ -192,6 +222,14 @@ def test_min_normal_keeps_the_robot_on_its_contacts_where_computed_torque_lifts_
 def test_bad_contact_parameters_are_refused_naming_them(robot, name, value, expected):
     with pytest.raises(InvalidArgumentError, match=expected):
         TaskSpaceQP(robot, trajectories.paper_line(), **{name: value})
+
+
+@pytest.mark.parametrize("value", [(1.0, 1.0), (1.0, 1.0, -1.0), (1.0, math.nan, 1.0), "soft"])
+def test_a_bad_contact_stiffness_is_refused_naming_it(robot, value):
+    with pytest.raises(InvalidArgumentError, match=r"contact_stiffness: expected 3 positive"):
+        TaskSpaceQP(robot, trajectories.paper_line(), min_normal=10.0, contact_stiffness=value)
+    with pytest.raises(InvalidArgumentError, match=r"contact_stiffness: .*give traction_mu"):
+        TaskSpaceQP(robot, trajectories.paper_line(), contact_stiffness=(1.0, 1.0, 1.0))
 
 
 def test_a_robot_without_casters_is_refused_naming_the_links_searched(robot):

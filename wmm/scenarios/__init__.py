@@ -13,6 +13,7 @@ the examples take them from here, so the paper's initial pose is written once.
 ``tiago-circle``       TIAGo: the same on a circle of 1.5 m
 ``tiago-level``        TIAGo's line with 8 rows: gripper position, gripper level, and C
 ``tiago-limits``       TIAGo at 0.5 m/s, arm_4 asked past its limit: CT leaves its limits
+``tiago-tip``          TIAGo with 3 kg, E asked 0.5 m down and left: on MuJoCo CT tips it
 ====================== ================================================================
 
 Besides these names: ``module:attr`` names a :class:`Scenario` in one's own module, and a

@@ -1,8 +1,9 @@
-"""The built-in scenarios: the paper's robot on four references, TIAGo on four.
+"""The built-in scenarios: the paper's robot on five references, TIAGo on five.
 
 The paper's robot on its line, circle and figure-eight, on its line with limited motors and
 on its line with aggressive gains (for the MuJoCo plant's contacts);
-TIAGo on its line, circle and level line, and on a line faster than its wrist allows.
+TIAGo on its line, circle and level line, on a line faster than its wrist allows, and
+with a payload on a low line at aggressive gains (for the MuJoCo plant's contacts).
 
 They are registered in ``wmm``'s own ``pyproject.toml`` under the ``wmm.scenarios`` entry
 points, as a researcher's package registers its own.
@@ -114,6 +115,49 @@ def _tiago_level_stack(robot: MobileManipulator) -> TaskStack:
                       PlanarPoint(robot.c_frame, name="C", title="platform")])
 
 
+#: ``tiago-tip``'s known payload: 3 kg (TIAGo's rated arm payload) held at the tool frame's
+#: origin as a solid sphere of 5 cm radius, part of the model the laws use.
+TIAGO_PAYLOAD, TIAGO_PAYLOAD_RADIUS = 3.0, 0.05
+#: ``tiago-tip``'s gains: kp 256 [1/s^2], kd 32 [1/s] (critically damped at 16 rad/s).
+TIAGO_TIP_GAINS = {"kp": 256.0, "kd": 32.0}
+#: The vertical stiffness ratios of TIAGo's contacts on the MuJoCo plant's floor (right
+#: wheel, left wheel, the four casters), read from
+#: :attr:`wmm.sim.plants.mujoco.MuJoCoPlant.contacts`: the wheels are half as stiff as the
+#: casters. With uniform ones the law's loads are off MuJoCo's by up to 48 N.
+TIAGO_CONTACT_STIFFNESS = (0.496, 0.494, 1.0, 1.0, 1.0, 1.0)
+#: ``tiago-tip``'s contact rows for qp: every normal at 20 N or more, traction_mu 0.8.
+TIAGO_TIP_CONTACTS = {"min_normal": 20.0, "traction_mu": 0.8,
+                      "contact_stiffness": TIAGO_CONTACT_STIFFNESS}
+
+
+def _tiago_payload() -> MobileManipulator:
+    """TIAGo holding a known 3 kg payload in its gripper (the laws' model carries it)."""
+    robot = _tiago()
+    model = robot.source_model()
+    joint = robot.model.frames[robot.model.getFrameId(robot.ee_frame)].parentJoint
+    placement = robot.model.frames[robot.model.getFrameId(robot.ee_frame)].placement
+    mass, radius = TIAGO_PAYLOAD, TIAGO_PAYLOAD_RADIUS
+    model.inertias[joint] = model.inertias[joint] + pin.Inertia(
+        mass, placement.translation, np.eye(3) * 0.4 * mass * radius ** 2)
+    return robot.derive(model=model)
+
+
+def _tiago_low_line() -> tr.PaperLine:
+    """TIAGo's line with the gripper low and to the left, 0.48 m from where the arm starts.
+
+    0.4 m ahead of C, 0.25 m to its left, 0.35 m high (a low shelf).
+    """
+    return tr.PaperLine(speed=0.2, ee_x=0.4, ee_y=0.25, ee_z=0.35, platform_y=0.0, ramp=4.0)
+
+
+def _tiago_tip_options(robot: MobileManipulator) -> dict[str, dict]:
+    """TIAGo's null-space posture, the aggressive gains; qp's contact rows."""
+    base = _tiago_options(robot)["*"]
+    laws = ("computed-torque", "integral", "observer", "adaptive")
+    return {"*": base, **{law: {**base, **TIAGO_TIP_GAINS} for law in laws},
+            "qp": {**base, **TIAGO_TIP_GAINS, **TIAGO_TIP_CONTACTS}}
+
+
 def _paper_robot():
     from wmm.model.robots import paper_robot
 
@@ -174,3 +218,9 @@ TIAGO_LIMITS = Scenario("tiago-limits",
                         _tiago_fast_line, tasks=_tiago_limits_stack,
                         controller_options=_tiago_options, duration=10.0,
                         effort_limit="urdf")
+TIAGO_TIP = Scenario(
+    "tiago-tip", "TIAGo with a known 3 kg payload, the gripper asked 0.5 m down and left at "
+    "kp 256, kd 32: on MuJoCo computed torque tips the robot; qp with min_normal 20 N, "
+    "traction_mu 0.8 and the floor's contact stiffness keeps it down",
+    _tiago_payload, _tiago_initial, _tiago_low_line, controller_options=_tiago_tip_options,
+    duration=5.0, transient=3.0)
