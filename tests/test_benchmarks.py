@@ -4,7 +4,6 @@ fast paths give the reference path's numbers."""
 from __future__ import annotations
 
 import json
-import time
 
 import pytest
 
@@ -80,17 +79,18 @@ def test_batched_terms_equal_the_loop():
     assert batch.main(["--states", "300"]) == 0
 
 
-def _busy(microseconds: float) -> None:
-    end = time.perf_counter() + microseconds * 1e-6
-    while time.perf_counter() < end:
-        pass
-
-
 @pytest.mark.parametrize("repeat_once", [False, True])
-def test_the_timer_measures_a_known_duration(repeat_once):
-    """A call that busy-waits 300 us times at 300 us per call (not per sample, not 2x)."""
-    prepared = registry.Prepared(_busy, [(300.0,)] * 8, repeat_once=repeat_once)
+def test_the_timer_measures_a_known_duration(repeat_once, monkeypatch):
+    """A call that lasts 300 us on the timer's clock times at 300 us per call (not per sample,
+    not 2x). The clock is a counter each call advances, so a loaded machine changes nothing."""
+    now = [0]
+    monkeypatch.setattr(registry.time, "perf_counter_ns", lambda: now[0])
+
+    def lasts(microseconds: float) -> None:
+        now[0] += int(microseconds * 1000)
+
+    prepared = registry.Prepared(lasts, [(300.0,)] * 8, repeat_once=repeat_once)
     timing = registry.time_case(prepared, quick=True)
-    assert timing.median == pytest.approx(300.0, rel=0.05)
+    assert timing.median == 300.0
     assert timing.calls == (3 if repeat_once else 24)
     assert timing.p5 <= timing.median <= timing.p95

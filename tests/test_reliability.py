@@ -192,10 +192,20 @@ def test_the_meshcat_server_ends_with_wmm_view(sig):
     process.send_signal(sig)
     process.communicate(timeout=30)
     assert process.returncode in (0, 1)
-    time.sleep(0.5)
-    for pid in servers:
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
+    for pid in servers:  # each server ends (polled: on a loaded machine it may take a while)
+        deadline = time.monotonic() + 60.0
+        while _alive(pid):
+            assert time.monotonic() < deadline, f"the meshcat server {pid} outlived wmm view"
+            time.sleep(0.02)
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` is a process that has not ended (a zombie has)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return False
+    return state != "Z"
 
 
 # --------------------------------------------------------------------------- saving
@@ -324,10 +334,9 @@ def test_a_near_singular_start_stops_before_absurd_torques(robot):
 def test_an_out_that_cannot_be_written_is_refused_before_the_run(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
-    begin = time.perf_counter()
     result = CliRunner().invoke(main, ["simulate", "--out", str(blocker / "run")])
     assert result.exit_code == 2 and "cannot write there" in result.output
-    assert time.perf_counter() - begin < 5.0  # not after a 40 s run
+    assert "run time" not in result.output and "peak torque" not in result.output  # no run
     result = CliRunner().invoke(main, ["simulate", "--out", str(blocker)])
     assert result.exit_code == 2 and "exists and is not a directory" in result.output
 
@@ -524,15 +533,15 @@ def test_a_solver_that_stops_early_keeps_its_samples_and_names_its_message(robot
     its status ``diverged`` and its cause the solver's message."""
     import scipy.integrate
 
-    import wmm.sim.plants.model as model_plant
+    solve_ivp = scipy.integrate.solve_ivp  # the plant imports it when it runs
 
     def gives_up(fun, span, y0, t_eval, **options):
-        solution = scipy.integrate.solve_ivp(fun, (span[0], 0.02), y0,
-                                             t_eval=t_eval[t_eval <= 0.02 + 1e-12], **options)
+        solution = solve_ivp(fun, (span[0], 0.02), y0, t_eval=t_eval[t_eval <= 0.02 + 1e-12],
+                             **options)
         solution.status, solution.message = -1, "Required step size is less than spacing."
         return solution
 
-    monkeypatch.setattr(model_plant, "solve_ivp", gives_up)
+    monkeypatch.setattr(scipy.integrate, "solve_ivp", gives_up)
     q0 = paper.q_from_paper(robot, wmm.scenarios.PAPER_QP0)
     result = wmm.simulate(robot, lambda t, q, nu: np.zeros(5), q0, np.zeros(5), 0.05, 1e-2,
                           mode="solve_ivp", raise_on_failure=False)
