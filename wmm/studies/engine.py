@@ -255,9 +255,9 @@ def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_secon
              progress: bool, echo: Callable[[str], None]) -> None:
     """Submit ``todo`` and store the rows as they come, at least every ``flush_seconds``.
 
-    The futures finish in a feeder thread (``as_completed``) that hands them over a queue,
-    so the main thread can write a batch on time even while every run is still going, and
-    Ctrl-C lands in the main thread.
+    The futures finish in a feeder thread (``as_completed``) that fetches their rows and
+    hands them over a queue, so the main thread can write a batch on time even while every
+    run is still going, and Ctrl-C lands in the main thread, never inside a Dask call.
     """
     from distributed import as_completed
     from tqdm.auto import tqdm
@@ -267,7 +267,7 @@ def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_secon
     futures = {client.submit(execute, r, series, key=f"wmm-run-{r.run_id}-{token}",
                              pure=False): r for r in todo}
     finished: queue.Queue = queue.Queue()
-    feeder = threading.Thread(target=_feed, args=(as_completed(futures), finished),
+    feeder = threading.Thread(target=_feed, args=(as_completed(futures), futures, finished),
                               daemon=True)
     feeder.start()
     buffer: list[dict] = []
@@ -284,16 +284,13 @@ def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_secon
         while True:
             wait = max(0.05, flush_seconds - (time.monotonic() - last_flush))
             try:
-                future = finished.get(timeout=wait)
+                row = finished.get(timeout=wait)
             except queue.Empty:
                 if buffer:
                     flush()
                 continue
-            if future is None:
+            if row is None:
                 break
-            if future.cancelled():  # the scheduler went away: not a result, not stored
-                continue
-            row = _row(futures[future], future)
             done += 1
             failed += row["status"] != "completed"
             buffer.append(row)
@@ -314,10 +311,18 @@ def _execute(client, todo: list[Run], store: Store, batch_size: int, flush_secon
     echo(f"wmm sweep: {done - failed} completed, {failed} failed or stopped early")
 
 
-def _feed(futures, finished: queue.Queue) -> None:
+def _feed(completed, runs: dict, finished: queue.Queue) -> None:
+    """Hand over each finished run's row, fetched in this thread.
+
+    Ctrl-C reaches the main thread only, so it never lands inside Dask's ``sync`` (a
+    result's fetch), where distributed logs a ``NameError`` traceback of its own when
+    interrupted at the wrong moment.
+    """
     try:
-        for future in futures:
-            finished.put(future)
+        for future in completed:
+            if future.cancelled():  # the scheduler went away: not a result, not stored
+                continue
+            finished.put(_row(runs[future], future))
     finally:
         finished.put(None)
 
