@@ -431,11 +431,11 @@ def test_a_run_that_always_kills_its_worker_is_failed_after_the_retries(tmp_path
 @pytest.mark.process
 def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
     spec = tmp_path / "study.toml"
-    # a part is written every two rows (--batch-size 2): ten runs are still to go when the
-    # first one is, and a run on the Python loop lasts a quarter of a second or more
-    spec.write_text("[study]\nscenario='paper-line'\nbackend='python'\nduration=0.5\n"
-                    "transient=0.25\n[grid]\nkp=[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0, 10.0, "
-                    "11.0, 12.0, 13.0]\n")
+    # a part is written every two rows (--batch-size 2): six runs are still to go when the
+    # first one is, and a run on the Python loop lasts a second or so: the signal lands in
+    # a run, as a user's Ctrl-C mostly does
+    spec.write_text("[study]\nscenario='paper-line'\nbackend='python'\nduration=2.0\n"
+                    "transient=1.0\n[grid]\nkp=[2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]\n")
     out = tmp_path / "study"
     command = [str(Path(sys.executable).with_name("wmm")), "sweep", str(spec), "--out",
                str(out), "--workers", "1", "--batch-size", "2", "--no-progress"]
@@ -449,13 +449,13 @@ def test_an_interrupted_study_resumes_without_recomputing(tmp_path):
     assert process.returncode == 130 and "Traceback" not in err, err
     assert "rerun the same command to go on" in err
     stored = wmm.studies.load(out)
-    assert 0 < len(stored) < 12 and (stored["status"] == "completed").all()
+    assert 0 < len(stored) < 8 and (stored["status"] == "completed").all()
     assert not [p for p in (out / "runs").iterdir() if p.name.startswith(".")]
     again = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
-    assert f"12 runs, {len(stored)} stored, {12 - len(stored)} to run" in again.stdout
+    assert f"8 runs, {len(stored)} stored, {8 - len(stored)} to run" in again.stdout
     rows = wmm.studies.load(out)
-    assert len(rows) == 12 and rows["run_id"].is_unique
+    assert len(rows) == 8 and rows["run_id"].is_unique
     kept = rows.set_index("run_id").loc[stored["run_id"], "wall_time"]
     assert np.array_equal(kept.to_numpy(), stored["wall_time"].to_numpy())  # not rerun
 
