@@ -6,6 +6,7 @@ import base64
 import os
 import re
 import shutil
+import signal
 import subprocess
 
 import numpy as np
@@ -51,12 +52,27 @@ def chromium():
     return CHROMIUM
 
 
-def screenshot(chromium: str, url: str, tmp_path) -> np.ndarray:
-    out = tmp_path / f"shot{len(list(tmp_path.iterdir()))}.png"
-    profile = tmp_path / f"profile{len(list(tmp_path.iterdir()))}"
-    subprocess.run([chromium, *FLAGS, f"--user-data-dir={profile}", f"--screenshot={out}", url],
-                   check=True, capture_output=True, timeout=120)
-    return np.asarray(Image.open(out).convert("RGB")).astype(int)
+def screenshot(chromium: str, url: str, tmp_path, attempts: int = 3) -> np.ndarray:
+    """Chromium's screenshot of ``url``. Headless chromium now and then hangs before it
+    writes one (seen once in a CI run, a quiet machine): such a chromium is killed after
+    60 s and started again, up to ``attempts`` times; the page is the same each time."""
+    for attempt in range(attempts):
+        out = tmp_path / f"shot{len(list(tmp_path.iterdir()))}.png"
+        profile = tmp_path / f"profile{len(list(tmp_path.iterdir()))}"
+        process = subprocess.Popen([chromium, *FLAGS, f"--user-data-dir={profile}",
+                                    f"--screenshot={out}", url], stdout=subprocess.PIPE,
+                                   stderr=subprocess.PIPE, start_new_session=True)
+        try:
+            _, err = process.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)  # chromium and every process it started
+            process.communicate()
+            if attempt == attempts - 1:
+                raise
+            continue
+        assert process.returncode == 0, err.decode(errors="replace")[-2000:]
+        return np.asarray(Image.open(out).convert("RGB")).astype(int)
+    raise AssertionError("unreachable")
 
 
 def robot_pixels(image: np.ndarray) -> int:
