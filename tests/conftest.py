@@ -59,6 +59,7 @@ def computed_once(tmp_path_factory: pytest.TempPathFactory, name: str,
                   compute: Callable[[], dict[str, wmm.Result]]) -> dict[str, wmm.Result]:
     """``compute()`` once per test session, whichever xdist worker asks first: the others
     wait for it (a file lock, no polling) and load its results from the session's directory.
+    Mark the tests that use it with one ``xdist_group``, so that no worker waits idle.
     """
     import fcntl
 

@@ -160,6 +160,7 @@ def _same_run(python, fast, atol=1e-10):
         close(fast.series[name][:-1], python.series[name][:-1], atol * scale)
 
 
+@pytest.mark.xdist_group("paper-line-40s")  # on the worker that computes it, not waiting
 def test_the_40_s_paper_run(paper_line_40s):
     python, fast = paper_line_40s["python"], paper_line_40s["native"]
     assert python.meta["backend"] == "python" and fast.meta["backend"] == "native"

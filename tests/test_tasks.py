@@ -211,6 +211,7 @@ def test_the_redundant_resolved_rate_branch_is_the_least_norm_solution(robot, rn
 
 
 # --------------------------------------------------------------------------- the refactor
+@pytest.mark.xdist_group("paper-line-40s")  # beside the other test of the shared 40 s run
 @pytest.mark.parametrize("backend", ["python", "native"])
 @pytest.mark.parametrize("name, duration, atol", [("paper", 40.0, 1e-12), ("tiago", 5.0, 1e-10)])
 def test_numbers_unchanged_by_the_refactor(name, duration, atol, backend, request):
