@@ -943,29 +943,8 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     next_[0] = solution.active;
     next_have_[0] = 1;
     for (Eigen::Index j = 0; j < k; ++j) out.bound_slack[bounded[j]] = v[j];
-    // hold_bounds
-    held.lower = lower;
-    held.upper = upper;
-    std::vector<Eigen::Index> violated;
-    for (Eigen::Index i = 0; i < n; ++i) {
-      const double finite = (std::isfinite(lower[i]) ? std::abs(lower[i]) : 0.0) +
-                            (std::isfinite(upper[i]) ? std::abs(upper[i]) : 0.0);
-      if (std::abs(out.bound_slack[i]) > VIOLATION * (1.0 + finite)) {
-        violated.push_back(i);
-        held.relaxed[i] = 1;
-        held.lower[i] = -INF;
-        held.upper[i] = INF;
-      } else {
-        held.lower[i] = std::min(lower[i], x[i]);
-        held.upper[i] = std::max(upper[i], x[i]);
-      }
-    }
-    held.E = Matrix::Zero(static_cast<Eigen::Index>(violated.size()), n);
-    held.e.resize(held.E.rows());
-    for (std::size_t j = 0; j < violated.size(); ++j) {
-      held.E(static_cast<Eigen::Index>(j), violated[j]) = 1.0;
-      held.e[static_cast<Eigen::Index>(j)] = x[violated[j]];
-    }
+    hold_bounds(x, out.bound_slack, lower, upper, held, held.E);
+    held.e = held.E * x;  // unit rows: the violated coordinates of x
   }
   const Matrix& C = contacts ? C_rows : H;
   widen(held, C, l, u, x);
