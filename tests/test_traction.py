@@ -161,40 +161,34 @@ def test_traction_on_a_slippery_floor_keeps_every_contact_closed_and_the_wheels_
     assert "qp_normal_bound" in s  # the record shows the floor the rows hold, 0 N here
 
 
-def test_min_normal_keeps_the_robot_on_its_contacts_where_computed_torque_lifts_it():
-    """paper-line-tip (kp 81, kd 18) on MuJoCo, 0.2 s: computed torque lifts the robot off
-    its contacts (a normal at 0 from 1 ms, tilt past 1 degree at 46 ms); qp with min_normal
-    30 N keeps every MuJoCo normal above 25 N from t = 0 (observed 29.2 N: the floor, less
-    the drift of the held torque inside a period) and the tilt below 0.01 degree."""
-    scenario = scenarios.get("paper-line-tip")
-    computed = scenario.run("computed-torque", plant="mujoco", duration=0.2)
-    held = scenario.run("qp", plant="mujoco", duration=0.2)
+@pytest.mark.parametrize("name, duration, lowest", [
+    # paper-line-tip (kp 81, kd 18): computed torque lifts the robot off its contacts (a
+    # normal at 0 from 1 ms, tilt past 1 degree at 46 ms); qp with min_normal 30 N keeps
+    # every MuJoCo normal above 25 N from t = 0 (observed 29.2 N: the floor, less the drift
+    # of the held torque inside a period); slip observed 1e-4 m/s
+    ("paper-line-tip", 0.2, 25.0),
+    # tiago-tip (3 kg known payload, the gripper asked 0.5 m down and left, kp 256, kd 32):
+    # computed torque lifts a contact (a normal at 0 from 1 ms) and tips the robot (past 1
+    # degree at 0.143 s, 10.9 degrees at 0.5 s); qp with min_normal 20 N, traction_mu 0.8
+    # and the floor's contact stiffness keeps every MuJoCo normal above 12 N (observed
+    # 16.7 N at 0.22 s: the floor less what the model misses); slip observed 1.4e-4 m/s.
+    # With uniform stiffness a normal reaches 0 at 0.42 s.
+    ("tiago-tip", 0.5, 12.0),
+])
+def test_min_normal_keeps_the_contacts_that_computed_torque_lifts(name, duration, lowest):
+    """On MuJoCo: computed torque lifts a contact and tilts the robot past 1 degree; qp's
+    contact rows keep every normal above ``lowest`` [N] and the tilt below 0.01 degree
+    (observed 2e-4), on the native loop."""
+    scenario = scenarios.get(name)
+    computed = scenario.run("computed-torque", plant="mujoco", duration=duration)
+    held = scenario.run("qp", plant="mujoco", duration=duration)
     assert computed.completed and held.completed
     assert computed.series["contact_normal"].min() == 0.0
     assert math.degrees(np.nanmax(computed.series["tilt"])) > 1.0
-    assert held.series["contact_normal"].min() > 25.0
+    assert held.series["contact_normal"].min() > lowest
     assert math.degrees(np.nanmax(held.series["tilt"])) < 0.01
     assert held.series["qp_normal_bound"].any()  # it was the floor that held them
     assert np.abs(held.series["slip_longitudinal"]).max() < 0.03
-
-
-def test_on_tiago_with_a_payload_min_normal_keeps_the_contacts_computed_torque_lifts():
-    """tiago-tip (3 kg known payload, the gripper asked 0.5 m down and left, kp 256, kd 32)
-    on MuJoCo, 0.5 s: computed torque lifts a contact (a normal at 0 from 1 ms) and tips the
-    robot (past 1 degree at 0.143 s, 10.9 degrees at 0.5 s); qp with min_normal 20 N,
-    traction_mu 0.8 and the floor's contact stiffness keeps every MuJoCo normal above 12 N
-    (observed 16.7 N at 0.22 s: the floor less what the model misses) and the tilt below
-    0.01 degree (observed 2e-4). With uniform stiffness a normal reaches 0 at 0.42 s."""
-    scenario = scenarios.get("tiago-tip")
-    computed = scenario.run("computed-torque", plant="mujoco", duration=0.5)
-    held = scenario.run("qp", plant="mujoco", duration=0.5)
-    assert computed.completed and held.completed
-    assert computed.series["contact_normal"].min() == 0.0
-    assert math.degrees(np.nanmax(computed.series["tilt"])) > 1.0
-    assert held.series["contact_normal"].min() > 12.0
-    assert math.degrees(np.nanmax(held.series["tilt"])) < 0.01
-    assert held.series["qp_normal_bound"].any()  # it was the floor that held them
-    assert np.abs(held.series["slip_longitudinal"]).max() < 0.03  # observed 1.4e-4 m/s
     assert held.meta["backend"] == "native"
 
 
