@@ -321,6 +321,15 @@ def test_auto_takes_native_only_where_it_is_the_same(robot):
         wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, backend="fortran")
 
 
+def _in_two_threads(work) -> None:
+    """Run ``work(0)`` and ``work(1)`` in two threads at once; return when both are done."""
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+
+
 def test_two_loops_in_two_threads(robot, monkeypatch):
     """The loop releases the interpreter's lock: two runs started together are inside their
     C++ loops at the same time (each loop's start and end on the steady clock, taken with
@@ -343,11 +352,7 @@ def test_two_loops_in_two_threads(robot, monkeypatch):
         barrier.wait()
         results[i] = PAPER.run(setup=own, duration=20.0)
 
-    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
+    _in_two_threads(work)
     for result in results:
         assert result.meta["backend"] == "native"
         close(result.q_pin, alone.q_pin, 0.0)
@@ -759,11 +764,7 @@ def test_two_laws_in_python_in_two_threads():
         barrier.wait()
         results[i] = wmm.simulate(own.robot, law, own.q0, own.nu0, 2.0, backend="native")
 
-    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
-    for thread in threads:
-        thread.start()
-    for thread in threads:
-        thread.join()
+    _in_two_threads(work)
     for result in results:
         assert result.meta["law_in"] == "python"
         close(result.q_pin, alone.q_pin, 0.0)
