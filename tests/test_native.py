@@ -678,6 +678,29 @@ def _keeping_law(setup, every):
     return Keeping(setup.robot, setup.trajectory)
 
 
+@pytest.mark.parametrize("name", ["paper-line", "tiago-line"])  # J square, and 5 x 10
+def test_a_law_in_python_that_keeps_nothing_gets_the_same_arrays_at_every_call(name):
+    """The native loop refills one block in place while the law keeps no reference to it
+    (a new block per call costs a copy and a dozen views): the state's arrays lie at the
+    same address at every call, whether or not the stack's J is square."""
+    setup = wmm.scenarios.get(name).setup()
+    base = _impedance_class()
+
+    class Watching(base):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.addresses: set[int] = set()
+
+        def compute(self, t, state):
+            self.addresses.add(state.q.__array_interface__["data"][0])
+            return super().compute(t, state)
+
+    law = Watching(setup.robot, setup.trajectory, tasks=setup.tasks)
+    run = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.02, backend="native")
+    assert run.completed and run.meta["law_in"] == "python"
+    assert len(law.addresses) == 1
+
+
 def test_a_law_in_python_that_keeps_what_it_read_keeps_its_values():
     """What a law keeps of one call (the state's arrays, a view of J's row, Hbar, the
     stack's terms) keeps that call's values while later calls run, on the native loop as on
