@@ -3,10 +3,17 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 
+# One BLAS thread per xdist worker and per process a test starts: the matrices here are
+# small, and OpenBLAS's idle threads spin on the other core, which the other worker needs.
+os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 import wmm
+
+_ONE_BLAS_THREAD = threadpool_limits(limits=1, user_api="blas")  # if numpy came in first
 
 
 def shared(default: str):

@@ -78,8 +78,14 @@ def test_the_payload_projection_is_the_nearest_physical_payload():
         assert np.linalg.norm(projected[1:]) <= radius * projected[0] + 1e-12
         np.testing.assert_allclose(physical_payload(projected, radius), projected, atol=1e-14)
         reference = _nearest_by_slsqp(theta, radius)
-        # SLSQP's own accuracy on this cone is ~1e-7 (its nonsmooth apex)
-        assert np.linalg.norm(projected - theta) <= np.linalg.norm(reference - theta) + 1e-7
+        # SLSQP ends up to ~3e-7 outside the cone (and so that much nearer): the projection
+        # is no farther than SLSQP's point brought inside (its moment shortened to r m)
+        mass = max(reference[0], 0.0)
+        moment = reference[1:] * min(1.0, radius * mass / max(np.linalg.norm(reference[1:]),
+                                                              1e-300))
+        inside = np.concatenate(([mass], moment))
+        assert np.linalg.norm(inside[1:]) <= radius * inside[0] * (1 + 1e-15)
+        assert np.linalg.norm(projected - theta) <= np.linalg.norm(inside - theta) + 1e-14
         np.testing.assert_allclose(projected, reference, atol=1e-4)
     inside = np.array([2.0, 0.1, 0.2, -0.3])
     np.testing.assert_array_equal(physical_payload(inside, radius), inside)
