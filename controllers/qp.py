@@ -156,6 +156,7 @@ def _task_levels(stack: TaskStack, priorities: Mapping | None, weights: Mapping 
         if not isinstance(overrides, Mapping):
             raise InvalidArgumentError(f"{argument}: expected a mapping of task names to "
                                        f"values, got {overrides!r}")
+        named_by: dict[int, object] = {}  # a task's id: the key that named it
         for name, value in overrides.items():
             chosen = [task for task in stack if _names(task, name, ee_frame)]
             if not chosen:
@@ -163,6 +164,11 @@ def _task_levels(stack: TaskStack, priorities: Mapping | None, weights: Mapping 
                                            f"(its tasks: {', '.join(sorted(names))})")
             checked = check(f"{argument}[{name!r}]", value)
             for task in chosen:
+                if id(task) in named_by:  # one would silently win over the other
+                    raise InvalidArgumentError(
+                        f"{argument}: {named_by[id(task)]!r} and {name!r} both name the task "
+                        f"{task.name!r}; give it once")
+                named_by[id(task)] = name
                 setattr(task, "weight" if argument == "weights" else "priority", checked)
     used = sorted({task.priority for task in stack})
     missing = [level for level in range(used[-1] + 1) if level not in used]

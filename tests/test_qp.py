@@ -276,6 +276,9 @@ def test_a_bad_weight_or_priority_is_refused_naming_the_task(make, message):
     (dict(velocity_limits=[1.0, 2.0]), "velocity_limits"),
     (dict(priorities={"E": 0, "C": 2}), "priorities: no task holds level 1"),
     (dict(priorities={"X": 0}), "priorities: no task named 'X'"),
+    # two names of one task (its name and the end effector's alias): one would win silently
+    (dict(priorities={"ee": 0, "E": 1}), "priorities: 'ee' and 'E' both name the task 'E'"),
+    (dict(weights={"E": 1.0, "ee": 2.0}), "weights: 'E' and 'ee' both name the task 'E'"),
     (dict(weights={"E": 0.0}), r"weights\['E'\]\.weight"),
     (dict(limit_margin=1.0), "limit_margin"),
 ])
@@ -360,6 +363,7 @@ def test_the_cli_gives_the_qp_options_to_the_laws_that_take_them(tmp_path):
 @pytest.mark.parametrize(("option", "value", "words"), [
     ("--priority", "ee,EE", "named twice"),       # the later would silently win
     ("--weights", "E=1,E=2", "named twice"),
+    ("--priority", "ee,E", "'ee' and 'E' both name the task 'E'"),
     ("--priority", "ee+,platform", "expected task names"),
     ("--weights", "=1", "expected TASK=WEIGHT"),
     ("--priority", "ee,nothing", "no task named 'nothing'"),
