@@ -222,6 +222,16 @@ def _contact_parameters(robot: MobileManipulator, traction_mu: object,
                              if value is not None)
         raise InvalidArgumentError(f"{which}: the law needs the robot's ground contacts, "
                                    f"which cannot be found: {exc}") from exc
+    if floor is not None:
+        import pinocchio as pin
+
+        weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(
+            robot.model.gravity.linear))
+        if floor * contacts.size > weight:  # the normals sum to the weight at rest
+            raise InvalidArgumentError(
+                f"min_normal: {floor:g} N on each of the {contacts.size} contacts is more than "
+                f"the robot's weight ({weight:.1f} N) can carry; expected at most "
+                f"{weight / contacts.size:.1f} N")
     return mu, floor, contacts
 
 

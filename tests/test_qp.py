@@ -281,6 +281,8 @@ def test_a_bad_weight_or_priority_is_refused_naming_the_task(make, message):
     (dict(weights={"E": 1.0, "ee": 2.0}), "weights: 'E' and 'ee' both name the task 'E'"),
     (dict(weights={"E": 0.0}), r"weights\['E'\]\.weight"),
     (dict(limit_margin=1.0), "limit_margin"),
+    # three contacts share 598.4 N at rest: a floor of 200 N on each cannot hold
+    (dict(min_normal=200.0), r"min_normal: 200 N on each of the 3 contacts.*at most 199\.5 N"),
 ])
 def test_bad_law_options_are_refused_at_construction(robot, options, message):
     with pytest.raises(wmm.InvalidArgumentError, match=message):

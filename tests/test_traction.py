@@ -92,12 +92,12 @@ def test_the_constrained_step_is_scipy_slsqp_on_the_rnea_forces(robot, seed):
 
 
 def test_rows_no_torque_can_meet_are_given_up_by_the_least_amount_without_raising(robot):
-    """Motors of 10 N m and a floor of 400 N per contact (the robot weighs about 575 N): the
+    """Motors of 10 N m and a floor of 199 N per contact (598 N of weight on three contacts): the
     law answers, records the slack and the normals it gave up; the violation is the least:
     SLSQP on |min(N - floor, 0)|^2 under the torque bounds finds no less."""
     qp0 = np.array(paper.PAPER_QP0)
     state = State(robot, paper.q_from_paper(robot, qp0), np.zeros(robot.nu_size))
-    law = TaskSpaceQP(robot, trajectories.paper_line(), min_normal=400.0, effort_limit=10.0,
+    law = TaskSpaceQP(robot, trajectories.paper_line(), min_normal=199.0, effort_limit=10.0,
                       position_limits=None, velocity_limits=None)
     tau = law.compute(0.0, state)
     record = law.observe()
@@ -108,7 +108,7 @@ def test_rows_no_torque_can_meet_are_given_up_by_the_least_amount_without_raisin
     H, h = terms.mass_matrix(fresh), terms.bias(fresh)
 
     def shortfall(x: np.ndarray) -> float:
-        return float(np.sum(np.minimum(_forces(fresh, x)[4:] - 400.0, 0.0) ** 2)) / 1e4
+        return float(np.sum(np.minimum(_forces(fresh, x)[4:] - 199.0, 0.0) ** 2)) / 1e4
 
     least = minimize(shortfall, np.zeros(robot.nu_size), method="SLSQP",
                      constraints=[{"type": "ineq", "fun": lambda x: 10.0 - (H @ x + h)},
