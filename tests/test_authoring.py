@@ -347,6 +347,11 @@ def test_a_missing_csv_file_and_bad_arguments_are_named(tmp_path):
         Spline(TIMES, POINTS[:4])
     with pytest.raises(wmm.InvalidArgumentError, match="at least 2 times"):
         Spline([1.0], [[0.0]])
+    for times, points in (([0.0, 1e-300, 1.0], [[0.0], [1.0], [0.0]]),  # slopes of 1e300
+                          ([0.0, 1.0, 2.0], [[0.0], [1.7e308], [-1.7e308]])):
+        with np.errstate(all="raise"), pytest.raises(  # and no warning on the way
+                wmm.InvalidArgumentError, match=r"^Spline: its coefficients overflow float64"):
+            Spline(times, points)
 
 
 def _spline_scenario(ends="clamped"):

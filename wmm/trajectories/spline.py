@@ -18,6 +18,28 @@ Ends = Literal["clamped", "natural"]
 _ENDS = ("clamped", "natural")
 
 
+def _coefficients(times: np.ndarray, points: np.ndarray, ends: str) -> np.ndarray:
+    """The cubic pieces' coefficients ``(pieces, 4, dim)``, highest power first.
+
+    Raises:
+        InvalidArgumentError: If they overflow float64.
+    """
+    from scipy.interpolate import CubicSpline
+
+    with np.errstate(all="ignore"):  # an overflow is refused below, with its cause
+        try:
+            c = CubicSpline(times, points, bc_type=ends, axis=0).c  # (4, pieces, dim)
+        except ValueError:  # slopes that overflow already
+            c = np.array([np.inf])
+    if not np.all(np.isfinite(c)):
+        raise InvalidArgumentError(
+            f"Spline: its coefficients overflow float64 (points up to "
+            f"{float(np.abs(points).max()):.3g}, the closest times "
+            f"{float(np.diff(times).min()):.3g} s apart); expected points and time steps "
+            f"whose slopes are finite")
+    return np.ascontiguousarray(np.transpose(c, (1, 0, 2)))
+
+
 @dataclass(frozen=True, eq=False)
 class Spline:
     r"""A cubic spline through ``points`` at ``times``: C2, with exact derivatives.
@@ -64,8 +86,6 @@ class Spline:
         _zero: np.ndarray = field(init=False)
 
     def __post_init__(self) -> None:
-        from scipy.interpolate import CubicSpline
-
         try:
             times = np.array(self.times, dtype=float)
             points = np.array(self.points, dtype=float)
@@ -99,8 +119,7 @@ class Spline:
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "points", points)
         object.__setattr__(self, "columns", columns)
-        c = CubicSpline(times, points, bc_type=self.ends, axis=0).c  # (4, pieces, dim)
-        coefficients = np.ascontiguousarray(np.transpose(c, (1, 0, 2)))  # pieces, 4, dim
+        coefficients = _coefficients(times, points, self.ends)  # pieces, 4, dim
         last, h = coefficients[-1], times[-1] - times[-2]
         _freeze(self, breaks=times, coefficients=coefficients,
                 start=coefficients[0, 3].copy(), start_rate=coefficients[0, 2].copy(),
