@@ -289,6 +289,28 @@ def test_a_scenario_file_of_the_paper_robot_runs_as_the_built_in_scenario(laws, 
     np.testing.assert_allclose(mine.error, builtin.error, rtol=0, atol=1e-12)
 
 
+def test_a_scenario_file_is_checked_again_when_its_urdf_changes(laws, tmp_path):
+    """A file read once is not read again while unchanged; a change to the URDF it names
+    (the end effector's link renamed) is seen at the next load, as a change to the file is."""
+    import shutil
+
+    urdf = tmp_path / "robot.urdf"
+    shutil.copy(ROOT / "urdf" / "wmm.urdf", urdf)
+    path = _paper_file(tmp_path)
+    path.write_text(path.read_text().replace(str(ROOT / "urdf" / "wmm.urdf"), "robot.urdf"))
+    first = scenarios.get(str(path))
+    assert scenarios.get(str(path)) is first  # unchanged: the same scenario
+    urdf.write_text(urdf.read_text().replace('"ee_link"', '"hand_link"'))
+    with pytest.raises(ScenarioFileError, match=r"robot.*ee_link"):
+        scenarios.get(str(path))
+    urdf.write_text(urdf.read_text().replace('"hand_link"', '"ee_link"') + " ")
+    again = scenarios.get(str(path))
+    assert again is not first and again.setup().robot.ee_frame == "ee_link"
+    urdf.unlink()
+    with pytest.raises(ScenarioFileError, match=r"robot.urdf.*no such file"):
+        scenarios.get(str(path))
+
+
 def test_a_scenario_file_s_tasks_and_initial_joints_are_its_own(laws, tmp_path):
     path = _paper_file(tmp_path, "[[tasks]]\ntype = 'position'\nname = 'hand'\n"
                        "[[tasks]]\ntype = 'planar'\nname = 'base'\n",

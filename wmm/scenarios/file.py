@@ -53,6 +53,7 @@ and :func:`wmm.scenarios.get` all take the file's path.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import re
 import sys
@@ -97,14 +98,21 @@ def is_scenario_file(name: object) -> bool:
     return isinstance(name, str) and name.lower().endswith(".toml")
 
 
-_cache: dict[tuple[str, int, int], Scenario] = {}
+#: A file's path: the stamps (path, modification time, size) of it and of the files it
+#: names (its URDF), and its scenario, checked against them.
+_cache: dict[str, tuple[tuple, Scenario]] = {}
+
+
+def _stamps(paths: list[Path]) -> tuple:
+    """``(path, modification time, size)`` of each file (raises OSError)."""
+    return tuple((str(p), (st := p.stat()).st_mtime_ns, st.st_size) for p in paths)
 
 
 def load(path: str | Path) -> Scenario:
     """Read and check the scenario file ``path``; return its :class:`Scenario`.
 
-    A file read before and unchanged since (same size and modification time) is not read
-    again.
+    A file read before is not read again while it and the URDF it names are unchanged (the
+    same size and modification time); a change to either checks the scenario again.
 
     Raises:
         ScenarioFileError: A file that cannot be read, is not TOML, or has an unknown table
@@ -114,19 +122,24 @@ def load(path: str | Path) -> Scenario:
     """
     path = Path(path).expanduser().absolute()
     try:
-        stat = path.stat()
-        key = (str(path), stat.st_mtime_ns, stat.st_size)
-        if key in _cache:
-            return _cache[key]
+        known = _cache.get(str(path))
+        if known is not None and _stamps([Path(p) for p, _, _ in known[0]]) == known[0]:
+            return known[1]
+        stamp = _stamps([path])
         text = path.read_text()
     except OSError as exc:
+        if known is not None and exc.filename != str(path):  # the URDF it named is gone
+            _cache.pop(str(path))
+            return load(path)
         raise ScenarioFileError(f"scenario: cannot read {path}: {exc.strerror or exc}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioFileError(f"{path}: not valid TOML: {exc}") from None
-    scenario = _Reader(data, text, path).scenario()
-    _cache[key] = scenario
+    reader = _Reader(data, text, path)
+    scenario = reader.scenario()
+    with contextlib.suppress(OSError):  # a file it read went away meanwhile: not kept
+        _cache[str(path)] = (stamp + _stamps(reader.files), scenario)
     return scenario
 
 
@@ -176,6 +189,7 @@ class _Reader:
 
     def __init__(self, data: dict, text: str, path: Path) -> None:
         self.data, self.text, self.path = data, text, path
+        self.files: list[Path] = []  # the files it names (their changes make it stale)
 
     def fail(self, table: str, key: str | None, message: str, index: int | None = None
              ) -> ScenarioFileError:
@@ -344,6 +358,7 @@ class _Reader:
         path = path if path.is_absolute() else self.path.parent / path
         if not path.is_file():
             raise self.fail("robot", key, f"no such file: {path}")
+        self.files.append(path)
         return path
 
     def number(self, table: str, key: str, value: object, units: str,
