@@ -465,6 +465,28 @@ def test_the_example_package_s_law_is_the_computed_torque_at_k_over_m(monkeypatc
     np.testing.assert_allclose(mine.tau, reference.tau, rtol=1e-12, atol=1e-9)
 
 
+@pytest.mark.parametrize("installed", [False, True])
+def test_the_example_scenario_gives_its_gains_to_the_law_by_either_name(tmp_path, monkeypatch,
+                                                                         installed):
+    """circle.toml keys its gains by ``wmm_impedance:Impedance``: the law gets them under that
+    name with the package only on the path, and under its installed name ``impedance``."""
+    monkeypatch.syspath_prepend(str(EXAMPLE / "src"))
+    if installed:
+        monkeypatch.syspath_prepend(str(_dist_info(tmp_path / "site")))
+    registry._loaded.pop(("controllers", "impedance"), None)
+    scenario = scenarios.get(str(EXAMPLE / "circle.toml"))
+    robot = scenario.setup().robot
+    gains = {"stiffness": 90.0, "damping": 60.0, "mass": 10.0}
+    assert scenario.options_for("wmm_impedance:Impedance", robot) == gains
+    if installed:
+        assert scenario.options_for("impedance", robot) == gains
+    else:
+        with pytest.raises(wmm.InvalidArgumentError, match="no controller is registered"):
+            scenario.options_for("impedance", robot)
+    assert scenario.options_for("computed-torque", robot) == {}
+    registry._loaded.pop(("controllers", "impedance"), None)
+
+
 @pytest.mark.process
 def test_an_installed_law_runs_from_the_cli_and_in_a_study_on_dask(tmp_path):
     site = _dist_info(tmp_path / "site")

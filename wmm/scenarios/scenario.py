@@ -42,6 +42,14 @@ def controller_class(name: str) -> type[Controller]:
     return registry.get("controllers", name, _law_check)
 
 
+def _names_class(name: str, cls: type) -> bool:
+    """Whether ``name`` names the law ``cls`` (a name that does not resolve names none)."""
+    try:
+        return controller_class(name) is cls
+    except registry.RegistryError:
+        return False
+
+
 def default_transient(transient: float, duration: float) -> float:
     """The after-transient window's start for a run: the scenario's, within the run's first half.
 
@@ -202,12 +210,18 @@ class Scenario:
     def options_for(self, name: str, robot: MobileManipulator) -> dict:
         """The options this scenario gives law ``name`` on ``robot``.
 
-        Those under ``"*"`` that the law's signature takes, then those under its name.
+        Those under ``"*"`` that the law's signature takes, then those under its name, or
+        under another name of the same class (``impedance`` and ``mylab.laws:Impedance``).
         """
         table = self.controller_options(robot)
-        known = law_parameters(controller_class(name))
+        cls = controller_class(name)
+        known = law_parameters(cls)
         shared = {key: value for key, value in table.get("*", {}).items() if key in known}
-        return {**shared, **table.get(name, {})}
+        own = table.get(name)
+        if own is None:
+            own = next((values for key, values in table.items()
+                        if key not in ("*", name) and _names_class(key, cls)), {})
+        return {**shared, **own}
 
     def meta(self) -> dict:
         """The scenario's entries for a result's metadata (name, bounds)."""
