@@ -324,3 +324,19 @@ def test_the_plant_starts_resting_on_its_contacts(robot, name):
             assert abs(plant.data.qpos[2] - height) < 1e-8
             assert abs(float(observed["tilt"]) - tilt) < 1e-8
             assert np.abs(observed["slip_longitudinal"]).max() < 1e-5
+
+
+def test_the_plant_s_clock_is_k_dt_after_k_steps_as_the_model_plant_s(robot):
+    """The time a step hands the wrenches (and a caller reading ``plant.t``) is ``k dt``
+    after ``k`` steps, not a running sum: the model plant's clock, sample for sample."""
+    from wmm.sim.plants import ModelPlant
+
+    q0 = paper.q_from_paper(robot, np.array(paper.PAPER_QP0))
+    plants = [MuJoCoPlant(robot), ModelPlant(robot)]
+    tau = np.zeros(robot.nu_size)
+    for plant in plants:
+        plant.reset(q0, np.zeros(robot.nu_size))
+        for _ in range(7):
+            plant.step(tau, 0.1)
+    assert [(p.t, p.steps) for p in plants] == [(7 * 0.1, 7)] * 2
+    assert plants[0].t != sum([0.1] * 7)  # 7 x 0.1 is 0.7000000000000001, the sum 0.7
