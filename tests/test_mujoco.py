@@ -67,6 +67,33 @@ def test_mujoco_s_terms_are_the_reduced_model_with_the_added_inertia(robot, rng)
     # ...and exactly the model with those inertias (checked above to 1e-9).
 
 
+@pytest.mark.parametrize("name, wheel_mass", [("paper", None), ("tiago", 2.5)])
+def test_the_mismatch_lists_what_the_plant_s_inertias_add_to_the_model_s(name, wheel_mass):
+    """``mismatch`` names, per body, the mass MuJoCo adds or takes away (the 1 kg wheels of
+    the paper's massless ones, TIAGo's wheels made 2.5 kg) and the moment added to reach
+    ``padding``: the difference of the two models."""
+    robot = wmm.paper_robot() if name == "paper" else wmm.tiago()
+    plant = MuJoCoPlant(robot, MuJoCoParameters(wheel_mass=wheel_mass))
+    listed = {}
+    for j in range(1, robot.model.njoints):
+        mine, truth = robot.model.inertias[j], plant.truth.inertias[j]
+        entry = {}
+        if truth.mass != mine.mass:
+            entry["mass"] = truth.mass - mine.mass
+        if j not in robot.wheel_ids:  # a wheel is a new disc, not a padded body
+            moved = np.linalg.eigvalsh(truth.inertia).min() - np.linalg.eigvalsh(
+                mine.inertia).min()
+            if moved > 0:
+                entry["padding"] = pytest.approx(moved, rel=1e-9, abs=1e-15)
+        if entry:
+            listed[robot.model.names[j]] = entry
+    assert {name: {k: v for k, v in values.items() if k != "inertia"}
+            for name, values in plant.mismatch.items()} == listed
+    wheels = {robot.model.names[j]: robot.model.inertias[j].mass for j in robot.wheel_ids}
+    assert {body: values["mass"] for body, values in listed.items() if "mass" in values} == {
+        body: (wheel_mass or 1.0) - mass for body, mass in wheels.items()}
+
+
 @pytest.fixture(scope="module")
 def paper_on_mujoco():
     scenario = wmm.scenarios.get("paper-line")
