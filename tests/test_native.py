@@ -321,6 +321,23 @@ def test_auto_takes_native_only_where_it_is_the_same(robot):
         wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, backend="fortran")
 
 
+def test_a_function_with_tasks_and_a_robot_is_still_a_plain_function(robot):
+    """Attributes named like a law's do not make a function one: it runs on the Python loop
+    as any function does (the native loop would call its missing ``compute``)."""
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+
+    def function(t, q, nu):
+        return law(t, q, nu)
+
+    function.tasks, function.robot = law.tasks, law.robot
+    result = wmm.simulate(robot, function, setup.q0, setup.nu0, 0.01)
+    assert result.meta["backend"] == "python" and result.completed
+    assert result.meta["backend_notice"] == ("the native loop runs task-space laws only, not a "
+                                             "plain function")
+    close(result.q_pin, wmm.simulate(robot, law, setup.q0, setup.nu0, 0.01).q_pin, 1e-10)
+
+
 def _in_two_threads(work) -> None:
     """Run ``work(0)`` and ``work(1)`` in two threads at once; return when both are done."""
     threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from wmm._validation import as_vector
+from wmm.control.controller import Controller
 from wmm.exceptions import InvalidArgumentError
 from wmm.sim.actuators import Actuator, Motors
 from wmm.sim.plants.base import Plant
@@ -255,7 +256,8 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
     why = _mujoco_unsupported(plant)
     if why is not None:
         return why
-    if getattr(controller, "tasks", None) is None or getattr(controller, "robot", None) is None:
+    if (not isinstance(controller, Controller) or getattr(controller, "tasks", None) is None
+            or controller.robot is None):  # a function with such attributes is still one
         return "runs task-space laws only, not a plain function"
     if mode == "continuous" and runs_in_python(controller):
         return ("runs mode 'continuous' with the laws it implements only, not one written in "
