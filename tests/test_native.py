@@ -122,6 +122,30 @@ def test_postures_and_held_orientations(tiago_level, rng):
         native.NativeController(TaskSpaceComputedTorque(robot, setup.trajectory, tasks=moving))
 
 
+def test_a_stack_that_holds_its_own_targets_takes_no_trajectory(tiago_level, rng):
+    """A stack of fixed targets only (an orientation held from the first call, a posture),
+    bound with no trajectory: the same terms and torques as the Python law."""
+    _, setup = tiago_level
+    robot = setup.robot
+    stack = TaskStack([FrameOrientation(robot.ee_frame),
+                       JointPosture(["arm_3_joint", "arm_7_joint"], [-1.0, 0.2])])
+    law = TaskSpaceComputedTorque(robot, None, tasks=stack)
+    assert law.tasks.trajectory is None
+    fast = native.NativeController(law)
+    for _ in range(5):
+        q = pin.integrate(robot.model, setup.q0, rng.uniform(-0.4, 0.4, robot.nv))
+        nu, t = rng.uniform(-1, 1, robot.nu_size), rng.uniform(0, 20)
+        law.reset()
+        fast.reset()
+        reference = law.tasks.compute(State(robot, q, nu), t)
+        for a, b in zip(fast.control_terms(q, nu, t)[2], reference, strict=True):
+            close(a, b, 1e-12)
+        law.reset()
+        fast.reset()
+        scale = max(1.0, np.abs(law(t, q, nu)).max())
+        law.reset()
+        close(fast.torque(q, nu, t), law(t, q, nu), 1e-11 * scale)
+
 def test_forward_dynamics_and_the_rk4_step(robot, rng):
     fast = native.NativeController(PAPER.controller(setup=PAPER.setup(robot)))
     python = ModelPlant(robot, [Wrench("ee", (1.0, -2.0, 3.0), (0.1, 0.0, 0.2), 0.0, 1.0)])
@@ -205,8 +229,9 @@ def test_a_law_written_in_python_runs_continuous_control_on_the_python_loop():
     law = _impedance_class()(setup.robot, setup.trajectory)
     result = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.05, mode="continuous")
     assert result.meta["backend"] == "python" and result.completed
-    assert "runs mode 'continuous' with the laws it implements only" in result.meta[
-        "backend_notice"]
+    assert result.meta["backend_notice"] == ("the native loop runs mode 'continuous' with the "
+                                             "laws it implements only, not one written in "
+                                             "Python")
 
 
 def test_tiago_s_line():
@@ -321,6 +346,19 @@ def test_auto_takes_native_only_where_it_is_the_same(robot):
         wmm.simulate(robot, law, setup.q0, setup.nu0, 0.1, backend="fortran")
 
 
+class OwnPlant(ModelPlant):
+    """The model plant as a subclass (its step could be any): the core does not run it."""
+
+
+def test_a_plant_of_one_s_own_keeps_the_python_loop_naming_it(robot):
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+    result = wmm.simulate(robot, law, setup.q0, setup.nu0, 0.01, plant=OwnPlant(robot))
+    assert result.meta["backend"] == "python" and result.completed
+    assert result.meta["backend_notice"] == ("the native loop has no plant OwnPlant (the model "
+                                             "and MuJoCo plants only)")
+
+
 def test_a_function_with_tasks_and_a_robot_is_still_a_plain_function(robot):
     """Attributes named like a law's do not make a function one: it runs on the Python loop
     as any function does (the native loop would call its missing ``compute``)."""
@@ -337,6 +375,27 @@ def test_a_function_with_tasks_and_a_robot_is_still_a_plain_function(robot):
                                              "plain function")
     close(result.q_pin, wmm.simulate(robot, law, setup.q0, setup.nu0, 0.01).q_pin, 1e-10)
 
+
+def test_the_divergence_envelope_and_the_slip_check_are_the_python_loop_s(robot):
+    """A run's own ``max_distance`` stops both loops alike; the largest lateral velocity of
+    P in the metadata is the Python loop's."""
+    setup = PAPER.setup(robot)
+    law = PAPER.controller(setup=setup)
+    q0 = setup.q0.copy()
+    q0[1] = 0.0  # P on the line: it moves 3.5 mm away from the origin in 0.1 s
+    near = wmm.DivergenceLimits(max_distance=1e-3)
+    python, fast = (wmm.simulate(robot, law, q0, setup.nu0, 0.1, backend=backend,
+                                 divergence=near, raise_on_failure=False)
+                    for backend in ("python", "native"))
+    assert fast.meta["backend"] == "native"
+    assert python.status == fast.status == "diverged"
+    assert fast.meta["cause"] == python.meta["cause"]
+    assert "(max_distance 0.001)" in python.meta["cause"]
+    _same_run(python, fast)
+    python, fast = _both(PAPER, setup, duration=0.1)
+    lateral = fast.meta["max_lateral_velocity"]
+    assert isinstance(lateral, float)
+    close(lateral, python.meta["max_lateral_velocity"], 1e-12)
 
 def _in_two_threads(work) -> None:
     """Run ``work(0)`` and ``work(1)`` in two threads at once; return when both are done."""
@@ -406,6 +465,37 @@ def test_any_layout_and_dtype_gives_the_same_numbers(robot):
     close(fast.torque(q, [0, 1, 2, 3, 4], 0.5), law(0.5, q, nu), 1e-12)
 
 
+def test_valid_arrays_go_straight_to_the_core(robot, monkeypatch):
+    """The Python path's checks run only when the core refuses the arrays: a valid state is
+    the core's alone (the checks would cost more than the call)."""
+    setup = PAPER.setup(robot)
+    fast = native.NativeController(PAPER.controller(setup=setup))
+    q, nu, tau = setup.q0, np.arange(5.0), np.ones(5)
+    expected = (fast.control_terms(q, nu, 0.5)[0], fast.forward_dynamics(q, nu, tau),
+                fast.rk4_step(q, nu, tau, 1e-3, 0.5)[1])
+    close(expected[1], terms.forward_dynamics(State(robot, q, nu), tau), 1e-12)
+
+    def refused(*args):
+        raise AssertionError("the Python path's checks ran on a valid state")
+
+    monkeypatch.setattr(robot, "check_state", refused)
+    close(fast.control_terms(q, nu, 0.5)[0], expected[0], 0.0)
+    close(fast.forward_dynamics(q, nu, tau), expected[1], 0.0)
+    close(fast.rk4_step(q, nu, tau, 1e-3, 0.5)[1], expected[2], 0.0)
+
+
+@pytest.mark.parametrize("law, name", [
+    (lambda setup: _impedance_class()(setup.robot, setup.trajectory), "'impedance'"),
+    (lambda setup: (lambda t, q, nu: np.zeros(5)), "<function "),
+])
+def test_one_state_at_a_time_refuses_a_law_in_python_naming_it(robot, law, name):
+    controller = law(PAPER.setup(robot))
+    with pytest.raises(native.Unsupported) as caught:
+        native.NativeController(controller)
+    message = str(caught.value)
+    assert message.startswith(f"has no law {name}")
+    assert message.endswith(" one state at a time (it runs in Python)")
+
 # --------------------------------------------------------------------------- kept engines
 def _native_run(law, setup, duration):
     result = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, duration, backend="native",
@@ -436,6 +526,17 @@ def test_a_run_takes_the_gains_the_controller_has_now():
     _same_record(again, fresh)
     assert np.abs(again.tau - first.tau).max() > 1e-3  # the gains matter
 
+
+def test_one_thread_reuses_one_engine_run_after_run(robot):
+    """The engine a run gives back is the next run's (configured again, not rebuilt): one
+    engine for any number of runs in one thread, each the same run as the first."""
+    setup = PAPER.setup(robot)
+    law = PAPER.controller("integral", setup)
+    runs = [_native_run(law, setup, 0.02) for _ in range(3)]
+    pool = native._engines(law, robot)
+    assert pool.built == 1 and len(pool.idle) == 1
+    for again in runs[1:]:
+        _same_record(again, runs[0])
 
 def test_a_run_takes_the_task_targets_the_controller_has_now(tiago_level):
     """A task's fixed target and the law's posture changed after a run: the next run takes
