@@ -159,7 +159,7 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
                           copy[J_].reshape(dim, n), copy[drift_])
         H, h, g = copy[H_].reshape(n, n), copy[h_], copy[g_]
         inverse = copy[inverse_][:-1].reshape(dim, dim) if square else None
-        watched = (copy, state, terms, state.q, state.nu, state.v, H, h, g, *terms)
+        watched: tuple = (copy, state, terms, state.q, state.nu, state.v, H, h, g, *terms)
         if inverse is not None:  # (None's count moves with everyone's use of None)
             watched += (inverse,)
         return fill, state, terms, H, h, g, inverse, watched
