@@ -91,12 +91,11 @@ def test_tiago_limits_is_the_python_run_and_keeps_its_urdf_limits(tiago_robot):
     assert np.all(np.abs(run.series["tau_commanded"]) <= limits * (1 + 1e-12))
 
 
-def test_the_native_torque_is_the_python_torque_at_random_states(robot, rng):
-    scenario = scenarios.get("paper-line-limited")
-    setup = scenario.setup(robot)
-    law = scenario.controller("qp", setup=setup)
+def _records_at_random_states(robot, rng, law) -> list[dict]:
+    """The law's torque in Python and natively at 200 random states, equal to 1e-8 (relative
+    to the largest torque); the Python law's record at each."""
     fast = native.NativeController(law)
-    active = 0
+    records = []
     for i in range(200):
         qp, nu = random_paper_state(rng)
         state = State(robot, paper.q_from_paper(robot, qp), nu)
@@ -105,7 +104,15 @@ def test_the_native_torque_is_the_python_torque_at_random_states(robot, rng):
         got = fast.torque(state.q, state.nu, t)
         np.testing.assert_allclose(got, expected, rtol=0,
                                    atol=1e-8 * (1 + np.abs(expected).max()))
-        active += int(law.observe()["qp_active_bounds"][0] > 0)
+        records.append(law.observe())
+    return records
+
+
+def test_the_native_torque_is_the_python_torque_at_random_states(robot, rng):
+    scenario = scenarios.get("paper-line-limited")
+    law = scenario.controller("qp", setup=scenario.setup(robot))
+    records = _records_at_random_states(robot, rng, law)
+    active = sum(int(record["qp_active_bounds"][0] > 0) for record in records)
     assert active > 50  # most states put a torque at its bound
 
 
@@ -115,7 +122,7 @@ CONTACT_SERIES = ("qp_contact_slack", "qp_traction_bound", "qp_normal_bound")
 
 @pytest.mark.parametrize("options", [
     {},  # paper-line-tip's own rows: min_normal 30 N, traction_mu 0.8 (they bind)
-    {"min_normal": 400.0, "effort_limit": 10.0, "traction_mu": None},  # given up (soft)
+    {"min_normal": 199.0, "effort_limit": 10.0, "traction_mu": None},  # given up (soft)
     {"traction_mu": 0.3, "min_normal": 150.0, "effort_limit": 20.0},  # some given up
 ])
 def test_the_native_torque_with_contact_rows_is_the_python_torque(robot, rng, options):
@@ -123,20 +130,10 @@ def test_the_native_torque_with_contact_rows_is_the_python_torque(robot, rng, op
     setup = scenario.setup(robot)
     law = scenario.controller("qp", setup=setup, **options)
     assert law.native_spec() is not None and not native.runs_in_python(law)
-    fast = native.NativeController(law)
-    bound = given_up = 0
-    for i in range(200):
-        qp, nu = random_paper_state(rng)
-        state = State(robot, paper.q_from_paper(robot, qp), nu)
-        t = 0.05 * i
-        expected = law.compute(t, state)
-        got = fast.torque(state.q, state.nu, t)
-        np.testing.assert_allclose(got, expected, rtol=0,
-                                   atol=1e-8 * (1 + np.abs(expected).max()))
-        record = law.observe()
-        bound += int(record.get("qp_traction_bound", np.zeros(1)).any()
-                     or record.get("qp_normal_bound", np.zeros(1)).any())
-        given_up += int(record["qp_contact_slack"] > 0)
+    records = _records_at_random_states(robot, rng, law)
+    bound = sum(int(record.get("qp_traction_bound", np.zeros(1)).any()
+                    or record.get("qp_normal_bound", np.zeros(1)).any()) for record in records)
+    given_up = sum(int(record["qp_contact_slack"] > 0) for record in records)
     assert bound > 50  # the rows bind at many of the states
     if options:
         assert given_up > 50  # and the torque bounds make them give at many
