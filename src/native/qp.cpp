@@ -219,33 +219,76 @@ bool same(const Matrix& a, const Matrix& b) {
 }
 
 // qp_solver.solve_active_set: the KKT point with the rows of `active` held, or false.
+// The held box rows (unit rows) fix their coordinates: they are eliminated, and the LU
+// factors the KKT system of the free coordinates, the equalities and the other held rows
+// (the same solution as the whole KKT system's, to rounding); a box row's multiplier is
+// its coordinate's stationarity residual. Singular, the whole KKT system is solved in the
+// least-squares sense, as qp_solver does.
 bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, Vector& x,
                       Vector& y, Vector& z) {
-  const Eigen::Index n = p.H.rows(), np = p.A.rows();
+  const Eigen::Index n = p.H.rows(), np = p.A.rows(), m = r.size() - n;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
-  thread_local std::vector<Eigen::Index> rows;
+  thread_local std::vector<Eigen::Index> rows, free, slot;  // slot: a coordinate's unknown
+  thread_local std::vector<char> fixed;
   thread_local Matrix K;
-  thread_local Vector rhs, solution;
+  thread_local Vector rhs, solution, value;
   thread_local Matrix lu, factored;  // factored: the matrix `lu` factors (empty: none)
   thread_local std::vector<Eigen::Index> perm;
   rows.clear();
-  for (Eigen::Index i = 0; i < r.size(); ++i)
+  free.clear();
+  fixed.assign(static_cast<std::size_t>(n), 0);
+  value.setZero(n);  // the fixed coordinates' values
+  for (Eigen::Index i = 0; i < m; ++i)
     if (held(active[i])) rows.push_back(i);
-  const Eigen::Index k = np + static_cast<Eigen::Index>(rows.size());
-  K.setZero(n + k, n + k);
-  rhs.resize(n + k);
-  K.topLeftCorner(n, n) = p.H;
-  rhs.head(n) = -p.g;
-  if (np) {
-    K.block(n, 0, np, n) = p.A;
-    rhs.segment(n, np) = p.b;
+  for (Eigen::Index i = m; i < r.size(); ++i)
+    if (held(active[i])) {
+      fixed[static_cast<std::size_t>(i - m)] = 1;
+      value[i - m] = active[i] > 0 ? r.hi[i] : r.lo[i];
+    }
+  slot.assign(static_cast<std::size_t>(n), -1);
+  for (Eigen::Index c = 0; c < n; ++c)
+    if (!fixed[static_cast<std::size_t>(c)]) {
+      slot[static_cast<std::size_t>(c)] = static_cast<Eigen::Index>(free.size());
+      free.push_back(c);
+    }
+  const Eigen::Index nu = static_cast<Eigen::Index>(free.size());
+  const Eigen::Index ko = static_cast<Eigen::Index>(rows.size()), N = nu + np + ko;
+  // the reduced KKT matrix and its right-hand side, the fixed coordinates moved over
+  K.resize(N, N);
+  rhs.resize(N);
+  const double* H = p.H.data();
+  for (Eigen::Index b = 0; b < nu; ++b) {
+    const Eigen::Index cb = free[static_cast<std::size_t>(b)];
+    const double* Hc = H + cb * n;
+    double* Kc = K.data() + b * N;
+    for (Eigen::Index a = 0; a < nu; ++a) Kc[a] = Hc[free[static_cast<std::size_t>(a)]];
   }
-  for (std::size_t j = 0; j < rows.size(); ++j) {
-    const Eigen::Index i = rows[j];
-    K.row(n + np + static_cast<Eigen::Index>(j)).head(n) = r.G.row(i);
-    rhs[n + np + static_cast<Eigen::Index>(j)] = active[i] > 0 ? r.hi[i] : r.lo[i];
+  for (Eigen::Index a = 0; a < nu; ++a) {
+    const Eigen::Index ca = free[static_cast<std::size_t>(a)];
+    double t = -p.g[ca];
+    for (Eigen::Index c = 0; c < n; ++c)
+      if (fixed[static_cast<std::size_t>(c)]) t -= p.H(ca, c) * value[c];
+    rhs[a] = t;
   }
-  K.topRightCorner(n, k) = K.bottomLeftCorner(k, n).transpose();
+  auto constraint = [&](Eigen::Index j, auto&& coefficient, double bound) {
+    // row nu + j and column nu + j of K: one held row (coefficient(c) its entries)
+    double t = bound;
+    for (Eigen::Index c = 0; c < n; ++c) {
+      const double v = coefficient(c);
+      const Eigen::Index a = slot[static_cast<std::size_t>(c)];
+      if (a >= 0) K(nu + j, a) = v, K(a, nu + j) = v;
+      else t -= v * value[c];
+    }
+    rhs[nu + j] = t;
+  };
+  for (Eigen::Index j = 0; j < np; ++j)
+    constraint(j, [&](Eigen::Index c) { return p.A(j, c); }, p.b[j]);
+  for (Eigen::Index j = 0; j < ko; ++j) {
+    const Eigen::Index i = rows[static_cast<std::size_t>(j)];
+    constraint(np + j, [&](Eigen::Index c) { return r.G(i, c); },
+               active[i] > 0 ? r.hi[i] : r.lo[i]);
+  }
+  K.bottomRightCorner(np + ko, np + ko).setZero();
   // The same KKT matrix as the last factored one (a level's proximal steps on an unchanged
   // active set change only g): its LU is reused, the same factors, so the same solution.
   if (!same(K, factored)) {
@@ -257,16 +300,50 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
     solution = rhs;
     lu_solve(lu, perm, solution);
     if (!solution.allFinite()) return false;
-  } else {  // dependent active rows: a least-squares solution, if it is one
-    Eigen::CompleteOrthogonalDecomposition<Matrix> cod(K);
-    cod.setThreshold(1e-13);
-    solution = cod.solve(rhs);
-    if (!((K * solution - rhs).cwiseAbs().maxCoeff() <= 1e-9 * (1.0 + abs_max(rhs))))
-      return false;
+    x = value;
+    for (Eigen::Index a = 0; a < nu; ++a) x[free[static_cast<std::size_t>(a)]] = solution[a];
+    y = solution.segment(nu, np);
+    z.setZero(r.size());
+    for (Eigen::Index j = 0; j < ko; ++j)
+      z[rows[static_cast<std::size_t>(j)]] = solution[nu + np + j];
+    // the box rows' multipliers: H x + g + A^T y + G^T z = 0 on their coordinates
+    for (Eigen::Index c = 0; c < n; ++c) {
+      if (!fixed[static_cast<std::size_t>(c)]) continue;
+      double t = p.g[c];
+      for (Eigen::Index d = 0; d < n; ++d) t += p.H(c, d) * x[d];
+      for (Eigen::Index j = 0; j < np; ++j) t += p.A(j, c) * y[j];
+      for (Eigen::Index j = 0; j < ko; ++j) t += r.G(rows[static_cast<std::size_t>(j)], c) * solution[nu + np + j];
+      z[m + c] = -t;
+    }
+    return true;
   }
+  // dependent active rows: a least-squares solution of the whole KKT system, if it is one
+  rows.clear();
+  for (Eigen::Index i = 0; i < r.size(); ++i)
+    if (held(active[i])) rows.push_back(i);
+  const Eigen::Index k = np + static_cast<Eigen::Index>(rows.size());
+  Matrix whole = Matrix::Zero(n + k, n + k);
+  Vector right(n + k);
+  whole.topLeftCorner(n, n) = p.H;
+  right.head(n) = -p.g;
+  if (np) {
+    whole.block(n, 0, np, n) = p.A;
+    right.segment(n, np) = p.b;
+  }
+  for (std::size_t j = 0; j < rows.size(); ++j) {
+    const Eigen::Index i = rows[j];
+    whole.row(n + np + static_cast<Eigen::Index>(j)).head(n) = r.G.row(i);
+    right[n + np + static_cast<Eigen::Index>(j)] = active[i] > 0 ? r.hi[i] : r.lo[i];
+  }
+  whole.topRightCorner(n, k) = whole.bottomLeftCorner(k, n).transpose();
+  Eigen::CompleteOrthogonalDecomposition<Matrix> cod(whole);
+  cod.setThreshold(1e-13);
+  solution = cod.solve(right);
+  if (!((whole * solution - right).cwiseAbs().maxCoeff() <= 1e-9 * (1.0 + abs_max(right))))
+    return false;
   x = solution.head(n);
   y = solution.segment(n, np);
-  z = Vector::Zero(r.size());
+  z.setZero(r.size());
   for (std::size_t j = 0; j < rows.size(); ++j)
     z[rows[j]] = solution[n + np + static_cast<Eigen::Index>(j)];
   return true;
@@ -319,16 +396,32 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   std::stable_sort(rows.begin(), rows.end(), [&weight](Eigen::Index a, Eigen::Index b) {
     return -weight[a] < -weight[b];
   });
-  // The outcome depends on A, G and the rows' order alone: the last call's is kept (a
-  // level's solves and corrections repeat them), the same rows dropped, bit for bit.
-  thread_local std::vector<Eigen::Index> memo_rows, memo_dropped;
+  // The outcome depends on A, G and the rows' order alone: the last few calls' are kept
+  // for the same A and G (a level's proximal steps start in the rows' order and correct
+  // in their multipliers' order, and repeat both), the same rows dropped, bit for bit.
+  struct Memo {
+    std::vector<Eigen::Index> rows, dropped;
+    bool valid = false;
+  };
+  constexpr std::size_t MEMOS = 4;
+  thread_local Memo memos[MEMOS];
+  thread_local std::size_t memo_next = 0;
   thread_local Matrix memo_A, memo_G;
-  if (rows == memo_rows && same(p.A, memo_A) && same(r.G, memo_G)) {
-    for (const Eigen::Index i : memo_dropped) active[i] = 0;
-    return;
+  if (!same(p.A, memo_A) || !same(r.G, memo_G)) {
+    for (Memo& m : memos) m.valid = false;
+    memo_A = p.A;
+    memo_G = r.G;
   }
-  memo_rows.clear();  // invalid until this call completes
-  memo_dropped.clear();
+  for (const Memo& m : memos) {
+    if (m.valid && m.rows == rows) {
+      for (const Eigen::Index i : m.dropped) active[i] = 0;
+      return;
+    }
+  }
+  Memo& memo = memos[memo_next];
+  memo_next = (memo_next + 1) % MEMOS;
+  memo.valid = false;  // invalid until this call completes
+  memo.dropped.clear();
   const Eigen::Index n = p.H.rows();
   thread_local Matrix basis, seen, equalities;  // seen: the A whose Q is `equalities`
   basis.resize(n, n);  // columns: an orthonormal basis of the span so far
@@ -343,26 +436,46 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     basis.leftCols(k) = equalities;
     count = k;
   }
+  // Gram-Schmidt, twice (classical: the projections, then their sum taken off), on plain
+  // loops (Eigen's products cost more than their flops at these sizes)
   thread_local Vector g, projection;
   g.resize(n);
+  projection.resize(n);
+  double* gd = g.data();
+  double* pd = projection.data();
+  const double* B = basis.data();
   for (const Eigen::Index i : rows) {
-    g = r.G.row(i).transpose() / r.G.row(i).norm();
-    for (int pass = 0; pass < 2; ++pass) {
-      if (!count) break;
-      projection.noalias() = basis.leftCols(count).transpose() * g;
-      g.noalias() -= basis.leftCols(count) * projection;
+    double squares = 0.0;
+    for (Eigen::Index c = 0; c < n; ++c) gd[c] = r.G(i, c), squares += gd[c] * gd[c];
+    const double length = std::sqrt(squares);
+    for (Eigen::Index c = 0; c < n; ++c) gd[c] /= length;
+    for (int pass = 0; pass < 2 && count; ++pass) {
+      for (Eigen::Index j = 0; j < count; ++j) {
+        const double* b = B + j * n;
+        double t = 0.0;
+        for (Eigen::Index c = 0; c < n; ++c) t += b[c] * gd[c];
+        pd[j] = t;
+      }
+      for (Eigen::Index j = 0; j < count; ++j) {
+        const double* b = B + j * n;
+        const double t = pd[j];
+        for (Eigen::Index c = 0; c < n; ++c) gd[c] -= b[c] * t;
+      }
     }
-    const double size = g.norm();
+    double size = 0.0;
+    for (Eigen::Index c = 0; c < n; ++c) size += gd[c] * gd[c];
+    size = std::sqrt(size);
     if (size > 1e-9 && count < n) {
-      basis.col(count++) = g / size;
+      double* b = basis.data() + count * n;
+      for (Eigen::Index c = 0; c < n; ++c) b[c] = gd[c] / size;
+      ++count;
     } else {
       active[i] = 0;
-      memo_dropped.push_back(i);
+      memo.dropped.push_back(i);
     }
   }
-  memo_rows = rows;
-  memo_A = p.A;
-  memo_G = r.G;
+  memo.rows = rows;
+  memo.valid = true;
 }
 
 // qp_solver.refine
