@@ -117,18 +117,38 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
                  const Vector& z) {
   if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
-  thread_local Vector Hx, Gx, Gz, gradient, Ay;
-  Hx.noalias() = p.H * x;
-  Gx.noalias() = r.G * x;
-  Gz.noalias() = r.G.transpose() * z;
+  // the products on plain loops (Eigen's cost more than their flops at these sizes)
+  thread_local Vector Hx, Gx, Gz, gradient, Ay, Ax;
+  const auto times = [](const Matrix& M, const Vector& v, Vector& out) {  // out = M v
+    out.setZero(M.rows());
+    for (Eigen::Index j = 0; j < M.cols(); ++j) {
+      const double* column = M.data() + j * M.rows();
+      const double vj = v[j];
+      for (Eigen::Index i = 0; i < M.rows(); ++i) out[i] += column[i] * vj;
+    }
+  };
+  const auto transposed = [](const Matrix& M, const Vector& v, Vector& out) {  // M^T v
+    out.resize(M.cols());
+    for (Eigen::Index j = 0; j < M.cols(); ++j) {
+      const double* column = M.data() + j * M.rows();
+      double t = 0.0;
+      for (Eigen::Index i = 0; i < M.rows(); ++i) t += column[i] * v[i];
+      out[j] = t;
+    }
+  };
+  times(p.H, x, Hx);
+  times(r.G, x, Gx);
+  transposed(r.G, z, Gz);
   gradient = Hx + p.g + Gz;
   double scale = 1.0 + std::max({abs_max(p.g), abs_max(Hx), abs_max(Gz)});
   double worst = 0.0;
   if (p.b.size()) {
-    Ay.noalias() = p.A.transpose() * y;
+    transposed(p.A, y, Ay);
     gradient += Ay;
     scale = std::max(scale, 1.0 + abs_max(Ay));
-    worst = abs_max(p.A * x - p.b) / (1.0 + abs_max(p.b));
+    times(p.A, x, Ax);
+    Ax -= p.b;
+    worst = abs_max(Ax) / (1.0 + abs_max(p.b));
   }
   worst = std::max(worst, abs_max(gradient) / scale);
   const double z_max = 1.0 + abs_max(z);
@@ -218,6 +238,94 @@ bool same(const Matrix& a, const Matrix& b) {
                       sizeof(double) * static_cast<std::size_t>(a.size())) == 0);
 }
 
+// The solution of K w = rhs when K is the factored matrix F (LU factors lu, perm) with one
+// unknown more or less: a general held row added or released (the rows' lists differ by one
+// entry), or a box row (a coordinate fixed at `value` or freed; the same general rows), the
+// same equalities, every other entry of K equal to F's. The bordered system is solved on
+// F's factors: an unknown added is F's border, one removed is held at its value (0 for a
+// multiplier) by a border that frees its equation. False when it does not apply or a
+// border's pivot is zero.
+bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix& lu,
+              const std::vector<Eigen::Index>& perm, const std::vector<Eigen::Index>& rows,
+              const std::vector<char>& fixed, const Vector& value, Eigen::Index np,
+              Eigen::Index nu, const std::vector<Eigen::Index>& base_rows,
+              const std::vector<char>& base_fixed, Eigen::Index base_np, Vector& solution) {
+  const Eigen::Index N = K.rows(), M = F.rows();
+  if (!F.size()) return false;
+  if (np != base_np || std::abs(N - M) != 1) return false;
+  const bool added = N == M + 1;
+  Eigen::Index q = -1;
+  double held_at = 0.0;  // a removed unknown's value
+  if (fixed == base_fixed) {
+    const std::vector<Eigen::Index>& longer = added ? rows : base_rows;
+    const std::vector<Eigen::Index>& shorter = added ? base_rows : rows;
+    if (longer.size() != shorter.size() + 1) return false;
+    std::size_t at = 0;  // the entry of `longer` that `shorter` lacks
+    while (at < shorter.size() && longer[at] == shorter[at]) ++at;
+    for (std::size_t j = at; j < shorter.size(); ++j)
+      if (longer[j + 1] != shorter[j]) return false;
+    q = nu + np + static_cast<Eigen::Index>(at);
+  } else {
+    if (rows != base_rows || fixed.size() != base_fixed.size()) return false;
+    Eigen::Index changed = -1, before = 0;  // before: the free coordinates ahead of it
+    for (std::size_t c = 0; c < fixed.size(); ++c) {
+      if (fixed[c] != base_fixed[c]) {
+        if (changed >= 0) return false;
+        changed = static_cast<Eigen::Index>(c);
+        q = before;
+      } else if (!fixed[c]) {
+        ++before;
+      }
+    }
+    // freed: an unknown added (K has one more); fixed: one removed, held at its value
+    if (changed < 0 || added != !fixed[static_cast<std::size_t>(changed)]) return false;
+    if (!added) held_at = value[changed];
+  }
+  // the larger matrix without row and column q is the smaller one
+  const Matrix& big = added ? K : F;
+  const Matrix& small = added ? F : K;
+  const Eigen::Index S = small.rows();
+  for (Eigen::Index b = 0; b < S; ++b) {
+    const double* s = small.data() + b * S;
+    const double* l = big.data() + (b < q ? b : b + 1) * (S + 1);
+    if (std::memcmp(s, l, sizeof(double) * static_cast<std::size_t>(q)) != 0 ||
+        std::memcmp(s + q, l + q + 1, sizeof(double) * static_cast<std::size_t>(S - q)) != 0)
+      return false;
+  }
+  thread_local Vector a, c, u;
+  a.resize(M);
+  c.resize(M);
+  if (added) {  // F w + u mu = r, u^T w + d mu = beta
+    for (Eigen::Index i = 0; i < M; ++i) {
+      const Eigen::Index from = i < q ? i : i + 1;
+      a[i] = rhs[from];
+      c[i] = K(from, q);
+    }
+    u = c;
+    lu_solve(lu, perm, a);
+    lu_solve(lu, perm, c);
+    const double pivot = K(q, q) - u.dot(c);
+    if (!(pivot != 0.0) || !std::isfinite(pivot)) return false;
+    const double mu = (rhs[q] - u.dot(a)) / pivot;
+    solution.resize(N);
+    for (Eigen::Index i = 0; i < M; ++i) solution[i < q ? i : i + 1] = a[i] - mu * c[i];
+    solution[q] = mu;
+  } else {  // F w + e_q mu = r, w_q = held_at (r: rhs with F's column q times it put back)
+    for (Eigen::Index i = 0; i < M; ++i)
+      a[i] = i == q ? 0.0 : rhs[i < q ? i : i - 1] + F(i, q) * held_at;
+    c.setZero();
+    c[q] = 1.0;
+    lu_solve(lu, perm, a);
+    lu_solve(lu, perm, c);
+    if (!(c[q] != 0.0) || !std::isfinite(c[q])) return false;
+    const double mu = (a[q] - held_at) / c[q];
+    solution.resize(N);
+    for (Eigen::Index i = 0; i < M; ++i)
+      if (i != q) solution[i < q ? i : i - 1] = a[i] - mu * c[i];
+  }
+  return true;
+}
+
 // qp_solver.solve_active_set: the KKT point with the rows of `active` held, or false.
 // The held box rows (unit rows) fix their coordinates: they are eliminated, and the LU
 // factors the KKT system of the free coordinates, the equalities and the other held rows
@@ -291,14 +399,33 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   K.bottomRightCorner(np + ko, np + ko).setZero();
   // The same KKT matrix as the last factored one (a level's proximal steps on an unchanged
   // active set change only g): its LU is reused, the same factors, so the same solution.
+  // The factored one with one held row more or less (a correction): the bordered system is
+  // solved on its LU (two solves, not a factorization). Else K is factored.
+  thread_local std::vector<Eigen::Index> base_rows;  // the factored matrix's rows, fixed
+  thread_local std::vector<char> base_fixed;         // coordinates and equalities
+  thread_local Eigen::Index base_np = -1;
+  bool solved = false;
   if (!same(K, factored)) {
-    lu = K;
-    if (lu_factor(lu, perm)) factored = K;
-    else factored.resize(0, 0);
+    if (bordered(K, rhs, factored, lu, perm, rows, fixed, value, np, nu, base_rows,
+                 base_fixed, base_np, solution)) {
+      solved = true;
+    } else {
+      lu = K;
+      if (lu_factor(lu, perm)) {
+        factored = K;
+        base_rows = rows;
+        base_fixed = fixed;
+        base_np = np;
+      } else {
+        factored.resize(0, 0);
+      }
+    }
   }
-  if (factored.size()) {
-    solution = rhs;
-    lu_solve(lu, perm, solution);
+  if (solved || factored.size()) {
+    if (!solved) {
+      solution = rhs;
+      lu_solve(lu, perm, solution);
+    }
     if (!solution.allFinite()) return false;
     x = value;
     for (Eigen::Index a = 0; a < nu; ++a) x[free[static_cast<std::size_t>(a)]] = solution[a];
