@@ -118,7 +118,16 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
   if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
   // the products on plain loops (Eigen's cost more than their flops at these sizes)
-  thread_local Vector Hx, Gx, Gz, gradient, Ay, Ax;
+  struct Workspace {
+    Vector Hx, Gx, Gz, gradient, Ay, Ax;
+  };
+  thread_local Workspace w;  // one thread_local: each costs a lookup in a shared library
+  auto& Hx = w.Hx;
+  auto& Gx = w.Gx;
+  auto& Gz = w.Gz;
+  auto& gradient = w.gradient;
+  auto& Ay = w.Ay;
+  auto& Ax = w.Ax;
   const auto times = [](const Matrix& M, const Vector& v, Vector& out) {  // out = M v
     out.setZero(M.rows());
     for (Eigen::Index j = 0; j < M.cols(); ++j) {
@@ -336,12 +345,33 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
                       Vector& y, Vector& z) {
   const Eigen::Index n = p.H.rows(), np = p.A.rows(), m = r.size() - n;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
-  thread_local std::vector<Eigen::Index> rows, free, slot;  // slot: a coordinate's unknown
-  thread_local std::vector<char> fixed;
-  thread_local Matrix K;
-  thread_local Vector rhs, solution, value;
-  thread_local Matrix lu, factored;  // factored: the matrix `lu` factors (empty: none)
-  thread_local std::vector<Eigen::Index> perm;
+  // (one thread_local: each costs a lookup in a shared library)
+  struct Workspace {
+    std::vector<Eigen::Index> rows, free, slot;  // slot: a coordinate's unknown
+    std::vector<char> fixed;
+    Matrix K;
+    Vector rhs, solution, value;
+    Matrix lu, factored;  // factored: the matrix `lu` factors (empty: none)
+    std::vector<Eigen::Index> perm;
+    std::vector<Eigen::Index> base_rows;  // the factored matrix's rows, fixed coordinates
+    std::vector<char> base_fixed;         // and equalities
+    Eigen::Index base_np = -1;
+  };
+  thread_local Workspace w;
+  auto& rows = w.rows;
+  auto& free = w.free;
+  auto& slot = w.slot;
+  auto& fixed = w.fixed;
+  auto& K = w.K;
+  auto& rhs = w.rhs;
+  auto& solution = w.solution;
+  auto& value = w.value;
+  auto& lu = w.lu;
+  auto& factored = w.factored;
+  auto& perm = w.perm;
+  auto& base_rows = w.base_rows;
+  auto& base_fixed = w.base_fixed;
+  auto& base_np = w.base_np;
   rows.clear();
   free.clear();
   fixed.assign(static_cast<std::size_t>(n), 0);
@@ -401,9 +431,6 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   // active set change only g): its LU is reused, the same factors, so the same solution.
   // The factored one with one held row more or less (a correction): the bordered system is
   // solved on its LU (two solves, not a factorization). Else K is factored.
-  thread_local std::vector<Eigen::Index> base_rows;  // the factored matrix's rows, fixed
-  thread_local std::vector<char> base_fixed;         // coordinates and equalities
-  thread_local Eigen::Index base_np = -1;
   bool solved = false;
   if (!same(K, factored)) {
     if (bordered(K, rhs, factored, lu, perm, rows, fixed, value, np, nu, base_rows,
