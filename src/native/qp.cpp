@@ -117,7 +117,6 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
                  const Vector& z) {
   if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
-  // the products on plain loops (Eigen's cost more than their flops at these sizes)
   struct Workspace {
     Vector Hx, Gx, Gz, gradient, Ay, Ax;
   };
@@ -128,34 +127,17 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
   auto& gradient = w.gradient;
   auto& Ay = w.Ay;
   auto& Ax = w.Ax;
-  const auto times = [](const Matrix& M, const Vector& v, Vector& out) {  // out = M v
-    out.setZero(M.rows());
-    for (Eigen::Index j = 0; j < M.cols(); ++j) {
-      const double* column = M.data() + j * M.rows();
-      const double vj = v[j];
-      for (Eigen::Index i = 0; i < M.rows(); ++i) out[i] += column[i] * vj;
-    }
-  };
-  const auto transposed = [](const Matrix& M, const Vector& v, Vector& out) {  // M^T v
-    out.resize(M.cols());
-    for (Eigen::Index j = 0; j < M.cols(); ++j) {
-      const double* column = M.data() + j * M.rows();
-      double t = 0.0;
-      for (Eigen::Index i = 0; i < M.rows(); ++i) t += column[i] * v[i];
-      out[j] = t;
-    }
-  };
-  times(p.H, x, Hx);
-  times(r.G, x, Gx);
-  transposed(r.G, z, Gz);
+  Hx.noalias() = p.H * x;
+  Gx.noalias() = r.G * x;
+  Gz.noalias() = r.G.transpose() * z;
   gradient = Hx + p.g + Gz;
   double scale = 1.0 + std::max({abs_max(p.g), abs_max(Hx), abs_max(Gz)});
   double worst = 0.0;
   if (p.b.size()) {
-    transposed(p.A, y, Ay);
+    Ay.noalias() = p.A.transpose() * y;
     gradient += Ay;
     scale = std::max(scale, 1.0 + abs_max(Ay));
-    times(p.A, x, Ax);
+    Ax.noalias() = p.A * x;
     Ax -= p.b;
     worst = abs_max(Ax) / (1.0 + abs_max(p.b));
   }
