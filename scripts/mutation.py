@@ -66,7 +66,8 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
                                               "tests/test_authoring.py", "tests/test_traction.py",
                                               "tests/test_native.py"]),
     "files": (["wmm/io/result.py", "wmm/io/record.py", "wmm/io/storage.py", "wmm/_files.py"],
-              ["tests/test_files.py", "tests/test_simulation.py", "tests/test_reliability.py"]),
+              ["tests/test_files.py", "tests/test_simulation.py", "tests/test_reliability.py",
+               "tests/test_authoring.py"]),
     "cli": (["wmm/cli/*"], ["tests/test_cli.py", "tests/test_files.py", "tests/test_platform.py"]),
     "native": (["wmm/sim/native.py", "wmm/specs.py"], ["tests/test_native.py"]),
 }

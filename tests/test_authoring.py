@@ -520,3 +520,15 @@ def test_a_run_that_stopped_early_keeps_its_nan_rows_in_the_data_frame():
     assert df.shape[0] == 3 and np.isnan(df["x", "a"].iloc[2]) and np.isnan(df.index[2])
     assert list(df["tilt"].columns) == ["0"]
     np.testing.assert_array_equal(df["error"].to_numpy()[:2], x[:2])
+
+
+def test_a_data_frame_is_indexed_by_float_seconds_even_for_integer_times():
+    """A record built by hand with integer times still gets float seconds as its index."""
+    from wmm.io.record import Record
+
+    x = np.ones((3, 2))
+    record = Record(np.arange(3), np.zeros((3, 4)), np.zeros((3, 2)), np.zeros((3, 2)), x,
+                    np.zeros_like(x), np.zeros((3, 5)))
+    index = record.to_dataframe("x").index
+    assert index.dtype == np.float64 and index.name == "t"
+    np.testing.assert_array_equal(index.to_numpy(), [0.0, 1.0, 2.0])
