@@ -135,6 +135,24 @@ def test_check_file_target_accepts_a_new_name_and_a_regular_file(tmp_path):
     assert check_file_target(tmp_path / "old.html") == tmp_path / "old.html"
 
 
+@pytest.mark.parametrize("file_type, name", [
+    (stat.S_IFLNK, "a symbolic link"), (stat.S_IFDIR, "a directory"), (stat.S_IFIFO, "a FIFO"),
+    (stat.S_IFCHR, "a character device"), (stat.S_IFBLK, "a block device"),
+    (stat.S_IFSOCK, "a socket"), (stat.S_IFREG, "not a regular file")])
+def test_each_kind_of_file_is_named_by_its_type_bits(file_type, name):
+    """The kinds a refusal names, from the mode's type bits (``stat.S_IF*``: devices and
+    sockets cannot be made in a test everywhere)."""
+    from wmm._files import _kind
+
+    assert _kind(file_type | 0o640) == name
+
+
+def test_a_device_is_refused_by_name(tmp_path):
+    with pytest.raises(wmm.InvalidArgumentError, match=r"^path '/dev/null': is a character "
+                       r"device, not a regular file; wmm writes a new file"):
+        check_file_target("/dev/null")
+
+
 # --------------------------------------------------------------------------- result directories
 def test_a_result_never_replaces_a_link(robot, saved, tmp_path):
     """A symbolic link to a result directory, and a dangling one: refused at save, the link
@@ -167,7 +185,8 @@ def _immutable(path: Path) -> None:
     ("link", "is a symbolic link (to"),
     ("dangling", "is a symbolic link (to"),
     ("file", "exists and is not a directory"),
-    ("immutable", "holds files that cannot be replaced"),
+    ("immutable", "holds files that cannot be replaced (the directory is not writable, or "
+     "immutable); give another directory"),
     ("n" * 242, "its name is 242 bytes long; at most 241"),
     ("n" * 300, "its name is 300 bytes long; at most 241"),
     ("file/run", "cannot write there"),
@@ -202,6 +221,20 @@ def test_the_longest_name_allowed_is_written(robot, tmp_path):
     check_writable(out)
     _run(robot, 0.05).save(out, plots=False)
     assert wmm.Result.load(out).t.size == 51 and leftovers(tmp_path) == []
+
+
+def test_a_name_longer_than_the_filesystem_holds_is_found_by_the_probe(tmp_path,
+                                                                        monkeypatch):
+    """A filesystem that claims longer names than it holds: the probe, named as the staging
+    directory beside the result is, fails before the run (a short name would pass)."""
+    from wmm.io import storage
+
+    monkeypatch.setattr(storage, "_name_limit", lambda directory: 10_000)
+    out = tmp_path / ("n" * 250)  # the staging name ".nnn….XXXXXXXX.tmp" is 264 bytes
+    with pytest.raises(wmm.InvalidArgumentError, match=r"nnn': cannot write there: File name "
+                       r"too long$"):
+        check_writable(out)
+    assert list(tmp_path.iterdir()) == []
 
 
 def _no_space_under(directory: Path, monkeypatch) -> list[Path]:
@@ -311,6 +344,26 @@ def test_a_zip_member_claiming_more_than_deflate_can_give_is_refused(saved):
         wmm.Result.load(out)
 
 
+def test_an_array_in_npy_format_2_0_is_read_as_numpy_reads_it(saved):
+    """NumPy writes format 2.0 for a header too long for 1.0; its reader is the reference."""
+    import io
+
+    buffer = io.BytesIO()
+    np.lib.format.write_array(buffer, wmm.Result.load(saved).t, version=(2, 0))
+    crafted = _replace_member(saved, "t", buffer.getvalue())
+    with np.load(crafted / "results.npz") as archive, archive.zip.open("t.npy") as member:
+        assert np.lib.format.read_magic(member) == (2, 0)
+        reference = archive["t"]
+    np.testing.assert_array_equal(wmm.Result.load(crafted).t, reference)
+
+
+def test_an_array_in_an_unknown_npy_format_is_refused(saved):
+    crafted = _replace_member(saved, "t", b"\x93NUMPY\x09\x00" + b"\0" * 64)
+    with pytest.raises(wmm.InvalidArgumentError, match=r"is not a wmm result: t is a \.npy of "
+                       r"version \(9, 0\)$"):
+        wmm.Result.load(crafted)
+
+
 def _with_summary(saved: Path, name: str, summary: dict | str) -> Path:
     out = saved.with_name(name)
     out.mkdir()
@@ -343,6 +396,10 @@ def test_a_summary_nested_200_000_deep_is_refused(saved):
     (lambda s: {**s, "bounds": {"E": "small"}}, "bounds is an object, expected an object of "
      "numbers"),
     (lambda s: {**s, "status": 7}, "status is a number 7, expected one of completed"),
+    (lambda s: {**s, "status": "abcdefghij" * 5}, 'status is a string "abcdefghijabcdefghij'
+     'abcdefghijabcdef..., expected one of completed'),  # cut to 40 characters
+    (lambda s: {**s, "tasks": [{**s["tasks"][0], "name": 3}]},
+     "tasks[0].name is a number 3, expected a string"),
     (lambda s: {**s, "robot": ["paper"]}, "robot is a list, expected a string"),
     (lambda s: {**s, "motors": {"saturation_time": "long"}}, "motors is an object, expected"),
     (lambda s: {**s, "failed_at": "soon"}, 'failed_at is a string "soon", expected a number'),
@@ -389,6 +446,29 @@ def test_metadata_json_cannot_hold_is_written_as_text_before_anything_is(robot, 
     assert _snapshot(saved) == before and leftovers(tmp_path) == []
 
 
+@pytest.mark.parametrize("make, kind", [
+    (lambda: (lambda a: a.append(a) or a)([]), "list"),
+    (lambda: (lambda d: d.update(d=d) or d)({}), "dict")])
+def test_a_cycle_is_refused_naming_what_contains_itself(make, kind):
+    from wmm.io.storage import strict_json
+
+    with pytest.raises(wmm.InvalidArgumentError, match=rf"^meta: contains itself \(a {kind} "
+                       r"inside itself\), which JSON cannot hold$"):
+        strict_json({"custom": make()}, "meta")
+
+
+def test_a_result_of_one_sample_is_saved_without_figures(saved, tmp_path):
+    """Figures need two samples: a run stopped at t = 0 keeps its sample, with no figure."""
+    good = wmm.Result.load(saved)
+    first = wmm.Result(*(getattr(good, name)[:1] for name in
+                         ("t", "q", "nu", "tau", "x", "xd", "q_pin")), good.meta,
+                       {name: value[:1] for name, value in good.series.items()})
+    first.save(tmp_path / "one")  # plots=True
+    assert sorted(p.name for p in (tmp_path / "one").iterdir()) == ["results.npz",
+                                                                     "summary.json"]
+    assert wmm.Result.load(tmp_path / "one").t.tolist() == [0.0]
+
+
 # --------------------------------------------------------------------------- a run that stopped
 def _stopped(robot, saved: Path) -> wmm.Result:
     """The saved run as if it had stopped after 151 of its 201 samples: the rows after them
@@ -413,6 +493,20 @@ def test_the_summary_of_a_stopped_run_is_over_its_samples(robot, saved):
     assert "nan" not in table
     assert table.splitlines()[-1] == ("(the run stopped (interrupted): its record ends at t = "
                                       "0.15 s, where 'final' is taken)")
+
+
+def test_a_row_no_task_claims_is_in_metres():
+    """Units come from the task that holds a row; a row none holds is in metres."""
+    from wmm.io.record import Record
+
+    x = np.ones((2, 2))
+    meta = {"labels": ["a", "b"], "tasks": [{"name": "tilt", "rows": [0], "units": "rad"}]}
+    record = Record(np.array([0.0, 1.0]), np.zeros((2, 4)), np.zeros((2, 2)), np.zeros((2, 2)),
+                    x, np.zeros_like(x), np.zeros((2, 5)), meta=meta)
+    assert [row.units for row in record.summary(0.0)] == ["rad", "m"]
+    bare = Record(*(getattr(record, name) for name in ("t", "q", "nu", "tau", "x", "xd",
+                                                       "q_pin")))
+    assert [row.units for row in bare.summary(0.0)] == ["m", "m"]
 
 
 def test_a_stopped_run_s_summary_json_holds_numbers(robot, saved, tmp_path):

@@ -50,7 +50,7 @@ class Result(Record):
 
         Args:
             directory: Output directory (its parents are created if needed).
-            plots: Whether to write the PNG figures.
+            plots: Whether to write the PNG figures (a record of one sample has none).
             transient: Start of the after-transient window of the summary [s].
             on_written: Called with the directory as soon as the new result has taken its
                 place (before any signal held during the rename is delivered), so a caller
