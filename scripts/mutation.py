@@ -68,7 +68,12 @@ GROUPS: dict[str, tuple[list[str], list[str]]] = {
     "files": (["wmm/io/result.py", "wmm/io/record.py", "wmm/io/storage.py", "wmm/_files.py"],
               ["tests/test_files.py", "tests/test_simulation.py", "tests/test_reliability.py",
                "tests/test_authoring.py"]),
-    "cli": (["wmm/cli/*"], ["tests/test_cli.py", "tests/test_files.py", "tests/test_platform.py"]),
+    "cli": (["wmm/cli/*"], ["tests/test_cli.py", "tests/test_files.py", "tests/test_platform.py",
+                            "tests/test_robustness.py", "tests/test_reliability.py",
+                            "tests/test_visualization.py", "tests/test_viewer_security.py",
+                            "tests/test_mujoco.py", "tests/test_tiago.py", "tests/test_qp.py",
+                            "tests/test_traction.py", "tests/test_loop_faults.py",
+                            "tests/test_study_faults.py"]),
     "native": (["wmm/sim/native.py", "wmm/specs.py"], ["tests/test_native.py"]),
 }
 
