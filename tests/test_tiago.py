@@ -33,6 +33,11 @@ def test_tiago_is_read_from_the_installed_distribution(robot):
     hand = tiago(hand=True)
     assert hand.nu_size == 10 and not any(n.startswith("hand_") for n in hand.model.names)
 
+    from wmm.cli.views import load_robot
+
+    for loaded in (hand, robot):  # the robot a result records is the one animate shows
+        assert load_robot(loaded.name).name == loaded.name
+
 
 def test_a_missing_example_robot_data_is_named(monkeypatch):
     from importlib import metadata

@@ -19,14 +19,18 @@ if TYPE_CHECKING:
 
 
 def load_robot(name: str) -> MobileManipulator:
-    """The robot of a recorded run by its name: the paper's robot or TIAGo."""
+    """The robot of a recorded run by its name: the paper's robot or TIAGo.
+
+    The names are those the robots record (``robot.name``): TIAGo with its hand is
+    ``tiago``, without it ``tiago_no_hand``.
+    """
     from wmm.model.robots import paper_robot, tiago
 
     if name in ("paper", "wmm_paper"):
         return paper_robot()
-    if name in ("tiago", "tiago_no_hand"):
+    if name == "tiago_no_hand":
         return tiago(hand=False)
-    if name == "tiago_hand":
+    if name in ("tiago", "tiago_hand"):
         return tiago(hand=True)
     raise click.BadParameter(f"unknown robot {name!r}; expected paper or tiago")
 
