@@ -272,6 +272,7 @@ def test_a_full_disk_at_save_writes_the_samples_elsewhere_and_says_where(saved, 
                      "no figures)"]
     assert wmm.Result.load(fallback).t.size == 201
     assert f"wrote {fallback}/results.npz, summary.json\n" in result.output
+    assert lines[0] in result.stderr and "error:" not in result.stdout  # on stderr
     assert _snapshot(out) == {"old.txt": b"an earlier result"} and leftovers(tmp_path) == []
 
 
@@ -288,6 +289,7 @@ def test_a_save_that_fails_everywhere_says_so_in_one_line(tmp_path, monkeypatch)
                                "device; nor to a temporary directory: No space left on device")
     assert lines[0].endswith("make room or give another --out, and rerun")
     assert "nothing written" in result.output and not out.exists()
+    assert not list(tmp_path.glob("wmm-*"))  # the directory made for the samples is removed
 
 
 # --------------------------------------------------------------------------- crafted inputs
