@@ -172,3 +172,37 @@ def test_animate_refuses_configurations_of_another_robot(tmp_path):
     assert (f"Invalid value for RESULTS: configurations have {wide.shape[1]} entries; "
             f"wmm_paper has nq = {run.q_pin.shape[1]}") in " ".join(result.output.split())
     assert not (tmp_path / "a.html").exists()
+
+
+@pytest.mark.parametrize("signum, name", [(2, "Ctrl-C"), (15, "SIGTERM"), (1, "SIGHUP")])
+def test_a_signal_while_the_commands_load_ends_the_entry_point_in_one_line(
+        monkeypatch, capsys, signum, name):
+    """In process, the console script's ``run``: a signal that lands while the commands'
+    modules import is held, then ends it in one line naming it (exit 1); nothing runs, and
+    the handlers before it are back."""
+    import importlib
+    import signal
+
+    import wmm.cli as cli
+
+    real = importlib.import_module
+
+    def import_module(module: str, *args):
+        if module == "wmm.cli.commands":
+            signal.raise_signal(signum)  # held by run(): noted, not acted on yet
+        return real(module, *args)
+
+    before = {sig: signal.getsignal(sig) for sig in cli.SIGNALS}
+    monkeypatch.setattr(cli.importlib, "import_module", import_module)
+    monkeypatch.setattr("sys.argv", ["wmm", "info"])
+    try:
+        with pytest.raises(SystemExit) as ended:
+            cli.run()
+    finally:
+        for sig, handler in before.items():
+            signal.signal(sig, handler)
+    assert ended.value.code == 1
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (f"error: interrupted by {name} while wmm was starting; nothing "
+                            "was run\n")
