@@ -196,6 +196,11 @@ def test_a_signal_while_the_commands_load_ends_the_entry_point_in_one_line(
     monkeypatch.setattr(cli.importlib, "import_module", import_module)
     monkeypatch.setattr("sys.argv", ["wmm", "info"])
     try:
+        # as in a terminal: none of them ignored (a worker started in the background, or
+        # under nohup, inherits SIGINT or SIGHUP ignored, which run() rightly leaves so)
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
         with pytest.raises(SystemExit) as ended:
             cli.run()
     finally:
