@@ -90,20 +90,15 @@ def test_the_redundant_law_and_eight_rows_on_tiago(tiago_level, rng):
     _compare_terms_and_torques(controller, states, 1e-12, torque_rtol=torque_rtol)
 
 
-def test_postures_and_held_orientations(tiago_level, rng):
-    """TIAGo with every kind of task: position, an orientation held from the first call, C,
-    and a joint posture (10 rows: square)."""
-    from controllers import TaskSpaceComputedTorque
-
-    _, setup = tiago_level
-    robot = setup.robot
-    stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(robot.ee_frame),
-                       PlanarPoint(robot.c_frame),
-                       JointPosture(["arm_3_joint", "arm_7_joint"], [-1.0, 0.2])])
-    law = TaskSpaceComputedTorque(robot, setup.trajectory, tasks=stack)
+def _compare_from_reset_laws(law, q0, rng, count: int) -> None:
+    """At ``count`` random states near ``q0``: the core's stack terms equal the Python
+    law's to 1e-12, its torques to 1e-11 (relative to the largest). Unlike
+    :func:`_compare_terms_and_torques`, both laws are reset before each call: a held target
+    (an orientation) is taken at the first call after a reset."""
+    robot = law.robot
     fast = native.NativeController(law)
-    for _ in range(30):
-        q = pin.integrate(robot.model, setup.q0, rng.uniform(-0.4, 0.4, robot.nv))
+    for _ in range(count):
+        q = pin.integrate(robot.model, q0, rng.uniform(-0.4, 0.4, robot.nv))
         nu, t = rng.uniform(-1, 1, robot.nu_size), rng.uniform(0, 20)
         law.reset()
         fast.reset()
@@ -115,6 +110,20 @@ def test_postures_and_held_orientations(tiago_level, rng):
         scale = max(1.0, np.abs(law(t, q, nu)).max())
         law.reset()
         close(fast.torque(q, nu, t), law(t, q, nu), 1e-11 * scale)
+
+
+def test_postures_and_held_orientations(tiago_level, rng):
+    """TIAGo with every kind of task: position, an orientation held from the first call, C,
+    and a joint posture (10 rows: square)."""
+    from controllers import TaskSpaceComputedTorque
+
+    _, setup = tiago_level
+    robot = setup.robot
+    stack = TaskStack([FramePosition(robot.ee_frame), FrameOrientation(robot.ee_frame),
+                       PlanarPoint(robot.c_frame),
+                       JointPosture(["arm_3_joint", "arm_7_joint"], [-1.0, 0.2])])
+    law = TaskSpaceComputedTorque(robot, setup.trajectory, tasks=stack)
+    _compare_from_reset_laws(law, setup.q0, rng, 30)
     moving = TaskStack([FramePosition(robot.ee_frame), PlanarPoint(robot.c_frame),
                         FrameOrientation(robot.ee_frame, lambda t: (np.eye(3), np.zeros(3),
                                                                     np.zeros(3)))])
@@ -131,20 +140,8 @@ def test_a_stack_that_holds_its_own_targets_takes_no_trajectory(tiago_level, rng
                        JointPosture(["arm_3_joint", "arm_7_joint"], [-1.0, 0.2])])
     law = TaskSpaceComputedTorque(robot, None, tasks=stack)
     assert law.tasks.trajectory is None
-    fast = native.NativeController(law)
-    for _ in range(5):
-        q = pin.integrate(robot.model, setup.q0, rng.uniform(-0.4, 0.4, robot.nv))
-        nu, t = rng.uniform(-1, 1, robot.nu_size), rng.uniform(0, 20)
-        law.reset()
-        fast.reset()
-        reference = law.tasks.compute(State(robot, q, nu), t)
-        for a, b in zip(fast.control_terms(q, nu, t)[2], reference, strict=True):
-            close(a, b, 1e-12)
-        law.reset()
-        fast.reset()
-        scale = max(1.0, np.abs(law(t, q, nu)).max())
-        law.reset()
-        close(fast.torque(q, nu, t), law(t, q, nu), 1e-11 * scale)
+    _compare_from_reset_laws(law, setup.q0, rng, 5)
+
 
 def test_forward_dynamics_and_the_rk4_step(robot, rng):
     fast = native.NativeController(PAPER.controller(setup=PAPER.setup(robot)))
