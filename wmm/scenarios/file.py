@@ -108,6 +108,14 @@ def _stamps(paths: list[Path]) -> tuple:
     return tuple((str(p), (st := p.stat()).st_mtime_ns, st.st_size) for p in paths)
 
 
+def _unchanged(stamps: tuple) -> bool:
+    """Whether every file of ``stamps`` is still there, as it was."""
+    try:
+        return _stamps([Path(p) for p, _, _ in stamps]) == stamps
+    except OSError:  # gone: read the scenario again, which says what is missing
+        return False
+
+
 def load(path: str | Path) -> Scenario:
     """Read and check the scenario file ``path``; return its :class:`Scenario`.
 
@@ -121,16 +129,13 @@ def load(path: str | Path) -> Scenario:
             a law does not take; one line naming the file, the line and the key.
     """
     path = Path(path).expanduser().absolute()
+    known = _cache.get(str(path))
+    if known is not None and _unchanged(known[0]):
+        return known[1]
     try:
-        known = _cache.get(str(path))
-        if known is not None and _stamps([Path(p) for p, _, _ in known[0]]) == known[0]:
-            return known[1]
         stamp = _stamps([path])
         text = path.read_text()
     except OSError as exc:
-        if known is not None and exc.filename != str(path):  # the URDF it named is gone
-            _cache.pop(str(path))
-            return load(path)
         raise ScenarioFileError(f"scenario: cannot read {path}: {exc.strerror or exc}") from None
     try:
         data = tomllib.loads(text)

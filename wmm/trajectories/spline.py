@@ -30,8 +30,8 @@ def _coefficients(times: np.ndarray, points: np.ndarray, ends: str) -> np.ndarra
         try:
             c = CubicSpline(times, points, bc_type=ends, axis=0).c  # (4, pieces, dim)
         except ValueError:  # slopes that overflow already
-            c = np.array([np.inf])
-    if not np.all(np.isfinite(c)):
+            c = None
+    if c is None or not np.all(np.isfinite(c)):
         raise InvalidArgumentError(
             f"Spline: its coefficients overflow float64 (points up to "
             f"{float(np.abs(points).max()):.3g}, the closest times "
