@@ -941,14 +941,16 @@ def _singular():
     (lambda: 1 / 0, "controller-error"),
     (lambda: "fast", "controller-error"),
     (lambda: np.full(5, 1e9), "diverged"),
+    (lambda: np.array([0.0, 0.0, 0.0, 0.0, np.nan]), "diverged"),  # the core's check sees it
     (lambda: np.zeros(3), "controller-error"),
     (_interrupt, "interrupted"),
     (_singular, "singular"),
 ])
 def test_a_law_in_python_that_fails_ends_both_loops_alike(robot, failure, status):
-    """Whatever stops the law (an exception, a string, a torque over the ceiling, a wrong
-    shape, Ctrl-C inside it, a singular matrix) stops both loops at the same sample with the
-    same status and cause, each keeping its whole samples."""
+    """Whatever stops the law (an exception, a string, a torque over the ceiling, a NaN
+    among finite torques, a wrong shape, Ctrl-C inside it, a singular matrix) stops both
+    loops at the same sample with the same status and cause, each keeping its whole
+    samples."""
     setup = PAPER.setup(robot)
     law = _Failing(robot, setup.trajectory, failure)
     runs = [wmm.simulate(robot, law, setup.q0, setup.nu0, 1.0, backend=backend,

@@ -182,9 +182,10 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
   bool have_terms = false;   // m.terms are the current sample's (the law's stack evaluated)
   Vector python_tau(nu_size);
   const auto under_ceiling = [&spec](const Vector& tau, double at) {
-    const double peak = tau.cwiseAbs().maxCoeff();
-    if (!(peak <= spec.max_torque)) {
-      const std::string what = std::isfinite(peak)
+    const bool finite = tau.allFinite();  // (maxCoeff may pass over a NaN)
+    const double peak = finite ? tau.cwiseAbs().maxCoeff() : 0.0;
+    if (!finite || !(peak <= spec.max_torque)) {
+      const std::string what = finite
           ? "a torque of " + format(peak) + " N m, over the ceiling max_torque = " +
                 format(spec.max_torque)
           : std::string("non-finite torques");
@@ -218,7 +219,8 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
       }
       // the envelope (wmm.loop._check_envelope), on the truth
       const double distance = std::max(std::abs(q[0]), std::abs(q[1]));
-      const double rate = nu.cwiseAbs().maxCoeff();
+      const double rate = nu.allFinite() ? nu.cwiseAbs().maxCoeff()
+                                         : std::numeric_limits<double>::quiet_NaN();
       if (!(distance <= spec.max_distance && rate <= spec.max_rate))
         throw Failure("diverged", "the state left its envelope at t = " + format6(t) +
                                       " s: |x_P|, |y_P| up to " + format(distance) +
@@ -333,7 +335,9 @@ RunOutput Engine::run(const RunSpec& spec, const std::function<bool(std::string&
         mujoco->step(applied, t, spec.dt, spec.disturbances);
         mujoco->read(q_next, nu_next);
       } else {
-        m.plant.step(q, nu, applied, t, spec.dt, q_next, nu_next, stages);
+        // the law's Hbar and C v + G at this state serve the first stage (the same model)
+        m.plant.step(q, nu, applied, t, spec.dt, q_next, nu_next, stages,
+                     spec.shared ? &m.dyn : nullptr);
       }
       q = q_next;
       nu = nu_next;

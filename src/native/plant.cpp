@@ -13,7 +13,7 @@ Plant::Plant(const Robot& robot_)
 }
 
 void Plant::acceleration(const Vector& q, const Vector& tau, const Vector& vel, double t,
-                         Vector& out) {
+                         Vector& out, const Dynamics* known) {
   rhs = tau;
   for (const auto& d : disturbances) {
     if (d.start <= t && t < d.end) {
@@ -23,20 +23,26 @@ void Plant::acceleration(const Vector& q, const Vector& tau, const Vector& vel, 
       robot->S.project(frame_J.transpose() * d.wrench, rhs, true);
     }
   }
-  calls::crba(robot->model, data, q);
-  robot->S.congruence(data.M, H);
-  robot->S.project_subtract(calls::nle(robot->model, data, q, vel), rhs);
+  if (known != nullptr && known->holds(q, vel)) {
+    H = known->H;
+    robot->S.project_subtract(known->nle, rhs);
+  } else {
+    calls::crba(robot->model, data, q);
+    robot->S.congruence(data.M, H);
+    robot->S.project_subtract(calls::nle(robot->model, data, q, vel), rhs);
+  }
   if (!cholesky.compute(H)) throw Failure("diverged", "Hbar is not positive definite (Cholesky)");
   cholesky.solve_in_place(rhs);
   out = rhs;
 }
 
 void Plant::step(const Vector& q, const Vector& nu, const Vector& tau, double t, double dt,
-                 Vector& q_out, Vector& nu_out, const StageTorque* torque) {
+                 Vector& q_out, Vector& nu_out, const StageTorque* torque,
+                 const Dynamics* known) {
   static const double fractions[3] = {0.5, 0.5, 1.0};
   static const double weights[4] = {1.0 / 6.0, 2.0 / 6.0, 2.0 / 6.0, 1.0 / 6.0};
   robot->S.velocity(nu, k_chart[0]);  // Jr(0) = I
-  acceleration(q, torque ? (*torque)(t, q, nu) : tau, k_chart[0], t, k_nu[0]);
+  acceleration(q, torque ? (*torque)(t, q, nu) : tau, k_chart[0], t, k_nu[0], known);
   for (int stage = 1; stage < 4; ++stage) {
     const double h = fractions[stage - 1] * dt;
     u = k_chart[stage - 1] * h;

@@ -22,17 +22,21 @@ struct Plant {
 
   explicit Plant(const Robot& robot_);
 
-  // wmm.terms.reduced_forward_dynamics, with the disturbances at time t
+  // wmm.terms.reduced_forward_dynamics, with the disturbances at time t; Hbar and C v + G
+  // taken from `known` when it holds them at (q, vel) for this plant's model.
   void acceleration(const Vector& q, const Vector& tau, const Vector& vel, double t,
-                    Vector& out);
+                    Vector& out, const Dynamics* known = nullptr);
 
   // The law's torque at a stage's time and state (continuous control).
   using StageTorque = std::function<const Vector&(double, const Vector&, const Vector&)>;
 
   // ModelPlant.step with held torques `tau`, or with `torque` evaluated at every stage (the
-  // first too, as the Python plant does): y = (chart displacement, nu), slopes k_s.
+  // first too, as the Python plant does): y = (chart displacement, nu), slopes k_s. The
+  // first stage takes Hbar and C v + G from `known` (the law's terms, of this very model)
+  // when it holds them at (q, S nu): the same numbers, computed once.
   void step(const Vector& q, const Vector& nu, const Vector& tau, double t, double dt,
-            Vector& q_out, Vector& nu_out, const StageTorque* torque = nullptr);
+            Vector& q_out, Vector& nu_out, const StageTorque* torque = nullptr,
+            const Dynamics* known = nullptr);
 };
 
 }  // namespace wmm_native

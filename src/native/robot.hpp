@@ -147,21 +147,35 @@ struct Kinematics {
   }
 };
 
-// wmm.terms on the dynamics data: Hbar, Cbar nu + Gbar, Cbar, Gbar.
+// wmm.terms on the dynamics data: Hbar, Cbar nu + Gbar, Cbar, Gbar. Each of Hbar and
+// Cbar nu + Gbar keeps the state it was computed at (and the full C(q, v) v + G(q) of the
+// latter), so that a plant of the same model at that very state takes them as they are.
 struct Dynamics {
   const Robot* robot;
   pin::Data data;
   Matrix H, C;
   Vector h, g;
+  Vector mass_q, bias_q, bias_v, nle;  // H's q; h's q and v, and C v + G before S^T
 
   explicit Dynamics(const Robot& robot_) : robot(&robot_), data(robot_.model) {}
 
   void mass(const Vector& q) {
     calls::crba(robot->model, data, q);
     robot->S.congruence(data.M, H);
+    mass_q = q;
   }
   void bias(const Vector& q, const Vector& v) {
-    robot->S.project(calls::nle(robot->model, data, q, v), h);
+    nle = calls::nle(robot->model, data, q, v);
+    robot->S.project(nle, h);
+    bias_q = q;
+    bias_v = v;
+  }
+  // Whether H and h hold the terms at (q, v) (bit for bit the same inputs).
+  bool holds(const Vector& q, const Vector& v) const {
+    const auto same = [](const Vector& a, const Vector& b) {
+      return a.size() == b.size() && (a.array() == b.array()).all();
+    };
+    return same(mass_q, q) && same(bias_q, q) && same(bias_v, v);
   }
   void gravity(const Vector& q) {
     robot->S.project(calls::gravity(robot->model, data, q), g);
