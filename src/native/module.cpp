@@ -132,61 +132,117 @@ void by_key(nb::class_<S>& cls) {
   });
 }
 
-// Wraps a Python law as the engine's PythonLaw: each call takes the interpreter's lock and
-// hands the law one read-only array holding, in C order, q, nu, v, Hbar, Cbar nu + Gbar,
-// Gbar, the stack's value, target, e, edot, J and drift, and, when J is square, J^-1 and
-// its 1-norm condition number (+inf when singular), which the Python side views
-// (wmm.sim.law.native_callback); it takes the torque back. The array is refilled in place
-// for the next call only when nothing but this wrapper holds it any more (no view of it
-// outlived the call): an array a law kept keeps its values, and the next call gets a fresh
-// one. An exception the law raises is kept in `raised`.
-PythonLaw python_law(nb::callable law, nb::object& raised, int nu) {
+// Wraps a Python law as the engine's PythonLaw (wmm.sim.law.NativeLaw, whose docstring is the
+// contract; the interpreter's lock is held for the whole run). Each call fills the array of
+// the current views with, in C order, q, nu, v, Hbar, Cbar nu + Gbar, Gbar, the stack's
+// value, target, e, edot, J and drift, and, when J is square, J^-1 and its 1-norm condition
+// number (+inf when singular); enters the state's cache and J's inverse; calls
+// compute(t, state) and takes the torque back. The views serve the next call while the
+// reference counts of everything handed to the law are those before the call; otherwise
+// the next call gets new ones (what the law kept keeps its values). An exception the law
+// raises is kept in `raised` (as `failed` makes it).
+PythonLaw python_law(nb::object hooks, nb::object& raised, int nu) {
   struct Block {
-    nb::object array;  // the array handed out last (None: none to reuse)
+    nb::object views, compute, factored, failed, torques, after, ndarray, float64;
+    nb::object key_H, key_h, key_g, stack_key;
+    nb::object state, terms, H, h, g, inverse, watched;  // the current views
+    nb::str cache_name{"_cache"}, kinematics_name{"_kinematics"}, dynamics_name{"_dynamics"};
+    nb::str dtype_name{"dtype"}, shape_name{"shape"};
     double* data = nullptr;
     std::size_t size = 0;
+    std::vector<Py_ssize_t> counts;  // of `watched` before the law (empty: not yet taken)
     std::vector<double> work;
-    Matrix inverse;
+    Matrix inverse_J;
+
+    void renew() {  // new views (wmm.sim.law.NativeLaw.views)
+      nb::tuple fresh = nb::borrow<nb::tuple>(views());
+      const auto array = nb::cast<nb::ndarray<double, nb::ndim<1>, nb::c_contig>>(fresh[0]);
+      data = array.data();
+      size = array.shape(0);
+      state = fresh[1], terms = fresh[2], H = fresh[3], h = fresh[4], g = fresh[5];
+      inverse = fresh[6], watched = fresh[7];
+      counts.clear();
+    }
+    bool kept() const {  // whether a count moved
+      std::size_t i = 0;
+      for (nb::handle object : nb::borrow<nb::tuple>(watched))
+        if (Py_REFCNT(object.ptr()) != counts[i++]) return true;
+      return false;
+    }
   };
-  auto block = std::make_shared<Block>();
-  return [law = std::move(law), &raised, nu, block](int k, double t, const Vector& q,
-                                                    const Vector& n, const Vector& v,
-                                                    const Terms& terms, Vector& tau) {
+  auto b = std::make_shared<Block>();
+  b->views = hooks.attr("views"), b->compute = hooks.attr("compute");
+  b->factored = hooks.attr("factored"), b->failed = hooks.attr("failed");
+  b->torques = hooks.attr("torques"), b->after = hooks.attr("after");
+  b->ndarray = hooks.attr("ndarray"), b->float64 = hooks.attr("float64");
+  nb::tuple keys = nb::borrow<nb::tuple>(hooks.attr("keys"));
+  b->key_H = keys[0], b->key_h = keys[1], b->key_g = keys[2], b->stack_key = keys[3];
+  b->renew();
+  return [b, &raised, nu](int k, double t, const Vector& q, const Vector& n, const Vector& v,
+                          const Terms& terms, Vector& tau) {
+    Block& m = *b;
     const bool square = terms.J.rows() == terms.J.cols();
     double condition = 0.0;
-    if (square) condition = inverse_condition(terms.J, block->work, block->inverse);
-    nb::gil_scoped_acquire acquire;
+    if (square) condition = inverse_condition(terms.J, m.work, m.inverse_J);
     try {
       const auto size = static_cast<std::size_t>(
           q.size() + n.size() + v.size() + terms.H.size() + terms.h.size() + terms.g.size() +
           4 * terms.value.size() + terms.J.size() + terms.drift.size() +
           (square ? terms.J.size() + 1 : 0));
-      if (!block->array.is_valid() || block->size != size ||
-          Py_REFCNT(block->array.ptr()) != 1) {  // none yet, or a law still holds it
-        double* data = new double[size];
-        nb::capsule owner(data, [](void* p) noexcept { delete[] static_cast<double*>(p); });
-        const std::size_t shape[1] = {size};
-        block->array = nb::cast(nb::ndarray<nb::numpy, const double>(data, 1, shape, owner));
-        block->data = data;
-        block->size = size;
-      }
-      double* at = block->data;
-      auto put = [&at](const auto& m) {  // row by row: C order
-        for (Eigen::Index i = 0; i < m.rows(); ++i)
-          for (Eigen::Index j = 0; j < m.cols(); ++j) *at++ = m(i, j);
+      if (m.size != size) throw std::invalid_argument("the law's array has a wrong size");
+      double* at = m.data;
+      auto put = [&at](const auto& x) {  // row by row: C order
+        for (Eigen::Index i = 0; i < x.rows(); ++i)
+          for (Eigen::Index j = 0; j < x.cols(); ++j) *at++ = x(i, j);
       };
       put(q), put(n), put(v), put(terms.H), put(terms.h), put(terms.g), put(terms.value);
       put(terms.target), put(terms.error), put(terms.error_rate), put(terms.J), put(terms.drift);
       if (square) {
-        if (std::isfinite(condition)) put(block->inverse);
+        if (std::isfinite(condition)) put(m.inverse_J);
         else at = std::fill_n(at, terms.J.size(), std::numeric_limits<double>::quiet_NaN());
         *at++ = condition;
       }
-      {
-        nb::object out = law(k, t, block->array);
-        tau = nb::cast<Vector>(out);
+      // the state's cache: what the core computed of it (wmm.dynamics.terms' keys)
+      nb::object time = nb::float_(t);
+      nb::dict cache;
+      cache[m.key_H] = m.H, cache[m.key_h] = m.h, cache[m.key_g] = m.g;
+      cache[nb::make_tuple(m.stack_key, time)] = m.terms;
+      if (m.state.attr(m.kinematics_name).is_none() && m.state.attr(m.dynamics_name).is_none())
+        nb::setattr(m.state, m.cache_name, cache);
+      else  // the law computed kinematics on it: the data go back to the pool
+        m.state.attr("refill")(m.state.attr("q"), m.state.attr("nu"), m.state.attr("v"), cache);
+      nb::object J_key;
+      nb::object J = nb::borrow<nb::tuple>(m.terms)[4];
+      if (square) {
+        J_key = nb::steal(PyLong_FromVoidPtr(J.ptr()));  // id(J)
+        m.factored[J_key] = nb::make_tuple(J, m.inverse, condition);
       }
-      if (tau.size() != nu) throw std::invalid_argument("the law's torques have a wrong size");
+      if (m.counts.empty())
+        for (nb::handle object : nb::borrow<nb::tuple>(m.watched))
+          m.counts.push_back(Py_REFCNT(object.ptr()));
+      nb::object out;
+      bool kept = false;
+      try {
+        out = m.compute(time, m.state);
+        kept = m.kept();
+      } catch (nb::python_error& error) {
+        if (square && PyObject_DelItem(m.factored.ptr(), J_key.ptr()) != 0) PyErr_Clear();
+        raised = m.failed(nb::borrow(error.value()));
+        throw LawRaised();
+      }
+      if (square && PyObject_DelItem(m.factored.ptr(), J_key.ptr()) != 0) throw nb::python_error();
+      J.reset(), cache.reset();
+      if (kept) m.renew();
+      bool plain = out.type().is(m.ndarray) && out.attr(m.dtype_name).is(m.float64);
+      if (plain) {
+        nb::tuple shape = nb::borrow<nb::tuple>(out.attr(m.shape_name));
+        plain = shape.size() == 1 && nb::cast<Py_ssize_t>(shape[0]) == nu;
+      }
+      if (!plain) out = m.torques(out, time);  // converts, or raises naming what it got
+      tau = nb::cast<Vector>(out);
+      if (!m.after.is_none()) m.after(k);
+    } catch (LawRaised&) {
+      throw;
     } catch (nb::python_error& error) {
       raised = nb::borrow(error.value());
       throw LawRaised();
@@ -454,7 +510,7 @@ NB_MODULE(_native, m) {
           "spec"_a)
       .def(
           "run_with_law",
-          [](Engine& e, const RunSpec& spec, nb::callable law) {
+          [](Engine& e, const RunSpec& spec, nb::object law) {
             // The loop with a law written in Python (called once per period, the lock taken
             // for it); returns the record and the exception the law raised, or None.
             std::string interrupt_type;
@@ -468,11 +524,9 @@ NB_MODULE(_native, m) {
             };
             nb::object raised = nb::none();
             const PythonLaw call = python_law(std::move(law), raised, e.nu());
-            RunOutput out;
-            {
-              nb::gil_scoped_release release;
-              out = e.run(spec, interrupted, &call);
-            }
+            // The lock is held for the whole run: the law takes it back at every period, and
+            // the interpreter hands it to a waiting thread while the law's code runs.
+            RunOutput out = e.run(spec, interrupted, &call);
             out.interrupt_type = interrupt_type;
             return nb::make_tuple(out, raised);
           },

@@ -8,8 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from sys import getrefcount
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, NamedTuple, cast
 
 import numpy as np
 
@@ -109,25 +108,58 @@ def as_torques(tau: object, size: int, t: float) -> np.ndarray:
     raise ControllerFailed(message) from InvalidArgumentError(message)
 
 
+class NativeLaw(NamedTuple):
+    """A law written in Python as the native loop calls it (:func:`native_callback`).
+
+    Once per period the core fills the array of the current views (``views()`` gives new
+    ones: the array's writable handle, then the state, the stack's terms, ``Hbar``,
+    ``Cbar nu + Gbar``, ``Gbar``, ``J^-1`` or None, and every object handed to the law),
+    enters ``{keys[0]: Hbar, keys[1]: Cbar nu + Gbar, keys[2]: Gbar, (keys[3], t): terms}``
+    as the state's cache and ``J`` with its inverse in ``factored``, and calls
+    ``compute(t, state)``. While the reference counts of what the law was handed are those
+    before the call, the next call refills the same array; otherwise it gets new views. An
+    exception of the law is ``failed(exc)``; torques that are not ``nu_size`` float64 in an
+    ndarray are ``torques(tau, t)``; ``after(k)`` (or None) records the law's estimates.
+    """
+
+    views: Callable[[], tuple]
+    compute: Callable[[float, State], np.ndarray]
+    keys: tuple
+    factored: dict
+    failed: Callable[[BaseException], BaseException]
+    torques: Callable[[object, float], np.ndarray]
+    after: Callable[[int], None] | None
+    ndarray: type
+    float64: np.dtype
+
+
+def _failed(exc: BaseException) -> BaseException:
+    """What a law's exception stops the run with, as :func:`checked` raises it."""
+    if not isinstance(exc, Exception) or isinstance(exc, SingularJacobianError):
+        return exc  # KeyboardInterrupt and the like, and a singular J: as they are
+    failure = ControllerFailed(str(exc))
+    failure.__cause__ = exc
+    return failure
+
+
 def native_callback(controller: Controller, limits: DivergenceLimits,
-                    record: Callable[[int, dict], None] | None) -> Callable:
+                    record: Callable[[int, dict], None] | None) -> NativeLaw:
     """The law as the native loop calls it, once per period, with terms computed in C++.
 
-    The callback takes the sample ``k``, its time and a read-only array holding the measured
-    state's ``q``, ``nu``, ``v``, ``Hbar``, ``Cbar nu + Gbar``, ``Gbar``, the law's stack
-    (value, target, error, its rate, ``J`` and drift) and, when ``J`` is square, ``J^-1`` and
-    its condition number. It hands ``controller.compute`` a
-    :class:`~wmm.dynamics.state.State` on read-only views of a copy of it, with those
-    already computed, and returns the checked torques: the law's code reads
+    The core fills one array with the measured state's ``q``, ``nu``, ``v``, ``Hbar``,
+    ``Cbar nu + Gbar``, ``Gbar``, the law's stack (value, target, error, its rate, ``J``
+    and drift) and, when ``J`` is square, ``J^-1`` and its condition number, and hands
+    ``controller.compute`` a :class:`~wmm.dynamics.state.State` on read-only views of it,
+    with those already computed (:class:`NativeLaw`): the law's code reads
     ``self.tasks.compute(state, t)``, ``terms.mass_matrix(state)`` and
     ``terms.factor_task_jacobian(task.jacobian, ...)`` as on the Python loop, and makes no
-    Pinocchio or LAPACK call for them.
+    Pinocchio or LAPACK call for them. The core checks the torques against the ceiling
+    (``limits.max_torque``, in the run's description).
 
-    The copy, its views, the state and the stack's terms are refilled in place for the next
-    call while the law keeps no reference to any of them (their reference counts are those
-    before the call); when it keeps one, what it kept keeps its values and the next call
-    gets new ones. ``record(k, estimates)`` gets the law's :meth:`~Controller.observe`
-    after each call.
+    The array, its views, the state and the stack's terms serve the next call too while the
+    law keeps no reference to any of them; when it keeps one, what it kept keeps its values
+    and the next call gets new ones. ``record(k, estimates)`` gets the law's
+    :meth:`~Controller.observe` after each call.
     """
     from wmm.dynamics.terms import BIAS, FACTORED, GRAVITY, HBAR
     from wmm.tasks import TaskTerms
@@ -135,22 +167,19 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
     model = controller.robot
     assert model is not None
     as_law(controller, model)  # refuses what the Python loop refuses
-    torque = checked(controller.compute, model.nu_size, limits, on_state=True)
     stack = getattr(controller, "tasks", None)
     assert stack is not None  # the native loop runs task-space laws only
-    stack_key, dim, n = id(stack), stack.dim, model.nu_size
+    dim, n = stack.dim, model.nu_size
     square = dim == n
     sizes = [model.nq, n, model.nv, n * n, n, n, dim, dim, dim, dim, dim * n, dim,
              dim * dim + 1 if square else 0]
     ends = np.cumsum(sizes).tolist()
     (q_, nu_, v_, H_, h_, g_, value_, target_, error_, rate_, J_, drift_, inverse_) = [
         slice(a, b) for a, b in zip([0, *ends[:-1]], ends, strict=True)]
-    size, trusted, observe = ends[-1], State.trusted, controller.observe
-    if type(controller).observe is Controller.observe:  # the interface's: nothing to record
-        record = None
+    size, trusted = ends[-1], State.trusted
 
     def views() -> tuple:
-        """A new copy's writable handle, its read-only views, the state and the terms."""
+        """A new array (its writable handle first), its read-only views, the state."""
         copy = np.zeros(size)
         fill = copy.view()
         copy.flags.writeable = False
@@ -163,30 +192,17 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
         if inverse is not None:  # (None's count moves with everyone's use of None)
             watched += (inverse,)
         return fill, state, terms, H, h, g, inverse, watched
-    current: list = [views(), None]  # the views, their counts before the law (None: unknown)
 
-    def call(k: int, t: float, block: np.ndarray) -> np.ndarray:
-        (fill, state, terms, H, h, g, inverse, watched), counts = current
-        np.copyto(fill, block)
-        q, nu = state.q, state.nu
-        state.refill(q, nu, state.v, {HBAR: H, BIAS: h, GRAVITY: g, (stack_key, t): terms})
-        J = terms.jacobian
-        if square:
-            key = id(J)
-            FACTORED[key] = (J, inverse, float(fill[-1]))
-        try:
-            if counts is None:
-                counts = current[1] = list(map(getrefcount, watched))
-            tau = torque(t, q, nu, state)
-            if list(map(getrefcount, watched)) != counts:  # the law kept one: new ones next
-                current[:] = [views(), None]
-        finally:
-            if square:
-                del FACTORED[key]
-        if record is not None:
+    after = None
+    if record is not None and type(controller).observe is not Controller.observe:
+        observe = controller.observe
+
+        def after(k: int) -> None:
             record(k, observe())
-        return tau
-    return call
+    return NativeLaw(views, controller.compute, (HBAR, BIAS, GRAVITY, id(stack)), FACTORED,
+                     _failed, lambda tau, t: as_torques(tau, n, t), after, np.ndarray,
+                     _FLOAT64)
 
 
-__all__ = ["ControllerFailed", "as_law", "as_torques", "checked", "native_callback"]
+__all__ = ["ControllerFailed", "NativeLaw", "as_law", "as_torques", "checked",
+           "native_callback"]

@@ -16,7 +16,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -31,6 +31,7 @@ from wmm.sim.sensors import Sensor
 from wmm.tasks import TaskStack
 
 if TYPE_CHECKING:
+    from wmm.sim.law import NativeLaw
     from wmm.specs import LawSpec, TaskSpec, TrajectorySpec
 
 try:
@@ -369,14 +370,15 @@ def _disturbances(robot, wrenches) -> list[_native.DisturbanceSpec]:
 # --------------------------------------------------------------------------- the loop
 def run(robot, controller, plant: Plant, sensor: Sensor, actuator: Actuator,
         q: np.ndarray, nu: np.ndarray, steps: int, dt: float, limits, shared: bool,
-        law: Callable | None = None, continuous: bool = False
+        law: NativeLaw | None = None, continuous: bool = False
         ) -> tuple[_native.RunOutput, BaseException | None]:
-    """Run the closed loop in C++ (the interpreter's lock released); return its record.
+    """Run the closed loop in C++; return its record.
 
     The run takes the controller's description as it is now (_control_specs). The sensor's
     noise is drawn in Python (``sensor.reset``) so both loops see the same. With ``law`` (a
     law written in Python, :func:`wmm.sim.law.native_callback`), the core calls it once per
-    period, the lock taken for the call; the record's status ``law-raised`` then says it
+    period and holds the interpreter's lock for the run (the interpreter hands it to other
+    threads while the law's code runs); the record's status ``law-raised`` then says it
     raised, and the exception returned beside the record is what it raised. ``continuous``
     evaluates the law in every RK4 stage (mode ``"continuous"``: the model plant, exact parts,
     a law the core implements).
