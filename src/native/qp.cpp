@@ -113,6 +113,21 @@ void Rows::make(const Matrix& C, const Vector& l, const Vector& u, const Vector&
 }
 
 // --------------------------------------------------------------------------- the check
+// G x and G^T z for the rows [C; I] (Rows::make puts the identity under C): the identity's
+// part is x itself, z's last n entries themselves.
+void rows_times(const Rows& r, const Vector& x, Vector& out) {
+  const Eigen::Index n = r.G.cols(), m = r.size() - n;
+  out.resize(r.size());
+  out.head(m).noalias() = r.G.topRows(m) * x;
+  out.tail(n) = x;
+}
+
+void rows_transpose_times(const Rows& r, const Vector& z, Vector& out) {
+  const Eigen::Index n = r.G.cols(), m = r.size() - n;
+  out.noalias() = r.G.topRows(m).transpose() * z.head(m);
+  out += z.tail(n);
+}
+
 double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
                  const Vector& z) {
   if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
@@ -128,8 +143,8 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
   auto& Ay = w.Ay;
   auto& Ax = w.Ax;
   Hx.noalias() = p.H * x;
-  Gx.noalias() = r.G * x;
-  Gz.noalias() = r.G.transpose() * z;
+  rows_times(r, x, Gx);
+  rows_transpose_times(r, z, Gz);
   gradient = Hx + p.g + Gz;
   double scale = 1.0 + std::max({abs_max(p.g), abs_max(Hx), abs_max(Gz)});
   double worst = 0.0;
@@ -505,7 +520,7 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
     return true;
   }
   thread_local Vector Gx;
-  Gx.noalias() = r.G * x;
+  rows_times(r, x, Gx);
   double violation = -INF;
   bool upper = false;
   for (Eigen::Index i = 0; i < r.size(); ++i) {
@@ -524,14 +539,6 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
 // qp_solver.independent: `active` without the held rows that depend on the equalities and
 // on heavier held rows.
 void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vector& weight) {
-  thread_local std::vector<Eigen::Index> rows;
-  rows.clear();
-  for (Eigen::Index i = 0; i < r.size(); ++i)
-    if (held(active[i])) rows.push_back(i);
-  if (rows.empty()) return;
-  std::stable_sort(rows.begin(), rows.end(), [&weight](Eigen::Index a, Eigen::Index b) {
-    return -weight[a] < -weight[b];
-  });
   // The outcome depends on A, G and the rows' order alone: the last few calls' are kept
   // for the same A and G (a level's proximal steps start in the rows' order and correct
   // in their multipliers' order, and repeat both), the same rows dropped, bit for bit.
@@ -540,49 +547,83 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     bool valid = false;
   };
   constexpr std::size_t MEMOS = 4;
-  thread_local Memo memos[MEMOS];
-  thread_local std::size_t memo_next = 0;
-  thread_local Matrix memo_A, memo_G;
-  if (!same(p.A, memo_A) || !same(r.G, memo_G)) {
-    for (Memo& m : memos) m.valid = false;
-    memo_A = p.A;
-    memo_G = r.G;
+  struct Workspace {
+    std::vector<Eigen::Index> rows;
+    Memo memos[MEMOS];
+    std::size_t memo_next = 0;
+    Matrix memo_A, memo_G;
+    Matrix basis, seen, equalities;  // seen: the A whose orthonormal basis is `equalities`
+    Vector g, projection;
+  };
+  thread_local Workspace w;  // one thread_local: each costs a lookup in a shared library
+  auto& rows = w.rows;
+  rows.clear();
+  for (Eigen::Index i = 0; i < r.size(); ++i)
+    if (held(active[i])) rows.push_back(i);
+  if (rows.empty()) return;
+  // by decreasing weight, ties in index order (std::stable_sort's order, without its buffer)
+  for (std::size_t a = 1; a < rows.size(); ++a) {
+    const Eigen::Index i = rows[a];
+    std::size_t b = a;
+    while (b > 0 && -weight[rows[b - 1]] > -weight[i]) rows[b] = rows[b - 1], --b;
+    rows[b] = i;
   }
-  for (const Memo& m : memos) {
+  if (!same(p.A, w.memo_A) || !same(r.G, w.memo_G)) {
+    for (Memo& m : w.memos) m.valid = false;
+    w.memo_A = p.A;
+    w.memo_G = r.G;
+  }
+  for (const Memo& m : w.memos) {
     if (m.valid && m.rows == rows) {
       for (const Eigen::Index i : m.dropped) active[i] = 0;
       return;
     }
   }
-  Memo& memo = memos[memo_next];
-  memo_next = (memo_next + 1) % MEMOS;
+  Memo& memo = w.memos[w.memo_next];
+  w.memo_next = (w.memo_next + 1) % MEMOS;
   memo.valid = false;  // invalid until this call completes
   memo.dropped.clear();
   const Eigen::Index n = p.H.rows();
-  thread_local Matrix basis, seen, equalities;  // seen: the A whose Q is `equalities`
+  Matrix& basis = w.basis;
   basis.resize(n, n);  // columns: an orthonormal basis of the span so far
   Eigen::Index count = 0;
   if (p.A.rows()) {
     const Eigen::Index k = std::min(p.A.rows(), n);
-    if (!same(p.A, seen)) {  // a level's solves share their equalities
-      Eigen::HouseholderQR<Matrix> qr(p.A.transpose());
-      equalities = qr.householderQ() * Matrix::Identity(n, k);
-      seen = p.A;
+    if (!same(p.A, w.seen)) {  // a level's solves share their equalities
+      // The cascade's equalities are orthonormal rows (its held values): they are their
+      // own basis. Else the Q of A^T's QR, as qp_solver.
+      const Eigen::Index np = p.A.rows();
+      bool orthonormal = np <= n;
+      const double* A = p.A.data();
+      for (Eigen::Index a = 0; a < np && orthonormal; ++a)
+        for (Eigen::Index b = a; b < np && orthonormal; ++b) {
+          double t = 0.0;
+          for (Eigen::Index c = 0; c < n; ++c) t += A[a + c * np] * A[b + c * np];
+          orthonormal = std::abs(t - (a == b ? 1.0 : 0.0)) <= 1e-13;
+        }
+      if (orthonormal) {
+        w.equalities = p.A.transpose();
+      } else {
+        Eigen::HouseholderQR<Matrix> qr(p.A.transpose());
+        w.equalities = qr.householderQ() * Matrix::Identity(n, k);
+      }
+      w.seen = p.A;
     }
-    basis.leftCols(k) = equalities;
+    basis.leftCols(k) = w.equalities;
     count = k;
   }
   // Gram-Schmidt, twice (classical: the projections, then their sum taken off), on plain
   // loops (Eigen's products cost more than their flops at these sizes)
-  thread_local Vector g, projection;
-  g.resize(n);
-  projection.resize(n);
-  double* gd = g.data();
-  double* pd = projection.data();
+  w.g.resize(n);
+  w.projection.resize(n);
+  double* gd = w.g.data();
+  double* pd = w.projection.data();
   const double* B = basis.data();
+  const Eigen::Index stride = r.G.rows();
   for (const Eigen::Index i : rows) {
     double squares = 0.0;
-    for (Eigen::Index c = 0; c < n; ++c) gd[c] = r.G(i, c), squares += gd[c] * gd[c];
+    const double* Gi = r.G.data() + i;
+    for (Eigen::Index c = 0; c < n; ++c) gd[c] = Gi[c * stride], squares += gd[c] * gd[c];
     const double length = std::sqrt(squares);
     for (Eigen::Index c = 0; c < n; ++c) gd[c] /= length;
     for (int pass = 0; pass < 2 && count; ++pass) {
@@ -615,10 +656,19 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
 }
 
 // qp_solver.refine
-bool refine(const Problem& p, const Rows& r, ActiveSet active, Vector& x, Vector& y,
+bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, Vector& y,
             Vector& z, ActiveSet& out, const Vector* hint = nullptr) {
-  Vector weight = hint != nullptr ? Vector(hint->cwiseAbs()) : Vector(Vector::Zero(r.size()));
-  ActiveSet next;
+  struct Workspace {  // reused from call to call (refine is never nested)
+    Vector weight;
+    ActiveSet active, next;
+  };
+  thread_local Workspace w;
+  Vector& weight = w.weight;
+  ActiveSet& active = w.active;
+  ActiveSet& next = w.next;
+  active = start;
+  if (hint != nullptr) weight = hint->cwiseAbs();
+  else weight.setZero(r.size());
   for (int c = 0; c <= MAX_CORRECTIONS; ++c) {
     independent(p, r, active, weight);
     if (!solve_active_set(p, r, active, x, y, z)) return false;
@@ -750,13 +800,22 @@ std::string proxqp_solve(const Problem& p, const Rows& r, const Vector* x0, doub
 Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector& x0,
                const std::string& what) {
   Solution s;
-  ActiveSet start(r.size(), 0);
+  solve(p, r, guess, x0, what, s);
+  return s;
+}
+
+void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector& x0,
+           const std::string& what, Solution& s) {
+  s.path = GUESSED;
+  s.iterations = 0;
+  thread_local ActiveSet start;  // read from `guess` before `s` is written (it may be s.active)
+  start.assign(static_cast<std::size_t>(r.size()), 0);
   if (guess != nullptr && static_cast<Eigen::Index>(guess->size()) == r.size())
     for (Eigen::Index i = 0; i < r.size(); ++i)  // a bound that has become infinite is free
       start[i] = ((*guess)[i] > 0 && r.has_hi[i]) ? 1 : ((*guess)[i] < 0 && r.has_lo[i]) ? -1 : 0;
   if (refine(p, r, start, s.x, s.y, s.z, s.active) && kkt_satisfied(p, r, s.x, s.y, s.z)) {
     s.path = GUESSED;
-    return s;
+    return;
   }
   std::string status = "not run";
 #ifdef WMM_PROXQP
@@ -775,17 +834,17 @@ Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Ve
     if (refine(p, r, support(r, z), s.x, s.y, s.z, s.active, &z) &&
         kkt_satisfied(p, r, s.x, s.y, s.z)) {
       s.path = path;
-      return s;
+      return;
     }
     const double worst = kkt_worst(p, r, x, y, z);
     if (worst <= TOLERANCE) {  // a vertex the polish cycles on
       s.x = x, s.y = y, s.z = z, s.active = support(r, z), s.path = path;
-      return s;
+      return;
     }
     if (warm && primal_active_set(p, r, x0, z.cwiseAbs(), s.x, s.y, s.z, s.active) &&
         kkt_satisfied(p, r, s.x, s.y, s.z)) {
       s.path = PRIMAL;
-      return s;
+      return;
     }
     if (worst <= LOOSE_TOLERANCE && worst < best_worst) {
       best_worst = worst, have_best = true;
@@ -794,14 +853,15 @@ Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Ve
   }
   if (have_best) {
     best.iterations = iterations;
-    return best;
+    s = std::move(best);
+    return;
   }
   s.iterations = iterations;
 #else
   if (primal_active_set(p, r, x0, Vector::Zero(r.size()), s.x, s.y, s.z, s.active) &&
       kkt_satisfied(p, r, s.x, s.y, s.z)) {
     s.path = PRIMAL;
-    return s;
+    return;
   }
 #endif
   // the feasible start: every bound and every level above still hold
@@ -821,7 +881,7 @@ Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Ve
     s.z = Vector::Zero(r.size());
     s.active = tight(r, x0);
     s.path = KEPT;
-    return s;
+    return;
   }
   Failure failure("controller-error", what + ": not solved (solver status " + status +
                                           "; KKT residuals of the last candidate: none)");
@@ -902,7 +962,7 @@ Solution proximal(Problem& p, const Rows& rows, const ActiveSet* guess, const st
     ++steps;
     p.g.head(n) = -REGULARIZATION * anchor;
     point << x, v;
-    solution = solve(p, rows, guess, point, what);
+    solve(p, rows, guess, point, what, solution);
     iterations += solution.iterations;
     x = solution.x.head(n);
     v = solution.x.tail(k);
@@ -1037,7 +1097,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
                    Outcome& out, const Vector* F0, const Matrix* F1) {
   const Eigen::Index n = H.rows();
   const int levels = static_cast<int>(s.level_rows.size());
-  next_.assign(static_cast<std::size_t>(levels) + 3, ActiveSet());
+  next_.resize(static_cast<std::size_t>(levels) + 3);  // entries kept (storage): next_have_ says
   next_have_.assign(static_cast<std::size_t>(levels) + 3, 0);
   const std::size_t contact_slot = static_cast<std::size_t>(levels) + 2;
   const bool contacts = s.has_contacts() && F0 != nullptr && F1 != nullptr;
@@ -1201,6 +1261,11 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   shared.make(C, l, u, held.lower, held.upper);
   Problem p;
   const Matrix I = Matrix::Identity(n, n);
+  struct Work {  // the levels' vectors, reused from step to step
+    Vector product, difference;
+  };
+  thread_local Work work;
+  Solution& solution = solution_;  // its storage kept from level to level and step to step
   for (int index = 0; index < levels; ++index) {
     if (held.E.rows() >= n) break;
     // the level's rows (TaskSpaceQP.task_levels) and terms (level_terms)
@@ -1227,18 +1292,21 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     double cost = INF;
     const double constant = 0.5 * rk.dot(w.cwiseProduct(rk));
     const ActiveSet* g = guess(1 + index);
-    Solution solution;
     const std::string what = "task level " + std::to_string(index);
     for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
       ++solves;
-      p.g = c - epsilon * (P * anchor);
-      solution = solve(p, shared, g, anchor, what);
+      work.product.noalias() = P * anchor;
+      p.g = c - epsilon * work.product;
+      solve(p, shared, g, anchor, what, solution);
       iterations += solution.iterations;
       x = solution.x;
-      const double pull = epsilon * abs_max(P * (x - anchor));
-      const double scale = 1.0 + abs_max(c) + abs_max(Q * x);
+      work.difference = x - anchor;
+      work.product.noalias() = P * work.difference;
+      const double pull = epsilon * abs_max(work.product);
+      work.product.noalias() = Q * x;
+      const double scale = 1.0 + abs_max(c) + abs_max(work.product);
       const double previous = cost;
-      cost = 0.5 * x.dot(Q * x) + c.dot(x) + constant;
+      cost = 0.5 * x.dot(work.product) + c.dot(x) + constant;
       if (pull <= TOLERANCE * scale || previous - cost <= TOLERANCE * (1.0 + std::abs(cost)))
         break;
       anchor = x;
@@ -1264,11 +1332,11 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     p.A = held.E;
     p.b = held.e;
     ++solves;
-    Solution solution = solve(p, shared, guess(1 + levels), x, "regularization level");
+    solve(p, shared, guess(1 + levels), x, "regularization level", solution);
     iterations += solution.iterations;
     worst = std::max(worst, solution.path);
     x = solution.x;
-    next_[1 + levels] = std::move(solution.active);
+    next_[1 + levels] = solution.active;
     next_have_[1 + levels] = 1;
   }
   // the record (_record)

@@ -60,6 +60,9 @@ bool kkt_satisfied(const Problem& p, const Rows& r, const Vector& x, const Vecto
 // ("controller-error") naming `what` when none applies.
 Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector& x0,
                const std::string& what);
+// The same into `s`, reusing its storage; `guess` may be &s.active, `x0` must not be s.x.
+void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector& x0,
+           const std::string& what, Solution& s);
 
 // The parameters of one qp law (wmm.specs.LawSpec's qp fields).
 struct Settings {
@@ -125,6 +128,7 @@ class Cascade {
   std::vector<char> have_, next_have_;
   Vector hint_;
   Rows shared_;  // the levels' rows [C; I], its storage kept from step to step
+  Solution solution_;  // the levels' last solution, likewise
 };
 
 }  // namespace wmm_native::qp
