@@ -536,15 +536,70 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
   return true;
 }
 
+// What independent() leaves for the corrections of one refine: `beta`, a lower bound on the
+// distance of every held row (normalized) to the span of the equalities and the other held
+// rows, and an orthonormal basis (the first `count` columns of `basis`) of a space holding
+// them all. While beta > CERTIFIED every order of the greedy test keeps every held row (in
+// any order a row's residual is at least its distance to all the others), so its outcome is
+// known without running it. A correction that releases a row keeps the bound (distances to a
+// smaller span are larger; the basis then spans more than needed, which only lowers the next
+// bounds); one that adds row i multiplies it by i's residual against the basis: its distance
+// to the others is that residual at least, and every other row's distance falls by at most
+// that factor (in the plane of the two rows' components outside the rest).
+struct Certificate {
+  bool valid = false;
+  double beta = 0.0;
+  Matrix basis;
+  Eigen::Index count = 0;
+};
+// 10 times the greedy test's 1e-9, each residual taken 1e-12 low (rounding).
+constexpr double CERTIFIED = 1e-8, RESIDUAL_ROUNDING = 1e-12;
+
+// The residual of G's row i (normalized) off the first `count` columns of `basis`
+// (Gram-Schmidt, twice, as independent()), left in g; its norm.
+double residual(const Rows& r, Eigen::Index i, const Matrix& basis, Eigen::Index count,
+                Vector& g, Vector& projection) {
+  const Eigen::Index n = r.G.cols(), stride = r.G.rows();
+  g.resize(n);
+  projection.resize(std::max<Eigen::Index>(count, 1));
+  double* gd = g.data();
+  double* pd = projection.data();
+  const double* B = basis.data();
+  const Eigen::Index ld = basis.rows();
+  double squares = 0.0;
+  const double* Gi = r.G.data() + i;
+  for (Eigen::Index c = 0; c < n; ++c) gd[c] = Gi[c * stride], squares += gd[c] * gd[c];
+  const double length = std::sqrt(squares);
+  for (Eigen::Index c = 0; c < n; ++c) gd[c] /= length;
+  for (int pass = 0; pass < 2 && count; ++pass) {
+    for (Eigen::Index j = 0; j < count; ++j) {
+      const double* b = B + j * ld;
+      double t = 0.0;
+      for (Eigen::Index c = 0; c < n; ++c) t += b[c] * gd[c];
+      pd[j] = t;
+    }
+    for (Eigen::Index j = 0; j < count; ++j) {
+      const double* b = B + j * ld;
+      const double t = pd[j];
+      for (Eigen::Index c = 0; c < n; ++c) gd[c] -= b[c] * t;
+    }
+  }
+  double size = 0.0;
+  for (Eigen::Index c = 0; c < n; ++c) size += gd[c] * gd[c];
+  return std::sqrt(size);
+}
+
 // qp_solver.independent: `active` without the held rows that depend on the equalities and
-// on heavier held rows.
-void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vector& weight) {
+// on heavier held rows; `certificate` (when given) what the corrections may skip it on.
+void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vector& weight,
+                 Certificate* certificate = nullptr) {
   // The outcome depends on A, G and the rows' order alone: the last few calls' are kept
   // for the same A and G (a level's proximal steps start in the rows' order and correct
   // in their multipliers' order, and repeat both), the same rows dropped, bit for bit.
   struct Memo {
     std::vector<Eigen::Index> rows, dropped;
     bool valid = false;
+    Certificate certificate;
   };
   constexpr std::size_t MEMOS = 4;
   struct Workspace {
@@ -560,6 +615,7 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   rows.clear();
   for (Eigen::Index i = 0; i < r.size(); ++i)
     if (held(active[i])) rows.push_back(i);
+  if (certificate != nullptr) certificate->valid = false;
   if (rows.empty()) return;
   // by decreasing weight, ties in index order (std::stable_sort's order, without its buffer)
   for (std::size_t a = 1; a < rows.size(); ++a) {
@@ -576,6 +632,7 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   for (const Memo& m : w.memos) {
     if (m.valid && m.rows == rows) {
       for (const Eigen::Index i : m.dropped) active[i] = 0;
+      if (certificate != nullptr) *certificate = m.certificate;
       return;
     }
   }
@@ -614,43 +671,25 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   }
   // Gram-Schmidt, twice (classical: the projections, then their sum taken off), on plain
   // loops (Eigen's products cost more than their flops at these sizes)
-  w.g.resize(n);
-  w.projection.resize(n);
-  double* gd = w.g.data();
-  double* pd = w.projection.data();
-  const double* B = basis.data();
-  const Eigen::Index stride = r.G.rows();
+  double beta = 1.0;  // the certificate's bound: the kept rows' residuals' product
   for (const Eigen::Index i : rows) {
-    double squares = 0.0;
-    const double* Gi = r.G.data() + i;
-    for (Eigen::Index c = 0; c < n; ++c) gd[c] = Gi[c * stride], squares += gd[c] * gd[c];
-    const double length = std::sqrt(squares);
-    for (Eigen::Index c = 0; c < n; ++c) gd[c] /= length;
-    for (int pass = 0; pass < 2 && count; ++pass) {
-      for (Eigen::Index j = 0; j < count; ++j) {
-        const double* b = B + j * n;
-        double t = 0.0;
-        for (Eigen::Index c = 0; c < n; ++c) t += b[c] * gd[c];
-        pd[j] = t;
-      }
-      for (Eigen::Index j = 0; j < count; ++j) {
-        const double* b = B + j * n;
-        const double t = pd[j];
-        for (Eigen::Index c = 0; c < n; ++c) gd[c] -= b[c] * t;
-      }
-    }
-    double size = 0.0;
-    for (Eigen::Index c = 0; c < n; ++c) size += gd[c] * gd[c];
-    size = std::sqrt(size);
+    const double size = residual(r, i, basis, count, w.g, w.projection);
     if (size > 1e-9 && count < n) {
       double* b = basis.data() + count * n;
-      for (Eigen::Index c = 0; c < n; ++c) b[c] = gd[c] / size;
+      for (Eigen::Index c = 0; c < n; ++c) b[c] = w.g[c] / size;
       ++count;
+      beta *= std::max(size - RESIDUAL_ROUNDING, 0.0);
     } else {
       active[i] = 0;
       memo.dropped.push_back(i);
     }
   }
+  Certificate& kept = memo.certificate;
+  kept.valid = beta > CERTIFIED;
+  kept.beta = beta;
+  kept.count = count;
+  kept.basis = basis;
+  if (certificate != nullptr) *certificate = kept;
   memo.rows = rows;
   memo.valid = true;
 }
@@ -659,8 +698,9 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
 bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, Vector& y,
             Vector& z, ActiveSet& out, const Vector* hint = nullptr) {
   struct Workspace {  // reused from call to call (refine is never nested)
-    Vector weight;
+    Vector weight, g, projection;
     ActiveSet active, next;
+    Certificate certificate;
   };
   thread_local Workspace w;
   Vector& weight = w.weight;
@@ -669,16 +709,34 @@ bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, 
   active = start;
   if (hint != nullptr) weight = hint->cwiseAbs();
   else weight.setZero(r.size());
+  Certificate& certificate = w.certificate;
+  bool known = false;  // independent()'s outcome known: every held row kept
   for (int c = 0; c <= MAX_CORRECTIONS; ++c) {
-    independent(p, r, active, weight);
+    if (!known) independent(p, r, active, weight, &certificate);
     if (!solve_active_set(p, r, active, x, y, z)) return false;
     if (!correction(r, active, x, z, next)) {
       out = active;
       return true;
     }
     weight = z.cwiseAbs();
+    Eigen::Index added = -1;
     for (Eigen::Index i = 0; i < r.size(); ++i)
-      if (held(next[i]) && !held(active[i])) weight[i] = INF;
+      if (held(next[i]) && !held(active[i])) weight[i] = INF, added = i;
+    known = certificate.valid;  // a release keeps the certificate
+    if (known && added >= 0) {  // an addition: the bound times the row's residual
+      const Eigen::Index n = r.G.cols(), count = certificate.count;
+      const double size =
+          residual(r, added, certificate.basis, count, w.g, w.projection);
+      const double beta = certificate.beta * std::max(size - RESIDUAL_ROUNDING, 0.0);
+      known = beta > CERTIFIED && count < n;
+      if (known) {
+        double* b = certificate.basis.data() + count * n;
+        for (Eigen::Index k = 0; k < n; ++k) b[k] = w.g[k] / size;
+        certificate.count = count + 1;
+        certificate.beta = beta;
+      }
+      certificate.valid = known;
+    }
     active.swap(next);
   }
   return false;
