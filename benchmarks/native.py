@@ -177,21 +177,25 @@ def _paper_run(quick: bool):
 
 def python_run_floor(r: wmm.MobileManipulator, Q: np.ndarray, NU: np.ndarray) -> None:
     """The run's floor made from Python: per period the control step's Pinocchio calls and
-    four crba + nonLinearEffects + Cholesky solves with the RK4 integrations."""
+    four Cholesky solves with the RK4 integrations, on three crba + nonLinearEffects (the
+    first stage takes the control step's, as the native plant does)."""
     m, d = r.model, _data(r)
     step = floor_call(r)
     S, n = r.S_matrix, r.nu_size
+    pin.crba(m, d, Q[0])  # (what the first stage finds at the first period)
+    pin.nonLinearEffects(m, d, Q[0], S.dot(NU[0]))
     for k in range(len(Q)):
         q, v = Q[k], S.dot(NU[k])
         step(q, v)
         if k + 1 == len(Q):
             break
         dq = v * 1e-3
-        for _ in range(4):
-            pin.crba(m, d, q)
-            nle = pin.nonLinearEffects(m, d, q, v)
+        for stage in range(4):
+            if stage:
+                pin.crba(m, d, q)
+                pin.nonLinearEffects(m, d, q, v)
             factor = lapack.dpotrf(d.M[:n, :n])[0]
-            lapack.dpotrs(factor, nle[:n])
+            lapack.dpotrs(factor, d.nle[:n])
             q_out = pin.integrate(m, q, dq)
         pin.difference(m, q, q_out)
 

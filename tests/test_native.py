@@ -839,6 +839,44 @@ def test_a_law_in_python_that_keeps_what_it_read_keeps_its_values():
     close(np.array(fast.seen), np.array(python.seen), 1e-10)
 
 
+def test_a_law_in_python_that_keeps_the_state_s_cache_keeps_its_values():
+    """A law that keeps the state's cache (a public property) keeps that call's terms in
+    it: the core refills new views at the next call, not the ones the kept cache holds."""
+    setup = PAPER.setup()
+    base = _impedance_class()
+
+    class KeepingCache(base):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.kept: list = []
+
+        def compute(self, t, state):
+            self.kept.append((state.cache, terms.mass_matrix(state).copy()))
+            return super().compute(t, state)
+
+    law = KeepingCache(setup.robot, setup.trajectory, tasks=setup.tasks)
+    run = wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.05, backend="native")
+    assert run.completed and run.meta["law_in"] == "python" and len(law.kept) == 51
+    for cache, H in law.kept:
+        np.testing.assert_array_equal(cache[terms.HBAR], H)
+
+
+def test_a_model_plant_of_another_robot_runs_on_the_python_loop():
+    """The core's plant is the run's robot: a model plant of another one (here 20 %
+    heavier) is stepped by the Python loop, as ``backend="native"`` warns."""
+    setup = PAPER.setup()
+    heavier = Mismatch(mass_scale=1.2).apply(setup.robot)
+    law = PAPER.controller("computed-torque", setup)
+    runs = {backend: wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.5,
+                                  plant=ModelPlant(heavier), backend=backend)
+            for backend in ("auto", "python")}
+    assert runs["auto"].meta["backend"] == "python"
+    np.testing.assert_array_equal(runs["auto"].q_pin, runs["python"].q_pin)
+    with pytest.warns(UserWarning, match="not of another robot"):
+        wmm.simulate(setup.robot, law, setup.q0, setup.nu0, 0.01, plant=ModelPlant(heavier),
+                     backend="native")
+
+
 def test_a_law_in_python_cannot_write_what_the_core_computed():
     """The state's arrays, the stack's terms and the terms the core computed are read-only
     to a law on the native loop: each write raises."""
@@ -927,6 +965,41 @@ class _Failing(TaskSpaceComputedTorque):
             if result is not None:
                 return result
         return super().compute(t, state)
+
+
+class _Counting(_Failing):
+    """The failing law with an estimate of its own: the number of calls so far; its
+    ``observe`` raises from 0.3 s on when ``fail_observe``."""
+
+    def __init__(self, robot, trajectory, failure, fail_observe=False):
+        super().__init__(robot, trajectory, failure)
+        self.fail_observe, self.calls, self.t = fail_observe, 0, 0.0
+
+    def compute(self, t, state):
+        self.calls, self.t = self.calls + 1, t
+        return super().compute(t, state)
+
+    def observe(self):
+        if self.fail_observe and self.t >= 0.3:
+            raise ValueError("no estimate at this time")
+        return {"calls": np.array([float(self.calls)])}
+
+
+@pytest.mark.parametrize("fail_observe", [False, True])
+def test_a_law_in_python_with_estimates_that_fails_ends_both_loops_alike(robot, fail_observe):
+    """A law written in Python that records estimates and fails (in compute, or in its
+    observe) stops both loops with the same status and cause, and the sample it stopped in
+    holds the estimates the law holds there, on the native loop as on the Python one."""
+    setup = PAPER.setup(robot)
+    failure = (lambda: None) if fail_observe else (lambda: 1 / 0)
+    runs = [wmm.simulate(robot, _Counting(robot, setup.trajectory, failure, fail_observe),
+                         setup.q0, setup.nu0, 1.0, backend=backend, raise_on_failure=False)
+            for backend in ("python", "native")]
+    assert runs[1].meta["law_in"] == "python"
+    assert runs[0].status == runs[1].status == "controller-error"
+    assert runs[0].meta["cause"] == runs[1].meta["cause"]
+    assert runs[0].t.size == runs[1].t.size == 301
+    np.testing.assert_array_equal(runs[1].series["calls"], runs[0].series["calls"])
 
 
 def _interrupt():

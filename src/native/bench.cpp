@@ -42,9 +42,11 @@ struct ForwardDynamicsFloor {
   Vector rhs;
   Cholesky cholesky;
 
-  void operator()(const Vector& q, const Vector& v) {
-    calls::crba(model, data, q);
-    calls::nle(model, data, q, v);
+  void operator()(const Vector& q, const Vector& v, bool known = false) {
+    if (!known) {  // (known: the law's terms at this state, as the plant's first stage)
+      calls::crba(model, data, q);
+      calls::nle(model, data, q, v);
+    }
     H = data.M.topLeftCorner(n, n);
     H.triangularView<Eigen::StrictlyLower>() = H.transpose();
     cholesky.compute(H);
@@ -84,7 +86,9 @@ struct StepFloor {
 };
 
 // One RK4 step's floor: four forward dynamics, three stage integrations, the final one and
-// the difference that measures the lateral slip.
+// the difference that measures the lateral slip. With `first_known`, the first stage's
+// CRBA and RNEA are the control step's (a run whose law's model is the plant's, exact
+// sensor: Plant::step takes them).
 struct RK4Floor {
   const pin::Model& model;
   ForwardDynamicsFloor dynamics;
@@ -94,10 +98,10 @@ struct RK4Floor {
       : model(model_), dynamics{model_, data, nu, {}, {}, {}}, q_out(model_.nq),
         tangent(model_.nv) {}
 
-  void operator()(const Vector& q, const Vector& v) {
+  void operator()(const Vector& q, const Vector& v, bool first_known = false) {
     step = v * 1e-3;
     for (int stage = 0; stage < 4; ++stage) {
-      dynamics(q, v);
+      dynamics(q, v, first_known && stage == 0);
       calls::integrate(model, q, step, q_out);
     }
     calls::difference(model, q, q_out, tangent);
@@ -199,7 +203,7 @@ double time_run_floor(Engine& engine, const RowMatrix& Q, const RowMatrix& NU) {
   for (Eigen::Index k = 0; k < Q.rows(); ++k) {
     s.load(Q, NU, k, m.controller.S);
     step(s.q, s.v);
-    if (k + 1 < Q.rows()) rk4(s.q, s.v);
+    if (k + 1 < Q.rows()) rk4(s.q, s.v, true);  // the run's plant takes the step's terms
   }
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }

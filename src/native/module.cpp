@@ -211,28 +211,31 @@ PythonLaw python_law(nb::object hooks, nb::object& raised, int nu) {
         nb::setattr(m.state, m.cache_name, cache);
       else  // the law computed kinematics on it: the data go back to the pool
         m.state.attr("refill")(m.state.attr("q"), m.state.attr("nu"), m.state.attr("v"), cache);
-      nb::object J_key;
+      // J's inverse for terms.factor_task_jacobian, entered for the call and removed after
+      struct Entered {
+        PyObject *dict = nullptr, *key = nullptr;
+        ~Entered() {
+          if (key != nullptr && PyObject_DelItem(dict, key) != 0) PyErr_Clear();
+          Py_XDECREF(key);
+        }
+      } entered;
       nb::object J = nb::borrow<nb::tuple>(m.terms)[4];
       if (square) {
-        J_key = nb::steal(PyLong_FromVoidPtr(J.ptr()));  // id(J)
-        m.factored[J_key] = nb::make_tuple(J, m.inverse, condition);
+        nb::object key = nb::steal(PyLong_FromVoidPtr(J.ptr()));  // id(J)
+        m.factored[key] = nb::make_tuple(J, m.inverse, condition);
+        entered.dict = m.factored.ptr(), entered.key = key.release().ptr();
       }
       if (m.counts.empty())
         for (nb::handle object : nb::borrow<nb::tuple>(m.watched))
           m.counts.push_back(Py_REFCNT(object.ptr()));
+      const Py_ssize_t cache_count = Py_REFCNT(cache.ptr());  // this and the state's
       nb::object out;
-      bool kept = false;
       try {
         out = m.compute(time, m.state);
-        kept = m.kept();
       } catch (nb::python_error& error) {
-        if (square && PyObject_DelItem(m.factored.ptr(), J_key.ptr()) != 0) PyErr_Clear();
         raised = m.failed(nb::borrow(error.value()));
         throw LawRaised();
       }
-      if (square && PyObject_DelItem(m.factored.ptr(), J_key.ptr()) != 0) throw nb::python_error();
-      J.reset(), cache.reset();
-      if (kept) m.renew();
       bool plain = out.type().is(m.ndarray) && out.attr(m.dtype_name).is(m.float64);
       if (plain) {
         nb::tuple shape = nb::borrow<nb::tuple>(out.attr(m.shape_name));
@@ -240,7 +243,23 @@ PythonLaw python_law(nb::object hooks, nb::object& raised, int nu) {
       }
       if (!plain) out = m.torques(out, time);  // converts, or raises naming what it got
       tau = nb::cast<Vector>(out);
-      if (!m.after.is_none()) m.after(k);
+      out.reset();  // (a torque that is one of the law's inputs is no reference kept)
+      const bool kept = m.kept() || Py_REFCNT(cache.ptr()) != cache_count;
+      if (square) {
+        if (PyObject_DelItem(entered.dict, entered.key) != 0) throw nb::python_error();
+        Py_DECREF(entered.key);
+        entered.key = nullptr;
+      }
+      J.reset(), cache.reset();
+      if (kept) m.renew();  // the law kept one: new ones next
+      if (!m.after.is_none()) {
+        try {
+          m.after(k);
+        } catch (nb::python_error& error) {  // the law's observe(), as the Python loop tags it
+          raised = m.failed(nb::borrow(error.value()));
+          throw LawRaised();
+        }
+      }
     } catch (LawRaised&) {
       throw;
     } catch (nb::python_error& error) {
@@ -511,8 +530,8 @@ NB_MODULE(_native, m) {
       .def(
           "run_with_law",
           [](Engine& e, const RunSpec& spec, nb::object law) {
-            // The loop with a law written in Python (called once per period, the lock taken
-            // for it); returns the record and the exception the law raised, or None.
+            // The loop with a law written in Python (called once per period, the lock held
+            // for the run); returns the record and the exception the law raised, or None.
             std::string interrupt_type;
             auto interrupted = [&interrupt_type](std::string& why) {
               nb::gil_scoped_acquire acquire;

@@ -54,19 +54,14 @@ def as_law(controller: object, robot: MobileManipulator) -> Callable:
 _FLOAT64 = np.dtype(np.float64)
 
 
-def checked(law: Callable, size: int, limits: DivergenceLimits,
-            on_state: bool = False) -> Callable:
-    """Wrap the law: tag its exceptions and check the torques it returns.
-
-    With ``on_state``, ``law`` is a controller's ``compute(t, state)``, called with the
-    state the loop hands the wrapper (the native loop's, of the controller's robot).
-    """
+def checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
+    """Wrap the law: tag its exceptions and check the torques it returns."""
     max_torque = limits.max_torque
     shape = (size,)
 
     def torque(t: float, q: np.ndarray, nu: np.ndarray, state=None) -> np.ndarray:
         try:
-            tau = law(t, state) if on_state else law(t, q, nu, state)
+            tau = law(t, q, nu, state)
         except (KeyboardInterrupt, SingularJacobianError):
             raise
         except Exception as exc:
@@ -119,7 +114,8 @@ class NativeLaw(NamedTuple):
     ``compute(t, state)``. While the reference counts of what the law was handed are those
     before the call, the next call refills the same array; otherwise it gets new views. An
     exception of the law is ``failed(exc)``; torques that are not ``nu_size`` float64 in an
-    ndarray are ``torques(tau, t)``; ``after(k)`` (or None) records the law's estimates.
+    ndarray (``ndarray``, ``float64``) are ``torques(tau, t)``; ``after(k)`` (or None)
+    records the law's estimates, and ``recorded[0]`` is the last sample it recorded.
     """
 
     views: Callable[[], tuple]
@@ -131,6 +127,7 @@ class NativeLaw(NamedTuple):
     after: Callable[[int], None] | None
     ndarray: type
     float64: np.dtype
+    recorded: list[int]
 
 
 def _failed(exc: BaseException) -> BaseException:
@@ -193,15 +190,16 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
             watched += (inverse,)
         return fill, state, terms, H, h, g, inverse, watched
 
-    after = None
+    after, recorded = None, [-1]
     if record is not None and type(controller).observe is not Controller.observe:
         observe = controller.observe
 
         def after(k: int) -> None:
             record(k, observe())
+            recorded[0] = k
     return NativeLaw(views, controller.compute, (HBAR, BIAS, GRAVITY, id(stack)), FACTORED,
                      _failed, lambda tau, t: as_torques(tau, n, t), after, np.ndarray,
-                     _FLOAT64)
+                     _FLOAT64, recorded)
 
 
 __all__ = ["ControllerFailed", "NativeLaw", "as_law", "as_torques", "checked",

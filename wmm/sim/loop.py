@@ -32,6 +32,7 @@ whose draws overflow, more steps than a run can count) are refused before either
 
 from __future__ import annotations
 
+import contextlib
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -475,6 +476,9 @@ def _run_native(run: _Run, recorder: Recorder,
         return "completed", None
     if out.status == "law-raised":
         assert raised is not None  # the record says the law raised: here is what
+        if law is not None and law.after is not None and out.count - 1 > law.recorded[0]:
+            with contextlib.suppress(Exception):  # the sample it stopped in: what it holds
+                recorder.record_series(out.count - 1, controller.observe())
         return _status_of(raised)
     return out.status, _native_cause(out)
 

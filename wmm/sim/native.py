@@ -172,11 +172,12 @@ _LOCK = threading.Lock()
 class _Engines:
     """The native engines of one controller on one plant robot, lent to one run at a time.
 
-    An engine holds the law's state, its stacks' and its plant's, which a run changes with the
-    interpreter's lock released: two runs of one controller in two threads must not share
-    one. A run borrows an idle engine (:func:`_borrowed`), or a new one when every engine is
-    busy, and gives it back; a single thread reuses one engine run after run. The robots'
-    descriptions are built once, with the pool; the control part is the one each run takes.
+    An engine holds the law's state, its stacks' and its plant's, which a run changes while
+    other threads run (the interpreter's lock released, or handed over while a law written in
+    Python runs): two runs of one controller in two threads must not share one. A run
+    borrows an idle engine (:func:`_borrowed`), or a new one when every engine is busy, and
+    gives it back; a single thread reuses one engine run after run. The robots' descriptions
+    are built once, with the pool; the control part is the one each run takes.
     """
 
     def __init__(self, controller, plant_robot) -> None:
@@ -254,7 +255,7 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
         if part.native_spec() is None:
             return f"has no {what} {type(part).__name__}" + (
                 " (the model and MuJoCo plants only)" if what == "plant" else "")
-    why = _mujoco_unsupported(plant)
+    why = _plant_unsupported(plant, robot)
     if why is not None:
         return why
     if (not isinstance(controller, Controller) or getattr(controller, "tasks", None) is None
@@ -273,8 +274,15 @@ def unsupported(controller, robot, plant: Plant, sensor: Sensor, actuator: Actua
     return None
 
 
-def _mujoco_unsupported(plant: Plant) -> str | None:
-    """Why the core cannot step this MuJoCo plant (built without MuJoCo, another version)."""
+def _plant_unsupported(plant: Plant, robot) -> str | None:
+    """Why the core cannot step this plant, or None when it can.
+
+    A model plant of another robot than the run's (the core's plant is the run's robot), a
+    MuJoCo plant the core was built without, or of another version.
+    """
+    if isinstance(plant, ModelPlant) and plant.robot is not robot:
+        return (f"steps a model plant of the run's own robot only, not of another robot "
+                f"({plant.robot.name!r})")
     spec = plant.native_spec()
     if spec is None or "mujoco" not in spec:
         return None
