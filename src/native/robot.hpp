@@ -20,9 +20,17 @@ struct NullSpace {
     Eigen::Index row, col;
     double value;
   };
+  // One product of H(i, j) = sum S(a, i) M(a, b) S(b, j): M's upper-triangle entry (row <= col)
+  // and the two weights, in the order the sum takes them.
+  struct Product {
+    Eigen::Index row, col;
+    double left, right;
+  };
   Matrix dense;
   std::vector<Entry> entries;                  // column by column
   std::vector<std::size_t> column_start;       // entries of column j: [start[j], start[j + 1])
+  std::vector<Product> products;               // H's upper triangle row by row, then each sum
+  std::vector<std::size_t> product_start;      // H(i, j)'s: [start[p], start[p + 1])
 
   explicit NullSpace(const Matrix& S) : dense(S) {
     for (Eigen::Index j = 0; j < S.cols(); ++j) {
@@ -31,6 +39,19 @@ struct NullSpace {
         if (S(i, j) != 0.0) entries.push_back({i, j, S(i, j)});
     }
     column_start.push_back(entries.size());
+    for (Eigen::Index i = 0; i < S.cols(); ++i) {
+      for (Eigen::Index j = i; j < S.cols(); ++j) {
+        product_start.push_back(products.size());
+        for (auto a = column_start[i]; a < column_start[i + 1]; ++a) {
+          for (auto b = column_start[j]; b < column_start[j + 1]; ++b) {
+            const Entry &ea = entries[a], &eb = entries[b];
+            products.push_back({std::min(ea.row, eb.row), std::max(ea.row, eb.row), ea.value,
+                                eb.value});
+          }
+        }
+      }
+    }
+    product_start.push_back(products.size());
   }
   Eigen::Index rows() const { return dense.rows(); }
   Eigen::Index cols() const { return dense.cols(); }
@@ -61,21 +82,20 @@ struct NullSpace {
     out.setZero(a.rows(), cols());
     for (const auto& e : entries) out.col(e.col) += e.value * a.col(e.row);
   }
-  // H = S^T M S from the upper triangle of M (crba's), entry by entry.
+  // H = S^T M S from the upper triangle of M (crba's), entry by entry: each sum over the
+  // nonzero entries of columns i and j of S, in the order of the table built above.
   void congruence(const Matrix& M, Matrix& H) const {
     const Eigen::Index n = cols();
     H.resize(n, n);
+    const double* m = M.data();
+    const Eigen::Index stride = M.outerStride();
+    const Product* p = products.data();
+    std::size_t k = 0;
     for (Eigen::Index i = 0; i < n; ++i) {
-      for (Eigen::Index j = i; j < n; ++j) {
+      for (Eigen::Index j = i; j < n; ++j, ++k) {
         double sum = 0.0;
-        for (auto a = column_start[i]; a < column_start[i + 1]; ++a) {
-          const Entry& ea = entries[a];
-          for (auto b = column_start[j]; b < column_start[j + 1]; ++b) {
-            const Entry& eb = entries[b];
-            const double m = ea.row <= eb.row ? M(ea.row, eb.row) : M(eb.row, ea.row);
-            sum += ea.value * m * eb.value;
-          }
-        }
+        for (const Product* q = p + product_start[k]; q != p + product_start[k + 1]; ++q)
+          sum += q->left * m[q->col * stride + q->row] * q->right;
         H(i, j) = H(j, i) = sum;
       }
     }
