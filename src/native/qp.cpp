@@ -32,6 +32,15 @@ constexpr double LOOSE_TOLERANCE = 1e-7;
 
 double abs_max(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
 
+// A function's workspace, one per thread, reused from call to call. Looked up once per call
+// (not inlined): inlined, the compiler recomputes a thread_local's address (a call to
+// __tls_get_addr in a shared library) at every use rather than keep it in a register.
+template <class T>
+[[gnu::noinline]] T& local() {
+  thread_local T t;
+  return t;
+}
+
 // qp_bounds._larger_root
 double larger_root(double alpha, double beta, double gamma, double delta) {
   const double root = std::sqrt(delta);
@@ -135,7 +144,7 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
   struct Workspace {
     Vector Hx, Gx, Gz, gradient, Ay, Ax;
   };
-  thread_local Workspace w;  // one thread_local: each costs a lookup in a shared library
+  Workspace& w = local<Workspace>();
   auto& Hx = w.Hx;
   auto& Gx = w.Gx;
   auto& Gz = w.Gz;
@@ -298,7 +307,13 @@ bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix&
         std::memcmp(s + q, l + q + 1, sizeof(double) * static_cast<std::size_t>(S - q)) != 0)
       return false;
   }
-  thread_local Vector a, c, u;
+  struct Workspace {
+    Vector a, c, u;
+  };
+  Workspace& w = local<Workspace>();
+  Vector& a = w.a;
+  Vector& c = w.c;
+  Vector& u = w.u;
   a.resize(M);
   c.resize(M);
   if (added) {  // F w + u mu = r, u^T w + d mu = beta
@@ -342,7 +357,6 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
                       Vector& y, Vector& z) {
   const Eigen::Index n = p.H.rows(), np = p.A.rows(), m = r.size() - n;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
-  // (one thread_local: each costs a lookup in a shared library)
   struct Workspace {
     std::vector<Eigen::Index> rows, free, slot;  // slot: a coordinate's unknown
     std::vector<char> fixed;
@@ -354,7 +368,7 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
     std::vector<char> base_fixed;         // and equalities
     Eigen::Index base_np = -1;
   };
-  thread_local Workspace w;
+  Workspace& w = local<Workspace>();
   auto& rows = w.rows;
   auto& free = w.free;
   auto& slot = w.slot;
@@ -519,7 +533,10 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
     next[at] = 0;
     return true;
   }
-  thread_local Vector Gx;
+  struct Workspace {
+    Vector Gx;
+  };
+  Vector& Gx = local<Workspace>().Gx;
   rows_times(r, x, Gx);
   double violation = -INF;
   bool upper = false;
@@ -536,9 +553,34 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
   return true;
 }
 
+// An orthonormal basis of n-vectors: the first `count` columns of `columns` (n x n).
+struct Basis {
+  Matrix columns;
+  Eigen::Index count = 0;
+  void reset(Eigen::Index n) {
+    columns.resize(n, n);
+    count = 0;
+  }
+  // appends g / size
+  void append(const Vector& g, double size) {
+    const Eigen::Index n = columns.rows();
+    double* b = columns.data() + count * n;
+    for (Eigen::Index c = 0; c < n; ++c) b[c] = g[c] / size;
+    ++count;
+  }
+  // this = other, copying its vectors only (the storage kept)
+  void assign(const Basis& other) {
+    const Eigen::Index n = other.columns.rows();
+    columns.resize(n, other.columns.cols());
+    std::memcpy(columns.data(), other.columns.data(),
+                sizeof(double) * static_cast<std::size_t>(n * other.count));
+    count = other.count;
+  }
+};
+
 // What independent() leaves for the corrections of one refine: `beta`, a lower bound on the
 // distance of every held row (normalized) to the span of the equalities and the other held
-// rows, and an orthonormal basis (the first `count` columns of `basis`) of a space holding
+// rows, and an orthonormal basis of a space holding
 // them all. While beta > CERTIFIED every order of the greedy test keeps every held row (in
 // any order a row's residual is at least its distance to all the others), so its outcome is
 // known without running it. A correction that releases a row keeps the bound (distances to a
@@ -549,36 +591,72 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
 struct Certificate {
   bool valid = false;
   double beta = 0.0;
-  Matrix basis;
-  Eigen::Index count = 0;
+  Basis basis;
+  void assign(const Certificate& other) {  // the storage kept
+    valid = other.valid;
+    beta = other.beta;
+    basis.assign(other.basis);
+  }
 };
 // 10 times the greedy test's 1e-9, each residual taken 1e-12 low (rounding).
 constexpr double CERTIFIED = 1e-8, RESIDUAL_ROUNDING = 1e-12;
 
-// The residual of G's row i (normalized) off the first `count` columns of `basis`
-// (Gram-Schmidt, twice, as independent()), left in g; its norm.
-double residual(const Rows& r, Eigen::Index i, const Matrix& basis, Eigen::Index count,
-                Vector& g, Vector& projection) {
-  const Eigen::Index n = r.G.cols(), stride = r.G.rows();
+// The residual of G's row i (normalized) off `basis` (Gram-Schmidt, twice, as
+// independent()), left in g; its norm.
+double residual(const Rows& r, Eigen::Index i, const Basis& basis, Vector& g,
+                Vector& projection) {
+  const Eigen::Index n = r.G.cols(), stride = r.G.rows(), count = basis.count;
   g.resize(n);
   projection.resize(std::max<Eigen::Index>(count, 1));
   double* gd = g.data();
   double* pd = projection.data();
-  const double* B = basis.data();
-  const Eigen::Index ld = basis.rows();
+  const double* B = basis.columns.data();
+  const Eigen::Index ld = basis.columns.rows();
   double squares = 0.0;
   const double* Gi = r.G.data() + i;
   for (Eigen::Index c = 0; c < n; ++c) gd[c] = Gi[c * stride], squares += gd[c] * gd[c];
   const double length = std::sqrt(squares);
   for (Eigen::Index c = 0; c < n; ++c) gd[c] /= length;
   for (int pass = 0; pass < 2 && count; ++pass) {
-    for (Eigen::Index j = 0; j < count; ++j) {
+    // the dot products four vectors at a time (each sum in the entries' order: the same
+    // sums, g's entries loaded once for the four)
+    Eigen::Index j = 0;
+    for (; j + 4 <= count; j += 4) {
+      const double* b0 = B + j * ld;
+      const double* b1 = b0 + ld;
+      const double* b2 = b1 + ld;
+      const double* b3 = b2 + ld;
+      double t0 = 0.0, t1 = 0.0, t2 = 0.0, t3 = 0.0;
+      for (Eigen::Index c = 0; c < n; ++c) {
+        const double gc = gd[c];
+        t0 += b0[c] * gc, t1 += b1[c] * gc, t2 += b2[c] * gc, t3 += b3[c] * gc;
+      }
+      pd[j] = t0, pd[j + 1] = t1, pd[j + 2] = t2, pd[j + 3] = t3;
+    }
+    for (; j < count; ++j) {
       const double* b = B + j * ld;
       double t = 0.0;
       for (Eigen::Index c = 0; c < n; ++c) t += b[c] * gd[c];
       pd[j] = t;
     }
-    for (Eigen::Index j = 0; j < count; ++j) {
+    // the projections taken off four at a time (each entry's subtractions in the vectors'
+    // order, as one at a time)
+    for (j = 0; j + 4 <= count; j += 4) {
+      const double* b0 = B + j * ld;
+      const double* b1 = b0 + ld;
+      const double* b2 = b1 + ld;
+      const double* b3 = b2 + ld;
+      const double t0 = pd[j], t1 = pd[j + 1], t2 = pd[j + 2], t3 = pd[j + 3];
+      for (Eigen::Index c = 0; c < n; ++c) {
+        double v = gd[c];
+        v -= b0[c] * t0;
+        v -= b1[c] * t1;
+        v -= b2[c] * t2;
+        v -= b3[c] * t3;
+        gd[c] = v;
+      }
+    }
+    for (; j < count; ++j) {
       const double* b = B + j * ld;
       const double t = pd[j];
       for (Eigen::Index c = 0; c < n; ++c) gd[c] -= b[c] * t;
@@ -607,10 +685,11 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     Memo memos[MEMOS];
     std::size_t memo_next = 0;
     Matrix memo_A, memo_G;
-    Matrix basis, seen, equalities;  // seen: the A whose orthonormal basis is `equalities`
+    Basis basis;
+    Matrix seen, equalities;  // seen: the A whose orthonormal basis is `equalities`
     Vector g, projection;
   };
-  thread_local Workspace w;  // one thread_local: each costs a lookup in a shared library
+  Workspace& w = local<Workspace>();
   auto& rows = w.rows;
   rows.clear();
   for (Eigen::Index i = 0; i < r.size(); ++i)
@@ -632,7 +711,7 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   for (const Memo& m : w.memos) {
     if (m.valid && m.rows == rows) {
       for (const Eigen::Index i : m.dropped) active[i] = 0;
-      if (certificate != nullptr) *certificate = m.certificate;
+      if (certificate != nullptr) certificate->assign(m.certificate);
       return;
     }
   }
@@ -641,9 +720,8 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   memo.valid = false;  // invalid until this call completes
   memo.dropped.clear();
   const Eigen::Index n = p.H.rows();
-  Matrix& basis = w.basis;
-  basis.resize(n, n);  // columns: an orthonormal basis of the span so far
-  Eigen::Index count = 0;
+  Basis& basis = w.basis;  // an orthonormal basis of the span so far
+  basis.reset(n);
   if (p.A.rows()) {
     const Eigen::Index k = std::min(p.A.rows(), n);
     if (!same(p.A, w.seen)) {  // a level's solves share their equalities
@@ -666,18 +744,16 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
       }
       w.seen = p.A;
     }
-    basis.leftCols(k) = w.equalities;
-    count = k;
+    basis.columns.leftCols(k) = w.equalities;
+    basis.count = k;
   }
   // Gram-Schmidt, twice (classical: the projections, then their sum taken off), on plain
   // loops (Eigen's products cost more than their flops at these sizes)
   double beta = 1.0;  // the certificate's bound: the kept rows' residuals' product
   for (const Eigen::Index i : rows) {
-    const double size = residual(r, i, basis, count, w.g, w.projection);
-    if (size > 1e-9 && count < n) {
-      double* b = basis.data() + count * n;
-      for (Eigen::Index c = 0; c < n; ++c) b[c] = w.g[c] / size;
-      ++count;
+    const double size = residual(r, i, basis, w.g, w.projection);
+    if (size > 1e-9 && basis.count < n) {
+      basis.append(w.g, size);
       beta *= std::max(size - RESIDUAL_ROUNDING, 0.0);
     } else {
       active[i] = 0;
@@ -687,9 +763,8 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   Certificate& kept = memo.certificate;
   kept.valid = beta > CERTIFIED;
   kept.beta = beta;
-  kept.count = count;
-  kept.basis = basis;
-  if (certificate != nullptr) *certificate = kept;
+  kept.basis.assign(basis);
+  if (certificate != nullptr) certificate->assign(kept);
   memo.rows = rows;
   memo.valid = true;
 }
@@ -702,7 +777,7 @@ bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, 
     ActiveSet active, next;
     Certificate certificate;
   };
-  thread_local Workspace w;
+  Workspace& w = local<Workspace>();
   Vector& weight = w.weight;
   ActiveSet& active = w.active;
   ActiveSet& next = w.next;
@@ -724,15 +799,11 @@ bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, 
       if (held(next[i]) && !held(active[i])) weight[i] = INF, added = i;
     known = certificate.valid;  // a release keeps the certificate
     if (known && added >= 0) {  // an addition: the bound times the row's residual
-      const Eigen::Index n = r.G.cols(), count = certificate.count;
-      const double size =
-          residual(r, added, certificate.basis, count, w.g, w.projection);
+      const double size = residual(r, added, certificate.basis, w.g, w.projection);
       const double beta = certificate.beta * std::max(size - RESIDUAL_ROUNDING, 0.0);
-      known = beta > CERTIFIED && count < n;
+      known = beta > CERTIFIED && certificate.basis.count < r.G.cols();
       if (known) {
-        double* b = certificate.basis.data() + count * n;
-        for (Eigen::Index k = 0; k < n; ++k) b[k] = w.g[k] / size;
-        certificate.count = count + 1;
+        certificate.basis.append(w.g, size);
         certificate.beta = beta;
       }
       certificate.valid = known;
@@ -866,7 +937,10 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
            const std::string& what, Solution& s) {
   s.path = GUESSED;
   s.iterations = 0;
-  thread_local ActiveSet start;  // read from `guess` before `s` is written (it may be s.active)
+  struct Workspace {
+    ActiveSet start;  // read from `guess` before `s` is written (it may be s.active)
+  };
+  ActiveSet& start = local<Workspace>().start;
   start.assign(static_cast<std::size_t>(r.size()), 0);
   if (guess != nullptr && static_cast<Eigen::Index>(guess->size()) == r.size())
     for (Eigen::Index i = 0; i < r.size(); ++i)  // a bound that has become infinite is free
@@ -959,15 +1033,20 @@ struct Held {
 
 // qp_cascade.task_directions: an orthonormal basis (n x r') of the task's directions
 // outside row(E).
-Matrix task_directions(const Matrix& Jw, const Matrix& E) {
-  Matrix projected = Jw;
-  if (E.rows()) projected -= (Jw * E.transpose()) * E;
-  Eigen::JacobiSVD<Matrix> svd(projected, Eigen::ComputeThinV);
+void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V) {
+  struct Workspace {  // the SVD's storage kept from call to call
+    Matrix projected;
+    Eigen::JacobiSVD<Matrix> svd;
+  };
+  Workspace& w = local<Workspace>();
+  w.projected = Jw;
+  if (E.rows()) w.projected -= (Jw * E.transpose()) * E;
+  w.svd.compute(w.projected, Eigen::ComputeThinV);
   const double scale = std::max(Jw.norm(), std::numeric_limits<double>::min());
-  const Vector& s = svd.singularValues();
+  const Vector& s = w.svd.singularValues();
   Eigen::Index k = 0;
   while (k < s.size() && s[k] > RANK_TOLERANCE * scale) ++k;
-  return svd.matrixV().leftCols(k);
+  V = w.svd.matrixV().leftCols(k);
 }
 
 // qp_cascade.widen: false when nothing changed.
@@ -1317,12 +1396,15 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   widen(held, C, l, u, x);
   Rows& shared = shared_;  // reused from step to step (its storage, not its contents)
   shared.make(C, l, u, held.lower, held.upper);
-  Problem p;
-  const Matrix I = Matrix::Identity(n, n);
-  struct Work {  // the levels' vectors, reused from step to step
-    Vector product, difference;
+  struct Work {  // the levels' terms, reused from step to step (their storage)
+    Problem p;
+    Matrix I, Jk, Jw, V, Q, P, cost_matrix, E;
+    Vector rk, sw, c, anchor, e, product, difference;
   };
-  thread_local Work work;
+  Work& work = local<Work>();
+  Problem& p = work.p;
+  Matrix& I = work.I;
+  if (I.rows() != n) I = Matrix::Identity(n, n);
   Solution& solution = solution_;  // its storage kept from level to level and step to step
   for (int index = 0; index < levels; ++index) {
     if (held.E.rows() >= n) break;
@@ -1330,23 +1412,29 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     const auto& rows = s.level_rows[static_cast<std::size_t>(index)];
     const Vector& w = s.level_weights[static_cast<std::size_t>(index)];
     const Eigen::Index r = static_cast<Eigen::Index>(rows.size());
-    Matrix Jk(r, n);
-    Vector rk(r);
+    Matrix& Jk = work.Jk;
+    Vector& rk = work.rk;
+    Jk.resize(r, n);
+    rk.resize(r);
     for (Eigen::Index i = 0; i < r; ++i) Jk.row(i) = J.row(rows[i]), rk[i] = target[rows[i]];
-    const Vector sw = w.cwiseSqrt();
-    const Matrix Jw = sw.asDiagonal() * Jk;
-    const Matrix V = task_directions(Jw, held.E);
-    const Matrix Q = Jw.transpose() * Jw;
-    const Vector c = -(Jk.transpose() * w.cwiseProduct(rk));
+    work.sw = w.cwiseSqrt();
+    Matrix& Jw = work.Jw;
+    Jw = work.sw.asDiagonal() * Jk;
+    Matrix& V = work.V;
+    task_directions(Jw, held.E, V);
+    const Matrix& Q = work.Q = Jw.transpose() * Jw;
+    const Vector& c = work.c = -(Jk.transpose() * w.cwiseProduct(rk));
     const double epsilon = REGULARIZATION * std::max(1.0, Jw.squaredNorm());
-    Matrix P = I - V * V.transpose();
+    Matrix& P = work.P;
+    P = I - V * V.transpose();
     if (held.E.rows()) P -= held.E.transpose() * held.E;
-    Matrix cost_matrix = Q + epsilon * P;
-    p.H = 0.5 * (cost_matrix + cost_matrix.transpose());
+    work.cost_matrix = Q + epsilon * P;
+    p.H = 0.5 * (work.cost_matrix + work.cost_matrix.transpose());
     p.A = held.E;
     p.b = held.e;
     // solve_task_level: proximal steps
-    Vector anchor = x;
+    Vector& anchor = work.anchor;
+    anchor = x;
     double cost = INF;
     const double constant = 0.5 * rk.dot(w.cwiseProduct(rk));
     const ActiveSet* g = guess(1 + index);
@@ -1375,9 +1463,11 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     next_have_[1 + index] = 1;
     // hold_task
     if (V.cols()) {
-      Matrix E(held.E.rows() + V.cols(), n);
+      Matrix& E = work.E;
+      Vector& e = work.e;
+      E.resize(held.E.rows() + V.cols(), n);
       E << held.E, V.transpose();
-      Vector e(E.rows());
+      e.resize(E.rows());
       e << held.e, V.transpose() * x;
       held.E.swap(E);
       held.e.swap(e);
