@@ -18,15 +18,16 @@ produced it. :func:`solve` tries, in order, until one passes the check at :data:
 
 1. the active set ``guess`` (the same level's at the previous control step), refined by a
    few primal-dual active-set corrections (:func:`refine`) -- no solver call;
-2. ProxQP (dense, primal-dual LDLT) warm-started from ``x0``, then refined from the support
+2. the primal active-set method (:func:`primal_active_set`) from ``x0``, which every level
+   has feasible (the previous level's solution), its working set in the rows' order: exact,
+   it does not cycle where the guess's corrections do (a degenerate vertex) and it may make
+   more changes than they may (one row at a time, up to ``4 MAX_CORRECTIONS`` solves);
+3. ProxQP (dense, primal-dual LDLT) warm-started from ``x0``, then refined from the support
    of its multipliers (the polish: an exact KKT solve on the active set); ProxQP's own
    answer when the polish fails but that answer passes (at a degenerate vertex, where the
-   polish's KKT systems are ill-conditioned);
-3. the primal active-set method (:func:`primal_active_set`) from ``x0``, which every level
-   has feasible (the previous level's solution), its working set ranked by ProxQP's
-   multipliers: exact and robust where ProxQP's multipliers point to a wrong active set
-   (a degenerate vertex, a thin feasible set it declares infeasible);
-4. ProxQP from a cold start, then refined as in 2;
+   polish's KKT systems are ill-conditioned); then the primal active-set method again, its
+   working set ranked by ProxQP's multipliers;
+4. ProxQP from a cold start, then refined as in 3;
 5. the best of ProxQP's own answers if it meets the KKT conditions at
    :data:`LOOSE_TOLERANCE` (a degenerate vertex where every exact path failed; recorded);
 6. the feasible start ``x0`` itself (:data:`KEPT`): the level is not minimized at that
@@ -61,8 +62,9 @@ PROXQP_EPS_WARM, PROXQP_EPS_COLD, PROXQP_MAX_ITER = 1e-9, 1e-10, 500
 LOOSE_TOLERANCE = 1e-7
 
 #: How a level was solved: the guessed active set, ProxQP warm (and polished), the primal
-#: active-set method from the feasible start, ProxQP cold (and polished), ProxQP's best
-#: answer at :data:`LOOSE_TOLERANCE`, or not at all: the feasible start kept.
+#: active-set method from the feasible start (tried before ProxQP, and after its warm
+#: solve), ProxQP cold (and polished), ProxQP's best answer at :data:`LOOSE_TOLERANCE`, or
+#: not at all: the feasible start kept.
 GUESSED, WARM, PRIMAL, COLD, LOOSE, KEPT = 0, 1, 2, 3, 4, 5
 
 
@@ -500,7 +502,7 @@ def _proxqp_path(problem: Problem, r: Rows, x0: np.ndarray | None, path: int,
 
 def _solve_with_proxqp(problem: Problem, x0: np.ndarray | None, what: str,
                        r: Rows) -> Solution:
-    """Steps 2 to 6 of :func:`solve` (after the guessed active set failed)."""
+    """Steps 3 to 6 of :func:`solve` (the guess and the primal active-set method failed)."""
     iterations, status = 0, "not run"
     residuals: dict[str, float] = {}
     best: tuple[float, Solution] | None = None
@@ -548,6 +550,11 @@ def solve(problem: Problem, guess: ActiveSet | None, x0: np.ndarray | None, what
     solution = _verified(problem, r, refine(problem, start, bounds=r), GUESSED, 0)
     if solution is not None:
         return solution
+    if x0 is not None:  # from the feasible x0, the rows in their order
+        found = primal_active_set(problem, x0, np.zeros(r.G.shape[0]), r)
+        solution = _verified(problem, r, found, PRIMAL, 0)
+        if solution is not None:
+            return solution
     return _solve_with_proxqp(problem, x0, what, r)
 
 

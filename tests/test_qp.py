@@ -178,6 +178,34 @@ def test_each_solution_is_the_one_active_set_enumeration_finds(rng):
         np.testing.assert_allclose(x, solution.x, atol=1e-7)
 
 
+def test_a_guess_that_needs_more_corrections_than_allowed_is_settled_by_the_primal_method(rng):
+    """13 box rows bind, the guess (none held) may add 10: before ProxQP, the primal
+    active-set method from the feasible start answers, exact (BVLS, an independent active-set
+    solver on the same cost as a least-squares problem, to 1e-10)."""
+    from scipy.optimize import lsq_linear
+
+    for _ in range(5):
+        n = 16
+        M = rng.normal(size=(n, n))
+        H = np.eye(n) + 0.1 * M @ M.T / n
+        target = rng.choice([-1.0, 1.0], n) * rng.uniform(1.5, 4.0, n)  # the free minimizer
+        target[:3] = rng.uniform(-0.5, 0.5, 3)
+        g = -H @ target
+        problem = qs.Problem(H, g, np.zeros((0, n)), np.zeros(0), np.zeros((0, n)),
+                             np.zeros(0), np.zeros(0), -np.ones(n), np.ones(n))
+        assert qs.refine(problem, qs.empty_active_set(problem)) is None  # the guess fails
+        solution = qs.solve(problem, None, np.zeros(n), "box")
+        assert solution.path == qs.PRIMAL and solution.iterations == 0  # no ProxQP call
+        assert np.count_nonzero(solution.active.upper | solution.active.lower) == 13
+        assert qs.kkt_satisfied(qs.kkt_residuals(problem, solution.x, solution.y,
+                                                 solution.z), 1e-9)
+        # 1/2 x^T H x + g^T x = 1/2 |L^T x + L^-1 g|^2 + const, H = L L^T
+        L = np.linalg.cholesky(H)
+        reference = lsq_linear(L.T, -np.linalg.solve(L, g), bounds=(-1.0, 1.0),
+                               method="bvls", tol=1e-15)
+        np.testing.assert_allclose(solution.x, reference.x, atol=1e-10)
+
+
 def _cost(level: TaskLevel):
     return lambda y: float(np.sum(level.weights * (level.jacobian @ y - level.target) ** 2))
 

@@ -939,6 +939,7 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
   s.iterations = 0;
   struct Workspace {
     ActiveSet start;  // read from `guess` before `s` is written (it may be s.active)
+    Vector weight;    // the primal active-set method's: zero
   };
   ActiveSet& start = local<Workspace>().start;
   start.assign(static_cast<std::size_t>(r.size()), 0);
@@ -948,6 +949,17 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
   if (refine(p, r, start, s.x, s.y, s.z, s.active) && kkt_satisfied(p, r, s.x, s.y, s.z)) {
     s.path = GUESSED;
     return;
+  }
+  // qp_solver.solve's second path: the primal active-set method from the feasible x0, the
+  // rows in their order
+  {
+    Vector& weight = local<Workspace>().weight;
+    weight.setZero(r.size());
+    if (primal_active_set(p, r, x0, weight, s.x, s.y, s.z, s.active) &&
+        kkt_satisfied(p, r, s.x, s.y, s.z)) {
+      s.path = PRIMAL;
+      return;
+    }
   }
   std::string status = "not run";
 #ifdef WMM_PROXQP
@@ -989,12 +1001,6 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
     return;
   }
   s.iterations = iterations;
-#else
-  if (primal_active_set(p, r, x0, Vector::Zero(r.size()), s.x, s.y, s.z, s.active) &&
-      kkt_satisfied(p, r, s.x, s.y, s.z)) {
-    s.path = PRIMAL;
-    return;
-  }
 #endif
   // the feasible start: every bound and every level above still hold
   bool feasible = x0.allFinite();

@@ -55,9 +55,10 @@ struct Solution {
 bool kkt_satisfied(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
                    const Vector& z, double tolerance = TOLERANCE);
 
-// qp_solver.solve: the guess refined, ProxQP warm and cold with their polish, the primal
-// active-set method from the feasible x0, ProxQP's loose answer, x0 kept; throws Failure
-// ("controller-error") naming `what` when none applies.
+// qp_solver.solve: the guess refined, the primal active-set method from the feasible x0,
+// ProxQP warm (with its polish, then the primal method ranked by its multipliers) and cold,
+// ProxQP's loose answer, x0 kept; throws Failure ("controller-error") naming `what` when none
+// applies.
 Solution solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector& x0,
                const std::string& what);
 // The same into `s`, reusing its storage; `guess` may be &s.active, `x0` must not be s.x.
