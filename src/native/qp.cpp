@@ -617,10 +617,17 @@ double residual(const Rows& r, Eigen::Index i, const Basis& basis, Vector& g,
   for (Eigen::Index c = 0; c < n; ++c) gd[c] = Gi[c * stride], squares += gd[c] * gd[c];
   const double length = std::sqrt(squares);
   for (Eigen::Index c = 0; c < n; ++c) gd[c] /= length;
+  // a box row (Rows::make puts the identity under C) is the unit vector e_k: its first
+  // pass's dot products are the basis vectors' entries k (the sums' other terms are zeros:
+  // + 0.0 gives a zero entry the sum's sign)
+  const Eigen::Index unit = i >= stride - n ? i - (stride - n) : -1;
   for (int pass = 0; pass < 2 && count; ++pass) {
+    Eigen::Index j = 0;
+    if (pass == 0 && unit >= 0) {
+      for (; j < count; ++j) pd[j] = B[j * ld + unit] + 0.0;
+    }
     // the dot products four vectors at a time (each sum in the entries' order: the same
     // sums, g's entries loaded once for the four)
-    Eigen::Index j = 0;
     for (; j + 4 <= count; j += 4) {
       const double* b0 = B + j * ld;
       const double* b1 = b0 + ld;
