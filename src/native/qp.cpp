@@ -193,7 +193,7 @@ bool held(signed char s) { return s != 0; }
 // LU factorization with partial pivoting in place (LAPACK's dgetf2 order, the KKT systems
 // being small: Eigen's blocked LU costs more than the flops at these sizes); false when a
 // pivot is exactly zero (dgesv's info != 0).
-bool lu_factor(Matrix& A, std::vector<Eigen::Index>& perm) {
+bool lu_factor(Eigen::Ref<Matrix> A, std::vector<Eigen::Index>& perm) {
   const Eigen::Index N = A.rows();
   double* a = A.data();
   perm.resize(static_cast<std::size_t>(N));
@@ -226,7 +226,8 @@ bool lu_factor(Matrix& A, std::vector<Eigen::Index>& perm) {
 }
 
 // Solves LU x = P b in place from lu_factor's factors.
-void lu_solve(const Matrix& LU, const std::vector<Eigen::Index>& perm, Vector& b) {
+void lu_solve(const Eigen::Ref<const Matrix>& LU, const std::vector<Eigen::Index>& perm,
+              Vector& b) {
   const Eigen::Index N = LU.rows();
   const double* a = LU.data();
   for (Eigen::Index k = 0; k < N; ++k) std::swap(b[k], b[perm[static_cast<std::size_t>(k)]]);
@@ -246,7 +247,8 @@ void lu_solve(const Matrix& LU, const std::vector<Eigen::Index>& perm, Vector& b
 }
 
 // Bit for bit the same matrix (NaN included; two empty ones of one shape are the same).
-bool same(const Matrix& a, const Matrix& b) {
+template <class A, class B>
+bool same(const A& a, const B& b) {
   return a.rows() == b.rows() && a.cols() == b.cols() &&
          (a.size() == 0 ||
           std::memcmp(a.data(), b.data(),
@@ -260,7 +262,8 @@ bool same(const Matrix& a, const Matrix& b) {
 // F's factors: an unknown added is F's border, one removed is held at its value (0 for a
 // multiplier) by a border that frees its equation. False when it does not apply or a
 // border's pivot is zero.
-bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix& lu,
+using MatrixRef = Eigen::Ref<const Matrix>;
+bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const MatrixRef& lu,
               const std::vector<Eigen::Index>& perm, const std::vector<Eigen::Index>& rows,
               const std::vector<char>& fixed, const Vector& value, Eigen::Index np,
               Eigen::Index nu, const std::vector<Eigen::Index>& base_rows,
@@ -297,8 +300,8 @@ bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix&
     if (!added) held_at = value[changed];
   }
   // the larger matrix without row and column q is the smaller one
-  const Matrix& big = added ? K : F;
-  const Matrix& small = added ? F : K;
+  const MatrixRef& big = added ? K : F;
+  const MatrixRef& small = added ? F : K;
   const Eigen::Index S = small.rows();
   for (Eigen::Index b = 0; b < S; ++b) {
     const double* s = small.data() + b * S;
@@ -347,6 +350,29 @@ bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix&
   return true;
 }
 
+// An N x N matrix in storage that only grows (a KKT matrix changes size with its active set:
+// as an Eigen matrix, each change of size would allocate).
+struct Square {
+  std::vector<double> storage;
+  Eigen::Index n = 0;
+  Eigen::Map<Matrix> resize(Eigen::Index size) {
+    n = size;
+    if (storage.size() < static_cast<std::size_t>(n * n))
+      storage.resize(static_cast<std::size_t>(n * n));
+    return map();
+  }
+  Eigen::Map<Matrix> map() { return Eigen::Map<Matrix>(storage.data(), n, n); }
+  Eigen::Map<const Matrix> map() const {
+    return Eigen::Map<const Matrix>(storage.data(), n, n);
+  }
+  void assign(const Eigen::Map<Matrix>& other) {
+    resize(other.rows());
+    if (n)
+      std::memcpy(storage.data(), other.data(),
+                  sizeof(double) * static_cast<std::size_t>(n * n));
+  }
+};
+
 // qp_solver.solve_active_set: the KKT point with the rows of `active` held, or false.
 // The held box rows (unit rows) fix their coordinates: they are eliminated, and the LU
 // factors the KKT system of the free coordinates, the equalities and the other held rows
@@ -360,9 +386,9 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   struct Workspace {
     std::vector<Eigen::Index> rows, free, slot;  // slot: a coordinate's unknown
     std::vector<char> fixed;
-    Matrix K;
+    Square K_storage;
     Vector rhs, solution, value;
-    Matrix lu, factored;  // factored: the matrix `lu` factors (empty: none)
+    Square lu, factored;  // factored: the matrix `lu` factors (empty: none)
     std::vector<Eigen::Index> perm;
     std::vector<Eigen::Index> base_rows;  // the factored matrix's rows, fixed coordinates
     std::vector<char> base_fixed;         // and equalities
@@ -373,7 +399,6 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   auto& free = w.free;
   auto& slot = w.slot;
   auto& fixed = w.fixed;
-  auto& K = w.K;
   auto& rhs = w.rhs;
   auto& solution = w.solution;
   auto& value = w.value;
@@ -403,7 +428,7 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   const Eigen::Index nu = static_cast<Eigen::Index>(free.size());
   const Eigen::Index ko = static_cast<Eigen::Index>(rows.size()), N = nu + np + ko;
   // the reduced KKT matrix and its right-hand side, the fixed coordinates moved over
-  K.resize(N, N);
+  Eigen::Map<Matrix> K = w.K_storage.resize(N);
   rhs.resize(N);
   const double* H = p.H.data();
   for (Eigen::Index b = 0; b < nu; ++b) {
@@ -443,26 +468,26 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   // The factored one with one held row more or less (a correction): the bordered system is
   // solved on its LU (two solves, not a factorization). Else K is factored.
   bool solved = false;
-  if (!same(K, factored)) {
-    if (bordered(K, rhs, factored, lu, perm, rows, fixed, value, np, nu, base_rows,
-                 base_fixed, base_np, solution)) {
+  if (!same(K, factored.map())) {
+    if (bordered(K, rhs, factored.map(), lu.map(), perm, rows, fixed, value, np, nu,
+                 base_rows, base_fixed, base_np, solution)) {
       solved = true;
     } else {
-      lu = K;
-      if (lu_factor(lu, perm)) {
-        factored = K;
+      lu.assign(K);
+      if (lu_factor(lu.map(), perm)) {
+        factored.assign(K);
         base_rows = rows;
         base_fixed = fixed;
         base_np = np;
       } else {
-        factored.resize(0, 0);
+        factored.resize(0);
       }
     }
   }
-  if (solved || factored.size()) {
+  if (solved || factored.n) {
     if (!solved) {
       solution = rhs;
-      lu_solve(lu, perm, solution);
+      lu_solve(lu.map(), perm, solution);
     }
     if (!solution.allFinite()) return false;
     x = value;
