@@ -632,7 +632,8 @@ double residual(const Rows& r, Eigen::Index i, const Basis& basis, Vector& g,
                 Vector& projection) {
   const Eigen::Index n = r.G.cols(), stride = r.G.rows(), count = basis.count;
   g.resize(n);
-  projection.resize(std::max<Eigen::Index>(count, 1));
+  if (projection.size() < std::max<Eigen::Index>(n, 1))  // count <= n: sized once
+    projection.resize(std::max<Eigen::Index>(n, 1));
   double* gd = g.data();
   double* pd = projection.data();
   const double* B = basis.columns.data();
@@ -1071,20 +1072,23 @@ struct Held {
 
 // qp_cascade.task_directions: an orthonormal basis (n x r') of the task's directions
 // outside row(E).
-void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V) {
-  struct Workspace {  // the SVD's storage kept from call to call
+// `level` picks the SVD whose storage is kept (a level's shape is the same from step to step).
+void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V, std::size_t level) {
+  struct Workspace {  // per level, the SVD's storage kept from call to call
     Matrix projected;
-    Eigen::JacobiSVD<Matrix> svd;
+    std::vector<Eigen::JacobiSVD<Matrix>> svds;
   };
   Workspace& w = local<Workspace>();
+  if (w.svds.size() <= level) w.svds.resize(level + 1);
+  Eigen::JacobiSVD<Matrix>& svd = w.svds[level];
   w.projected = Jw;
   if (E.rows()) w.projected -= (Jw * E.transpose()) * E;
-  w.svd.compute(w.projected, Eigen::ComputeThinV);
+  svd.compute(w.projected, Eigen::ComputeThinV);
   const double scale = std::max(Jw.norm(), std::numeric_limits<double>::min());
-  const Vector& s = w.svd.singularValues();
+  const Vector& s = svd.singularValues();
   Eigen::Index k = 0;
   while (k < s.size() && s[k] > RANK_TOLERANCE * scale) ++k;
-  V = w.svd.matrixV().leftCols(k);
+  V = svd.matrixV().leftCols(k);
 }
 
 // qp_cascade.widen: false when nothing changed.
@@ -1459,7 +1463,7 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     Matrix& Jw = work.Jw;
     Jw = work.sw.asDiagonal() * Jk;
     Matrix& V = work.V;
-    task_directions(Jw, held.E, V);
+    task_directions(Jw, held.E, V, static_cast<std::size_t>(index));
     const Matrix& Q = work.Q = Jw.transpose() * Jw;
     const Vector& c = work.c = -(Jk.transpose() * w.cwiseProduct(rk));
     const double epsilon = REGULARIZATION * std::max(1.0, Jw.squaredNorm());
