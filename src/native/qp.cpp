@@ -32,6 +32,15 @@ constexpr double LOOSE_TOLERANCE = 1e-7;
 
 double abs_max(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
 
+// A function's workspace, one per thread, reused from call to call. Looked up once per call
+// (not inlined): inlined, the compiler recomputes a thread_local's address (a call to
+// __tls_get_addr in a shared library) at every use rather than keep it in a register.
+template <class T>
+[[gnu::noinline]] T& local() {
+  thread_local T t;
+  return t;
+}
+
 // qp_bounds._larger_root
 double larger_root(double alpha, double beta, double gamma, double delta) {
   const double root = std::sqrt(delta);
@@ -135,7 +144,7 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
   struct Workspace {
     Vector Hx, Gx, Gz, gradient, Ay, Ax;
   };
-  thread_local Workspace w;  // one thread_local: each costs a lookup in a shared library
+  Workspace& w = local<Workspace>();
   auto& Hx = w.Hx;
   auto& Gx = w.Gx;
   auto& Gz = w.Gz;
@@ -184,7 +193,7 @@ bool held(signed char s) { return s != 0; }
 // LU factorization with partial pivoting in place (LAPACK's dgetf2 order, the KKT systems
 // being small: Eigen's blocked LU costs more than the flops at these sizes); false when a
 // pivot is exactly zero (dgesv's info != 0).
-bool lu_factor(Matrix& A, std::vector<Eigen::Index>& perm) {
+bool lu_factor(Eigen::Ref<Matrix> A, std::vector<Eigen::Index>& perm) {
   const Eigen::Index N = A.rows();
   double* a = A.data();
   perm.resize(static_cast<std::size_t>(N));
@@ -217,7 +226,8 @@ bool lu_factor(Matrix& A, std::vector<Eigen::Index>& perm) {
 }
 
 // Solves LU x = P b in place from lu_factor's factors.
-void lu_solve(const Matrix& LU, const std::vector<Eigen::Index>& perm, Vector& b) {
+void lu_solve(const Eigen::Ref<const Matrix>& LU, const std::vector<Eigen::Index>& perm,
+              Vector& b) {
   const Eigen::Index N = LU.rows();
   const double* a = LU.data();
   for (Eigen::Index k = 0; k < N; ++k) std::swap(b[k], b[perm[static_cast<std::size_t>(k)]]);
@@ -237,7 +247,8 @@ void lu_solve(const Matrix& LU, const std::vector<Eigen::Index>& perm, Vector& b
 }
 
 // Bit for bit the same matrix (NaN included; two empty ones of one shape are the same).
-bool same(const Matrix& a, const Matrix& b) {
+template <class A, class B>
+bool same(const A& a, const B& b) {
   return a.rows() == b.rows() && a.cols() == b.cols() &&
          (a.size() == 0 ||
           std::memcmp(a.data(), b.data(),
@@ -251,7 +262,8 @@ bool same(const Matrix& a, const Matrix& b) {
 // F's factors: an unknown added is F's border, one removed is held at its value (0 for a
 // multiplier) by a border that frees its equation. False when it does not apply or a
 // border's pivot is zero.
-bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix& lu,
+using MatrixRef = Eigen::Ref<const Matrix>;
+bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const MatrixRef& lu,
               const std::vector<Eigen::Index>& perm, const std::vector<Eigen::Index>& rows,
               const std::vector<char>& fixed, const Vector& value, Eigen::Index np,
               Eigen::Index nu, const std::vector<Eigen::Index>& base_rows,
@@ -288,8 +300,8 @@ bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix&
     if (!added) held_at = value[changed];
   }
   // the larger matrix without row and column q is the smaller one
-  const Matrix& big = added ? K : F;
-  const Matrix& small = added ? F : K;
+  const MatrixRef& big = added ? K : F;
+  const MatrixRef& small = added ? F : K;
   const Eigen::Index S = small.rows();
   for (Eigen::Index b = 0; b < S; ++b) {
     const double* s = small.data() + b * S;
@@ -298,7 +310,13 @@ bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix&
         std::memcmp(s + q, l + q + 1, sizeof(double) * static_cast<std::size_t>(S - q)) != 0)
       return false;
   }
-  thread_local Vector a, c, u;
+  struct Workspace {
+    Vector a, c, u;
+  };
+  Workspace& w = local<Workspace>();
+  Vector& a = w.a;
+  Vector& c = w.c;
+  Vector& u = w.u;
   a.resize(M);
   c.resize(M);
   if (added) {  // F w + u mu = r, u^T w + d mu = beta
@@ -332,6 +350,29 @@ bool bordered(const Matrix& K, const Vector& rhs, const Matrix& F, const Matrix&
   return true;
 }
 
+// An N x N matrix in storage that only grows (a KKT matrix changes size with its active set:
+// as an Eigen matrix, each change of size would allocate).
+struct Square {
+  std::vector<double> storage;
+  Eigen::Index n = 0;
+  Eigen::Map<Matrix> resize(Eigen::Index size) {
+    n = size;
+    if (storage.size() < static_cast<std::size_t>(n * n))
+      storage.resize(static_cast<std::size_t>(n * n));
+    return map();
+  }
+  Eigen::Map<Matrix> map() { return Eigen::Map<Matrix>(storage.data(), n, n); }
+  Eigen::Map<const Matrix> map() const {
+    return Eigen::Map<const Matrix>(storage.data(), n, n);
+  }
+  void assign(const Eigen::Map<Matrix>& other) {
+    resize(other.rows());
+    if (n)
+      std::memcpy(storage.data(), other.data(),
+                  sizeof(double) * static_cast<std::size_t>(n * n));
+  }
+};
+
 // qp_solver.solve_active_set: the KKT point with the rows of `active` held, or false.
 // The held box rows (unit rows) fix their coordinates: they are eliminated, and the LU
 // factors the KKT system of the free coordinates, the equalities and the other held rows
@@ -342,24 +383,22 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
                       Vector& y, Vector& z) {
   const Eigen::Index n = p.H.rows(), np = p.A.rows(), m = r.size() - n;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
-  // (one thread_local: each costs a lookup in a shared library)
   struct Workspace {
     std::vector<Eigen::Index> rows, free, slot;  // slot: a coordinate's unknown
     std::vector<char> fixed;
-    Matrix K;
+    Square K_storage;
     Vector rhs, solution, value;
-    Matrix lu, factored;  // factored: the matrix `lu` factors (empty: none)
+    Square lu, factored;  // factored: the matrix `lu` factors (empty: none)
     std::vector<Eigen::Index> perm;
     std::vector<Eigen::Index> base_rows;  // the factored matrix's rows, fixed coordinates
     std::vector<char> base_fixed;         // and equalities
     Eigen::Index base_np = -1;
   };
-  thread_local Workspace w;
+  Workspace& w = local<Workspace>();
   auto& rows = w.rows;
   auto& free = w.free;
   auto& slot = w.slot;
   auto& fixed = w.fixed;
-  auto& K = w.K;
   auto& rhs = w.rhs;
   auto& solution = w.solution;
   auto& value = w.value;
@@ -389,7 +428,7 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   const Eigen::Index nu = static_cast<Eigen::Index>(free.size());
   const Eigen::Index ko = static_cast<Eigen::Index>(rows.size()), N = nu + np + ko;
   // the reduced KKT matrix and its right-hand side, the fixed coordinates moved over
-  K.resize(N, N);
+  Eigen::Map<Matrix> K = w.K_storage.resize(N);
   rhs.resize(N);
   const double* H = p.H.data();
   for (Eigen::Index b = 0; b < nu; ++b) {
@@ -429,26 +468,26 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   // The factored one with one held row more or less (a correction): the bordered system is
   // solved on its LU (two solves, not a factorization). Else K is factored.
   bool solved = false;
-  if (!same(K, factored)) {
-    if (bordered(K, rhs, factored, lu, perm, rows, fixed, value, np, nu, base_rows,
-                 base_fixed, base_np, solution)) {
+  if (!same(K, factored.map())) {
+    if (bordered(K, rhs, factored.map(), lu.map(), perm, rows, fixed, value, np, nu,
+                 base_rows, base_fixed, base_np, solution)) {
       solved = true;
     } else {
-      lu = K;
-      if (lu_factor(lu, perm)) {
-        factored = K;
+      lu.assign(K);
+      if (lu_factor(lu.map(), perm)) {
+        factored.assign(K);
         base_rows = rows;
         base_fixed = fixed;
         base_np = np;
       } else {
-        factored.resize(0, 0);
+        factored.resize(0);
       }
     }
   }
-  if (solved || factored.size()) {
+  if (solved || factored.n) {
     if (!solved) {
       solution = rhs;
-      lu_solve(lu, perm, solution);
+      lu_solve(lu.map(), perm, solution);
     }
     if (!solution.allFinite()) return false;
     x = value;
@@ -519,7 +558,10 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
     next[at] = 0;
     return true;
   }
-  thread_local Vector Gx;
+  struct Workspace {
+    Vector Gx;
+  };
+  Vector& Gx = local<Workspace>().Gx;
   rows_times(r, x, Gx);
   double violation = -INF;
   bool upper = false;
@@ -536,9 +578,34 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
   return true;
 }
 
+// An orthonormal basis of n-vectors: the first `count` columns of `columns` (n x n).
+struct Basis {
+  Matrix columns;
+  Eigen::Index count = 0;
+  void reset(Eigen::Index n) {
+    columns.resize(n, n);
+    count = 0;
+  }
+  // appends g / size
+  void append(const Vector& g, double size) {
+    const Eigen::Index n = columns.rows();
+    double* b = columns.data() + count * n;
+    for (Eigen::Index c = 0; c < n; ++c) b[c] = g[c] / size;
+    ++count;
+  }
+  // this = other, copying its vectors only (the storage kept)
+  void assign(const Basis& other) {
+    const Eigen::Index n = other.columns.rows();
+    columns.resize(n, other.columns.cols());
+    std::memcpy(columns.data(), other.columns.data(),
+                sizeof(double) * static_cast<std::size_t>(n * other.count));
+    count = other.count;
+  }
+};
+
 // What independent() leaves for the corrections of one refine: `beta`, a lower bound on the
 // distance of every held row (normalized) to the span of the equalities and the other held
-// rows, and an orthonormal basis (the first `count` columns of `basis`) of a space holding
+// rows, and an orthonormal basis of a space holding
 // them all. While beta > CERTIFIED every order of the greedy test keeps every held row (in
 // any order a row's residual is at least its distance to all the others), so its outcome is
 // known without running it. A correction that releases a row keeps the bound (distances to a
@@ -549,36 +616,80 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
 struct Certificate {
   bool valid = false;
   double beta = 0.0;
-  Matrix basis;
-  Eigen::Index count = 0;
+  Basis basis;
+  void assign(const Certificate& other) {  // the storage kept
+    valid = other.valid;
+    beta = other.beta;
+    basis.assign(other.basis);
+  }
 };
 // 10 times the greedy test's 1e-9, each residual taken 1e-12 low (rounding).
 constexpr double CERTIFIED = 1e-8, RESIDUAL_ROUNDING = 1e-12;
 
-// The residual of G's row i (normalized) off the first `count` columns of `basis`
-// (Gram-Schmidt, twice, as independent()), left in g; its norm.
-double residual(const Rows& r, Eigen::Index i, const Matrix& basis, Eigen::Index count,
-                Vector& g, Vector& projection) {
-  const Eigen::Index n = r.G.cols(), stride = r.G.rows();
+// The residual of G's row i (normalized) off `basis` (Gram-Schmidt, twice, as
+// independent()), left in g; its norm.
+double residual(const Rows& r, Eigen::Index i, const Basis& basis, Vector& g,
+                Vector& projection) {
+  const Eigen::Index n = r.G.cols(), stride = r.G.rows(), count = basis.count;
   g.resize(n);
-  projection.resize(std::max<Eigen::Index>(count, 1));
+  if (projection.size() < std::max<Eigen::Index>(n, 1))  // count <= n: sized once
+    projection.resize(std::max<Eigen::Index>(n, 1));
   double* gd = g.data();
   double* pd = projection.data();
-  const double* B = basis.data();
-  const Eigen::Index ld = basis.rows();
+  const double* B = basis.columns.data();
+  const Eigen::Index ld = basis.columns.rows();
   double squares = 0.0;
   const double* Gi = r.G.data() + i;
   for (Eigen::Index c = 0; c < n; ++c) gd[c] = Gi[c * stride], squares += gd[c] * gd[c];
   const double length = std::sqrt(squares);
   for (Eigen::Index c = 0; c < n; ++c) gd[c] /= length;
+  // a box row (Rows::make puts the identity under C) is the unit vector e_k: its first
+  // pass's dot products are the basis vectors' entries k (the sums' other terms are zeros:
+  // + 0.0 gives a zero entry the sum's sign)
+  const Eigen::Index unit = i >= stride - n ? i - (stride - n) : -1;
   for (int pass = 0; pass < 2 && count; ++pass) {
-    for (Eigen::Index j = 0; j < count; ++j) {
+    Eigen::Index j = 0;
+    if (pass == 0 && unit >= 0) {
+      for (; j < count; ++j) pd[j] = B[j * ld + unit] + 0.0;
+    }
+    // the dot products four vectors at a time (each sum in the entries' order: the same
+    // sums, g's entries loaded once for the four)
+    for (; j + 4 <= count; j += 4) {
+      const double* b0 = B + j * ld;
+      const double* b1 = b0 + ld;
+      const double* b2 = b1 + ld;
+      const double* b3 = b2 + ld;
+      double t0 = 0.0, t1 = 0.0, t2 = 0.0, t3 = 0.0;
+      for (Eigen::Index c = 0; c < n; ++c) {
+        const double gc = gd[c];
+        t0 += b0[c] * gc, t1 += b1[c] * gc, t2 += b2[c] * gc, t3 += b3[c] * gc;
+      }
+      pd[j] = t0, pd[j + 1] = t1, pd[j + 2] = t2, pd[j + 3] = t3;
+    }
+    for (; j < count; ++j) {
       const double* b = B + j * ld;
       double t = 0.0;
       for (Eigen::Index c = 0; c < n; ++c) t += b[c] * gd[c];
       pd[j] = t;
     }
-    for (Eigen::Index j = 0; j < count; ++j) {
+    // the projections taken off four at a time (each entry's subtractions in the vectors'
+    // order, as one at a time)
+    for (j = 0; j + 4 <= count; j += 4) {
+      const double* b0 = B + j * ld;
+      const double* b1 = b0 + ld;
+      const double* b2 = b1 + ld;
+      const double* b3 = b2 + ld;
+      const double t0 = pd[j], t1 = pd[j + 1], t2 = pd[j + 2], t3 = pd[j + 3];
+      for (Eigen::Index c = 0; c < n; ++c) {
+        double v = gd[c];
+        v -= b0[c] * t0;
+        v -= b1[c] * t1;
+        v -= b2[c] * t2;
+        v -= b3[c] * t3;
+        gd[c] = v;
+      }
+    }
+    for (; j < count; ++j) {
       const double* b = B + j * ld;
       const double t = pd[j];
       for (Eigen::Index c = 0; c < n; ++c) gd[c] -= b[c] * t;
@@ -607,10 +718,11 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     Memo memos[MEMOS];
     std::size_t memo_next = 0;
     Matrix memo_A, memo_G;
-    Matrix basis, seen, equalities;  // seen: the A whose orthonormal basis is `equalities`
+    Basis basis;
+    Matrix seen, equalities;  // seen: the A whose orthonormal basis is `equalities`
     Vector g, projection;
   };
-  thread_local Workspace w;  // one thread_local: each costs a lookup in a shared library
+  Workspace& w = local<Workspace>();
   auto& rows = w.rows;
   rows.clear();
   for (Eigen::Index i = 0; i < r.size(); ++i)
@@ -632,7 +744,7 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   for (const Memo& m : w.memos) {
     if (m.valid && m.rows == rows) {
       for (const Eigen::Index i : m.dropped) active[i] = 0;
-      if (certificate != nullptr) *certificate = m.certificate;
+      if (certificate != nullptr) certificate->assign(m.certificate);
       return;
     }
   }
@@ -641,9 +753,8 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   memo.valid = false;  // invalid until this call completes
   memo.dropped.clear();
   const Eigen::Index n = p.H.rows();
-  Matrix& basis = w.basis;
-  basis.resize(n, n);  // columns: an orthonormal basis of the span so far
-  Eigen::Index count = 0;
+  Basis& basis = w.basis;  // an orthonormal basis of the span so far
+  basis.reset(n);
   if (p.A.rows()) {
     const Eigen::Index k = std::min(p.A.rows(), n);
     if (!same(p.A, w.seen)) {  // a level's solves share their equalities
@@ -666,18 +777,16 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
       }
       w.seen = p.A;
     }
-    basis.leftCols(k) = w.equalities;
-    count = k;
+    basis.columns.leftCols(k) = w.equalities;
+    basis.count = k;
   }
   // Gram-Schmidt, twice (classical: the projections, then their sum taken off), on plain
   // loops (Eigen's products cost more than their flops at these sizes)
   double beta = 1.0;  // the certificate's bound: the kept rows' residuals' product
   for (const Eigen::Index i : rows) {
-    const double size = residual(r, i, basis, count, w.g, w.projection);
-    if (size > 1e-9 && count < n) {
-      double* b = basis.data() + count * n;
-      for (Eigen::Index c = 0; c < n; ++c) b[c] = w.g[c] / size;
-      ++count;
+    const double size = residual(r, i, basis, w.g, w.projection);
+    if (size > 1e-9 && basis.count < n) {
+      basis.append(w.g, size);
       beta *= std::max(size - RESIDUAL_ROUNDING, 0.0);
     } else {
       active[i] = 0;
@@ -687,9 +796,8 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   Certificate& kept = memo.certificate;
   kept.valid = beta > CERTIFIED;
   kept.beta = beta;
-  kept.count = count;
-  kept.basis = basis;
-  if (certificate != nullptr) *certificate = kept;
+  kept.basis.assign(basis);
+  if (certificate != nullptr) certificate->assign(kept);
   memo.rows = rows;
   memo.valid = true;
 }
@@ -702,7 +810,7 @@ bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, 
     ActiveSet active, next;
     Certificate certificate;
   };
-  thread_local Workspace w;
+  Workspace& w = local<Workspace>();
   Vector& weight = w.weight;
   ActiveSet& active = w.active;
   ActiveSet& next = w.next;
@@ -724,15 +832,11 @@ bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, 
       if (held(next[i]) && !held(active[i])) weight[i] = INF, added = i;
     known = certificate.valid;  // a release keeps the certificate
     if (known && added >= 0) {  // an addition: the bound times the row's residual
-      const Eigen::Index n = r.G.cols(), count = certificate.count;
-      const double size =
-          residual(r, added, certificate.basis, count, w.g, w.projection);
+      const double size = residual(r, added, certificate.basis, w.g, w.projection);
       const double beta = certificate.beta * std::max(size - RESIDUAL_ROUNDING, 0.0);
-      known = beta > CERTIFIED && count < n;
+      known = beta > CERTIFIED && certificate.basis.count < r.G.cols();
       if (known) {
-        double* b = certificate.basis.data() + count * n;
-        for (Eigen::Index k = 0; k < n; ++k) b[k] = w.g[k] / size;
-        certificate.count = count + 1;
+        certificate.basis.append(w.g, size);
         certificate.beta = beta;
       }
       certificate.valid = known;
@@ -866,7 +970,11 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
            const std::string& what, Solution& s) {
   s.path = GUESSED;
   s.iterations = 0;
-  thread_local ActiveSet start;  // read from `guess` before `s` is written (it may be s.active)
+  struct Workspace {
+    ActiveSet start;  // read from `guess` before `s` is written (it may be s.active)
+    Vector weight;    // the primal active-set method's: zero
+  };
+  ActiveSet& start = local<Workspace>().start;
   start.assign(static_cast<std::size_t>(r.size()), 0);
   if (guess != nullptr && static_cast<Eigen::Index>(guess->size()) == r.size())
     for (Eigen::Index i = 0; i < r.size(); ++i)  // a bound that has become infinite is free
@@ -874,6 +982,17 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
   if (refine(p, r, start, s.x, s.y, s.z, s.active) && kkt_satisfied(p, r, s.x, s.y, s.z)) {
     s.path = GUESSED;
     return;
+  }
+  // qp_solver.solve's second path: the primal active-set method from the feasible x0, the
+  // rows in their order
+  {
+    Vector& weight = local<Workspace>().weight;
+    weight.setZero(r.size());
+    if (primal_active_set(p, r, x0, weight, s.x, s.y, s.z, s.active) &&
+        kkt_satisfied(p, r, s.x, s.y, s.z)) {
+      s.path = PRIMAL;
+      return;
+    }
   }
   std::string status = "not run";
 #ifdef WMM_PROXQP
@@ -915,12 +1034,6 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
     return;
   }
   s.iterations = iterations;
-#else
-  if (primal_active_set(p, r, x0, Vector::Zero(r.size()), s.x, s.y, s.z, s.active) &&
-      kkt_satisfied(p, r, s.x, s.y, s.z)) {
-    s.path = PRIMAL;
-    return;
-  }
 #endif
   // the feasible start: every bound and every level above still hold
   bool feasible = x0.allFinite();
@@ -959,15 +1072,23 @@ struct Held {
 
 // qp_cascade.task_directions: an orthonormal basis (n x r') of the task's directions
 // outside row(E).
-Matrix task_directions(const Matrix& Jw, const Matrix& E) {
-  Matrix projected = Jw;
-  if (E.rows()) projected -= (Jw * E.transpose()) * E;
-  Eigen::JacobiSVD<Matrix> svd(projected, Eigen::ComputeThinV);
+// `level` picks the SVD whose storage is kept (a level's shape is the same from step to step).
+void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V, std::size_t level) {
+  struct Workspace {  // per level, the SVD's storage kept from call to call
+    Matrix projected;
+    std::vector<Eigen::JacobiSVD<Matrix>> svds;
+  };
+  Workspace& w = local<Workspace>();
+  if (w.svds.size() <= level) w.svds.resize(level + 1);
+  Eigen::JacobiSVD<Matrix>& svd = w.svds[level];
+  w.projected = Jw;
+  if (E.rows()) w.projected -= (Jw * E.transpose()) * E;
+  svd.compute(w.projected, Eigen::ComputeThinV);
   const double scale = std::max(Jw.norm(), std::numeric_limits<double>::min());
   const Vector& s = svd.singularValues();
   Eigen::Index k = 0;
   while (k < s.size() && s[k] > RANK_TOLERANCE * scale) ++k;
-  return svd.matrixV().leftCols(k);
+  V = svd.matrixV().leftCols(k);
 }
 
 // qp_cascade.widen: false when nothing changed.
@@ -1317,12 +1438,15 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   widen(held, C, l, u, x);
   Rows& shared = shared_;  // reused from step to step (its storage, not its contents)
   shared.make(C, l, u, held.lower, held.upper);
-  Problem p;
-  const Matrix I = Matrix::Identity(n, n);
-  struct Work {  // the levels' vectors, reused from step to step
-    Vector product, difference;
+  struct Work {  // the levels' terms, reused from step to step (their storage)
+    Problem p;
+    Matrix I, Jk, Jw, V, Q, P, cost_matrix, E;
+    Vector rk, sw, c, anchor, e, product, difference;
   };
-  thread_local Work work;
+  Work& work = local<Work>();
+  Problem& p = work.p;
+  Matrix& I = work.I;
+  if (I.rows() != n) I = Matrix::Identity(n, n);
   Solution& solution = solution_;  // its storage kept from level to level and step to step
   for (int index = 0; index < levels; ++index) {
     if (held.E.rows() >= n) break;
@@ -1330,23 +1454,29 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     const auto& rows = s.level_rows[static_cast<std::size_t>(index)];
     const Vector& w = s.level_weights[static_cast<std::size_t>(index)];
     const Eigen::Index r = static_cast<Eigen::Index>(rows.size());
-    Matrix Jk(r, n);
-    Vector rk(r);
+    Matrix& Jk = work.Jk;
+    Vector& rk = work.rk;
+    Jk.resize(r, n);
+    rk.resize(r);
     for (Eigen::Index i = 0; i < r; ++i) Jk.row(i) = J.row(rows[i]), rk[i] = target[rows[i]];
-    const Vector sw = w.cwiseSqrt();
-    const Matrix Jw = sw.asDiagonal() * Jk;
-    const Matrix V = task_directions(Jw, held.E);
-    const Matrix Q = Jw.transpose() * Jw;
-    const Vector c = -(Jk.transpose() * w.cwiseProduct(rk));
+    work.sw = w.cwiseSqrt();
+    Matrix& Jw = work.Jw;
+    Jw = work.sw.asDiagonal() * Jk;
+    Matrix& V = work.V;
+    task_directions(Jw, held.E, V, static_cast<std::size_t>(index));
+    const Matrix& Q = work.Q = Jw.transpose() * Jw;
+    const Vector& c = work.c = -(Jk.transpose() * w.cwiseProduct(rk));
     const double epsilon = REGULARIZATION * std::max(1.0, Jw.squaredNorm());
-    Matrix P = I - V * V.transpose();
+    Matrix& P = work.P;
+    P = I - V * V.transpose();
     if (held.E.rows()) P -= held.E.transpose() * held.E;
-    Matrix cost_matrix = Q + epsilon * P;
-    p.H = 0.5 * (cost_matrix + cost_matrix.transpose());
+    work.cost_matrix = Q + epsilon * P;
+    p.H = 0.5 * (work.cost_matrix + work.cost_matrix.transpose());
     p.A = held.E;
     p.b = held.e;
     // solve_task_level: proximal steps
-    Vector anchor = x;
+    Vector& anchor = work.anchor;
+    anchor = x;
     double cost = INF;
     const double constant = 0.5 * rk.dot(w.cwiseProduct(rk));
     const ActiveSet* g = guess(1 + index);
@@ -1375,9 +1505,11 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     next_have_[1 + index] = 1;
     // hold_task
     if (V.cols()) {
-      Matrix E(held.E.rows() + V.cols(), n);
+      Matrix& E = work.E;
+      Vector& e = work.e;
+      E.resize(held.E.rows() + V.cols(), n);
       E << held.E, V.transpose();
-      Vector e(E.rows());
+      e.resize(E.rows());
       e << held.e, V.transpose() * x;
       held.E.swap(E);
       held.e.swap(e);
