@@ -533,10 +533,12 @@ class TaskSpaceQP(TaskSpaceController):
           met);
         * ``qp_iterations``: ProxQP iterations (0 when every level's last active set held);
         * ``qp_solves``: QPs solved (a task level's proximal steps each count);
-        * ``qp_status``: the worst solver path over the QPs: 0 every QP solved from its
-          guessed active set, 1 ProxQP warm (polished), 2 the primal active-set method, 3
-          ProxQP cold (polished), 4 ProxQP's answer at the loose tolerance (1e-7), 5 a level
-          left unsolved (the previous level's point kept: bounds and higher levels hold);
+        * ``qp_status``: the worst solver path over the QPs, in the order they are tried:
+          0 every QP solved from its guessed active set, 1 the primal active-set method from
+          the level's feasible start, 2 ProxQP warm (polished, or the primal method ranked by
+          its multipliers), 3 ProxQP cold (polished), 4 ProxQP's answer at the loose
+          tolerance (1e-7), 5 a level left unsolved (the previous level's point kept: bounds
+          and higher levels hold);
         * ``qp_torque_clip``: the rounding clipped off the torque [N m];
         * with ``traction_mu``: ``qp_traction_bound`` per drive wheel ``(right, left)``, 1
           where a face of its pyramid is reached or given up;

@@ -65,7 +65,7 @@ LOOSE_TOLERANCE = 1e-7
 #: active-set method from the feasible start (tried before ProxQP, and after its warm
 #: solve), ProxQP cold (and polished), ProxQP's best answer at :data:`LOOSE_TOLERANCE`, or
 #: not at all: the feasible start kept.
-GUESSED, WARM, PRIMAL, COLD, LOOSE, KEPT = 0, 1, 2, 3, 4, 5
+GUESSED, PRIMAL, WARM, COLD, LOOSE, KEPT = 0, 1, 2, 3, 4, 5
 
 
 class Problem(NamedTuple):
@@ -114,7 +114,7 @@ class Solution(NamedTuple):
         y: Equality multipliers ``(p,)``.
         z: Inequality multipliers ``(m + n,)`` (rows ``[C; I]``).
         active: Its active set.
-        path: :data:`GUESSED`, :data:`WARM`, :data:`PRIMAL` or :data:`COLD`.
+        path: :data:`GUESSED`, :data:`PRIMAL`, :data:`WARM` or :data:`COLD`.
         iterations: ProxQP iterations it took (0 on the guessed path).
     """
 
@@ -492,9 +492,9 @@ def _proxqp_path(problem: Problem, r: Rows, x0: np.ndarray | None, path: int,
     residuals = kkt_residuals(problem, x, y, z, r)
     if solution is None and kkt_satisfied(residuals):  # a vertex the polish cycles on
         solution = Solution(x, y, z, support(problem, z, r), path, iterations)
-    if solution is None and warm and x0 is not None:  # from the feasible x0
+    if solution is None and warm and x0 is not None:  # from the feasible x0 (ProxQP's path)
         found = primal_active_set(problem, x0, np.abs(z), r)
-        solution = _verified(problem, r, found, PRIMAL, iterations)
+        solution = _verified(problem, r, found, WARM, iterations)
     loose = (Solution(x, y, z, support(problem, z, r), LOOSE, iterations)
              if max(residuals.values()) <= LOOSE_TOLERANCE else None)
     return solution, loose, status, residuals, iterations

@@ -1020,7 +1020,7 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
     }
     if (warm && primal_active_set(p, r, x0, z.cwiseAbs(), s.x, s.y, s.z, s.active) &&
         kkt_satisfied(p, r, s.x, s.y, s.z)) {
-      s.path = PRIMAL;
+      s.path = WARM;  // (ProxQP's path: the primal method ranked by its multipliers)
       return;
     }
     if (worst <= LOOSE_TOLERANCE && worst < best_worst) {

@@ -19,7 +19,7 @@ namespace wmm_native::qp {
 // controllers.qp_solver's constants and paths.
 constexpr double TOLERANCE = 1e-9;
 constexpr int MAX_CORRECTIONS = 10;
-enum Path { GUESSED = 0, WARM = 1, PRIMAL = 2, COLD = 3, LOOSE = 4, KEPT = 5 };
+enum Path { GUESSED = 0, PRIMAL = 1, WARM = 2, COLD = 3, LOOSE = 4, KEPT = 5 };
 
 // controllers.qp_bounds.joint_bounds: one coordinate's acceleration bounds, lower <= upper.
 void joint_bounds(double q, double dq, double q_min, double q_max, double dq_max, double M,
