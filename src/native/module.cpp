@@ -146,6 +146,7 @@ PythonLaw python_law(nb::object hooks, nb::object& raised, int nu) {
     nb::object views, compute, factored, failed, torques, after, ndarray, float64;
     nb::object key_H, key_h, key_g, stack_key;
     nb::object state, terms, H, h, g, inverse, watched;  // the current views
+    nb::object J, J_key;                                // the stack's J and id(J)
     nb::str cache_name{"_cache"}, kinematics_name{"_kinematics"}, dynamics_name{"_dynamics"};
     nb::str dtype_name{"dtype"}, shape_name{"shape"};
     double* data = nullptr;
@@ -161,6 +162,8 @@ PythonLaw python_law(nb::object hooks, nb::object& raised, int nu) {
       size = array.shape(0);
       state = fresh[1], terms = fresh[2], H = fresh[3], h = fresh[4], g = fresh[5];
       inverse = fresh[6], watched = fresh[7];
+      J = nb::borrow<nb::tuple>(terms)[4];
+      J_key = nb::steal(PyLong_FromVoidPtr(J.ptr()));
       counts.clear();
     }
     bool kept() const {  // whether a count moved
@@ -216,14 +219,11 @@ PythonLaw python_law(nb::object hooks, nb::object& raised, int nu) {
         PyObject *dict = nullptr, *key = nullptr;
         ~Entered() {
           if (key != nullptr && PyObject_DelItem(dict, key) != 0) PyErr_Clear();
-          Py_XDECREF(key);
         }
       } entered;
-      nb::object J = nb::borrow<nb::tuple>(m.terms)[4];
       if (square) {
-        nb::object key = nb::steal(PyLong_FromVoidPtr(J.ptr()));  // id(J)
-        m.factored[key] = nb::make_tuple(J, m.inverse, condition);
-        entered.dict = m.factored.ptr(), entered.key = key.release().ptr();
+        m.factored[m.J_key] = nb::make_tuple(m.J, m.inverse, condition);
+        entered.dict = m.factored.ptr(), entered.key = m.J_key.ptr();
       }
       if (m.counts.empty())
         for (nb::handle object : nb::borrow<nb::tuple>(m.watched))
@@ -246,11 +246,9 @@ PythonLaw python_law(nb::object hooks, nb::object& raised, int nu) {
       out.reset();  // (a torque that is one of the law's inputs is no reference kept)
       const bool kept = m.kept() || Py_REFCNT(cache.ptr()) != cache_count;
       if (square) {
-        if (PyObject_DelItem(entered.dict, entered.key) != 0) throw nb::python_error();
-        Py_DECREF(entered.key);
         entered.key = nullptr;
+        if (PyObject_DelItem(m.factored.ptr(), m.J_key.ptr()) != 0) throw nb::python_error();
       }
-      J.reset(), cache.reset();
       if (kept) m.renew();  // the law kept one: new ones next
       if (!m.after.is_none()) {
         try {

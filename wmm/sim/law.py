@@ -62,10 +62,11 @@ def checked(law: Callable, size: int, limits: DivergenceLimits) -> Callable:
     def torque(t: float, q: np.ndarray, nu: np.ndarray, state=None) -> np.ndarray:
         try:
             tau = law(t, q, nu, state)
-        except (KeyboardInterrupt, SingularJacobianError):
-            raise
         except Exception as exc:
-            raise ControllerFailed(str(exc)) from exc
+            failure = _failed(exc)
+            if failure is exc:  # a singular J, as it is
+                raise
+            raise failure from exc
         if tau.__class__ is not np.ndarray or tau.dtype is not _FLOAT64 or tau.shape != shape:
             tau = as_torques(tau, size, t)
         for value in tau.tolist():  # a few floats: faster than NumPy's reductions
@@ -131,7 +132,7 @@ class NativeLaw(NamedTuple):
 
 
 def _failed(exc: BaseException) -> BaseException:
-    """What a law's exception stops the run with, as :func:`checked` raises it."""
+    """What a law's exception stops the run with, on either loop (:func:`checked`)."""
     if not isinstance(exc, Exception) or isinstance(exc, SingularJacobianError):
         return exc  # KeyboardInterrupt and the like, and a singular J: as they are
     failure = ControllerFailed(str(exc))
@@ -139,7 +140,7 @@ def _failed(exc: BaseException) -> BaseException:
     return failure
 
 
-def native_callback(controller: Controller, limits: DivergenceLimits,
+def native_callback(controller: Controller,
                     record: Callable[[int, dict], None] | None) -> NativeLaw:
     """The law as the native loop calls it, once per period, with terms computed in C++.
 
@@ -151,7 +152,7 @@ def native_callback(controller: Controller, limits: DivergenceLimits,
     ``self.tasks.compute(state, t)``, ``terms.mass_matrix(state)`` and
     ``terms.factor_task_jacobian(task.jacobian, ...)`` as on the Python loop, and makes no
     Pinocchio or LAPACK call for them. The core checks the torques against the ceiling
-    (``limits.max_torque``, in the run's description).
+    (``max_torque``, in the run's description).
 
     The array, its views, the state and the stack's terms serve the next call too while the
     law keeps no reference to any of them; when it keeps one, what it kept keeps its values

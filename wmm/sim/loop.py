@@ -448,7 +448,7 @@ def _run_native(run: _Run, recorder: Recorder,
     run.plant.reset(run.q, run.nu)
     shared = sensor.exact and controller.robot is run.robot
     in_python = native.runs_in_python(controller)
-    law = native_callback(controller, run.limits, recorder.record_series) if in_python else None
+    law = native_callback(controller, recorder.record_series) if in_python else None
     out, raised = native.run(run.robot, controller, run.plant, sensor, run.actuator, run.q,
                              run.nu, run.steps, run.dt, run.limits, shared, law,
                              continuous=run.integration.mode == "continuous")
