@@ -32,6 +32,30 @@ constexpr double LOOSE_TOLERANCE = 1e-7;
 
 double abs_max(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
 
+// At least n entries (a workspace vector whose first n are used: it reallocates only to grow).
+void reserve(Vector& v, Eigen::Index n) {
+  if (v.size() < n) v.resize(n);
+}
+
+// A copy of a matrix in storage that only grows, to compare with (bit for bit) and copy to
+// without allocating once the sizes have been seen.
+struct Copy {
+  Eigen::Index rows = -1, cols = -1;  // none yet
+  std::vector<double> data;
+  bool equals(const Matrix& m) const {
+    return rows == m.rows() && cols == m.cols() &&
+           (m.size() == 0 || std::memcmp(data.data(), m.data(),
+                                         sizeof(double) * static_cast<std::size_t>(m.size())) == 0);
+  }
+  void assign(const Matrix& m) {
+    rows = m.rows(), cols = m.cols();
+    if (data.size() < static_cast<std::size_t>(m.size()))
+      data.resize(static_cast<std::size_t>(m.size()));
+    if (m.size())
+      std::memcpy(data.data(), m.data(), sizeof(double) * static_cast<std::size_t>(m.size()));
+  }
+};
+
 // A function's workspace, one per thread, reused from call to call. Looked up once per call
 // (not inlined): inlined, the compiler recomputes a thread_local's address (a call to
 // __tls_get_addr in a shared library) at every use rather than keep it in a register.
@@ -142,7 +166,7 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
   if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
   struct Workspace {
-    Vector Hx, Gx, Gz, gradient, Ay, Ax;
+    Vector Hx, Gx, Gz, gradient, Ay;
   };
   Workspace& w = local<Workspace>();
   auto& Hx = w.Hx;
@@ -150,7 +174,6 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
   auto& Gz = w.Gz;
   auto& gradient = w.gradient;
   auto& Ay = w.Ay;
-  auto& Ax = w.Ax;
   Hx.noalias() = p.H * x;
   rows_times(r, x, Gx);
   rows_transpose_times(r, z, Gz);
@@ -161,9 +184,10 @@ double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector&
     Ay.noalias() = p.A.transpose() * y;
     gradient += Ay;
     scale = std::max(scale, 1.0 + abs_max(Ay));
-    Ax.noalias() = p.A * x;
-    Ax -= p.b;
-    worst = abs_max(Ax) / (1.0 + abs_max(p.b));
+    double equality = 0.0;  // max |A x - b|
+    for (Eigen::Index j = 0; j < p.b.size(); ++j)
+      equality = std::max(equality, std::abs(p.A.row(j).dot(x) - p.b[j]));
+    worst = equality / (1.0 + abs_max(p.b));
   }
   worst = std::max(worst, abs_max(gradient) / scale);
   const double z_max = 1.0 + abs_max(z);
@@ -317,8 +341,8 @@ bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const M
   Vector& a = w.a;
   Vector& c = w.c;
   Vector& u = w.u;
-  a.resize(M);
-  c.resize(M);
+  reserve(a, M);
+  reserve(c, M);
   if (added) {  // F w + u mu = r, u^T w + d mu = beta
     for (Eigen::Index i = 0; i < M; ++i) {
       const Eigen::Index from = i < q ? i : i + 1;
@@ -328,22 +352,22 @@ bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const M
     u = c;
     lu_solve(lu, perm, a);
     lu_solve(lu, perm, c);
-    const double pivot = K(q, q) - u.dot(c);
+    const double pivot = K(q, q) - u.head(M).dot(c.head(M));
     if (!(pivot != 0.0) || !std::isfinite(pivot)) return false;
-    const double mu = (rhs[q] - u.dot(a)) / pivot;
-    solution.resize(N);
+    const double mu = (rhs[q] - u.head(M).dot(a.head(M))) / pivot;
+    reserve(solution, N);
     for (Eigen::Index i = 0; i < M; ++i) solution[i < q ? i : i + 1] = a[i] - mu * c[i];
     solution[q] = mu;
   } else {  // F w + e_q mu = r, w_q = held_at (r: rhs with F's column q times it put back)
     for (Eigen::Index i = 0; i < M; ++i)
       a[i] = i == q ? 0.0 : rhs[i < q ? i : i - 1] + F(i, q) * held_at;
-    c.setZero();
+    c.head(M).setZero();
     c[q] = 1.0;
     lu_solve(lu, perm, a);
     lu_solve(lu, perm, c);
     if (!(c[q] != 0.0) || !std::isfinite(c[q])) return false;
     const double mu = (a[q] - held_at) / c[q];
-    solution.resize(N);
+    reserve(solution, N);
     for (Eigen::Index i = 0; i < M; ++i)
       if (i != q) solution[i < q ? i : i - 1] = a[i] - mu * c[i];
   }
@@ -429,7 +453,7 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   const Eigen::Index ko = static_cast<Eigen::Index>(rows.size()), N = nu + np + ko;
   // the reduced KKT matrix and its right-hand side, the fixed coordinates moved over
   Eigen::Map<Matrix> K = w.K_storage.resize(N);
-  rhs.resize(N);
+  reserve(rhs, N);
   const double* H = p.H.data();
   for (Eigen::Index b = 0; b < nu; ++b) {
     const Eigen::Index cb = free[static_cast<std::size_t>(b)];
@@ -486,10 +510,11 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   }
   if (solved || factored.n) {
     if (!solved) {
-      solution = rhs;
+      reserve(solution, N);
+      solution.head(N) = rhs.head(N);
       lu_solve(lu.map(), perm, solution);
     }
-    if (!solution.allFinite()) return false;
+    if (!solution.head(N).allFinite()) return false;
     x = value;
     for (Eigen::Index a = 0; a < nu; ++a) x[free[static_cast<std::size_t>(a)]] = solution[a];
     y = solution.segment(nu, np);
@@ -717,9 +742,11 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     std::vector<Eigen::Index> rows;
     Memo memos[MEMOS];
     std::size_t memo_next = 0;
-    Matrix memo_A, memo_G;
+    Copy memo_A, memo_G;
     Basis basis;
-    Matrix seen, equalities;  // seen: the A whose orthonormal basis is `equalities`
+    Copy seen;                 // the A whose orthonormal basis is A^T (orthonormal) or
+    bool orthonormal = false;  // `equalities`
+    Matrix equalities;
     Vector g, projection;
   };
   Workspace& w = local<Workspace>();
@@ -736,10 +763,10 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     while (b > 0 && -weight[rows[b - 1]] > -weight[i]) rows[b] = rows[b - 1], --b;
     rows[b] = i;
   }
-  if (!same(p.A, w.memo_A) || !same(r.G, w.memo_G)) {
+  if (!w.memo_A.equals(p.A) || !w.memo_G.equals(r.G)) {
     for (Memo& m : w.memos) m.valid = false;
-    w.memo_A = p.A;
-    w.memo_G = r.G;
+    w.memo_A.assign(p.A);
+    w.memo_G.assign(r.G);
   }
   for (const Memo& m : w.memos) {
     if (m.valid && m.rows == rows) {
@@ -757,7 +784,7 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   basis.reset(n);
   if (p.A.rows()) {
     const Eigen::Index k = std::min(p.A.rows(), n);
-    if (!same(p.A, w.seen)) {  // a level's solves share their equalities
+    if (!w.seen.equals(p.A)) {  // a level's solves share their equalities
       // The cascade's equalities are orthonormal rows (its held values): they are their
       // own basis. Else the Q of A^T's QR, as qp_solver.
       const Eigen::Index np = p.A.rows();
@@ -769,15 +796,15 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
           for (Eigen::Index c = 0; c < n; ++c) t += A[a + c * np] * A[b + c * np];
           orthonormal = std::abs(t - (a == b ? 1.0 : 0.0)) <= 1e-13;
         }
-      if (orthonormal) {
-        w.equalities = p.A.transpose();
-      } else {
+      w.orthonormal = orthonormal;
+      if (!orthonormal) {
         Eigen::HouseholderQR<Matrix> qr(p.A.transpose());
         w.equalities = qr.householderQ() * Matrix::Identity(n, k);
       }
-      w.seen = p.A;
+      w.seen.assign(p.A);
     }
-    basis.columns.leftCols(k) = w.equalities;
+    if (w.orthonormal) basis.columns.leftCols(k) = p.A.transpose();
+    else basis.columns.leftCols(k) = w.equalities;
     basis.count = k;
   }
   // Gram-Schmidt, twice (classical: the projections, then their sum taken off), on plain
@@ -1074,16 +1101,23 @@ struct Held {
 // outside row(E).
 // `level` picks the SVD whose storage is kept (a level's shape is the same from step to step).
 void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V, std::size_t level) {
-  struct Workspace {  // per level, the SVD's storage kept from call to call
-    Matrix projected;
-    std::vector<Eigen::JacobiSVD<Matrix>> svds;
+  struct Level {  // per level, the SVD's storage kept from call to call
+    Matrix projected, JE;
+    Eigen::JacobiSVD<Matrix> svd;
+  };
+  struct Workspace {
+    std::vector<Level> levels;
   };
   Workspace& w = local<Workspace>();
-  if (w.svds.size() <= level) w.svds.resize(level + 1);
-  Eigen::JacobiSVD<Matrix>& svd = w.svds[level];
-  w.projected = Jw;
-  if (E.rows()) w.projected -= (Jw * E.transpose()) * E;
-  svd.compute(w.projected, Eigen::ComputeThinV);
+  if (w.levels.size() <= level) w.levels.resize(level + 1);
+  Level& at = w.levels[level];
+  Eigen::JacobiSVD<Matrix>& svd = at.svd;
+  at.projected = Jw;
+  if (E.rows()) {
+    at.JE.noalias() = Jw * E.transpose();
+    at.projected.noalias() -= at.JE * E;
+  }
+  svd.compute(at.projected, Eigen::ComputeThinV);
   const double scale = std::max(Jw.norm(), std::numeric_limits<double>::min());
   const Vector& s = svd.singularValues();
   Eigen::Index k = 0;
@@ -1091,10 +1125,10 @@ void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V, std::size_t l
   V = svd.matrixV().leftCols(k);
 }
 
-// qp_cascade.widen: false when nothing changed.
-bool widen(Held& held, const Matrix& C, Vector& l, Vector& u, const Vector& x) {
+// qp_cascade.widen: false when nothing changed (Cx: storage for C x).
+bool widen(Held& held, const Matrix& C, Vector& l, Vector& u, const Vector& x, Vector& Cx) {
   bool changed = false;
-  const Vector Cx = C * x;
+  Cx.noalias() = C * x;
   for (Eigen::Index i = 0; i < Cx.size(); ++i) {
     if (Cx[i] < l[i]) l[i] = Cx[i], changed = true;
     if (Cx[i] > u[i]) u[i] = Cx[i], changed = true;
@@ -1282,8 +1316,29 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   const bool contacts = s.has_contacts() && F0 != nullptr && F1 != nullptr;
   auto guess = [this](std::size_t i) { return have_[i] ? &guesses_[i] : nullptr; };
   int worst = 0, solves = 0, iterations = 0;
+  // The step's terms in storage kept from step to step (per level where the sizes differ
+  // from level to level): once the sizes have been seen, the step allocates nothing.
+  struct Level {
+    Problem p;
+    Matrix Jk, Jw, V, E;  // E, e: the rows held below this level ([E; V^T])
+    Vector rk, sw, wr, c, e;
+    Solution solution;
+    std::string what;
+  };
+  struct Work {
+    std::vector<Level> levels;  // the task levels, then the regularization
+    Matrix I, Q, P, cost_matrix;
+    Vector lower, upper, l, u, x, tau, Cx, anchor, product, difference, raw;
+    Held held;
+  };
+  Work& work = local<Work>();
+  if (work.levels.size() < static_cast<std::size_t>(levels) + 1)
+    work.levels.resize(static_cast<std::size_t>(levels) + 1);
   // the bounds (TaskSpaceQP.bounds)
-  Vector lower(n), upper(n);
+  Vector& lower = work.lower;
+  Vector& upper = work.upper;
+  lower.resize(n);
+  upper.resize(n);
   for (Eigen::Index i = 0; i < n; ++i) {
     const double qi = std::isfinite(s.position_lower[i]) || std::isfinite(s.position_upper[i])
                           ? q[s.position_index[i]] : 0.0;
@@ -1293,14 +1348,17 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   const Vector& tl = s.torque_lower;
   const Vector& tu = s.torque_upper;
   // torque_rows
-  Vector l = tl - h, u = tu - h;
+  Vector& l = work.l;
+  Vector& u = work.u;
+  l = tl - h;
+  u = tu - h;
   // _joint_level: feasible_point, else relax_bounds and hold_bounds
-  Held held;
+  Held& held = work.held;
   held.E.resize(0, n);
   held.e.resize(0);
   held.relaxed.assign(n, 0);
-  Vector x;
-  out.bound_slack = Vector::Zero(n);
+  Vector& x = work.x;
+  out.bound_slack.setZero(n);
   // the contact rows (_contact_level, _joint_level_with_contacts)
   Matrix R, C_rows;
   Vector contact_lower, contact_upper;
@@ -1387,9 +1445,13 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     }
   }
   bool found = contacts;
+  Vector& tau = work.tau;
   for (int c = 0; c < 2 && !found; ++c) {
-    x = (c == 0 ? Vector(Vector::Zero(n)) : hint_).cwiseMax(lower).cwiseMin(upper);
-    const Vector tau = H * x + h;
+    if (c == 0) x.setZero(n);
+    else x = hint_;
+    x = x.cwiseMax(lower).cwiseMin(upper);
+    tau.noalias() = H * x;
+    tau += h;
     found = ((tau.array() >= tl.array()) && (tau.array() <= tu.array())).all();
   }
   if (contacts) {  // held above
@@ -1435,57 +1497,61 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     held.e = held.E * x;  // unit rows: the violated coordinates of x
   }
   const Matrix& C = contacts ? C_rows : H;
-  widen(held, C, l, u, x);
+  widen(held, C, l, u, x, work.Cx);
   Rows& shared = shared_;  // reused from step to step (its storage, not its contents)
   shared.make(C, l, u, held.lower, held.upper);
-  struct Work {  // the levels' terms, reused from step to step (their storage)
-    Problem p;
-    Matrix I, Jk, Jw, V, Q, P, cost_matrix, E;
-    Vector rk, sw, c, anchor, e, product, difference;
-  };
-  Work& work = local<Work>();
-  Problem& p = work.p;
   Matrix& I = work.I;
   if (I.rows() != n) I = Matrix::Identity(n, n);
-  Solution& solution = solution_;  // its storage kept from level to level and step to step
+  // the rows held so far (qp_cascade.Held's E and e): the joint level's, then each level's
+  // own storage with its directions appended (hold_task)
+  const Matrix* E = &held.E;
+  const Vector* e = &held.e;
   for (int index = 0; index < levels; ++index) {
-    if (held.E.rows() >= n) break;
+    if (E->rows() >= n) break;
+    Level& level = work.levels[static_cast<std::size_t>(index)];
+    Problem& p = level.p;
+    Solution& solution = level.solution;
     // the level's rows (TaskSpaceQP.task_levels) and terms (level_terms)
     const auto& rows = s.level_rows[static_cast<std::size_t>(index)];
     const Vector& w = s.level_weights[static_cast<std::size_t>(index)];
     const Eigen::Index r = static_cast<Eigen::Index>(rows.size());
-    Matrix& Jk = work.Jk;
-    Vector& rk = work.rk;
+    Matrix& Jk = level.Jk;
+    Vector& rk = level.rk;
     Jk.resize(r, n);
     rk.resize(r);
     for (Eigen::Index i = 0; i < r; ++i) Jk.row(i) = J.row(rows[i]), rk[i] = target[rows[i]];
-    work.sw = w.cwiseSqrt();
-    Matrix& Jw = work.Jw;
-    Jw = work.sw.asDiagonal() * Jk;
-    Matrix& V = work.V;
-    task_directions(Jw, held.E, V, static_cast<std::size_t>(index));
-    const Matrix& Q = work.Q = Jw.transpose() * Jw;
-    const Vector& c = work.c = -(Jk.transpose() * w.cwiseProduct(rk));
+    level.sw = w.cwiseSqrt();
+    Matrix& Jw = level.Jw;
+    Jw = level.sw.asDiagonal() * Jk;
+    Matrix& V = level.V;
+    task_directions(Jw, *E, V, static_cast<std::size_t>(index));
+    Matrix& Q = work.Q;
+    Q.noalias() = Jw.transpose() * Jw;
+    Vector& c = level.c;
+    level.wr = w.cwiseProduct(rk);
+    c.noalias() = Jk.transpose() * level.wr;
+    c = -c;
     const double epsilon = REGULARIZATION * std::max(1.0, Jw.squaredNorm());
     Matrix& P = work.P;
-    P = I - V * V.transpose();
-    if (held.E.rows()) P -= held.E.transpose() * held.E;
+    P = I;
+    P.noalias() -= V * V.transpose();
+    if (E->rows()) P.noalias() -= E->transpose() * *E;
     work.cost_matrix = Q + epsilon * P;
     p.H = 0.5 * (work.cost_matrix + work.cost_matrix.transpose());
-    p.A = held.E;
-    p.b = held.e;
+    p.A = *E;
+    p.b = *e;
     // solve_task_level: proximal steps
     Vector& anchor = work.anchor;
     anchor = x;
     double cost = INF;
-    const double constant = 0.5 * rk.dot(w.cwiseProduct(rk));
+    const double constant = 0.5 * rk.dot(level.wr);
     const ActiveSet* g = guess(1 + index);
-    const std::string what = "task level " + std::to_string(index);
+    if (level.what.empty()) level.what = "task level " + std::to_string(index);
     for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
       ++solves;
       work.product.noalias() = P * anchor;
       p.g = c - epsilon * work.product;
-      solve(p, shared, g, anchor, what, solution);
+      solve(p, shared, g, anchor, level.what, solution);
       iterations += solution.iterations;
       x = solution.x;
       work.difference = x - anchor;
@@ -1505,28 +1571,33 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     next_have_[1 + index] = 1;
     // hold_task
     if (V.cols()) {
-      Matrix& E = work.E;
-      Vector& e = work.e;
-      E.resize(held.E.rows() + V.cols(), n);
-      E << held.E, V.transpose();
-      e.resize(E.rows());
-      e << held.e, V.transpose() * x;
-      held.E.swap(E);
-      held.e.swap(e);
+      const Eigen::Index held_rows = E->rows(), k = V.cols();
+      level.E.resize(held_rows + k, n);
+      level.E.topRows(held_rows) = *E;
+      level.E.bottomRows(k) = V.transpose();
+      level.e.resize(held_rows + k);
+      level.e.head(held_rows) = *e;
+      level.e.tail(k).noalias() = V.transpose() * x;
+      E = &level.E;
+      e = &level.e;
     }
-    if (widen(held, C, l, u, x)) shared.make(C, l, u, held.lower, held.upper);
+    if (widen(held, C, l, u, x, work.Cx)) shared.make(C, l, u, held.lower, held.upper);
   }
-  if (held.E.rows() < n) {  // regularization_problem
+  Solution& last = work.levels[static_cast<std::size_t>(levels)].solution;
+  if (E->rows() < n) {  // regularization_problem
+    static const std::string what = "regularization level";
+    Problem& p = work.levels[static_cast<std::size_t>(levels)].p;
     p.H = 0.5 * (H + H.transpose());
-    p.g = -(H * a0);
-    p.A = held.E;
-    p.b = held.e;
+    p.g.noalias() = H * a0;
+    p.g = -p.g;
+    p.A = *E;
+    p.b = *e;
     ++solves;
-    solve(p, shared, guess(1 + levels), x, "regularization level", solution);
-    iterations += solution.iterations;
-    worst = std::max(worst, solution.path);
-    x = solution.x;
-    next_[1 + levels] = solution.active;
+    solve(p, shared, guess(1 + levels), x, what, last);
+    iterations += last.iterations;
+    worst = std::max(worst, last.path);
+    x = last.x;
+    next_[1 + levels] = last.active;
     next_have_[1 + levels] = 1;
   }
   // the record (_record)
@@ -1542,9 +1613,13 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     }
     out.residuals[index] = std::sqrt(sum);
   }
-  const Vector raw = H * x + h;
+  Vector& raw = work.raw;
+  raw.noalias() = H * x;
+  raw += h;
   out.tau = raw.cwiseMax(tl).cwiseMin(tu);
-  out.clipped = abs_max(out.tau - raw);
+  out.clipped = 0.0;
+  for (Eigen::Index i = 0; i < n; ++i)
+    out.clipped = std::max(out.clipped, std::abs(out.tau[i] - raw[i]));
   out.active_torque.assign(n, 0);
   out.active_joint.assign(n, 0);
   for (Eigen::Index i = 0; i < n; ++i) {

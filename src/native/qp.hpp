@@ -129,7 +129,6 @@ class Cascade {
   std::vector<char> have_, next_have_;
   Vector hint_;
   Rows shared_;  // the levels' rows [C; I], its storage kept from step to step
-  Solution solution_;  // the levels' last solution, likewise
 };
 
 }  // namespace wmm_native::qp
