@@ -1097,12 +1097,76 @@ struct Held {
   std::vector<char> relaxed;
 };
 
+// The thin Q (n x r) of the Householder QR of M (n x r, n >= r, overwritten) when every
+// singular value of M certainly exceeds `threshold`; false otherwise (Q then undefined).
+// Householder QR is backward stable: M + D = Q R with |D| of the order of the rounding of
+// |M|, so sigma_min(M) >= sigma_min(R) - |D|, and sigma_min(R) >= 1 / |R^-1|_F. The bound is
+// asked to exceed the threshold four times: then any backward stable SVD's singular values
+// (qp_cascade's LAPACK, the fallback's Jacobi) exceed it too, and count all r directions.
+bool certified_directions(Matrix& M, double threshold, Matrix& Q, Vector& tau, Matrix& inverse) {
+  const Eigen::Index n = M.rows(), r = M.cols();
+  tau.resize(r);
+  double* m = M.data();
+  for (Eigen::Index j = 0; j < r; ++j) {  // the reflector I - tau v v^T of column j
+    double* v = m + j * n;
+    double squares = 0.0;
+    for (Eigen::Index i = j; i < n; ++i) squares += v[i] * v[i];
+    const double norm = std::sqrt(squares);
+    if (!(norm > 0.0) || !std::isfinite(norm)) return false;
+    const double alpha = v[j] >= 0.0 ? -norm : norm;  // R_jj
+    const double head = v[j] - alpha;  // v = (head, v[j+1:]) with v_j scaled to 1 below
+    for (Eigen::Index i = j + 1; i < n; ++i) v[i] /= head;
+    tau[j] = -head / alpha;  // (alpha - v_j) / alpha
+    v[j] = alpha;            // R_jj in place; the reflector's v_j = 1 is implicit
+    for (Eigen::Index c = j + 1; c < r; ++c) {
+      double* column = m + c * n;
+      double t = column[j];
+      for (Eigen::Index i = j + 1; i < n; ++i) t += v[i] * column[i];
+      t *= tau[j];
+      column[j] -= t;
+      for (Eigen::Index i = j + 1; i < n; ++i) column[i] -= v[i] * t;
+    }
+  }
+  // sigma_min(R) >= 1 / |R^-1|_F: R^-1 by columns (upper triangular)
+  inverse.setZero(r, r);
+  double squares = 0.0;
+  for (Eigen::Index c = 0; c < r; ++c) {
+    for (Eigen::Index i = c; i >= 0; --i) {
+      double t = i == c ? 1.0 : 0.0;
+      for (Eigen::Index k = i + 1; k <= c; ++k) t -= M(i, k) * inverse(k, c);
+      inverse(i, c) = t / M(i, i);
+      squares += inverse(i, c) * inverse(i, c);
+    }
+  }
+  if (!(1.0 / std::sqrt(squares) > 4.0 * threshold)) return false;
+  // Q = H_0 ... H_{r-1} [I; 0]
+  Q.setZero(n, r);
+  for (Eigen::Index c = 0; c < r; ++c) Q(c, c) = 1.0;
+  for (Eigen::Index j = r - 1; j >= 0; --j) {
+    const double* v = m + j * n;
+    for (Eigen::Index c = j; c < r; ++c) {
+      double* column = Q.data() + c * n;
+      double t = column[j];
+      for (Eigen::Index i = j + 1; i < n; ++i) t += v[i] * column[i];
+      t *= tau[j];
+      column[j] -= t;
+      for (Eigen::Index i = j + 1; i < n; ++i) column[i] -= v[i] * t;
+    }
+  }
+  return true;
+}
+
 // qp_cascade.task_directions: an orthonormal basis (n x r') of the task's directions
-// outside row(E).
-// `level` picks the SVD whose storage is kept (a level's shape is the same from step to step).
+// outside row(E), the right singular vectors of the projected rows whose singular values
+// exceed RANK_TOLERANCE |Jw|_F. When every one certainly does (the usual case), they span
+// the projected rows' whole row space, and the Q of a Householder QR is such a basis (the
+// same rank, the same space: a basis rotated in it, which the levels below do not see);
+// else the SVD's. `level` picks the storage kept (a level's shape is the same from step to
+// step).
 void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V, std::size_t level) {
-  struct Level {  // per level, the SVD's storage kept from call to call
-    Matrix projected, JE;
+  struct Level {  // per level, the storage kept from call to call
+    Matrix projected, JE, transposed, inverse;
+    Vector tau;
     Eigen::JacobiSVD<Matrix> svd;
   };
   struct Workspace {
@@ -1111,14 +1175,19 @@ void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V, std::size_t l
   Workspace& w = local<Workspace>();
   if (w.levels.size() <= level) w.levels.resize(level + 1);
   Level& at = w.levels[level];
-  Eigen::JacobiSVD<Matrix>& svd = at.svd;
   at.projected = Jw;
   if (E.rows()) {
     at.JE.noalias() = Jw * E.transpose();
     at.projected.noalias() -= at.JE * E;
   }
-  svd.compute(at.projected, Eigen::ComputeThinV);
   const double scale = std::max(Jw.norm(), std::numeric_limits<double>::min());
+  if (at.projected.rows() && at.projected.rows() <= at.projected.cols()) {
+    at.transposed = at.projected.transpose();
+    if (certified_directions(at.transposed, RANK_TOLERANCE * scale, V, at.tau, at.inverse))
+      return;
+  }
+  Eigen::JacobiSVD<Matrix>& svd = at.svd;
+  svd.compute(at.projected, Eigen::ComputeThinV);
   const Vector& s = svd.singularValues();
   Eigen::Index k = 0;
   while (k < s.size() && s[k] > RANK_TOLERANCE * scale) ++k;
