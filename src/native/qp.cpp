@@ -146,60 +146,122 @@ void Rows::make(const Matrix& C, const Vector& l, const Vector& u, const Vector&
 }
 
 // --------------------------------------------------------------------------- the check
-// G x and G^T z for the rows [C; I] (Rows::make puts the identity under C): the identity's
-// part is x itself, z's last n entries themselves.
+// The products of the check and the corrections on plain loops (Eigen's products cost more
+// than their flops at these sizes).
+
+// out = M x (M column-major, rows x cols): by columns, each entry's products in the columns'
+// order.
+void times(const Matrix& M, const double* __restrict x, double* __restrict out) {
+  const Eigen::Index rows = M.rows(), cols = M.cols();
+  const double* a = M.data();
+  for (Eigen::Index i = 0; i < rows; ++i) out[i] = 0.0;
+  for (Eigen::Index j = 0; j < cols; ++j) {
+    const double xj = x[j];
+    const double* __restrict column = a + j * rows;
+    for (Eigen::Index i = 0; i < rows; ++i) out[i] += column[i] * xj;
+  }
+}
+
+// G x for the rows [C; I] (Rows::make puts the identity under C): C x, then x itself.
 void rows_times(const Rows& r, const Vector& x, Vector& out) {
-  const Eigen::Index n = r.G.cols(), m = r.size() - n;
-  out.resize(r.size());
-  out.head(m).noalias() = r.G.topRows(m) * x;
-  out.tail(n) = x;
+  const Eigen::Index n = r.G.cols(), stride = r.size(), m = stride - n;
+  out.resize(stride);
+  double* __restrict o = out.data();
+  const double* G = r.G.data();
+  for (Eigen::Index i = 0; i < m; ++i) o[i] = 0.0;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const double xj = x[j];
+    const double* __restrict column = G + j * stride;
+    for (Eigen::Index i = 0; i < m; ++i) o[i] += column[i] * xj;
+  }
+  for (Eigen::Index j = 0; j < n; ++j) o[m + j] = x[j];
 }
 
+// G^T z: C^T z's entries summed over the rows in their order, the rows whose multiplier is
+// zero left out (their terms are zeros), then z's last n entries added.
 void rows_transpose_times(const Rows& r, const Vector& z, Vector& out) {
-  const Eigen::Index n = r.G.cols(), m = r.size() - n;
-  out.noalias() = r.G.topRows(m).transpose() * z.head(m);
-  out += z.tail(n);
+  const Eigen::Index n = r.G.cols(), stride = r.size(), m = stride - n;
+  out.resize(n);
+  double* __restrict o = out.data();
+  const double* G = r.G.data();
+  for (Eigen::Index j = 0; j < n; ++j) o[j] = 0.0;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const double zi = z[i];
+    if (zi == 0.0) continue;
+    for (Eigen::Index j = 0; j < n; ++j) o[j] += G[i + j * stride] * zi;
+  }
+  for (Eigen::Index j = 0; j < n; ++j) o[j] += z[m + j];
 }
 
+// qp_solver.kkt_residuals' worst (INF for NaN). `Gx`, when given, is G x already computed
+// (bit for bit rows_times(r, x)).
 double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
-                 const Vector& z) {
+                 const Vector& z, const Vector* known_Gx = nullptr) {
   if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
   struct Workspace {
     Vector Hx, Gx, Gz, gradient, Ay;
   };
   Workspace& w = local<Workspace>();
-  auto& Hx = w.Hx;
-  auto& Gx = w.Gx;
-  auto& Gz = w.Gz;
-  auto& gradient = w.gradient;
-  auto& Ay = w.Ay;
-  Hx.noalias() = p.H * x;
-  rows_times(r, x, Gx);
+  const Eigen::Index n = x.size(), np = p.b.size();
+  Vector& Hx = w.Hx;
+  Vector& Gz = w.Gz;
+  Vector& gradient = w.gradient;
+  Hx.resize(n);
+  gradient.resize(n);
+  times(p.H, x.data(), Hx.data());
+  if (known_Gx == nullptr) rows_times(r, x, w.Gx);
+  const Vector& Gx = known_Gx != nullptr ? *known_Gx : w.Gx;
   rows_transpose_times(r, z, Gz);
-  gradient = Hx + p.g + Gz;
-  double scale = 1.0 + std::max({abs_max(p.g), abs_max(Hx), abs_max(Gz)});
-  double worst = 0.0;
-  if (p.b.size()) {
-    Ay.noalias() = p.A.transpose() * y;
-    gradient += Ay;
-    scale = std::max(scale, 1.0 + abs_max(Ay));
-    double equality = 0.0;  // max |A x - b|
-    for (Eigen::Index j = 0; j < p.b.size(); ++j)
-      equality = std::max(equality, std::abs(p.A.row(j).dot(x) - p.b[j]));
-    worst = equality / (1.0 + abs_max(p.b));
+  double scale_terms = 0.0;  // max(|g|, |H x|, |G^T z|)
+  for (Eigen::Index j = 0; j < n; ++j) {
+    gradient[j] = Hx[j] + p.g[j] + Gz[j];
+    scale_terms = std::max({scale_terms, std::abs(p.g[j]), std::abs(Hx[j]), std::abs(Gz[j])});
   }
-  worst = std::max(worst, abs_max(gradient) / scale);
+  double scale = 1.0 + scale_terms;
+  double worst = 0.0;
+  if (np) {
+    Vector& Ay = w.Ay;  // A^T y: A's columns' dot products with y
+    Ay.resize(n);
+    const double* A = p.A.data();
+    double largest = 0.0;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      double t = 0.0;
+      for (Eigen::Index k = 0; k < np; ++k) t += A[k + j * np] * y[k];
+      Ay[j] = t;
+      gradient[j] += t;
+      largest = std::max(largest, std::abs(t));
+    }
+    scale = std::max(scale, 1.0 + largest);
+    double equality = 0.0, b_max = 0.0;  // max |A x - b|, max |b|
+    for (Eigen::Index k = 0; k < np; ++k) {
+      double t = 0.0;
+      for (Eigen::Index j = 0; j < n; ++j) t += A[k + j * np] * x[j];
+      equality = std::max(equality, std::abs(t - p.b[k]));
+      b_max = std::max(b_max, std::abs(p.b[k]));
+    }
+    worst = equality / (1.0 + b_max);
+  }
+  double gradient_max = 0.0;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    if (std::isnan(gradient[j])) return INF;
+    gradient_max = std::max(gradient_max, std::abs(gradient[j]));
+  }
+  worst = std::max(worst, gradient_max / scale);
   const double z_max = 1.0 + abs_max(z);
   for (Eigen::Index i = 0; i < r.size(); ++i) {
     const double over = r.has_hi[i] ? Gx[i] - r.hi0[i] : 0.0;
     const double under = r.has_lo[i] ? r.lo0[i] - Gx[i] : 0.0;
-    const double up = std::max(z[i], 0.0), down = up - z[i];
-    worst = std::max({worst, over * r.hi_scale[i], under * r.lo_scale[i],
-                      std::max(r.has_hi[i] ? 0.0 : up, r.has_lo[i] ? 0.0 : down) / z_max,
+    double row = std::max(over * r.hi_scale[i], under * r.lo_scale[i]);
+    if (z[i] != 0.0 || !std::isfinite(row)) {  // with z_i = 0 the sign and gap terms are 0
+      const double up = std::max(z[i], 0.0), down = up - z[i];
+      row = std::max({row, std::max(r.has_hi[i] ? 0.0 : up, r.has_lo[i] ? 0.0 : down) / z_max,
                       std::max(up * std::abs(over) * r.hi_scale[i],
                                down * std::abs(under) * r.lo_scale[i]) /
                           (1.0 + std::abs(z[i]))});
+    }
+    if (std::isnan(row)) return INF;
+    worst = std::max(worst, row);
   }
   return std::isnan(worst) ? INF : worst;
 }
@@ -564,9 +626,10 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   return true;
 }
 
-// qp_solver._correction: false when `active` is right, else the next active set in `next`.
+// qp_solver._correction: false when `active` is right (then Gx is G x), else the next active
+// set in `next`.
 bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const Vector& z,
-                ActiveSet& next) {
+                ActiveSet& next, Vector& Gx) {
   const double z_scale = 1.0 + abs_max(z);
   double worst = -INF;
   Eigen::Index at = 0;
@@ -583,10 +646,6 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
     next[at] = 0;
     return true;
   }
-  struct Workspace {
-    Vector Gx;
-  };
-  Vector& Gx = local<Workspace>().Gx;
   rows_times(r, x, Gx);
   double violation = -INF;
   bool upper = false;
@@ -829,9 +888,9 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   memo.valid = true;
 }
 
-// qp_solver.refine
+// qp_solver.refine; on success Gx is G x (for the KKT check).
 bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, Vector& y,
-            Vector& z, ActiveSet& out, const Vector* hint = nullptr) {
+            Vector& z, ActiveSet& out, Vector& Gx, const Vector* hint = nullptr) {
   struct Workspace {  // reused from call to call (refine is never nested)
     Vector weight, g, projection;
     ActiveSet active, next;
@@ -849,7 +908,7 @@ bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, 
   for (int c = 0; c <= MAX_CORRECTIONS; ++c) {
     if (!known) independent(p, r, active, weight, &certificate);
     if (!solve_active_set(p, r, active, x, y, z)) return false;
-    if (!correction(r, active, x, z, next)) {
+    if (!correction(r, active, x, z, next, Gx)) {
       out = active;
       return true;
     }
@@ -1000,20 +1059,24 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
   struct Workspace {
     ActiveSet start;  // read from `guess` before `s` is written (it may be s.active)
     Vector weight;    // the primal active-set method's: zero
+    Vector Gx;        // G x at a refined answer
   };
-  ActiveSet& start = local<Workspace>().start;
+  Workspace& w = local<Workspace>();
+  ActiveSet& start = w.start;
+  Vector& Gx = w.Gx;
   start.assign(static_cast<std::size_t>(r.size()), 0);
   if (guess != nullptr && static_cast<Eigen::Index>(guess->size()) == r.size())
     for (Eigen::Index i = 0; i < r.size(); ++i)  // a bound that has become infinite is free
       start[i] = ((*guess)[i] > 0 && r.has_hi[i]) ? 1 : ((*guess)[i] < 0 && r.has_lo[i]) ? -1 : 0;
-  if (refine(p, r, start, s.x, s.y, s.z, s.active) && kkt_satisfied(p, r, s.x, s.y, s.z)) {
+  if (refine(p, r, start, s.x, s.y, s.z, s.active, Gx) &&
+      kkt_worst(p, r, s.x, s.y, s.z, &Gx) <= TOLERANCE) {
     s.path = GUESSED;
     return;
   }
   // qp_solver.solve's second path: the primal active-set method from the feasible x0, the
   // rows in their order
   {
-    Vector& weight = local<Workspace>().weight;
+    Vector& weight = w.weight;
     weight.setZero(r.size());
     if (primal_active_set(p, r, x0, weight, s.x, s.y, s.z, s.active) &&
         kkt_satisfied(p, r, s.x, s.y, s.z)) {
@@ -1035,8 +1098,8 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
     status = proxqp_solve(p, r, warm ? &x0 : nullptr, warm ? PROXQP_EPS_WARM : PROXQP_EPS_COLD,
                           x, y, z, iterations);
     s.iterations = iterations;
-    if (refine(p, r, support(r, z), s.x, s.y, s.z, s.active, &z) &&
-        kkt_satisfied(p, r, s.x, s.y, s.z)) {
+    if (refine(p, r, support(r, z), s.x, s.y, s.z, s.active, Gx, &z) &&
+        kkt_worst(p, r, s.x, s.y, s.z, &Gx) <= TOLERANCE) {
       s.path = path;
       return;
     }
