@@ -341,25 +341,38 @@ bool same(const A& a, const B& b) {
                       sizeof(double) * static_cast<std::size_t>(a.size())) == 0);
 }
 
-// The solution of K w = rhs when K is the factored matrix F (LU factors lu, perm) with one
-// unknown more or less: a general held row added or released (the rows' lists differ by one
-// entry), or a box row (a coordinate fixed at `value` or freed; the same general rows), the
-// same equalities, every other entry of K equal to F's. The bordered system is solved on
-// F's factors: an unknown added is F's border, one removed is held at its value (0 for a
-// multiplier) by a border that frees its equation. False when it does not apply or a
-// border's pivot is zero.
+// A KKT matrix K that is the factored matrix F (LU factors lu, perm) with one unknown more
+// or less: a general held row added or released (the rows' lists differ by one entry), or a
+// box row (a coordinate fixed at its value or freed; the same general rows), the same
+// equalities, every other entry of K equal to F's. Its systems are solved on F's factors:
+// an unknown added is F's border, one removed is held at its value (0 for a multiplier) by
+// a border that frees its equation. What a solve needs beyond the right-hand side depends
+// on K and F alone (kept while both are: a level's proximal steps on a corrected active set
+// repeat it).
+struct Border {
+  bool valid = false;
+  bool added = false;        // K has one unknown more than F
+  Eigen::Index q = -1;       // the unknown added (K's) or removed (F's)
+  Eigen::Index changed = -1;  // the coordinate fixed (a box row added), else -1
+  Vector u, c;               // added: K's column q without q, F^-1 u; removed: F^-1 e_q
+  double pivot = 0.0;        // added: K(q, q) - u^T F^-1 u; removed: (F^-1)_qq
+  std::vector<Eigen::Index> rows;  // K's held general rows and fixed coordinates
+  std::vector<char> fixed;
+};
+
+// The border of K on F (see Border); false when it does not apply or its pivot is zero.
 using MatrixRef = Eigen::Ref<const Matrix>;
-bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const MatrixRef& lu,
-              const std::vector<Eigen::Index>& perm, const std::vector<Eigen::Index>& rows,
-              const std::vector<char>& fixed, const Vector& value, Eigen::Index np,
-              Eigen::Index nu, const std::vector<Eigen::Index>& base_rows,
-              const std::vector<char>& base_fixed, Eigen::Index base_np, Vector& solution) {
+bool prepare_border(const MatrixRef& K, const MatrixRef& F, const MatrixRef& lu,
+                    const std::vector<Eigen::Index>& perm, const std::vector<Eigen::Index>& rows,
+                    const std::vector<char>& fixed, Eigen::Index np, Eigen::Index nu,
+                    const std::vector<Eigen::Index>& base_rows,
+                    const std::vector<char>& base_fixed, Eigen::Index base_np, Border& border) {
+  border.valid = false;
   const Eigen::Index N = K.rows(), M = F.rows();
   if (!F.size()) return false;
   if (np != base_np || std::abs(N - M) != 1) return false;
   const bool added = N == M + 1;
-  Eigen::Index q = -1;
-  double held_at = 0.0;  // a removed unknown's value
+  Eigen::Index q = -1, changed = -1;
   if (fixed == base_fixed) {
     const std::vector<Eigen::Index>& longer = added ? rows : base_rows;
     const std::vector<Eigen::Index>& shorter = added ? base_rows : rows;
@@ -371,7 +384,7 @@ bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const M
     q = nu + np + static_cast<Eigen::Index>(at);
   } else {
     if (rows != base_rows || fixed.size() != base_fixed.size()) return false;
-    Eigen::Index changed = -1, before = 0;  // before: the free coordinates ahead of it
+    Eigen::Index before = 0;  // the free coordinates ahead of the changed one
     for (std::size_t c = 0; c < fixed.size(); ++c) {
       if (fixed[c] != base_fixed[c]) {
         if (changed >= 0) return false;
@@ -383,7 +396,7 @@ bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const M
     }
     // freed: an unknown added (K has one more); fixed: one removed, held at its value
     if (changed < 0 || added != !fixed[static_cast<std::size_t>(changed)]) return false;
-    if (!added) held_at = value[changed];
+    if (added) changed = -1;
   }
   // the larger matrix without row and column q is the smaller one
   const MatrixRef& big = added ? K : F;
@@ -396,44 +409,55 @@ bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const M
         std::memcmp(s + q, l + q + 1, sizeof(double) * static_cast<std::size_t>(S - q)) != 0)
       return false;
   }
-  struct Workspace {
-    Vector a, c, u;
-  };
-  Workspace& w = local<Workspace>();
-  Vector& a = w.a;
-  Vector& c = w.c;
-  Vector& u = w.u;
-  reserve(a, M);
+  Vector& c = border.c;
+  Vector& u = border.u;
   reserve(c, M);
   if (added) {  // F w + u mu = r, u^T w + d mu = beta
-    for (Eigen::Index i = 0; i < M; ++i) {
-      const Eigen::Index from = i < q ? i : i + 1;
-      a[i] = rhs[from];
-      c[i] = K(from, q);
-    }
+    for (Eigen::Index i = 0; i < M; ++i) c[i] = K(i < q ? i : i + 1, q);
     u = c;
-    lu_solve(lu, perm, a);
     lu_solve(lu, perm, c);
-    const double pivot = K(q, q) - u.head(M).dot(c.head(M));
-    if (!(pivot != 0.0) || !std::isfinite(pivot)) return false;
-    const double mu = (rhs[q] - u.head(M).dot(a.head(M))) / pivot;
-    reserve(solution, N);
-    for (Eigen::Index i = 0; i < M; ++i) solution[i < q ? i : i + 1] = a[i] - mu * c[i];
-    solution[q] = mu;
-  } else {  // F w + e_q mu = r, w_q = held_at (r: rhs with F's column q times it put back)
-    for (Eigen::Index i = 0; i < M; ++i)
-      a[i] = i == q ? 0.0 : rhs[i < q ? i : i - 1] + F(i, q) * held_at;
+    border.pivot = K(q, q) - u.head(M).dot(c.head(M));
+  } else {  // F w + e_q mu = r, w_q = its value
     c.head(M).setZero();
     c[q] = 1.0;
-    lu_solve(lu, perm, a);
     lu_solve(lu, perm, c);
-    if (!(c[q] != 0.0) || !std::isfinite(c[q])) return false;
-    const double mu = (a[q] - held_at) / c[q];
-    reserve(solution, N);
+    border.pivot = c[q];
+  }
+  if (!(border.pivot != 0.0) || !std::isfinite(border.pivot)) return false;
+  border.added = added;
+  border.q = q;
+  border.changed = changed;
+  border.rows = rows;
+  border.fixed = fixed;
+  border.valid = true;
+  return true;
+}
+
+// The solution (N entries) of K w = rhs on a prepared border (value: the fixed coordinates'
+// values; a removed unknown's rhs column put back at it).
+void solve_border(const Border& border, const Vector& rhs, const MatrixRef& F,
+                  const MatrixRef& lu, const std::vector<Eigen::Index>& perm,
+                  const Vector& value, Vector& a, Vector& solution) {
+  const Eigen::Index M = F.rows(), q = border.q;
+  const Vector& c = border.c;
+  reserve(a, M);
+  if (border.added) {
+    for (Eigen::Index i = 0; i < M; ++i) a[i] = rhs[i < q ? i : i + 1];
+    lu_solve(lu, perm, a);
+    const double mu = (rhs[q] - border.u.head(M).dot(a.head(M))) / border.pivot;
+    reserve(solution, M + 1);
+    for (Eigen::Index i = 0; i < M; ++i) solution[i < q ? i : i + 1] = a[i] - mu * c[i];
+    solution[q] = mu;
+  } else {
+    const double held_at = border.changed >= 0 ? value[border.changed] : 0.0;
+    for (Eigen::Index i = 0; i < M; ++i)
+      a[i] = i == q ? 0.0 : rhs[i < q ? i : i - 1] + F(i, q) * held_at;
+    lu_solve(lu, perm, a);
+    const double mu = (a[q] - held_at) / border.pivot;
+    reserve(solution, M - 1);
     for (Eigen::Index i = 0; i < M; ++i)
       if (i != q) solution[i < q ? i : i - 1] = a[i] - mu * c[i];
   }
-  return true;
 }
 
 // An N x N matrix in storage that only grows (a KKT matrix changes size with its active set:
@@ -470,7 +494,8 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   const Eigen::Index n = p.H.rows(), np = p.A.rows(), m = r.size() - n;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
   struct Workspace {
-    std::vector<Eigen::Index> rows, free, slot;  // slot: a coordinate's unknown
+    std::vector<Eigen::Index> rows, free, slot, held_at;  // slot: a coordinate's unknown,
+                                                        // held_at: the fixed coordinates
     std::vector<char> fixed;
     Square K_storage;
     Vector rhs, solution, value;
@@ -479,11 +504,15 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
     std::vector<Eigen::Index> base_rows;  // the factored matrix's rows, fixed coordinates
     std::vector<char> base_fixed;         // and equalities
     Eigen::Index base_np = -1;
+    Copy base_H, base_A, base_G;  // the H, A and G it was built from
+    Border border;                // the last border on it, while valid
+    Vector a;
   };
   Workspace& w = local<Workspace>();
   auto& rows = w.rows;
   auto& free = w.free;
   auto& slot = w.slot;
+  auto& held_at = w.held_at;
   auto& fixed = w.fixed;
   auto& rhs = w.rhs;
   auto& solution = w.solution;
@@ -494,6 +523,7 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   auto& base_rows = w.base_rows;
   auto& base_fixed = w.base_fixed;
   auto& base_np = w.base_np;
+  Border& border = w.border;
   rows.clear();
   free.clear();
   fixed.assign(static_cast<std::size_t>(n), 0);
@@ -506,71 +536,102 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
       value[i - m] = active[i] > 0 ? r.hi[i] : r.lo[i];
     }
   slot.assign(static_cast<std::size_t>(n), -1);
+  held_at.clear();
   for (Eigen::Index c = 0; c < n; ++c)
     if (!fixed[static_cast<std::size_t>(c)]) {
       slot[static_cast<std::size_t>(c)] = static_cast<Eigen::Index>(free.size());
       free.push_back(c);
+    } else {
+      held_at.push_back(c);
     }
   const Eigen::Index nu = static_cast<Eigen::Index>(free.size());
   const Eigen::Index ko = static_cast<Eigen::Index>(rows.size()), N = nu + np + ko;
-  // the reduced KKT matrix and its right-hand side, the fixed coordinates moved over
-  Eigen::Map<Matrix> K = w.K_storage.resize(N);
+  // the reduced KKT system's right-hand side, the fixed coordinates moved over
   reserve(rhs, N);
-  const double* H = p.H.data();
-  for (Eigen::Index b = 0; b < nu; ++b) {
-    const Eigen::Index cb = free[static_cast<std::size_t>(b)];
-    const double* Hc = H + cb * n;
-    double* Kc = K.data() + b * N;
-    for (Eigen::Index a = 0; a < nu; ++a) Kc[a] = Hc[free[static_cast<std::size_t>(a)]];
-  }
   for (Eigen::Index a = 0; a < nu; ++a) {
     const Eigen::Index ca = free[static_cast<std::size_t>(a)];
     double t = -p.g[ca];
-    for (Eigen::Index c = 0; c < n; ++c)
-      if (fixed[static_cast<std::size_t>(c)]) t -= p.H(ca, c) * value[c];
+    for (const Eigen::Index c : held_at) t -= p.H(ca, c) * value[c];
     rhs[a] = t;
   }
-  auto constraint = [&](Eigen::Index j, auto&& coefficient, double bound) {
-    // row nu + j and column nu + j of K: one held row (coefficient(c) its entries)
-    double t = bound;
-    for (Eigen::Index c = 0; c < n; ++c) {
-      const double v = coefficient(c);
-      const Eigen::Index a = slot[static_cast<std::size_t>(c)];
-      if (a >= 0) K(nu + j, a) = v, K(a, nu + j) = v;
-      else t -= v * value[c];
-    }
+  auto moved = [&](Eigen::Index j, auto&& coefficient, double bound) {
+    double t = bound;  // one held row's bound, its fixed coordinates' terms moved over
+    for (const Eigen::Index c : held_at) t -= coefficient(c) * value[c];
     rhs[nu + j] = t;
   };
   for (Eigen::Index j = 0; j < np; ++j)
-    constraint(j, [&](Eigen::Index c) { return p.A(j, c); }, p.b[j]);
+    moved(j, [&](Eigen::Index c) { return p.A(j, c); }, p.b[j]);
   for (Eigen::Index j = 0; j < ko; ++j) {
     const Eigen::Index i = rows[static_cast<std::size_t>(j)];
-    constraint(np + j, [&](Eigen::Index c) { return r.G(i, c); },
-               active[i] > 0 ? r.hi[i] : r.lo[i]);
+    moved(np + j, [&](Eigen::Index c) { return r.G(i, c); }, active[i] > 0 ? r.hi[i] : r.lo[i]);
   }
-  K.bottomRightCorner(np + ko, np + ko).setZero();
-  // The same KKT matrix as the last factored one (a level's proximal steps on an unchanged
-  // active set change only g): its LU is reused, the same factors, so the same solution.
-  // The factored one with one held row more or less (a correction): the bordered system is
-  // solved on its LU (two solves, not a factorization). Else K is factored.
-  bool solved = false;
-  if (!same(K, factored.map())) {
-    if (bordered(K, rhs, factored.map(), lu.map(), perm, rows, fixed, value, np, nu,
-                 base_rows, base_fixed, base_np, solution)) {
+  // The KKT matrix is a function of H, A, G and the held rows alone. The same as the last
+  // factored one (a level's proximal steps on an unchanged active set change only g): its LU
+  // is reused, the same factors, so the same solution; known without building it when H, A
+  // and G are those it was built from and the same rows are held. The factored one with one
+  // unknown more or less (a correction): its border is solved on that LU (two solves, not a
+  // factorization; one once the border is known, while H, A and G are the factored
+  // matrix's). Else K is factored.
+  const bool inputs = factored.n && w.base_H.equals(p.H) && w.base_A.equals(p.A) &&
+                      w.base_G.equals(r.G);
+  bool solved = false, reuse = false;
+  if (inputs && np == base_np && rows == base_rows && fixed == base_fixed) {
+    reuse = true;
+  } else if (inputs && border.valid && rows == border.rows && fixed == border.fixed) {
+    solve_border(border, rhs, factored.map(), lu.map(), perm, value, w.a, solution);
+    solved = true;
+  } else {
+    // the reduced KKT matrix
+    Eigen::Map<Matrix> K = w.K_storage.resize(N);
+    const double* H = p.H.data();
+    for (Eigen::Index b = 0; b < nu; ++b) {
+      const Eigen::Index cb = free[static_cast<std::size_t>(b)];
+      const double* Hc = H + cb * n;
+      double* Kc = K.data() + b * N;
+      for (Eigen::Index a = 0; a < nu; ++a) Kc[a] = Hc[free[static_cast<std::size_t>(a)]];
+    }
+    auto constraint = [&](Eigen::Index j, auto&& coefficient) {
+      // row nu + j and column nu + j of K: one held row (coefficient(c) its entries)
+      for (Eigen::Index c = 0; c < n; ++c) {
+        const Eigen::Index a = slot[static_cast<std::size_t>(c)];
+        if (a >= 0) {
+          const double v = coefficient(c);
+          K(nu + j, a) = v, K(a, nu + j) = v;
+        }
+      }
+    };
+    for (Eigen::Index j = 0; j < np; ++j)
+      constraint(j, [&](Eigen::Index c) { return p.A(j, c); });
+    for (Eigen::Index j = 0; j < ko; ++j) {
+      const Eigen::Index i = rows[static_cast<std::size_t>(j)];
+      constraint(np + j, [&](Eigen::Index c) { return r.G(i, c); });
+    }
+    K.bottomRightCorner(np + ko, np + ko).setZero();
+    if (factored.n && same(K, factored.map())) {
+      reuse = true;
+    } else if (prepare_border(K, factored.map(), lu.map(), perm, rows, fixed, np, nu, base_rows,
+                              base_fixed, base_np, border)) {
+      solve_border(border, rhs, factored.map(), lu.map(), perm, value, w.a, solution);
       solved = true;
+      border.valid = inputs;  // kept for K only while it is built from the same H, A, G
     } else {
+      border.valid = false;
       lu.assign(K);
       if (lu_factor(lu.map(), perm)) {
         factored.assign(K);
         base_rows = rows;
         base_fixed = fixed;
         base_np = np;
+        w.base_H.assign(p.H);
+        w.base_A.assign(p.A);
+        w.base_G.assign(r.G);
+        reuse = true;
       } else {
         factored.resize(0);
       }
     }
   }
-  if (solved || factored.n) {
+  if (solved || reuse) {
     if (!solved) {
       reserve(solution, N);
       solution.head(N) = rhs.head(N);
@@ -584,8 +645,7 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
     for (Eigen::Index j = 0; j < ko; ++j)
       z[rows[static_cast<std::size_t>(j)]] = solution[nu + np + j];
     // the box rows' multipliers: H x + g + A^T y + G^T z = 0 on their coordinates
-    for (Eigen::Index c = 0; c < n; ++c) {
-      if (!fixed[static_cast<std::size_t>(c)]) continue;
+    for (const Eigen::Index c : held_at) {
       double t = p.g[c];
       for (Eigen::Index d = 0; d < n; ++d) t += p.H(c, d) * x[d];
       for (Eigen::Index j = 0; j < np; ++j) t += p.A(j, c) * y[j];
