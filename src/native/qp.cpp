@@ -32,6 +32,30 @@ constexpr double LOOSE_TOLERANCE = 1e-7;
 
 double abs_max(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
 
+// At least n entries (a workspace vector whose first n are used: it reallocates only to grow).
+void reserve(Vector& v, Eigen::Index n) {
+  if (v.size() < n) v.resize(n);
+}
+
+// A copy of a matrix in storage that only grows, to compare with (bit for bit) and copy to
+// without allocating once the sizes have been seen.
+struct Copy {
+  Eigen::Index rows = -1, cols = -1;  // none yet
+  std::vector<double> data;
+  bool equals(const Matrix& m) const {
+    return rows == m.rows() && cols == m.cols() &&
+           (m.size() == 0 || std::memcmp(data.data(), m.data(),
+                                         sizeof(double) * static_cast<std::size_t>(m.size())) == 0);
+  }
+  void assign(const Matrix& m) {
+    rows = m.rows(), cols = m.cols();
+    if (data.size() < static_cast<std::size_t>(m.size()))
+      data.resize(static_cast<std::size_t>(m.size()));
+    if (m.size())
+      std::memcpy(data.data(), m.data(), sizeof(double) * static_cast<std::size_t>(m.size()));
+  }
+};
+
 // A function's workspace, one per thread, reused from call to call. Looked up once per call
 // (not inlined): inlined, the compiler recomputes a thread_local's address (a call to
 // __tls_get_addr in a shared library) at every use rather than keep it in a register.
@@ -122,60 +146,122 @@ void Rows::make(const Matrix& C, const Vector& l, const Vector& u, const Vector&
 }
 
 // --------------------------------------------------------------------------- the check
-// G x and G^T z for the rows [C; I] (Rows::make puts the identity under C): the identity's
-// part is x itself, z's last n entries themselves.
+// The products of the check and the corrections on plain loops (Eigen's products cost more
+// than their flops at these sizes).
+
+// out = M x (M column-major, rows x cols): by columns, each entry's products in the columns'
+// order.
+void times(const Matrix& M, const double* __restrict x, double* __restrict out) {
+  const Eigen::Index rows = M.rows(), cols = M.cols();
+  const double* a = M.data();
+  for (Eigen::Index i = 0; i < rows; ++i) out[i] = 0.0;
+  for (Eigen::Index j = 0; j < cols; ++j) {
+    const double xj = x[j];
+    const double* __restrict column = a + j * rows;
+    for (Eigen::Index i = 0; i < rows; ++i) out[i] += column[i] * xj;
+  }
+}
+
+// G x for the rows [C; I] (Rows::make puts the identity under C): C x, then x itself.
 void rows_times(const Rows& r, const Vector& x, Vector& out) {
-  const Eigen::Index n = r.G.cols(), m = r.size() - n;
-  out.resize(r.size());
-  out.head(m).noalias() = r.G.topRows(m) * x;
-  out.tail(n) = x;
+  const Eigen::Index n = r.G.cols(), stride = r.size(), m = stride - n;
+  out.resize(stride);
+  double* __restrict o = out.data();
+  const double* G = r.G.data();
+  for (Eigen::Index i = 0; i < m; ++i) o[i] = 0.0;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const double xj = x[j];
+    const double* __restrict column = G + j * stride;
+    for (Eigen::Index i = 0; i < m; ++i) o[i] += column[i] * xj;
+  }
+  for (Eigen::Index j = 0; j < n; ++j) o[m + j] = x[j];
 }
 
+// G^T z: C^T z's entries summed over the rows in their order, the rows whose multiplier is
+// zero left out (their terms are zeros), then z's last n entries added.
 void rows_transpose_times(const Rows& r, const Vector& z, Vector& out) {
-  const Eigen::Index n = r.G.cols(), m = r.size() - n;
-  out.noalias() = r.G.topRows(m).transpose() * z.head(m);
-  out += z.tail(n);
+  const Eigen::Index n = r.G.cols(), stride = r.size(), m = stride - n;
+  out.resize(n);
+  double* __restrict o = out.data();
+  const double* G = r.G.data();
+  for (Eigen::Index j = 0; j < n; ++j) o[j] = 0.0;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const double zi = z[i];
+    if (zi == 0.0) continue;
+    for (Eigen::Index j = 0; j < n; ++j) o[j] += G[i + j * stride] * zi;
+  }
+  for (Eigen::Index j = 0; j < n; ++j) o[j] += z[m + j];
 }
 
+// qp_solver.kkt_residuals' worst (INF for NaN). `Gx`, when given, is G x already computed
+// (bit for bit rows_times(r, x)).
 double kkt_worst(const Problem& p, const Rows& r, const Vector& x, const Vector& y,
-                 const Vector& z) {
+                 const Vector& z, const Vector* known_Gx = nullptr) {
   if (!x.allFinite() || !y.allFinite() || !z.allFinite()) return INF;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
   struct Workspace {
-    Vector Hx, Gx, Gz, gradient, Ay, Ax;
+    Vector Hx, Gx, Gz, gradient, Ay;
   };
   Workspace& w = local<Workspace>();
-  auto& Hx = w.Hx;
-  auto& Gx = w.Gx;
-  auto& Gz = w.Gz;
-  auto& gradient = w.gradient;
-  auto& Ay = w.Ay;
-  auto& Ax = w.Ax;
-  Hx.noalias() = p.H * x;
-  rows_times(r, x, Gx);
+  const Eigen::Index n = x.size(), np = p.b.size();
+  Vector& Hx = w.Hx;
+  Vector& Gz = w.Gz;
+  Vector& gradient = w.gradient;
+  Hx.resize(n);
+  gradient.resize(n);
+  times(p.H, x.data(), Hx.data());
+  if (known_Gx == nullptr) rows_times(r, x, w.Gx);
+  const Vector& Gx = known_Gx != nullptr ? *known_Gx : w.Gx;
   rows_transpose_times(r, z, Gz);
-  gradient = Hx + p.g + Gz;
-  double scale = 1.0 + std::max({abs_max(p.g), abs_max(Hx), abs_max(Gz)});
-  double worst = 0.0;
-  if (p.b.size()) {
-    Ay.noalias() = p.A.transpose() * y;
-    gradient += Ay;
-    scale = std::max(scale, 1.0 + abs_max(Ay));
-    Ax.noalias() = p.A * x;
-    Ax -= p.b;
-    worst = abs_max(Ax) / (1.0 + abs_max(p.b));
+  double scale_terms = 0.0;  // max(|g|, |H x|, |G^T z|)
+  for (Eigen::Index j = 0; j < n; ++j) {
+    gradient[j] = Hx[j] + p.g[j] + Gz[j];
+    scale_terms = std::max({scale_terms, std::abs(p.g[j]), std::abs(Hx[j]), std::abs(Gz[j])});
   }
-  worst = std::max(worst, abs_max(gradient) / scale);
+  double scale = 1.0 + scale_terms;
+  double worst = 0.0;
+  if (np) {
+    Vector& Ay = w.Ay;  // A^T y: A's columns' dot products with y
+    Ay.resize(n);
+    const double* A = p.A.data();
+    double largest = 0.0;
+    for (Eigen::Index j = 0; j < n; ++j) {
+      double t = 0.0;
+      for (Eigen::Index k = 0; k < np; ++k) t += A[k + j * np] * y[k];
+      Ay[j] = t;
+      gradient[j] += t;
+      largest = std::max(largest, std::abs(t));
+    }
+    scale = std::max(scale, 1.0 + largest);
+    double equality = 0.0, b_max = 0.0;  // max |A x - b|, max |b|
+    for (Eigen::Index k = 0; k < np; ++k) {
+      double t = 0.0;
+      for (Eigen::Index j = 0; j < n; ++j) t += A[k + j * np] * x[j];
+      equality = std::max(equality, std::abs(t - p.b[k]));
+      b_max = std::max(b_max, std::abs(p.b[k]));
+    }
+    worst = equality / (1.0 + b_max);
+  }
+  double gradient_max = 0.0;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    if (std::isnan(gradient[j])) return INF;
+    gradient_max = std::max(gradient_max, std::abs(gradient[j]));
+  }
+  worst = std::max(worst, gradient_max / scale);
   const double z_max = 1.0 + abs_max(z);
   for (Eigen::Index i = 0; i < r.size(); ++i) {
     const double over = r.has_hi[i] ? Gx[i] - r.hi0[i] : 0.0;
     const double under = r.has_lo[i] ? r.lo0[i] - Gx[i] : 0.0;
-    const double up = std::max(z[i], 0.0), down = up - z[i];
-    worst = std::max({worst, over * r.hi_scale[i], under * r.lo_scale[i],
-                      std::max(r.has_hi[i] ? 0.0 : up, r.has_lo[i] ? 0.0 : down) / z_max,
+    double row = std::max(over * r.hi_scale[i], under * r.lo_scale[i]);
+    if (z[i] != 0.0 || !std::isfinite(row)) {  // with z_i = 0 the sign and gap terms are 0
+      const double up = std::max(z[i], 0.0), down = up - z[i];
+      row = std::max({row, std::max(r.has_hi[i] ? 0.0 : up, r.has_lo[i] ? 0.0 : down) / z_max,
                       std::max(up * std::abs(over) * r.hi_scale[i],
                                down * std::abs(under) * r.lo_scale[i]) /
                           (1.0 + std::abs(z[i]))});
+    }
+    if (std::isnan(row)) return INF;
+    worst = std::max(worst, row);
   }
   return std::isnan(worst) ? INF : worst;
 }
@@ -255,25 +341,38 @@ bool same(const A& a, const B& b) {
                       sizeof(double) * static_cast<std::size_t>(a.size())) == 0);
 }
 
-// The solution of K w = rhs when K is the factored matrix F (LU factors lu, perm) with one
-// unknown more or less: a general held row added or released (the rows' lists differ by one
-// entry), or a box row (a coordinate fixed at `value` or freed; the same general rows), the
-// same equalities, every other entry of K equal to F's. The bordered system is solved on
-// F's factors: an unknown added is F's border, one removed is held at its value (0 for a
-// multiplier) by a border that frees its equation. False when it does not apply or a
-// border's pivot is zero.
+// A KKT matrix K that is the factored matrix F (LU factors lu, perm) with one unknown more
+// or less: a general held row added or released (the rows' lists differ by one entry), or a
+// box row (a coordinate fixed at its value or freed; the same general rows), the same
+// equalities, every other entry of K equal to F's. Its systems are solved on F's factors:
+// an unknown added is F's border, one removed is held at its value (0 for a multiplier) by
+// a border that frees its equation. What a solve needs beyond the right-hand side depends
+// on K and F alone (kept while both are: a level's proximal steps on a corrected active set
+// repeat it).
+struct Border {
+  bool valid = false;
+  bool added = false;        // K has one unknown more than F
+  Eigen::Index q = -1;       // the unknown added (K's) or removed (F's)
+  Eigen::Index changed = -1;  // the coordinate fixed (a box row added), else -1
+  Vector u, c;               // added: K's column q without q, F^-1 u; removed: F^-1 e_q
+  double pivot = 0.0;        // added: K(q, q) - u^T F^-1 u; removed: (F^-1)_qq
+  std::vector<Eigen::Index> rows;  // K's held general rows and fixed coordinates
+  std::vector<char> fixed;
+};
+
+// The border of K on F (see Border); false when it does not apply or its pivot is zero.
 using MatrixRef = Eigen::Ref<const Matrix>;
-bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const MatrixRef& lu,
-              const std::vector<Eigen::Index>& perm, const std::vector<Eigen::Index>& rows,
-              const std::vector<char>& fixed, const Vector& value, Eigen::Index np,
-              Eigen::Index nu, const std::vector<Eigen::Index>& base_rows,
-              const std::vector<char>& base_fixed, Eigen::Index base_np, Vector& solution) {
+bool prepare_border(const MatrixRef& K, const MatrixRef& F, const MatrixRef& lu,
+                    const std::vector<Eigen::Index>& perm, const std::vector<Eigen::Index>& rows,
+                    const std::vector<char>& fixed, Eigen::Index np, Eigen::Index nu,
+                    const std::vector<Eigen::Index>& base_rows,
+                    const std::vector<char>& base_fixed, Eigen::Index base_np, Border& border) {
+  border.valid = false;
   const Eigen::Index N = K.rows(), M = F.rows();
   if (!F.size()) return false;
   if (np != base_np || std::abs(N - M) != 1) return false;
   const bool added = N == M + 1;
-  Eigen::Index q = -1;
-  double held_at = 0.0;  // a removed unknown's value
+  Eigen::Index q = -1, changed = -1;
   if (fixed == base_fixed) {
     const std::vector<Eigen::Index>& longer = added ? rows : base_rows;
     const std::vector<Eigen::Index>& shorter = added ? base_rows : rows;
@@ -285,7 +384,7 @@ bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const M
     q = nu + np + static_cast<Eigen::Index>(at);
   } else {
     if (rows != base_rows || fixed.size() != base_fixed.size()) return false;
-    Eigen::Index changed = -1, before = 0;  // before: the free coordinates ahead of it
+    Eigen::Index before = 0;  // the free coordinates ahead of the changed one
     for (std::size_t c = 0; c < fixed.size(); ++c) {
       if (fixed[c] != base_fixed[c]) {
         if (changed >= 0) return false;
@@ -297,7 +396,7 @@ bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const M
     }
     // freed: an unknown added (K has one more); fixed: one removed, held at its value
     if (changed < 0 || added != !fixed[static_cast<std::size_t>(changed)]) return false;
-    if (!added) held_at = value[changed];
+    if (added) changed = -1;
   }
   // the larger matrix without row and column q is the smaller one
   const MatrixRef& big = added ? K : F;
@@ -310,44 +409,55 @@ bool bordered(const MatrixRef& K, const Vector& rhs, const MatrixRef& F, const M
         std::memcmp(s + q, l + q + 1, sizeof(double) * static_cast<std::size_t>(S - q)) != 0)
       return false;
   }
-  struct Workspace {
-    Vector a, c, u;
-  };
-  Workspace& w = local<Workspace>();
-  Vector& a = w.a;
-  Vector& c = w.c;
-  Vector& u = w.u;
-  a.resize(M);
-  c.resize(M);
+  Vector& c = border.c;
+  Vector& u = border.u;
+  reserve(c, M);
   if (added) {  // F w + u mu = r, u^T w + d mu = beta
-    for (Eigen::Index i = 0; i < M; ++i) {
-      const Eigen::Index from = i < q ? i : i + 1;
-      a[i] = rhs[from];
-      c[i] = K(from, q);
-    }
+    for (Eigen::Index i = 0; i < M; ++i) c[i] = K(i < q ? i : i + 1, q);
     u = c;
-    lu_solve(lu, perm, a);
     lu_solve(lu, perm, c);
-    const double pivot = K(q, q) - u.dot(c);
-    if (!(pivot != 0.0) || !std::isfinite(pivot)) return false;
-    const double mu = (rhs[q] - u.dot(a)) / pivot;
-    solution.resize(N);
+    border.pivot = K(q, q) - u.head(M).dot(c.head(M));
+  } else {  // F w + e_q mu = r, w_q = its value
+    c.head(M).setZero();
+    c[q] = 1.0;
+    lu_solve(lu, perm, c);
+    border.pivot = c[q];
+  }
+  if (!(border.pivot != 0.0) || !std::isfinite(border.pivot)) return false;
+  border.added = added;
+  border.q = q;
+  border.changed = changed;
+  border.rows = rows;
+  border.fixed = fixed;
+  border.valid = true;
+  return true;
+}
+
+// The solution (N entries) of K w = rhs on a prepared border (value: the fixed coordinates'
+// values; a removed unknown's rhs column put back at it).
+void solve_border(const Border& border, const Vector& rhs, const MatrixRef& F,
+                  const MatrixRef& lu, const std::vector<Eigen::Index>& perm,
+                  const Vector& value, Vector& a, Vector& solution) {
+  const Eigen::Index M = F.rows(), q = border.q;
+  const Vector& c = border.c;
+  reserve(a, M);
+  if (border.added) {
+    for (Eigen::Index i = 0; i < M; ++i) a[i] = rhs[i < q ? i : i + 1];
+    lu_solve(lu, perm, a);
+    const double mu = (rhs[q] - border.u.head(M).dot(a.head(M))) / border.pivot;
+    reserve(solution, M + 1);
     for (Eigen::Index i = 0; i < M; ++i) solution[i < q ? i : i + 1] = a[i] - mu * c[i];
     solution[q] = mu;
-  } else {  // F w + e_q mu = r, w_q = held_at (r: rhs with F's column q times it put back)
+  } else {
+    const double held_at = border.changed >= 0 ? value[border.changed] : 0.0;
     for (Eigen::Index i = 0; i < M; ++i)
       a[i] = i == q ? 0.0 : rhs[i < q ? i : i - 1] + F(i, q) * held_at;
-    c.setZero();
-    c[q] = 1.0;
     lu_solve(lu, perm, a);
-    lu_solve(lu, perm, c);
-    if (!(c[q] != 0.0) || !std::isfinite(c[q])) return false;
-    const double mu = (a[q] - held_at) / c[q];
-    solution.resize(N);
+    const double mu = (a[q] - held_at) / border.pivot;
+    reserve(solution, M - 1);
     for (Eigen::Index i = 0; i < M; ++i)
       if (i != q) solution[i < q ? i : i - 1] = a[i] - mu * c[i];
   }
-  return true;
 }
 
 // An N x N matrix in storage that only grows (a KKT matrix changes size with its active set:
@@ -384,7 +494,8 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   const Eigen::Index n = p.H.rows(), np = p.A.rows(), m = r.size() - n;
   // the workspaces are reused from call to call (no allocation once the sizes have been seen)
   struct Workspace {
-    std::vector<Eigen::Index> rows, free, slot;  // slot: a coordinate's unknown
+    std::vector<Eigen::Index> rows, free, slot, held_at;  // slot: a coordinate's unknown,
+                                                        // held_at: the fixed coordinates
     std::vector<char> fixed;
     Square K_storage;
     Vector rhs, solution, value;
@@ -393,11 +504,15 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
     std::vector<Eigen::Index> base_rows;  // the factored matrix's rows, fixed coordinates
     std::vector<char> base_fixed;         // and equalities
     Eigen::Index base_np = -1;
+    Copy base_H, base_A, base_G;  // the H, A and G it was built from
+    Border border;                // the last border on it, while valid
+    Vector a;
   };
   Workspace& w = local<Workspace>();
   auto& rows = w.rows;
   auto& free = w.free;
   auto& slot = w.slot;
+  auto& held_at = w.held_at;
   auto& fixed = w.fixed;
   auto& rhs = w.rhs;
   auto& solution = w.solution;
@@ -408,6 +523,7 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   auto& base_rows = w.base_rows;
   auto& base_fixed = w.base_fixed;
   auto& base_np = w.base_np;
+  Border& border = w.border;
   rows.clear();
   free.clear();
   fixed.assign(static_cast<std::size_t>(n), 0);
@@ -420,76 +536,108 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
       value[i - m] = active[i] > 0 ? r.hi[i] : r.lo[i];
     }
   slot.assign(static_cast<std::size_t>(n), -1);
+  held_at.clear();
   for (Eigen::Index c = 0; c < n; ++c)
     if (!fixed[static_cast<std::size_t>(c)]) {
       slot[static_cast<std::size_t>(c)] = static_cast<Eigen::Index>(free.size());
       free.push_back(c);
+    } else {
+      held_at.push_back(c);
     }
   const Eigen::Index nu = static_cast<Eigen::Index>(free.size());
   const Eigen::Index ko = static_cast<Eigen::Index>(rows.size()), N = nu + np + ko;
-  // the reduced KKT matrix and its right-hand side, the fixed coordinates moved over
-  Eigen::Map<Matrix> K = w.K_storage.resize(N);
-  rhs.resize(N);
-  const double* H = p.H.data();
-  for (Eigen::Index b = 0; b < nu; ++b) {
-    const Eigen::Index cb = free[static_cast<std::size_t>(b)];
-    const double* Hc = H + cb * n;
-    double* Kc = K.data() + b * N;
-    for (Eigen::Index a = 0; a < nu; ++a) Kc[a] = Hc[free[static_cast<std::size_t>(a)]];
-  }
+  // the reduced KKT system's right-hand side, the fixed coordinates moved over
+  reserve(rhs, N);
   for (Eigen::Index a = 0; a < nu; ++a) {
     const Eigen::Index ca = free[static_cast<std::size_t>(a)];
     double t = -p.g[ca];
-    for (Eigen::Index c = 0; c < n; ++c)
-      if (fixed[static_cast<std::size_t>(c)]) t -= p.H(ca, c) * value[c];
+    for (const Eigen::Index c : held_at) t -= p.H(ca, c) * value[c];
     rhs[a] = t;
   }
-  auto constraint = [&](Eigen::Index j, auto&& coefficient, double bound) {
-    // row nu + j and column nu + j of K: one held row (coefficient(c) its entries)
-    double t = bound;
-    for (Eigen::Index c = 0; c < n; ++c) {
-      const double v = coefficient(c);
-      const Eigen::Index a = slot[static_cast<std::size_t>(c)];
-      if (a >= 0) K(nu + j, a) = v, K(a, nu + j) = v;
-      else t -= v * value[c];
-    }
+  auto moved = [&](Eigen::Index j, auto&& coefficient, double bound) {
+    double t = bound;  // one held row's bound, its fixed coordinates' terms moved over
+    for (const Eigen::Index c : held_at) t -= coefficient(c) * value[c];
     rhs[nu + j] = t;
   };
   for (Eigen::Index j = 0; j < np; ++j)
-    constraint(j, [&](Eigen::Index c) { return p.A(j, c); }, p.b[j]);
+    moved(j, [&](Eigen::Index c) { return p.A(j, c); }, p.b[j]);
   for (Eigen::Index j = 0; j < ko; ++j) {
     const Eigen::Index i = rows[static_cast<std::size_t>(j)];
-    constraint(np + j, [&](Eigen::Index c) { return r.G(i, c); },
-               active[i] > 0 ? r.hi[i] : r.lo[i]);
+    moved(np + j, [&](Eigen::Index c) { return r.G(i, c); }, active[i] > 0 ? r.hi[i] : r.lo[i]);
   }
-  K.bottomRightCorner(np + ko, np + ko).setZero();
-  // The same KKT matrix as the last factored one (a level's proximal steps on an unchanged
-  // active set change only g): its LU is reused, the same factors, so the same solution.
-  // The factored one with one held row more or less (a correction): the bordered system is
-  // solved on its LU (two solves, not a factorization). Else K is factored.
-  bool solved = false;
-  if (!same(K, factored.map())) {
-    if (bordered(K, rhs, factored.map(), lu.map(), perm, rows, fixed, value, np, nu,
-                 base_rows, base_fixed, base_np, solution)) {
+  // The KKT matrix is a function of H, A, G and the held rows alone. The same as the last
+  // factored one (a level's proximal steps on an unchanged active set change only g): its LU
+  // is reused, the same factors, so the same solution; known without building it when H, A
+  // and G are those it was built from and the same rows are held. The factored one with one
+  // unknown more or less (a correction): its border is solved on that LU (two solves, not a
+  // factorization; one once the border is known, while H, A and G are the factored
+  // matrix's). Else K is factored.
+  const bool inputs = factored.n && w.base_H.equals(p.H) && w.base_A.equals(p.A) &&
+                      w.base_G.equals(r.G);
+  bool solved = false, reuse = false;
+  if (inputs && np == base_np && rows == base_rows && fixed == base_fixed) {
+    reuse = true;
+  } else if (inputs && border.valid && rows == border.rows && fixed == border.fixed) {
+    solve_border(border, rhs, factored.map(), lu.map(), perm, value, w.a, solution);
+    solved = true;
+  } else {
+    // the reduced KKT matrix
+    Eigen::Map<Matrix> K = w.K_storage.resize(N);
+    const double* H = p.H.data();
+    for (Eigen::Index b = 0; b < nu; ++b) {
+      const Eigen::Index cb = free[static_cast<std::size_t>(b)];
+      const double* Hc = H + cb * n;
+      double* Kc = K.data() + b * N;
+      for (Eigen::Index a = 0; a < nu; ++a) Kc[a] = Hc[free[static_cast<std::size_t>(a)]];
+    }
+    auto constraint = [&](Eigen::Index j, auto&& coefficient) {
+      // row nu + j and column nu + j of K: one held row (coefficient(c) its entries)
+      for (Eigen::Index c = 0; c < n; ++c) {
+        const Eigen::Index a = slot[static_cast<std::size_t>(c)];
+        if (a >= 0) {
+          const double v = coefficient(c);
+          K(nu + j, a) = v, K(a, nu + j) = v;
+        }
+      }
+    };
+    for (Eigen::Index j = 0; j < np; ++j)
+      constraint(j, [&](Eigen::Index c) { return p.A(j, c); });
+    for (Eigen::Index j = 0; j < ko; ++j) {
+      const Eigen::Index i = rows[static_cast<std::size_t>(j)];
+      constraint(np + j, [&](Eigen::Index c) { return r.G(i, c); });
+    }
+    K.bottomRightCorner(np + ko, np + ko).setZero();
+    if (factored.n && same(K, factored.map())) {
+      reuse = true;
+    } else if (prepare_border(K, factored.map(), lu.map(), perm, rows, fixed, np, nu, base_rows,
+                              base_fixed, base_np, border)) {
+      solve_border(border, rhs, factored.map(), lu.map(), perm, value, w.a, solution);
       solved = true;
+      border.valid = inputs;  // kept for K only while it is built from the same H, A, G
     } else {
+      border.valid = false;
       lu.assign(K);
       if (lu_factor(lu.map(), perm)) {
         factored.assign(K);
         base_rows = rows;
         base_fixed = fixed;
         base_np = np;
+        w.base_H.assign(p.H);
+        w.base_A.assign(p.A);
+        w.base_G.assign(r.G);
+        reuse = true;
       } else {
         factored.resize(0);
       }
     }
   }
-  if (solved || factored.n) {
+  if (solved || reuse) {
     if (!solved) {
-      solution = rhs;
+      reserve(solution, N);
+      solution.head(N) = rhs.head(N);
       lu_solve(lu.map(), perm, solution);
     }
-    if (!solution.allFinite()) return false;
+    if (!solution.head(N).allFinite()) return false;
     x = value;
     for (Eigen::Index a = 0; a < nu; ++a) x[free[static_cast<std::size_t>(a)]] = solution[a];
     y = solution.segment(nu, np);
@@ -497,8 +645,7 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
     for (Eigen::Index j = 0; j < ko; ++j)
       z[rows[static_cast<std::size_t>(j)]] = solution[nu + np + j];
     // the box rows' multipliers: H x + g + A^T y + G^T z = 0 on their coordinates
-    for (Eigen::Index c = 0; c < n; ++c) {
-      if (!fixed[static_cast<std::size_t>(c)]) continue;
+    for (const Eigen::Index c : held_at) {
       double t = p.g[c];
       for (Eigen::Index d = 0; d < n; ++d) t += p.H(c, d) * x[d];
       for (Eigen::Index j = 0; j < np; ++j) t += p.A(j, c) * y[j];
@@ -539,9 +686,10 @@ bool solve_active_set(const Problem& p, const Rows& r, const ActiveSet& active, 
   return true;
 }
 
-// qp_solver._correction: false when `active` is right, else the next active set in `next`.
+// qp_solver._correction: false when `active` is right (then Gx is G x), else the next active
+// set in `next`.
 bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const Vector& z,
-                ActiveSet& next) {
+                ActiveSet& next, Vector& Gx) {
   const double z_scale = 1.0 + abs_max(z);
   double worst = -INF;
   Eigen::Index at = 0;
@@ -558,10 +706,6 @@ bool correction(const Rows& r, const ActiveSet& active, const Vector& x, const V
     next[at] = 0;
     return true;
   }
-  struct Workspace {
-    Vector Gx;
-  };
-  Vector& Gx = local<Workspace>().Gx;
   rows_times(r, x, Gx);
   double violation = -INF;
   bool upper = false;
@@ -717,9 +861,11 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     std::vector<Eigen::Index> rows;
     Memo memos[MEMOS];
     std::size_t memo_next = 0;
-    Matrix memo_A, memo_G;
+    Copy memo_A, memo_G;
     Basis basis;
-    Matrix seen, equalities;  // seen: the A whose orthonormal basis is `equalities`
+    Copy seen;                 // the A whose orthonormal basis is A^T (orthonormal) or
+    bool orthonormal = false;  // `equalities`
+    Matrix equalities;
     Vector g, projection;
   };
   Workspace& w = local<Workspace>();
@@ -736,10 +882,10 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
     while (b > 0 && -weight[rows[b - 1]] > -weight[i]) rows[b] = rows[b - 1], --b;
     rows[b] = i;
   }
-  if (!same(p.A, w.memo_A) || !same(r.G, w.memo_G)) {
+  if (!w.memo_A.equals(p.A) || !w.memo_G.equals(r.G)) {
     for (Memo& m : w.memos) m.valid = false;
-    w.memo_A = p.A;
-    w.memo_G = r.G;
+    w.memo_A.assign(p.A);
+    w.memo_G.assign(r.G);
   }
   for (const Memo& m : w.memos) {
     if (m.valid && m.rows == rows) {
@@ -757,7 +903,7 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   basis.reset(n);
   if (p.A.rows()) {
     const Eigen::Index k = std::min(p.A.rows(), n);
-    if (!same(p.A, w.seen)) {  // a level's solves share their equalities
+    if (!w.seen.equals(p.A)) {  // a level's solves share their equalities
       // The cascade's equalities are orthonormal rows (its held values): they are their
       // own basis. Else the Q of A^T's QR, as qp_solver.
       const Eigen::Index np = p.A.rows();
@@ -769,15 +915,15 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
           for (Eigen::Index c = 0; c < n; ++c) t += A[a + c * np] * A[b + c * np];
           orthonormal = std::abs(t - (a == b ? 1.0 : 0.0)) <= 1e-13;
         }
-      if (orthonormal) {
-        w.equalities = p.A.transpose();
-      } else {
+      w.orthonormal = orthonormal;
+      if (!orthonormal) {
         Eigen::HouseholderQR<Matrix> qr(p.A.transpose());
         w.equalities = qr.householderQ() * Matrix::Identity(n, k);
       }
-      w.seen = p.A;
+      w.seen.assign(p.A);
     }
-    basis.columns.leftCols(k) = w.equalities;
+    if (w.orthonormal) basis.columns.leftCols(k) = p.A.transpose();
+    else basis.columns.leftCols(k) = w.equalities;
     basis.count = k;
   }
   // Gram-Schmidt, twice (classical: the projections, then their sum taken off), on plain
@@ -802,9 +948,9 @@ void independent(const Problem& p, const Rows& r, ActiveSet& active, const Vecto
   memo.valid = true;
 }
 
-// qp_solver.refine
+// qp_solver.refine; on success Gx is G x (for the KKT check).
 bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, Vector& y,
-            Vector& z, ActiveSet& out, const Vector* hint = nullptr) {
+            Vector& z, ActiveSet& out, Vector& Gx, const Vector* hint = nullptr) {
   struct Workspace {  // reused from call to call (refine is never nested)
     Vector weight, g, projection;
     ActiveSet active, next;
@@ -822,7 +968,7 @@ bool refine(const Problem& p, const Rows& r, const ActiveSet& start, Vector& x, 
   for (int c = 0; c <= MAX_CORRECTIONS; ++c) {
     if (!known) independent(p, r, active, weight, &certificate);
     if (!solve_active_set(p, r, active, x, y, z)) return false;
-    if (!correction(r, active, x, z, next)) {
+    if (!correction(r, active, x, z, next, Gx)) {
       out = active;
       return true;
     }
@@ -973,20 +1119,24 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
   struct Workspace {
     ActiveSet start;  // read from `guess` before `s` is written (it may be s.active)
     Vector weight;    // the primal active-set method's: zero
+    Vector Gx;        // G x at a refined answer
   };
-  ActiveSet& start = local<Workspace>().start;
+  Workspace& w = local<Workspace>();
+  ActiveSet& start = w.start;
+  Vector& Gx = w.Gx;
   start.assign(static_cast<std::size_t>(r.size()), 0);
   if (guess != nullptr && static_cast<Eigen::Index>(guess->size()) == r.size())
     for (Eigen::Index i = 0; i < r.size(); ++i)  // a bound that has become infinite is free
       start[i] = ((*guess)[i] > 0 && r.has_hi[i]) ? 1 : ((*guess)[i] < 0 && r.has_lo[i]) ? -1 : 0;
-  if (refine(p, r, start, s.x, s.y, s.z, s.active) && kkt_satisfied(p, r, s.x, s.y, s.z)) {
+  if (refine(p, r, start, s.x, s.y, s.z, s.active, Gx) &&
+      kkt_worst(p, r, s.x, s.y, s.z, &Gx) <= TOLERANCE) {
     s.path = GUESSED;
     return;
   }
   // qp_solver.solve's second path: the primal active-set method from the feasible x0, the
   // rows in their order
   {
-    Vector& weight = local<Workspace>().weight;
+    Vector& weight = w.weight;
     weight.setZero(r.size());
     if (primal_active_set(p, r, x0, weight, s.x, s.y, s.z, s.active) &&
         kkt_satisfied(p, r, s.x, s.y, s.z)) {
@@ -1008,8 +1158,8 @@ void solve(const Problem& p, const Rows& r, const ActiveSet* guess, const Vector
     status = proxqp_solve(p, r, warm ? &x0 : nullptr, warm ? PROXQP_EPS_WARM : PROXQP_EPS_COLD,
                           x, y, z, iterations);
     s.iterations = iterations;
-    if (refine(p, r, support(r, z), s.x, s.y, s.z, s.active, &z) &&
-        kkt_satisfied(p, r, s.x, s.y, s.z)) {
+    if (refine(p, r, support(r, z), s.x, s.y, s.z, s.active, Gx, &z) &&
+        kkt_worst(p, r, s.x, s.y, s.z, &Gx) <= TOLERANCE) {
       s.path = path;
       return;
     }
@@ -1070,31 +1220,107 @@ struct Held {
   std::vector<char> relaxed;
 };
 
+// The thin Q (n x r) of the Householder QR of M (n x r, n >= r, overwritten) when every
+// singular value of M certainly exceeds `threshold`; false otherwise (Q then undefined).
+// Householder QR is backward stable: M + D = Q R with |D| of the order of the rounding of
+// |M|, so sigma_min(M) >= sigma_min(R) - |D|, and sigma_min(R) >= 1 / |R^-1|_F. The bound is
+// asked to exceed the threshold four times: then any backward stable SVD's singular values
+// (qp_cascade's LAPACK, the fallback's Jacobi) exceed it too, and count all r directions.
+bool certified_directions(Matrix& M, double threshold, Matrix& Q, Vector& tau, Matrix& inverse) {
+  const Eigen::Index n = M.rows(), r = M.cols();
+  tau.resize(r);
+  double* m = M.data();
+  for (Eigen::Index j = 0; j < r; ++j) {  // the reflector I - tau v v^T of column j
+    double* v = m + j * n;
+    double squares = 0.0;
+    for (Eigen::Index i = j; i < n; ++i) squares += v[i] * v[i];
+    const double norm = std::sqrt(squares);
+    if (!(norm > 0.0) || !std::isfinite(norm)) return false;
+    const double alpha = v[j] >= 0.0 ? -norm : norm;  // R_jj
+    const double head = v[j] - alpha;  // v = (head, v[j+1:]) with v_j scaled to 1 below
+    for (Eigen::Index i = j + 1; i < n; ++i) v[i] /= head;
+    tau[j] = -head / alpha;  // (alpha - v_j) / alpha
+    v[j] = alpha;            // R_jj in place; the reflector's v_j = 1 is implicit
+    for (Eigen::Index c = j + 1; c < r; ++c) {
+      double* column = m + c * n;
+      double t = column[j];
+      for (Eigen::Index i = j + 1; i < n; ++i) t += v[i] * column[i];
+      t *= tau[j];
+      column[j] -= t;
+      for (Eigen::Index i = j + 1; i < n; ++i) column[i] -= v[i] * t;
+    }
+  }
+  // sigma_min(R) >= 1 / |R^-1|_F: R^-1 by columns (upper triangular)
+  inverse.setZero(r, r);
+  double squares = 0.0;
+  for (Eigen::Index c = 0; c < r; ++c) {
+    for (Eigen::Index i = c; i >= 0; --i) {
+      double t = i == c ? 1.0 : 0.0;
+      for (Eigen::Index k = i + 1; k <= c; ++k) t -= M(i, k) * inverse(k, c);
+      inverse(i, c) = t / M(i, i);
+      squares += inverse(i, c) * inverse(i, c);
+    }
+  }
+  if (!(1.0 / std::sqrt(squares) > 4.0 * threshold)) return false;
+  // Q = H_0 ... H_{r-1} [I; 0]
+  Q.setZero(n, r);
+  for (Eigen::Index c = 0; c < r; ++c) Q(c, c) = 1.0;
+  for (Eigen::Index j = r - 1; j >= 0; --j) {
+    const double* v = m + j * n;
+    for (Eigen::Index c = j; c < r; ++c) {
+      double* column = Q.data() + c * n;
+      double t = column[j];
+      for (Eigen::Index i = j + 1; i < n; ++i) t += v[i] * column[i];
+      t *= tau[j];
+      column[j] -= t;
+      for (Eigen::Index i = j + 1; i < n; ++i) column[i] -= v[i] * t;
+    }
+  }
+  return true;
+}
+
 // qp_cascade.task_directions: an orthonormal basis (n x r') of the task's directions
-// outside row(E).
-// `level` picks the SVD whose storage is kept (a level's shape is the same from step to step).
+// outside row(E), the right singular vectors of the projected rows whose singular values
+// exceed RANK_TOLERANCE |Jw|_F. When every one certainly does (the usual case), they span
+// the projected rows' whole row space, and the Q of a Householder QR is such a basis (the
+// same rank, the same space: a basis rotated in it, which the levels below do not see);
+// else the SVD's. `level` picks the storage kept (a level's shape is the same from step to
+// step).
 void task_directions(const Matrix& Jw, const Matrix& E, Matrix& V, std::size_t level) {
-  struct Workspace {  // per level, the SVD's storage kept from call to call
-    Matrix projected;
-    std::vector<Eigen::JacobiSVD<Matrix>> svds;
+  struct Level {  // per level, the storage kept from call to call
+    Matrix projected, JE, transposed, inverse;
+    Vector tau;
+    Eigen::JacobiSVD<Matrix> svd;
+  };
+  struct Workspace {
+    std::vector<Level> levels;
   };
   Workspace& w = local<Workspace>();
-  if (w.svds.size() <= level) w.svds.resize(level + 1);
-  Eigen::JacobiSVD<Matrix>& svd = w.svds[level];
-  w.projected = Jw;
-  if (E.rows()) w.projected -= (Jw * E.transpose()) * E;
-  svd.compute(w.projected, Eigen::ComputeThinV);
+  if (w.levels.size() <= level) w.levels.resize(level + 1);
+  Level& at = w.levels[level];
+  at.projected = Jw;
+  if (E.rows()) {
+    at.JE.noalias() = Jw * E.transpose();
+    at.projected.noalias() -= at.JE * E;
+  }
   const double scale = std::max(Jw.norm(), std::numeric_limits<double>::min());
+  if (at.projected.rows() && at.projected.rows() <= at.projected.cols()) {
+    at.transposed = at.projected.transpose();
+    if (certified_directions(at.transposed, RANK_TOLERANCE * scale, V, at.tau, at.inverse))
+      return;
+  }
+  Eigen::JacobiSVD<Matrix>& svd = at.svd;
+  svd.compute(at.projected, Eigen::ComputeThinV);
   const Vector& s = svd.singularValues();
   Eigen::Index k = 0;
   while (k < s.size() && s[k] > RANK_TOLERANCE * scale) ++k;
   V = svd.matrixV().leftCols(k);
 }
 
-// qp_cascade.widen: false when nothing changed.
-bool widen(Held& held, const Matrix& C, Vector& l, Vector& u, const Vector& x) {
+// qp_cascade.widen: false when nothing changed (Cx: storage for C x).
+bool widen(Held& held, const Matrix& C, Vector& l, Vector& u, const Vector& x, Vector& Cx) {
   bool changed = false;
-  const Vector Cx = C * x;
+  Cx.noalias() = C * x;
   for (Eigen::Index i = 0; i < Cx.size(); ++i) {
     if (Cx[i] < l[i]) l[i] = Cx[i], changed = true;
     if (Cx[i] > u[i]) u[i] = Cx[i], changed = true;
@@ -1282,8 +1508,29 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   const bool contacts = s.has_contacts() && F0 != nullptr && F1 != nullptr;
   auto guess = [this](std::size_t i) { return have_[i] ? &guesses_[i] : nullptr; };
   int worst = 0, solves = 0, iterations = 0;
+  // The step's terms in storage kept from step to step (per level where the sizes differ
+  // from level to level): once the sizes have been seen, the step allocates nothing.
+  struct Level {
+    Problem p;
+    Matrix Jk, Jw, V, E;  // E, e: the rows held below this level ([E; V^T])
+    Vector rk, sw, wr, c, e;
+    Solution solution;
+    std::string what;
+  };
+  struct Work {
+    std::vector<Level> levels;  // the task levels, then the regularization
+    Matrix I, Q, P, cost_matrix;
+    Vector lower, upper, l, u, x, tau, Cx, anchor, product, difference, raw;
+    Held held;
+  };
+  Work& work = local<Work>();
+  if (work.levels.size() < static_cast<std::size_t>(levels) + 1)
+    work.levels.resize(static_cast<std::size_t>(levels) + 1);
   // the bounds (TaskSpaceQP.bounds)
-  Vector lower(n), upper(n);
+  Vector& lower = work.lower;
+  Vector& upper = work.upper;
+  lower.resize(n);
+  upper.resize(n);
   for (Eigen::Index i = 0; i < n; ++i) {
     const double qi = std::isfinite(s.position_lower[i]) || std::isfinite(s.position_upper[i])
                           ? q[s.position_index[i]] : 0.0;
@@ -1293,14 +1540,17 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
   const Vector& tl = s.torque_lower;
   const Vector& tu = s.torque_upper;
   // torque_rows
-  Vector l = tl - h, u = tu - h;
+  Vector& l = work.l;
+  Vector& u = work.u;
+  l = tl - h;
+  u = tu - h;
   // _joint_level: feasible_point, else relax_bounds and hold_bounds
-  Held held;
+  Held& held = work.held;
   held.E.resize(0, n);
   held.e.resize(0);
   held.relaxed.assign(n, 0);
-  Vector x;
-  out.bound_slack = Vector::Zero(n);
+  Vector& x = work.x;
+  out.bound_slack.setZero(n);
   // the contact rows (_contact_level, _joint_level_with_contacts)
   Matrix R, C_rows;
   Vector contact_lower, contact_upper;
@@ -1387,9 +1637,13 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     }
   }
   bool found = contacts;
+  Vector& tau = work.tau;
   for (int c = 0; c < 2 && !found; ++c) {
-    x = (c == 0 ? Vector(Vector::Zero(n)) : hint_).cwiseMax(lower).cwiseMin(upper);
-    const Vector tau = H * x + h;
+    if (c == 0) x.setZero(n);
+    else x = hint_;
+    x = x.cwiseMax(lower).cwiseMin(upper);
+    tau.noalias() = H * x;
+    tau += h;
     found = ((tau.array() >= tl.array()) && (tau.array() <= tu.array())).all();
   }
   if (contacts) {  // held above
@@ -1435,57 +1689,61 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     held.e = held.E * x;  // unit rows: the violated coordinates of x
   }
   const Matrix& C = contacts ? C_rows : H;
-  widen(held, C, l, u, x);
+  widen(held, C, l, u, x, work.Cx);
   Rows& shared = shared_;  // reused from step to step (its storage, not its contents)
   shared.make(C, l, u, held.lower, held.upper);
-  struct Work {  // the levels' terms, reused from step to step (their storage)
-    Problem p;
-    Matrix I, Jk, Jw, V, Q, P, cost_matrix, E;
-    Vector rk, sw, c, anchor, e, product, difference;
-  };
-  Work& work = local<Work>();
-  Problem& p = work.p;
   Matrix& I = work.I;
   if (I.rows() != n) I = Matrix::Identity(n, n);
-  Solution& solution = solution_;  // its storage kept from level to level and step to step
+  // the rows held so far (qp_cascade.Held's E and e): the joint level's, then each level's
+  // own storage with its directions appended (hold_task)
+  const Matrix* E = &held.E;
+  const Vector* e = &held.e;
   for (int index = 0; index < levels; ++index) {
-    if (held.E.rows() >= n) break;
+    if (E->rows() >= n) break;
+    Level& level = work.levels[static_cast<std::size_t>(index)];
+    Problem& p = level.p;
+    Solution& solution = level.solution;
     // the level's rows (TaskSpaceQP.task_levels) and terms (level_terms)
     const auto& rows = s.level_rows[static_cast<std::size_t>(index)];
     const Vector& w = s.level_weights[static_cast<std::size_t>(index)];
     const Eigen::Index r = static_cast<Eigen::Index>(rows.size());
-    Matrix& Jk = work.Jk;
-    Vector& rk = work.rk;
+    Matrix& Jk = level.Jk;
+    Vector& rk = level.rk;
     Jk.resize(r, n);
     rk.resize(r);
     for (Eigen::Index i = 0; i < r; ++i) Jk.row(i) = J.row(rows[i]), rk[i] = target[rows[i]];
-    work.sw = w.cwiseSqrt();
-    Matrix& Jw = work.Jw;
-    Jw = work.sw.asDiagonal() * Jk;
-    Matrix& V = work.V;
-    task_directions(Jw, held.E, V, static_cast<std::size_t>(index));
-    const Matrix& Q = work.Q = Jw.transpose() * Jw;
-    const Vector& c = work.c = -(Jk.transpose() * w.cwiseProduct(rk));
+    level.sw = w.cwiseSqrt();
+    Matrix& Jw = level.Jw;
+    Jw = level.sw.asDiagonal() * Jk;
+    Matrix& V = level.V;
+    task_directions(Jw, *E, V, static_cast<std::size_t>(index));
+    Matrix& Q = work.Q;
+    Q.noalias() = Jw.transpose() * Jw;
+    Vector& c = level.c;
+    level.wr = w.cwiseProduct(rk);
+    c.noalias() = Jk.transpose() * level.wr;
+    c = -c;
     const double epsilon = REGULARIZATION * std::max(1.0, Jw.squaredNorm());
     Matrix& P = work.P;
-    P = I - V * V.transpose();
-    if (held.E.rows()) P -= held.E.transpose() * held.E;
+    P = I;
+    P.noalias() -= V * V.transpose();
+    if (E->rows()) P.noalias() -= E->transpose() * *E;
     work.cost_matrix = Q + epsilon * P;
     p.H = 0.5 * (work.cost_matrix + work.cost_matrix.transpose());
-    p.A = held.E;
-    p.b = held.e;
+    p.A = *E;
+    p.b = *e;
     // solve_task_level: proximal steps
     Vector& anchor = work.anchor;
     anchor = x;
     double cost = INF;
-    const double constant = 0.5 * rk.dot(w.cwiseProduct(rk));
+    const double constant = 0.5 * rk.dot(level.wr);
     const ActiveSet* g = guess(1 + index);
-    const std::string what = "task level " + std::to_string(index);
+    if (level.what.empty()) level.what = "task level " + std::to_string(index);
     for (int step = 0; step < MAX_PROXIMAL_STEPS; ++step) {
       ++solves;
       work.product.noalias() = P * anchor;
       p.g = c - epsilon * work.product;
-      solve(p, shared, g, anchor, what, solution);
+      solve(p, shared, g, anchor, level.what, solution);
       iterations += solution.iterations;
       x = solution.x;
       work.difference = x - anchor;
@@ -1505,28 +1763,33 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     next_have_[1 + index] = 1;
     // hold_task
     if (V.cols()) {
-      Matrix& E = work.E;
-      Vector& e = work.e;
-      E.resize(held.E.rows() + V.cols(), n);
-      E << held.E, V.transpose();
-      e.resize(E.rows());
-      e << held.e, V.transpose() * x;
-      held.E.swap(E);
-      held.e.swap(e);
+      const Eigen::Index held_rows = E->rows(), k = V.cols();
+      level.E.resize(held_rows + k, n);
+      level.E.topRows(held_rows) = *E;
+      level.E.bottomRows(k) = V.transpose();
+      level.e.resize(held_rows + k);
+      level.e.head(held_rows) = *e;
+      level.e.tail(k).noalias() = V.transpose() * x;
+      E = &level.E;
+      e = &level.e;
     }
-    if (widen(held, C, l, u, x)) shared.make(C, l, u, held.lower, held.upper);
+    if (widen(held, C, l, u, x, work.Cx)) shared.make(C, l, u, held.lower, held.upper);
   }
-  if (held.E.rows() < n) {  // regularization_problem
+  Solution& last = work.levels[static_cast<std::size_t>(levels)].solution;
+  if (E->rows() < n) {  // regularization_problem
+    static const std::string what = "regularization level";
+    Problem& p = work.levels[static_cast<std::size_t>(levels)].p;
     p.H = 0.5 * (H + H.transpose());
-    p.g = -(H * a0);
-    p.A = held.E;
-    p.b = held.e;
+    p.g.noalias() = H * a0;
+    p.g = -p.g;
+    p.A = *E;
+    p.b = *e;
     ++solves;
-    solve(p, shared, guess(1 + levels), x, "regularization level", solution);
-    iterations += solution.iterations;
-    worst = std::max(worst, solution.path);
-    x = solution.x;
-    next_[1 + levels] = solution.active;
+    solve(p, shared, guess(1 + levels), x, what, last);
+    iterations += last.iterations;
+    worst = std::max(worst, last.path);
+    x = last.x;
+    next_[1 + levels] = last.active;
     next_have_[1 + levels] = 1;
   }
   // the record (_record)
@@ -1542,9 +1805,13 @@ void Cascade::step(const Settings& s, const Matrix& H, const Vector& h, const Ve
     }
     out.residuals[index] = std::sqrt(sum);
   }
-  const Vector raw = H * x + h;
+  Vector& raw = work.raw;
+  raw.noalias() = H * x;
+  raw += h;
   out.tau = raw.cwiseMax(tl).cwiseMin(tu);
-  out.clipped = abs_max(out.tau - raw);
+  out.clipped = 0.0;
+  for (Eigen::Index i = 0; i < n; ++i)
+    out.clipped = std::max(out.clipped, std::abs(out.tau[i] - raw[i]));
   out.active_torque.assign(n, 0);
   out.active_joint.assign(n, 0);
   for (Eigen::Index i = 0; i < n; ++i) {
