@@ -770,8 +770,12 @@ struct Certificate {
 // 10 times the greedy test's 1e-9, each residual taken 1e-12 low (rounding).
 constexpr double CERTIFIED = 1e-8, RESIDUAL_ROUNDING = 1e-12;
 
-// The residual of G's row i (normalized) off `basis` (Gram-Schmidt, twice, as
-// independent()), left in g; its norm.
+// The residual of G's row i (normalized) off `basis` (classical Gram-Schmidt, twice, as
+// independent()), left in g; its norm. The second pass only where the first lost more
+// than a half of the row's square norm: where it lost less, the first pass's rounding
+// leaves the residual orthogonal to the basis to the rounding of the row itself, and a
+// second pass would change its norm by the square of that (Kahan's "twice is enough"
+// criterion).
 double residual(const Rows& r, Eigen::Index i, const Basis& basis, Vector& g,
                 Vector& projection) {
   const Eigen::Index n = r.G.cols(), stride = r.G.rows(), count = basis.count;
@@ -792,6 +796,11 @@ double residual(const Rows& r, Eigen::Index i, const Basis& basis, Vector& g,
   // + 0.0 gives a zero entry the sum's sign)
   const Eigen::Index unit = i >= stride - n ? i - (stride - n) : -1;
   for (int pass = 0; pass < 2 && count; ++pass) {
+    if (pass == 1) {
+      double first = 0.0;
+      for (Eigen::Index c = 0; c < n; ++c) first += gd[c] * gd[c];
+      if (first > 0.5) return std::sqrt(first);
+    }
     Eigen::Index j = 0;
     if (pass == 0 && unit >= 0) {
       for (; j < count; ++j) pd[j] = B[j * ld + unit] + 0.0;
